@@ -8,8 +8,8 @@ adaptive admittance stack; each trial built as its scenario builds it), median o
 rounds, so machine noise hits all rows alike:
   bare mj_step (python)      a Python loop of ``mujoco.mj_step`` on the same compiled model
   bare mj_step (numba)       a numba loop of MuJoCo's C ``mj_step``: the true physics limit ("bare")
-  python loop                fesmj's Python step loop (fesmj/loop.py), with the record
-  compiled loop              fesmj's compiled loop (fesmj/compiled.py), with the record
+  python loop                fesmj's Python step loop (fesmj/engine/python_loop.py), with the record
+  compiled loop              fesmj's compiled loop (fesmj/engine/compiled.py), with the record
   ... + .rrd                 the same streaming every signal and the 3D scene to an .rrd file (the
                              sink's per-trial set-up, the static scene and the blueprint, is written
                              before the clock starts and reported on its own line)
@@ -35,11 +35,11 @@ from pathlib import Path
 
 import mujoco
 
-from fesmj import compiled
-from fesmj.executors import loop_environment
-from fesmj.scenario import RunOptions
-from fesmj.trial import build_simulation, run_trial
-from fesmj.viz import RerunSink
+from fesmj.engine import compiled
+from fesmj.experiment.executors import loop_environment
+from fesmj.experiment.scenario import RunOptions
+from fesmj.experiment.trial import build_simulation, run_trial
+from fesmj.view.rerun_sink import RerunSink
 
 RIGS = {"leg (RISE)": ("leg_tracking", None), "arm (PD-DC)": ("arm_tracking", "pd-dc"),
         "tricycle (adaptive)": ("tricycle_cadence", None)}
@@ -157,9 +157,9 @@ def trials() -> None:
 COMPILE = """
 import time
 t0 = time.perf_counter()
-from fesmj.scenario import RunOptions
-from fesmj.scenarios.leg_tracking import plan
-from fesmj.trial import build_simulation
+from fesmj.experiment.scenario import RunOptions
+from fesmj.scenarios.leg.tracking import plan
+from fesmj.experiment.trial import build_simulation
 sim = build_simulation(plan(RunOptions(duration=1.0))[0])
 t1 = time.perf_counter()
 sim.run(0.001)                       # the first step compiles the block function, or loads it

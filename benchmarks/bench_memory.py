@@ -22,12 +22,12 @@ import time
 CASE = """
 import sys
 from pathlib import Path
-from fesmj.runner import Runner
-from fesmj.scenario import RunOptions
-from fesmj.scenarios import SCENARIOS
-from fesmj.trial import run_trial
+from fesmj.experiment.runner import Runner
+from fesmj.experiment.scenario import RunOptions
+from fesmj.experiment import registry
+from fesmj.experiment.trial import run_trial
 duration, mode, folder = float(sys.argv[1]), sys.argv[2], Path(sys.argv[3])
-spec = SCENARIOS["leg-fatigue-2min"].jobs(RunOptions(controller="pd", participants=("subject1-rl",), duration=duration))[0]
+spec = registry.table("scenario")["leg-fatigue-2min"].jobs(RunOptions(controller="pd", participants=("subject1-rl",), duration=duration))[0]
 if mode == "streamed":
     Runner(folder, "bench", "none", None, 1, False, figures=False)(spec)
 else:

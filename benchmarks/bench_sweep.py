@@ -37,10 +37,10 @@ from typing import Any
 
 import numpy as np
 
-from fesmj.executors import make_executor
-from fesmj.scenario import RunOptions
-from fesmj.scenarios import SCENARIOS
-from fesmj.sweep import _run_job, sweep_jobs
+from fesmj.experiment.executors import make_executor
+from fesmj.experiment.scenario import RunOptions
+from fesmj.experiment import registry
+from fesmj.experiment.sweep import _run_job, sweep_jobs
 
 #: (name, executor, workers): ``ray-2`` is the first map on a new local instance (its workers start,
 #: import fesmj and load the compiled loop during it), ``ray-2-warm`` a second map on the same instance.
@@ -68,7 +68,7 @@ def jobs_of(n: int, duration: float) -> list:
     ks = [round(8.0 + 16.0 * i / max(1, n // 2 - 1), 3) for i in range(n // 2)]
     options = RunOptions(participants=("subject1-rl", "subject2-ll"), duration=duration, executor="serial",
                          rerun="none", progress=False)
-    _, jobs = sweep_jobs(SCENARIOS["leg-tracking"], options, {"rise.ks": ks})
+    _, jobs = sweep_jobs(registry.table("scenario")["leg-tracking"], options, {"rise.ks": ks})
     return jobs
 
 
@@ -174,7 +174,7 @@ def sweep_scaling(n: int, duration: float, rounds: int, backends: list[str]) -> 
 COLD = """
 import pickle, sys, time
 t0 = time.perf_counter()
-from fesmj.sweep import _run_job
+from fesmj.experiment.sweep import _run_job
 t1 = time.perf_counter()
 jobs = pickle.loads(sys.stdin.buffer.read())
 _run_job(jobs[0])
@@ -244,7 +244,7 @@ def batch_measurement(nsims: list[int], seconds: float, threads: int) -> dict[st
     import mujoco
     import mujoco.batch
 
-    from fesmj.trial import build_simulation
+    from fesmj.experiment.trial import build_simulation
 
     spec = jobs_of(2, seconds)[0]
     build_simulation(spec).run(seconds)   # this process's first trial: imports, the compiled loop loaded

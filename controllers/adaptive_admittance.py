@@ -49,12 +49,12 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 
-from fesmj.controller import KernelController
+from fesmj.parts.controller import KernelController
 from fesmj.errors import ParameterError, finite, non_negative, positive
-from fesmj.trajectories import Trajectory
+from fesmj.parts.trajectories import Trajectory
 
-from .admittance import AdmittanceFilter, admittance_step
-from .cadence import RPM, cadence_law
+from fesmj.controllers.admittance import AdmittanceFilter, admittance_step
+from fesmj.controllers.cadence import RPM, cadence_law
 
 SIDES = ("left", "right")
 N_THETA = 8
@@ -81,12 +81,12 @@ def regressor(q: float, q_dot: float, a: float, v: float, w: float) -> tuple[flo
 def nominal_theta(model, crank: str = "crank_left", samples: int = 360) -> tuple[list[float], dict[str, float]]:
     """theta of the rig's rigid-body dynamics (cycle and rider segments) for the side of ``crank``:
     least squares of th1..th3 on its closed-chain inertia M(q) and th4..th7 on its weight's torque
-    G(q) (:class:`fesmj.closed_chain.ClosedChain`), th8 its crank's viscous damping (the passive
+    G(q) (:class:`fesmj.rig.closed_chain.ClosedChain`), th8 its crank's viscous damping (the passive
     tissue, muscles and Coulomb friction are not in it). Returns ``(theta, residuals)``: the SDs
     over the revolution of M, G and of what the fit leaves of them (kg m^2, N m)."""
     import numpy as np
 
-    from fesmj.closed_chain import ClosedChain, find_legs
+    from fesmj.rig.closed_chain import ClosedChain, find_legs
     leg = next((x for x in find_legs(model) if x.crank == crank), None)
     if leg is None:
         raise ParameterError("crank", crank, [x.crank for x in find_legs(model)])

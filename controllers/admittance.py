@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 
 from fesmj.errors import finite, positive
-from fesmj.state import Kernel
+from fesmj.kernel import Kernel
 
 
 def admittance_step(p: list[float], s: list[float], tau: float, i: int = 0, j: int = 0) -> float:

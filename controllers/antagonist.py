@@ -15,14 +15,14 @@ the same muscle). With the wrong choice the loop feeds back positively, so :meth
 against the model's muscle paths when it can.
 
 Velocity: the controllers read e1' from the velocity sensor. Paper 000 differentiates its encoder; on
-the rig that is a measurement model on the velocity sensor (:class:`fesmj.sensors.EncoderVelocity`
+the rig that is a measurement model on the velocity sensor (:class:`fesmj.parts.sensors.EncoderVelocity`
 with the angle sensor as its source), not a part of the controller.
 
 Estimates: :func:`estimates_from_table_i` reads paper 000 Table I (thresholds, saturations, the
 averaged EMD) from a participant file's ``[paper.table_I]``; :meth:`PDDC.from_table_i` /
 :meth:`PDA.from_table_i` build the controllers with them.
 
-Kernels (:mod:`fesmj.state`): :func:`pd_dc` and :func:`pd_a`, sharing the allocation :func:`allocate`
+Kernels (:mod:`fesmj.kernel`): :func:`pd_dc` and :func:`pd_a`, sharing the allocation :func:`allocate`
 (eqs 16-17).
 """
 
@@ -34,9 +34,9 @@ from typing import Any
 
 import mujoco
 
-from fesmj.controller import JointTracker
+from fesmj.parts.controller import JointTracker
 from fesmj.errors import ParameterError, finite, non_negative, positive
-from fesmj.trajectories import Trajectory
+from fesmj.parts.trajectories import Trajectory
 
 _SUBTHRESHOLD = ("deliver", "zero")
 _TABLE_I_MUSCLES = ("biceps", "triceps")

@@ -2,7 +2,7 @@
 Sec. III-A, eqs 5, 6 and 8), and the desired crank trajectory of its protocol (Sec. V-B).
 
 Per side of the split-crank cycle, one pulse-width command u_h goes to all of that side's muscles
-(eq 2); the stimulation pattern (:class:`fesmj.crank_windows.CrankWindows`) passes it to each
+(eq 2); the stimulation pattern (:class:`fesmj.scenarios.tricycle.crank_windows.CrankWindows`) passes it to each
 muscle inside its crank-angle window only.
 """
 
@@ -12,9 +12,9 @@ import math
 
 import numpy as np
 
-from fesmj.controller import JointTracker
+from fesmj.parts.controller import JointTracker
 from fesmj.errors import finite, non_negative, positive
-from fesmj.trajectories import Trajectory
+from fesmj.parts.trajectories import Trajectory
 
 RPM = 2.0 * math.pi / 60.0   #: rad/s per RPM
 

@@ -12,10 +12,10 @@ import math
 
 import numpy as np
 
-from fesmj.controller import JointTracker
+from fesmj.parts.controller import JointTracker
 from fesmj.errors import ParameterError, finite, in_range, non_negative, positive
-from fesmj.muscle.fatigue import riener_step
-from fesmj.trajectories import Trajectory
+from fesmj.parts.muscle.fatigue import riener_step
+from fesmj.parts.trajectories import Trajectory
 
 #: FC gains tuned on fesmj's virtual participant ``subject1-rl`` (leg extension machine, 0-45 deg
 #: sinusoid of period 2 s, 35 Hz / 400 us amplitude modulation, estimates = the participant's true
@@ -228,9 +228,9 @@ class FatigueCompensation(NNWeights, JointTracker):
     * **Estimators**: sat_hat[v] is applied to the controller's own saturated command v (the
       stimulator's latching at pulse times and its 0.1 mA rounding are not modelled, nor the EMD).
       Both are integrated exactly per control period with their input held, like the plant's
-      :class:`~fesmj.muscle.FirstOrderActivation` and :class:`~fesmj.muscle.RienerFatigue`:
+      :class:`~fesmj.parts.muscle.FirstOrderActivation` and :class:`~fesmj.parts.muscle.RienerFatigue`:
       ``x_hat <- x_hat + (sat_hat[v] - x_hat)(1 - exp(-w_hat dt / 2))`` and phi_hat by the
-      closed-form solution of (15) with x_hat held (:func:`fesmj.muscle.fatigue.riener_step`, the
+      closed-form solution of (15) with x_hat held (:func:`fesmj.parts.muscle.fatigue.riener_step`, the
       plant's own step). The recorded x_hat, phi_hat are the values at
       ``t`` (used for the command at ``t``), advanced after it.
     * **x_d'** contains r' (acceleration; footnote 1 of the paper). It is obtained the way the

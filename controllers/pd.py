@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import math
 
-from fesmj.controller import JointTracker
+from fesmj.parts.controller import JointTracker
 from fesmj.errors import ParameterError, finite, non_negative
-from fesmj.trajectories import Trajectory
+from fesmj.parts.trajectories import Trajectory
 
 
 def pd(p, s, t, ref, y, out, sig) -> None:

@@ -4,10 +4,10 @@ section 6, Table 5), with paper 001's output mapping (see :meth:`fesmj.controlle
 from __future__ import annotations
 
 from fesmj.errors import ParameterError, non_negative, positive
-from fesmj.trajectories import Trajectory
+from fesmj.parts.trajectories import Trajectory
 
-from .fatigue_compensation import NNWeights, _check_nn, _check_stimulation_range, initial_weights, nn_step
-from .pd import PD
+from fesmj.controllers.fatigue_compensation import NNWeights, _check_nn, _check_stimulation_range, initial_weights, nn_step
+from fesmj.controllers.pd import PD
 
 _INPUTS = 4  # y_d = [1, q_d, q_d', q_d'']
 

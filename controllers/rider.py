@@ -19,7 +19,7 @@ cadence error of the displayed side, e_w = q_d' - q_x' (rad/s), from ``t_on``:
 (first-order lag ``tau_h``, s, for perception and reaction; the integral stops while E is at a
 bound, anti-windup). E (N m) is the crank torque the rider aims at; he makes it with hip and knee
 torques proportional to their transfer ratios T_j(q) = d theta_j / dq
-(:mod:`fesmj.closed_chain`), so the crank gets E (T_hip^2 + T_knee^2) / <T_hip^2 + T_knee^2>: E on
+(:mod:`fesmj.rig.closed_chain`), so the crank gets E (T_hip^2 + T_knee^2) / <T_hip^2 + T_knee^2>: E on
 average over a revolution, more where the leg can push. Joint torques are clipped to the
 actuators' ranges by MuJoCo.
 """
@@ -31,10 +31,10 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from fesmj.closed_chain import ClosedChain, find_legs
-from fesmj.controller import KernelController
+from fesmj.rig.closed_chain import ClosedChain, find_legs
+from fesmj.parts.controller import KernelController
 from fesmj.errors import ParameterError, non_negative, positive
-from fesmj.trajectories import Trajectory
+from fesmj.parts.trajectories import Trajectory
 
 SIDES = ("left", "right")
 CELLS = 720

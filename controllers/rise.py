@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from fesmj.controller import JointTracker
+from fesmj.parts.controller import JointTracker
 from fesmj.errors import non_negative, positive
-from fesmj.trajectories import Trajectory
+from fesmj.parts.trajectories import Trajectory
 
 
 def rise(p, s, t, ref, y, out, sig) -> None:
@@ -41,7 +41,7 @@ class RISE(JointTracker):
     nu0, the "nu(0) = nu0 ... user-defined initial voltage" of the same lab's RISE in paper 004
     (eq 4-25); nu0 = 0 is eq (22)'s V(0) = 0. Since the integral is V's only state, a start at nu0
     is the same as stimulating nu0 + V(eq 22): the leg scenarios set nu0 to the leg's recruitment
-    threshold (:mod:`fesmj.scenarios.leg_tracking` says why). Gains: ``ks`` (stimulator units per
+    threshold (:mod:`fesmj.scenarios.leg.tracking` says why). Gains: ``ks`` (stimulator units per
     rad/s, entering as ks + 1), ``alpha1`` (1/s), ``alpha2`` (1/s), ``beta`` (units/s); paper 002
     gives none (eq 24 bounds beta from below). Kernel: :func:`rise`.
     """

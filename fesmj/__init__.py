@@ -2,27 +2,77 @@
 
     rig (MJCF) + virtual participant + stimulator + controllers + protocol -> trial record -> metrics
 
-The public pieces: :class:`Simulation` (one trial: :class:`~fesmj.rig.Rig`, muscles as motor-unit
-pools in :mod:`fesmj.muscle`, :class:`Stimulator`, stimulation pattern, :class:`Controller` stack),
-trials as data (:class:`TrialSpec`, :func:`run_trial`, executors in :mod:`fesmj.executors`),
-trajectories, metrics, :class:`~fesmj.viz.RerunSink` for streaming, and the typed errors of
-:mod:`fesmj.errors`. How the pieces fit: ``docs/architecture.md``.
+The public API, importable from here: one trial as objects (:class:`Simulation` of a :class:`Rig`,
+muscles as motor-unit pools from a :class:`Participant`, a :class:`Stimulator`, a stack of
+:class:`Controller`), trials as data (:class:`TrialSpec`, :func:`run_trial`, :class:`Chain`),
+scenarios (:class:`Scenario`, :class:`RunOptions`, :func:`scenario`), the registry of named
+components (:func:`register`), records (:class:`TrialRecord`) and the typed errors. The layers
+behind them (``fesmj.rig``, ``fesmj.parts``, ``fesmj.engine``, ``fesmj.view``,
+``fesmj.experiment``, ``fesmj.fit``) and how they fit: ``docs/architecture.md``.
 """
 
-from .controller import Controller, ControlStack, JointTracker, OpenLoop
-from .errors import (ComponentError, ControllerOutputError, FesmjError, ModelFileError, ParameterError, SimulationDivergedError,
-                     UnknownNameError)
-from .events import Event, Settled
-from .participant import Participant, list_participants, load_participant
-from .record import TrialRecord
-from .rig import Rig
-from .simulation import Simulation, Snapshot
-from .stimulator import Stimulator
+from fesmj.engine.record import TrialRecord
+from fesmj.engine.simulation import Simulation, Snapshot
+from fesmj.errors import (
+    CalibrationError,
+    ComponentError,
+    ControllerOutputError,
+    FesmjError,
+    ModelFileError,
+    ParameterError,
+    SimulationDivergedError,
+    UnknownNameError,
+)
+from fesmj.experiment.registry import register
+from fesmj.experiment.scenario import RunOptions, Scenario
+from fesmj.experiment.trial import Chain, TrialResult, TrialSpec, run_trial
+from fesmj.participant import Participant, list_participants, load_participant
+from fesmj.parts.controller import Controller, ControlStack, JointTracker, KernelController, OpenLoop
+from fesmj.parts.events import Event, Settled
+from fesmj.parts.stimulator import Stimulator
+from fesmj.rig.rig import Rig
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
+
+
+def scenario(name: str) -> Scenario:
+    """The scenario registered as ``name`` (``fesmj list`` shows them), e.g. ``scenario("leg-tracking")``."""
+    from fesmj.experiment.registry import resolve
+
+    return resolve("scenario", name)
+
 
 __all__ = [
-    "Controller", "ControlStack", "JointTracker", "OpenLoop", "ComponentError", "ControllerOutputError", "FesmjError", "ModelFileError",
-    "ParameterError", "SimulationDivergedError", "UnknownNameError", "Event", "Settled", "Participant",
-    "list_participants", "load_participant", "TrialRecord", "Rig", "Simulation", "Snapshot", "Stimulator",
+    "CalibrationError",
+    "Chain",
+    "ComponentError",
+    "ControlStack",
+    "Controller",
+    "ControllerOutputError",
+    "Event",
+    "FesmjError",
+    "JointTracker",
+    "KernelController",
+    "ModelFileError",
+    "OpenLoop",
+    "ParameterError",
+    "Participant",
+    "Rig",
+    "RunOptions",
+    "Scenario",
+    "Settled",
+    "Simulation",
+    "SimulationDivergedError",
+    "Snapshot",
+    "Stimulator",
+    "TrialRecord",
+    "TrialResult",
+    "TrialSpec",
+    "UnknownNameError",
+    "list_participants",
+    "load_participant",
+    "register",
+    "run_trial",
+    "scenario",
+    "__version__",
 ]

@@ -11,20 +11,18 @@ import sys
 import textwrap
 import time
 
-from .errors import FesmjError, ParameterError, UnknownNameError
-from .executors import BACKENDS
-from .scenario import RERUN_MODES, RunOptions, writable_folder
-from .record import CSV_MAX_ROWS
-from .signals import Interrupted, handled
-from .viewer import rerun_executable
+from fesmj.errors import FesmjError, ParameterError, UnknownNameError
+from fesmj.experiment.executors import BACKENDS
+from fesmj.experiment.scenario import RERUN_MODES, RunOptions, writable_folder
+from fesmj.engine.record import CSV_MAX_ROWS
+from fesmj.interrupts import Interrupted, handled
+from fesmj.view.viewer import rerun_executable
 
 
 def _registry():
-    from .models import list_models
-    from .registry import CONTROLLERS, ensure_loaded
-    from .scenarios import SCENARIOS
-    ensure_loaded()
-    return SCENARIOS, CONTROLLERS, list_models()
+    from fesmj.models import list_models
+    from fesmj.experiment import registry
+    return registry.table("scenario"), registry.table("controller"), list_models()
 
 
 def _first_sentence(doc: str | None) -> str:
@@ -44,7 +42,7 @@ def _entry(name: str, text: str, width: int) -> str:
 
 def cmd_list(_: argparse.Namespace) -> int:
     scenarios, controllers, models = _registry()
-    from .participant import list_participants
+    from fesmj.participant import list_participants
     width = max(len(n) for n in [*scenarios, *controllers, *models]) + 2
     print("scenarios:")
     for s in scenarios.values():
@@ -130,7 +128,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from .sweep import parse_setting, print_rows, run_sweep, write_rows
+    from fesmj.experiment.sweep import parse_setting, print_rows, run_sweep, write_rows
     scenario = _scenario(args.scenario)
     options = _options(args)
     settings = dict(parse_setting(s) for s in args.set or ())
@@ -143,14 +141,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    """Fit participant values to targets or a record (:mod:`fesmj.calibration`); print the fit and
+    """Fit participant values to targets or a record (:mod:`fesmj.fit.calibrate`); print the fit and
     residual tables; write ``OUT/<participant>.toml`` and ``OUT/calibration.json``."""
     import shlex
     from dataclasses import replace as _replace
 
-    from .calibration import (FitParameter, MetricTarget, calibrate_scenario, participant_file, print_result,
+    from fesmj.fit import (FitParameter, MetricTarget, calibrate_scenario, participant_file, print_result,
                               write_calibration, write_participant)
-    from .executors import make_executor
+    from fesmj.experiment.executors import make_executor
     scenario = _scenario(args.scenario)
     if not args.fit:
         raise ParameterError("--fit", None, "one or more ADDRESS=LOWER:UPPER, e.g. participant.muscles.biceps.emd=0.05:0.15")
@@ -276,7 +274,7 @@ def _epilog(argv: list[str]) -> str | None:
 
 def main(argv: list[str] | None = None) -> int:
     """Run a command; exit status 0, 2 for a typed fesmj error, 130 / 143 when SIGINT / SIGTERM
-    ended the run (what finished is written, :mod:`fesmj.signals`), without a traceback."""
+    ended the run (what finished is written, :mod:`fesmj.interrupts`), without a traceback."""
     logging.basicConfig(level=logging.WARNING, format="%(name)s: %(message)s")
     argv = list(sys.argv[1:] if argv is None else argv)
     try:

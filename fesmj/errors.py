@@ -63,6 +63,10 @@ class ControllerOutputError(FesmjError, ValueError):
         super().__init__(message)
 
 
+class CalibrationError(FesmjError, RuntimeError):
+    """A calibration cannot proceed (e.g. a target's simulated value is not a number at the start)."""
+
+
 class ComponentError(FesmjError, RuntimeError):
     """A component of the trial (a muscle stage, a controller's law, a measurement model, an event,
     a pattern) raised while the simulation stepped. ``part`` names it (``muscle/quadriceps/pool0.

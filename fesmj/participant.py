@@ -28,7 +28,7 @@ and holds everything fesmj knows about the person, while the rig's MJCF holds th
     share = 0.5                     # channels that drive it, and any of threshold, saturation,
     channels = ["ch1"]              # emd, activation_rate, twitch, fatigue overriding the muscle's
 
-  Pulse-level muscles (paper 004; :mod:`fesmj.muscle.twitch`, :mod:`fesmj.muscle.pulse_fatigue`):
+  Pulse-level muscles (paper 004; :mod:`fesmj.parts.muscle.twitch`, :mod:`fesmj.parts.muscle.pulse_fatigue`):
   ``twitch = { tauc = 0.02, tau1 = 0.051, tau2 = 0.06, km = 0.103 }`` (s; a muscle or pool key) makes
   the activation Ding's pulse-driven twitch model (``activation_rate`` is then not needed, ``emd``
   must be 0); a fatigue table with ``model = "pulse"`` and ``pulses``, ``recovery_time``,
@@ -56,7 +56,7 @@ participant's published values, gains and identified estimates from.
 
 Provenance (``participant.provenance``: dotted path -> table): ``kind`` is one of
 :data:`PROVENANCE_KINDS`: ``paper`` (identified in a paper for this person: paper, table, row),
-``calibrated`` (fitted by :mod:`fesmj.calibration` to named targets, with the residual and the
+``calibrated`` (fitted by :mod:`fesmj.fit.calibrate` to named targets, with the residual and the
 command), ``literature`` (assumed from the literature: the citation), ``unstated`` (the file gives no
 source: a value to check); ``source`` says which, in words. Optional keys: :data:`PROVENANCE_KEYS`.
 Every path must name a value of the file. Files without the table load as before (empty provenance).
@@ -72,11 +72,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .errors import ModelFileError, ParameterError, UnknownNameError
-from .models import list_models, participants_dir
-from .muscle import (DingTwitch, ElectromechanicalDelay, FirstOrderActivation, HappeeForceVelocity, HatzeForceLength,
+from fesmj.errors import ModelFileError, ParameterError, UnknownNameError
+from fesmj.models import list_models, participants_dir
+from fesmj.parts.muscle import (DingTwitch, ElectromechanicalDelay, FirstOrderActivation, HappeeForceVelocity, HatzeForceLength,
                      LinearRecruitment, Muscle, NoFatigue, Pool, PulseFatigue, RienerFatigue)
-from .passive import PassiveJointMoment
+from fesmj.rig.passive import PassiveJointMoment
 
 _STAGE_KEYS = {"threshold", "saturation", "emd", "activation_rate", "twitch", "fatigue"}
 _MUSCLE_KEYS = _STAGE_KEYS | {"max_force", "force_length", "force_velocity", "pools"}

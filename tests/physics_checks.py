@@ -1,7 +1,7 @@
 """Physics checks of the virtual participants against fixed expectations from physiology and the papers.
 
-Each check is a short protocol run through the same path a user runs (a :class:`~fesmj.trial.TrialSpec`
-built into a simulation by :func:`fesmj.trial.build_simulation`) that measures one number the way a
+Each check is a short protocol run through the same path a user runs (a :class:`~fesmj.experiment.trial.TrialSpec`
+built into a simulation by :func:`fesmj.experiment.trial.build_simulation`) that measures one number the way a
 lab would (a load cell, an encoder, a dynamometer holding the limb) and returns it with the interval
 that physiology or a paper allows (:class:`Check`). The intervals are fixed numbers from the cited
 sources, never recomputed from the model under test, so that a wrong model (a mutation,
@@ -11,7 +11,7 @@ Every check takes a ``mutate`` function (``TrialSpec -> TrialSpec``, default: no
 it runs; the mutation battery passes its mutations through it. Results are cached per (experiment,
 mutation name), so the checks that share one trial run it once.
 
-The checks use fesmj's named spec edits (:data:`fesmj.rig.SPEC_EDITS`: ``lock_joint`` at an angle,
+The checks use fesmj's named spec edits (:data:`fesmj.rig.rig.SPEC_EDITS`: ``lock_joint`` at an angle,
 ``set_gravity``, ``scale_mass``, ``scale_joint_inertia``), so every spec stays plain data; the one edit
 only these checks need, the leg without the machine, is registered here as ``checks.free_leg``.
 
@@ -30,8 +30,8 @@ import mujoco
 import numpy as np
 
 from fesmj.participant import load_participant
-from fesmj.rig import SPEC_EDITS
-from fesmj.trial import TrialSpec, build_simulation
+from fesmj.rig.rig import SPEC_EDITS
+from fesmj.experiment.trial import TrialSpec, build_simulation
 
 Mutate = Callable[[TrialSpec], TrialSpec]
 LEG, ARM, TRICYCLE = "leg_extension", "arm_orthosis", "split_crank_tricycle"

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from fesmj import ParameterError, load_participant
-from fesmj.controller import ControlStack
+from fesmj.parts.controller import ControlStack
 from fesmj.controllers.antagonist import PDA, PDDC, estimates_from_table_i, pd_a, pd_dc
 from fesmj.models import models_dir
 from fesmj.participant import list_participants
-from fesmj.trajectories import Sinusoid, Steps
+from fesmj.parts.trajectories import Sinusoid, Steps
 
 from .conftest import assert_kernel_is_pure
 

@@ -11,16 +11,16 @@ import numpy as np
 import pytest
 
 from fesmj.errors import ParameterError
-from fesmj.metrics import rms
-from fesmj.sensors import EncoderVelocity
-from fesmj.trial import TrialSpec, build_simulation, run_trial
-from fesmj.tuning import antagonist_tuning_trial
-from fesmj.scenarios import arm_common as common
-from fesmj.scenarios import arm_disturbance, arm_fatigue, arm_tracking
-from fesmj.scenarios import arm_emd_identification as emd
-from fesmj.scenarios import arm_recruitment_identification as rec
-
-
+from fesmj.experiment.metrics import rms
+from fesmj.parts.sensors import EncoderVelocity
+from fesmj.experiment.trial import TrialSpec, build_simulation, run_trial
+from fesmj.scenarios.arm.tuning import antagonist_tuning_trial
+from fesmj.scenarios.arm import common
+from fesmj.scenarios.arm import disturbance as arm_disturbance
+from fesmj.scenarios.arm import fatigue as arm_fatigue
+from fesmj.scenarios.arm import tracking as arm_tracking
+from fesmj.scenarios.arm import emd_identification as emd
+from fesmj.scenarios.arm import recruitment_identification as rec
 def spec(who: str = "S1", controllers=(), duration: float = 1.0, **fields) -> TrialSpec:
     return TrialSpec(**common.trial("test", "test", who, list(controllers), duration, 0, [], **fields))
 
@@ -93,10 +93,10 @@ def test_the_files_gains_give_the_rmse_their_source_records(name, who):
 
 
 def test_the_arm_muscles_fatigue_per_recruitment_group():
-    """S1-S4 opt in to the pulse-driven fatigue (fesmj.muscle.pulse_fatigue): each of the 10 recruitment
+    """S1-S4 opt in to the pulse-driven fatigue (fesmj.parts.muscle.pulse_fatigue): each of the 10 recruitment
     groups of a muscle fatigues with its own pulses, so units the controller has not yet recruited stay
     fresh (the reserve of paper 000's Fig. 6 before 70 s)."""
-    from fesmj.muscle import PulseFatigue
+    from fesmj.parts.muscle import PulseFatigue
     sim = build_simulation(arm_fatigue.spec("pd-dc", "S1", 1.0))
     for mu in sim.muscles:
         (pool,) = mu.pools
@@ -208,7 +208,7 @@ def test_the_first_pulse_waits_spread_over_the_pulse_period(emd_s1, muscle):
 
 
 def test_step_protocol_waits_come_from_the_seed_and_bad_values_are_named():
-    from fesmj.identification.arm import StepProtocol
+    from fesmj.scenarios.arm.step_protocol import StepProtocol
     make = lambda **kw: StepProtocol("biceps", 300.0, 0.0, 1.0, steps=4, **kw)
     waits = make(trigger_jitter=0.05, seed=[3, 7]).waits
     assert waits == make(trigger_jitter=0.05, seed=[3, 7]).waits != make(trigger_jitter=0.05, seed=[3, 8]).waits
@@ -247,7 +247,7 @@ def test_recruitment_ramp_recovers_threshold_and_saturation(muscle):
 #: biceps, whose Table I values differ by 42 ms (113 single, 155 co-activated), which one pure delay per
 #: muscle cannot give (+/- 21 ms about the middle at best, and the seed-0 trigger waits add 5: +24 / -27) (the model's co-activated - single difference is only mechanical: -9 to +7 ms over
 #: the 8 muscles here, where Table I's is +11 +- 14 ms). The measured mean moves in steps of 5-15 ms
-#: with the delay (the single-muscle steps share one count boundary), so the fit (scripts/calibrate_arm.py
+#: with the delay (the single-muscle steps share one count boundary), so the fit (scenarios/arm/calibrate.py
 #: emd --seeds 4) scans the delay against the mean over four draws of the trigger waits. Calibrated residuals: the participant files and models/arm_orthosis/README.md.
 EMD_TOLERANCE_MS = {"single": 10.0, "co-activation": 10.0}
 EMD_EXCEPTIONS_MS = {("S2", "biceps"): 30.0}
@@ -285,7 +285,7 @@ def fatigue_s1():
 
 def test_table_iv_both_muscles_work_with_inputs_near_the_papers(fatigue_s1):
     """Table IV before 70 s: u_e 0.12 (triceps), u_f 0.14 (biceps). Tolerance 0.04: the strengths were
-    calibrated to within 0.005 (S1, scripts/calibrate_arm.py inputs) before the delays' last pass and
+    calibrated to within 0.005 (S1, scenarios/arm/calibrate.py inputs) before the delays' last pass and
     the gains' last tuning, which moved the inputs."""
     assert fatigue_s1["mean_u_triceps_before"] == pytest.approx(0.12, abs=0.04)
     assert fatigue_s1["mean_u_biceps_before"] == pytest.approx(0.14, abs=0.04)

@@ -10,7 +10,7 @@ import pytest
 
 from fesmj import ParameterError
 from fesmj.controllers import AsyncRISE, Switched
-from fesmj.trajectories import Sinusoid
+from fesmj.parts.trajectories import Sinusoid
 
 from .conftest import FakeRig, assert_kernel_is_pure
 

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from fesmj import OpenLoop, ParameterError, Participant, Simulation, Stimulator, load_participant
-from fesmj import asynchronous as asy
-from fesmj.muscle import DingTwitch, ElectromechanicalDelay, LinearRecruitment, NoFatigue, Pool, PulseFatigue
-from fesmj.schedules import Trapezoids
+from fesmj.scenarios.asynchronous import multichannel as asy
+from fesmj.parts.muscle import DingTwitch, ElectromechanicalDelay, LinearRecruitment, NoFatigue, Pool, PulseFatigue
+from fesmj.parts.schedules import Trapezoids
 
 from .conftest import LEG
 
@@ -119,8 +119,8 @@ def test_protocols_trains_and_sequential_patterns():
 
 
 def test_the_cohort_files_are_what_the_generator_writes():
-    """Every ``downey-*`` participant file is fesmj.virtual_legs' output (its paper rows and tuned gains kept)."""
-    from fesmj import virtual_legs
+    """Every ``downey-*`` participant file is fesmj.scenarios.asynchronous.virtual_legs' output (its paper rows and tuned gains kept)."""
+    from fesmj.scenarios.asynchronous import virtual_legs
     assert virtual_legs.main(["--check"]) == 0
     legs = [stem for c in virtual_legs.COHORTS.values() for stem, _ in c.legs()]
     assert len(legs) == 36 and all(load_participant(LEG, leg).paper for leg in legs)

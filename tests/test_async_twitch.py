@@ -1,4 +1,4 @@
-"""Ding's twitch model as a pool stage (fesmj.muscle.twitch): closed forms, a reference integration,
+"""Ding's twitch model as a pool stage (fesmj.parts.muscle.twitch): closed forms, a reference integration,
 the force-frequency relation and the ripple of unfused contractions."""
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from fesmj import ParameterError
-from fesmj.muscle import DING_2003, DingTwitch
-from fesmj.muscle.twitch import ding_twitch, ding_twitch_pulse, train_response
+from fesmj.parts.muscle import DING_2003, DingTwitch
+from fesmj.parts.muscle.twitch import ding_twitch, ding_twitch_pulse, train_response
 
 DT = 0.001
 

@@ -19,14 +19,14 @@ from fesmj import (ComponentError, Controller, ControllerOutputError, Event, Mod
                    Participant, SimulationDivergedError, Simulation, Stimulator, UnknownNameError, load_participant)
 from fesmj.cli import main
 from fesmj.controllers import PD, RISE
-from fesmj.muscle import ElectromechanicalDelay, FirstOrderActivation, LinearRecruitment, RienerFatigue
+from fesmj.parts.muscle import ElectromechanicalDelay, FirstOrderActivation, LinearRecruitment, RienerFatigue
 from fesmj.participant import participants_dir
-from fesmj.rig import Rig
-from fesmj.scenario import RunOptions
-from fesmj.sensors import Encoder, EncoderVelocity, GaussianNoise
-from fesmj.trajectories import Sinusoid, Steps
-from fesmj.trial import TrialSpec, build_simulation
-from fesmj.tuning import parse_constraint
+from fesmj.rig.rig import Rig
+from fesmj.experiment.scenario import RunOptions
+from fesmj.parts.sensors import Encoder, EncoderVelocity, GaussianNoise
+from fesmj.parts.trajectories import Sinusoid, Steps
+from fesmj.experiment.trial import TrialSpec, build_simulation
+from fesmj.fit.tuning import parse_constraint
 
 LEG, ARM = "leg_extension", "arm_orthosis"
 REF = Sinusoid(0.1, 0.5, 4.0)

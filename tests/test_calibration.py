@@ -1,4 +1,4 @@
-"""Calibration (fesmj.calibration): parameters recovered from synthetic records and metrics generated
+"""Calibration (fesmj.fit.calibrate): parameters recovered from synthetic records and metrics generated
 with known values, their standard errors covering the truth under noise, the participant file's
 provenance round trip, typed errors for bad input, and ``fesmj calibrate`` end to end.
 
@@ -18,16 +18,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from fesmj.calibration import (FitParameter, MetricProblem, MetricTarget, RecordProblem, RecordTarget, calibrate,
+from fesmj.fit import (FitParameter, MetricProblem, MetricTarget, RecordProblem, RecordTarget, calibrate,
                                calibrate_scenario, load_record, participant_file, replay_spec, scenario_jobs, start_values, uncertainty,
                                write_participant)
 from fesmj.cli import main
 from fesmj.errors import ParameterError, UnknownNameError
-from fesmj.executors import make_executor
+from fesmj.experiment.executors import make_executor
 from fesmj.participant import load_participant
-from fesmj.scenario import RunOptions
-from fesmj.scenarios import SCENARIOS
-from fesmj.trial import run_trial
+from fesmj.experiment.scenario import RunOptions
+from fesmj.experiment import registry
+from fesmj.experiment.trial import run_trial
 
 LEG, ARM = "subject1-rl", "S1"
 FORCE, RATE = "participant.muscles.quadriceps.max_force", "participant.muscles.quadriceps.activation_rate"
@@ -38,7 +38,7 @@ TRAINS = ((0.3, 1.3, 45.0), (1.8, 2.4, 60.0))   #: s, s, mA: two open-loop train
 
 
 def leg_template():
-    return scenario_jobs(SCENARIOS["leg-fatigue-30s"], RunOptions(participants=(LEG,)))[1]
+    return scenario_jobs(registry.table("scenario")["leg-fatigue-30s"], RunOptions(participants=(LEG,)))[1]
 
 
 def write_record(path, template, truth, noise_deg=0.0, seed=1):
@@ -110,7 +110,7 @@ def test_the_global_method_recovers_the_strength_from_a_far_start(tmp_path):
 
 def short_emd_trial():
     """The scenario's jobs and its biceps single-muscle EMD trial cut to one step (9 s)."""
-    jobs, _ = scenario_jobs(SCENARIOS["arm-emd-identification"], RunOptions(participants=(ARM,)))
+    jobs, _ = scenario_jobs(registry.table("scenario")["arm-emd-identification"], RunOptions(participants=(ARM,)))
     single = next(j for j in jobs if j.name == f"{ARM}-biceps-single")
     short = single.with_values({"step-protocol.steps": 1, "duration": 9.0})
     return jobs, replace(short, metrics=[{**m, "steps_per_trial": 1} if "steps_per_trial" in m else m
@@ -182,7 +182,7 @@ def test_a_value_inside_an_inline_table_is_written_in_place(leg_fit, tmp_path):
 
 
 def test_serial_and_process_executors_give_the_same_residuals(tmp_path):
-    from fesmj.calibration import _Evaluator
+    from fesmj.fit.calibrate import _Evaluator
     template = leg_template()
     problem = RecordProblem(template, load_record(write_record(tmp_path / "lab.csv", template, TRUTH),
                                                   ["quadriceps"], [ANGLE]))
@@ -198,7 +198,7 @@ def test_serial_and_process_executors_give_the_same_residuals(tmp_path):
     ({"kind": "paper", "source": "x", "colour": 1}, ParameterError, "colour"),
 ])
 def test_a_bad_provenance_entry_is_refused(tmp_path, bad, error, names):
-    from fesmj.calibration_files import _toml_value
+    from fesmj.fit.files import _toml_value
     text = participant_text() + f'\n[provenance]\n"muscles.quadriceps.emd" = {_toml_value(bad)}\n'
     (tmp_path / "p.toml").write_text(text)
     with pytest.raises(error, match=names):
@@ -253,9 +253,9 @@ def test_an_unknown_target_metric_or_row_is_named():
     with pytest.raises(UnknownNameError, match="S9/biceps"):
         calibrate(MetricProblem([short], [MetricTarget("S9/biceps", "emd_mean_ms", 1.0)]), fit, [0.1])
     with pytest.raises(ParameterError, match="--target / --record"):
-        calibrate_scenario(SCENARIOS["arm-emd-identification"], RunOptions(participants=(ARM,)), fit)
+        calibrate_scenario(registry.table("scenario")["arm-emd-identification"], RunOptions(participants=(ARM,)), fit)
     with pytest.raises(ParameterError, match="--participant"):   # whom to calibrate: one participant
-        calibrate_scenario(SCENARIOS["arm-emd-identification"], RunOptions(), fit,
+        calibrate_scenario(registry.table("scenario")["arm-emd-identification"], RunOptions(), fit,
                            [MetricTarget(short.name, "emd_mean_ms", 1.0)])
 
 

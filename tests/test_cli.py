@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from fesmj.cli import main
-from fesmj.record import TrialRecord
+from fesmj.engine.record import TrialRecord
 
 def test_list_names_scenarios_controllers_and_models(capsys):
     assert main(["list"]) == 0
@@ -45,8 +45,8 @@ def test_bad_rerun_arguments_are_refused(tmp_path, capsys):
     assert main(["run", "leg-tracking", "--rerun", "movie"]) == 2
 
 
-def test_scenario_runs_as_a_module(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "fesmj.scenarios.leg_step_load", "--controller", "pd",
+def test_the_command_line_runs_as_a_module(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "fesmj", "run", "leg-step-load", "--controller", "pd",
                            "--duration", "1", "--rerun", "none", "--out", str(tmp_path)],
                           capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr

@@ -1,4 +1,4 @@
-"""The compiled step loop (fesmj/compiled.py) gives the Python loop's records bit for bit.
+"""The compiled step loop (fesmj/engine/compiled.py) gives the Python loop's records bit for bit.
 
 Both loops call the same kernels with the same float64 operations in the same order (the compiled
 one through numba on array views, the Python one on lists), read the references from the same
@@ -22,17 +22,17 @@ import sys
 import numpy as np
 import pytest
 
-from fesmj import compiled
+from fesmj.engine import compiled
 from fesmj.errors import ParameterError
-from fesmj.scenario import RunOptions
-from fesmj.trial import Chain, TrialSpec, build_simulation
+from fesmj.experiment.scenario import RunOptions
+from fesmj.experiment.trial import Chain, TrialSpec, build_simulation
 
 CASES = {   # id: (scenario module, controller, which spec of its plan)
-    "leg-pd": ("leg_fatigue_2min", "pd", 0), "leg-rise": ("leg_tracking", None, 0),
-    "leg-fc": ("leg_fatigue_2min", "fc", 0), "leg-pd-nn": ("leg_fatigue_bandwidth", "pd-nn", 0),
-    "arm-pd-dc": ("arm_tracking", "pd-dc", 0), "arm-pd-a": ("arm_tracking", "pd-a", 0),
-    "tricycle-adaptive": ("tricycle_cadence", None, 0), "tricycle-volition": ("tricycle_volition", None, 0),
-    "async-rise": ("async_rise", None, 0), "async-switched": ("async_switched", None, 0),
+    "leg-pd": ("leg.fatigue_2min", "pd", 0), "leg-rise": ("leg.tracking", None, 0),
+    "leg-fc": ("leg.fatigue_2min", "fc", 0), "leg-pd-nn": ("leg.fatigue_bandwidth", "pd-nn", 0),
+    "arm-pd-dc": ("arm.tracking", "pd-dc", 0), "arm-pd-a": ("arm.tracking", "pd-a", 0),
+    "tricycle-adaptive": ("tricycle.cadence", None, 0), "tricycle-volition": ("tricycle.volition", None, 0),
+    "async-rise": ("asynchronous.rise", None, 0), "async-switched": ("asynchronous.switched", None, 0),
 }
 
 
@@ -111,7 +111,7 @@ def test_noise_draws_match_the_python_loop():
 
 
 def test_a_custom_part_falls_back_with_a_notice_naming_it(caplog):
-    from fesmj.muscle import RienerFatigue
+    from fesmj.parts.muscle import RienerFatigue
 
     class MyFatigue(RienerFatigue):
         pass
@@ -137,7 +137,7 @@ def test_bad_loop_values_are_parameter_errors():
 def test_a_run_option_loop_reaches_the_trials_and_is_undone_after(monkeypatch):
     """``RunOptions(loop=...)`` (``fesmj run --loop``) sets the loop of every trial of that run, in worker
     processes too (through FESMJ_LOOP), and leaves the environment as it found it."""
-    from fesmj.executors import loop_environment
+    from fesmj.experiment.executors import loop_environment
     monkeypatch.setenv("FESMJ_LOOP", "compiled")
     with loop_environment("python"):
         assert build_simulation(spec_of("leg-rise", 0.1))._compiled is None
@@ -152,10 +152,10 @@ def test_a_run_option_loop_reaches_the_trials_and_is_undone_after(monkeypatch):
 
 RUN = """
 import sys, time
-from fesmj.scenario import RunOptions
-from fesmj.scenarios.leg_tracking import plan
-from fesmj.trial import build_simulation
-from fesmj import compiled
+from fesmj.experiment.scenario import RunOptions
+from fesmj.scenarios.leg.tracking import plan
+from fesmj.experiment.trial import build_simulation
+from fesmj.engine import compiled
 spec = plan(RunOptions(duration=0.5))[0]
 sim = build_simulation(spec)
 compiled.set_loop(sim, sys.argv[1])
@@ -228,7 +228,7 @@ def test_the_chunk_buffer_carries_over_between_calls():
 def test_a_stage_swapped_between_runs_is_the_one_that_runs():
     """A muscle stage replaced after the simulation was built (and bound, as the simulation binds its
     stages) runs in the compiled loop as in the Python loop: the loop lays the trial out anew."""
-    from fesmj.muscle import RienerFatigue
+    from fesmj.parts.muscle import RienerFatigue
     spec = spec_of("leg-rise", 0.5)
     records = []
     for sim in pair(spec):

@@ -10,11 +10,11 @@ import pytest
 from scipy.optimize import brentq
 
 from fesmj import OpenLoop, Simulation
-from fesmj.muscle import (FirstOrderActivation, HappeeForceVelocity, HatzeForceLength,
+from fesmj.parts.muscle import (FirstOrderActivation, HappeeForceVelocity, HatzeForceLength,
                           LinearRecruitment, NoFatigue, RienerFatigue, optimal_path_length)
-from fesmj.muscle.fatigue import riener_trajectory
-from fesmj.passive import PassiveJointMoment
-from fesmj.rig import load_spec
+from fesmj.parts.muscle.fatigue import riener_trajectory
+from fesmj.rig.passive import PassiveJointMoment
+from fesmj.rig.rig import load_spec
 
 from .conftest import LEG, leg_stimulator, open_loop_leg
 

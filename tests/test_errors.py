@@ -10,7 +10,7 @@ import mujoco
 import pytest
 
 from fesmj import ComponentError, ControllerOutputError, OpenLoop, Participant, Simulation, SimulationDivergedError
-from fesmj.rig import load_spec
+from fesmj.rig.rig import load_spec
 
 from .conftest import LEG, leg_stimulator
 

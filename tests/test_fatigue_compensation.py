@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 
 from fesmj import ParameterError, Simulation, Stimulator, load_participant
-from fesmj.controllers import CONTROLLERS
+from fesmj.experiment import registry
 from fesmj.controllers.fatigue_compensation import (VIRTUAL_SUBJECT1_RL_GAINS, FatigueCompensation, fc as fc_kernel,
                                                     initial_weights, nn_step, project)
 from fesmj.controllers.pd import PD
 from fesmj.controllers.pd_nn import PDNN, pd_nn
-from fesmj.muscle import FirstOrderActivation, RienerFatigue
-from fesmj.sensors import Encoder
-from fesmj.trajectories import Sinusoid, Steps, Trajectory
+from fesmj.parts.muscle import FirstOrderActivation, RienerFatigue
+from fesmj.parts.sensors import Encoder
+from fesmj.parts.trajectories import Sinusoid, Steps, Trajectory
 
 from .conftest import assert_kernel_is_pure
 
@@ -333,10 +333,8 @@ def test_kernel_nn_step_equals_the_old_numpy_step(n_inputs, hidden):
 
 
 def test_registered_names():
-    from fesmj.registry import CONTROLLERS as registry
-    assert CONTROLLERS is registry
     for name, cls in (("fc", FatigueCompensation), ("pd-nn", PDNN), ("pd", PD)):
-        assert CONTROLLERS[name] is cls and cls.name == name
+        assert registry.resolve("controller", name) is cls and cls.name == name
 
 
 def test_from_participant_takes_the_muscle_estimates():

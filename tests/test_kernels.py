@@ -1,4 +1,4 @@
-"""The kernel contract (fesmj.state): every built-in part exposes its parameters and state as flat
+"""The kernel contract (fesmj.kernel): every built-in part exposes its parameters and state as flat
 float64 arrays and is advanced by a pure function of (parameters, state, inputs); the state
 round-trips through snapshots bit for bit; the model is constant during a trial except for
 explicit edits, which restore undoes."""
@@ -14,13 +14,13 @@ import pytest
 
 from fesmj import Event, Simulation
 from fesmj.controllers import PD, RISE
-from fesmj.events import Settled, settled
-from fesmj.muscle import (ElectromechanicalDelay, FirstOrderActivation, HappeeForceVelocity, HatzeForceLength,
+from fesmj.parts.events import Settled, settled
+from fesmj.parts.muscle import (ElectromechanicalDelay, FirstOrderActivation, HappeeForceVelocity, HatzeForceLength,
                           LinearRecruitment, NoFatigue, RienerFatigue)
-from fesmj.passive import PassiveJointMoment
-from fesmj.schedules import Constant, Trains
-from fesmj.sensors import Encoder, EncoderVelocity
-from fesmj.trajectories import Sinusoid, Steps, SumOfSinusoids
+from fesmj.rig.passive import PassiveJointMoment
+from fesmj.parts.schedules import Constant, Trains
+from fesmj.parts.sensors import Encoder, EncoderVelocity
+from fesmj.parts.trajectories import Sinusoid, Steps, SumOfSinusoids
 
 from .conftest import LEG, FakeRig, assert_kernel_is_pure, leg_stimulator
 

@@ -10,14 +10,17 @@ import numpy as np
 import pytest
 
 from fesmj import list_participants, load_participant
-from fesmj.controllers import CONTROLLERS
-from fesmj.identification.isometric import estimated_fatigue, estimated_fatigue_end
+from fesmj.experiment import registry
+from fesmj.scenarios.leg.isometric import estimated_fatigue, estimated_fatigue_end
 from fesmj.models import participants_dir
-from fesmj.muscle.fatigue import recovered
-from fesmj.scenario import RunOptions
-from fesmj.scenarios import leg_fatigue_2min, leg_fatigue_30s, leg_fatigue_bandwidth, leg_identification
-from fesmj.scenarios import leg_fatigue_common as common
-from fesmj.trial import run_trial
+from fesmj.parts.muscle.fatigue import recovered
+from fesmj.experiment.scenario import RunOptions
+from fesmj.scenarios.leg import fatigue_2min as leg_fatigue_2min
+from fesmj.scenarios.leg import fatigue_30s as leg_fatigue_30s
+from fesmj.scenarios.leg import fatigue_bandwidth as leg_fatigue_bandwidth
+from fesmj.scenarios.leg import identification as leg_identification
+from fesmj.scenarios.leg import fatigue_common as common
+from fesmj.experiment.trial import run_trial
 
 
 
@@ -39,7 +42,7 @@ def test_the_six_legs_share_all_but_table1_and_strength_with_subject1_rl():
 
 def test_scenarios_name_registered_controllers_and_their_legs():
     for scenario in (leg_fatigue_30s.SCENARIO, leg_fatigue_2min.SCENARIO, leg_fatigue_bandwidth.SCENARIO):
-        assert set(scenario.controllers) <= set(CONTROLLERS) and scenario.default_controller == "fc"
+        assert set(scenario.controllers) <= set(registry.names("controller")) and scenario.default_controller == "fc"
         assert set(scenario.participants) <= set(common.LEGS)
         for _, case in scenario.regression_cases():
             assert case["controller"] in scenario.controllers and set(case["participants"]) <= set(scenario.participants)

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from fesmj import ParameterError, load_participant
-from fesmj.identification import isometric
-from fesmj.scenario import RunOptions
-from fesmj.scenarios import leg_fatigue_common as common
-from fesmj.scenarios import leg_identification as ident
-from fesmj.trial import run_trial
+from fesmj.scenarios.leg import isometric
+from fesmj.experiment.scenario import RunOptions
+from fesmj.scenarios.leg import fatigue_common as common
+from fesmj.scenarios.leg import identification as ident
+from fesmj.experiment.trial import run_trial
 
 #: Stated tolerance of the identification: 1 % relative (w, T_f, T_r, v_min, v_max), 0.005 absolute (phi_min).
 REL, PHI_ABS = 0.01, 0.005

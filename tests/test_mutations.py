@@ -13,8 +13,8 @@ same public paths a user has:
   ``fesmj sweep --set participant.muscles.quadriceps.emd=0`` sets);
 * fatigue off: ``TrialSpec(fatigue=False)`` (``Simulation(..., fatigue=False)``);
 * gravity off, doubled mass and inertia, doubled joint inertia: spec edits (``TrialSpec.spec_edits``,
-  applied by :class:`fesmj.rig.Rig` to the ``MjSpec`` before compiling): the named edits
-  ``set_gravity``, ``scale_mass`` and ``scale_joint_inertia`` of :data:`fesmj.rig.SPEC_EDITS`.
+  applied by :class:`fesmj.rig.rig.Rig` to the ``MjSpec`` before compiling): the named edits
+  ``set_gravity``, ``scale_mass`` and ``scale_joint_inertia`` of :data:`fesmj.rig.rig.SPEC_EDITS`.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 from fesmj.participant import load_participant
-from fesmj.trial import TrialSpec, build_simulation
+from fesmj.experiment.trial import TrialSpec, build_simulation
 
 from . import physics_checks as checks
 

@@ -16,12 +16,12 @@ import numpy as np
 import pytest
 
 from fesmj import load_participant
-from fesmj.scenario import RunOptions
-from fesmj.scenarios import leg_fatigue_2min as two_min
-from fesmj.scenarios import leg_fatigue_bandwidth as bandwidth
-from fesmj.scenarios import leg_fatigue_common as common
-from fesmj.scenarios import leg_identification as ident
-from fesmj.trial import run_trial
+from fesmj.experiment.scenario import RunOptions
+from fesmj.scenarios.leg import fatigue_2min as two_min
+from fesmj.scenarios.leg import fatigue_bandwidth as bandwidth
+from fesmj.scenarios.leg import fatigue_common as common
+from fesmj.scenarios.leg import identification as ident
+from fesmj.experiment.trial import run_trial
 
 LEGS = common.LEGS
 

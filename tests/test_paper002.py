@@ -15,13 +15,13 @@ import pytest
 
 from fesmj.controllers.rise import RISE, rise
 from fesmj.participant import load_participant
-from fesmj.scenario import RunOptions
-from fesmj.scenarios import SCENARIOS
-from fesmj.scenarios import leg_common as common
-from fesmj.scenarios import leg_trajectories
-from fesmj.trajectories import Sinusoid
-from fesmj.trial import TrialSpec, run_trial
-from fesmj.tuning import oscillation_deg
+from fesmj.experiment.scenario import RunOptions
+from fesmj.experiment import registry
+from fesmj.scenarios.leg import common
+from fesmj.scenarios.leg import trajectories as leg_trajectories
+from fesmj.parts.trajectories import Sinusoid
+from fesmj.experiment.trial import TrialSpec, run_trial
+from fesmj.experiment.metrics import oscillation_deg
 
 #: Paper 002 Table II, ten legs: RMS error 2.00-3.47 deg (mean 2.75, SD 0.53), maximum steady-state
 #: error 4.25-7.55 deg (mean 6.32, SD 1.18).
@@ -31,7 +31,7 @@ TABLE_II_RMS, TABLE_II_MAX_SSE = (2.75, 0.53), (4.25, 7.55)
 def _spec(scenario: str, controller: str = "rise", duration: float | None = None,
           who: str = common.REFERENCE_PARTICIPANT, index: int = 0) -> TrialSpec:
     options = RunOptions(controller=controller, duration=duration, participants=(who,))
-    return [j for j in SCENARIOS[scenario].plan(options) if isinstance(j, TrialSpec)][index]
+    return [j for j in registry.table("scenario")[scenario].plan(options) if isinstance(j, TrialSpec)][index]
 
 
 _cache: dict = {}
@@ -80,7 +80,7 @@ def test_table_ii_rms_inside_the_papers_spread_and_rise_beats_pd():
     assert lo <= m["rms_error_deg"] <= hi
     assert TABLE_II_MAX_SSE[0] <= m["max_steady_state_error_deg"] <= TABLE_II_MAX_SSE[1]
     options = RunOptions(controller="rise", participants=(common.REFERENCE_PARTICIPANT,))
-    summary = SCENARIOS["leg-tracking"].report({f"rise-{common.REFERENCE_PARTICIPANT}": m}, options).summary
+    summary = registry.table("scenario")["leg-tracking"].report({f"rise-{common.REFERENCE_PARTICIPANT}": m}, options).summary
     assert summary["rise"]["rms_error_deg"] == m["rms_error_deg"]
 
 
@@ -155,7 +155,7 @@ def test_papers_pd_limit_cycles_through_the_emd_on_any_plausible_knee(B3):
     every knee viscosity of the literature (relaxed 0.41 +/- 0.21, 'FES-induced' 1.53 N m s/rad:
     Gallasch et al. 2005), so no plausible B3 stops it; without the 60-ms EMD the same loop is quiet
     (on every leg: the leg README's table). Oscillation: RMS of the error above 1 Hz
-    (fesmj.tuning.oscillation_deg); bounds 2 and 1 deg (measured 4.6-6.0 on these 12-s trials; the leg
+    (fesmj.experiment.metrics.oscillation_deg); bounds 2 and 1 deg (measured 4.6-6.0 on these 12-s trials; the leg
     README's 20-s trials: 4.3-5.8, and 0.4 without the EMD)."""
     spec = _spec("leg-tracking", "pd", 12.0, "subject3-ll")
     spec = spec.with_values({"participant.joints.knee_joint.passive.B3": B3})

@@ -11,7 +11,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from fesmj import TrialRecord
-from fesmj.record import CSV_MAX_ROWS, ROW_GROUP, ParquetColumns, strict_json
+from fesmj.engine.record import CSV_MAX_ROWS, ROW_GROUP, ParquetColumns, strict_json
 
 from .conftest import open_loop_leg
 

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from fesmj.record import plain
-from fesmj.scenario import RunOptions
-from fesmj.scenarios import SCENARIOS
-from fesmj.scenarios.leg_common import REFERENCE_PARTICIPANT as REF
+from fesmj.engine.record import plain
+from fesmj.experiment.scenario import RunOptions
+from fesmj.experiment import registry
+from fesmj.scenarios.leg.common import REFERENCE_PARTICIPANT as REF
 
 GOLDEN = json.loads((Path(__file__).parent / "golden" / "scenarios.json").read_text())
 TOL = GOLDEN["tolerance"]
@@ -24,10 +24,10 @@ def run(scenario: str, case: str, tmp_path_factory) -> dict:
     """Metrics of a regression case (``controller[+participant...]``), each run once per session;
     also checks the scenario's ``metrics.json``: strict JSON with a ``summary`` of numbers."""
     if (scenario, case) not in _results:
-        fields = dict(SCENARIOS[scenario].regression_cases())[case]
+        fields = dict(registry.table("scenario")[scenario].regression_cases())[case]
         out = tmp_path_factory.mktemp(f"{scenario}-{case}")
         options = RunOptions(out=out, rerun="none", progress=False, **fields)
-        _results[scenario, case] = SCENARIOS[scenario].run(options).metrics
+        _results[scenario, case] = registry.table("scenario")[scenario].run(options).metrics
         written = json.loads((out / scenario / "metrics.json").read_text(),
                              parse_constant=lambda name: pytest.fail(f"{name} in {scenario}/metrics.json"))
         assert written["summary"] and written["trials"] == plain(_results[scenario, case])
@@ -40,7 +40,7 @@ def run(scenario: str, case: str, tmp_path_factory) -> dict:
 
 
 def test_every_regression_case_has_golden_values():
-    assert {(s, c) for s, sc in SCENARIOS.items() for c, _ in sc.regression_cases()} == set(CASES)
+    assert {(s, c) for s, sc in registry.table("scenario").items() for c, _ in sc.regression_cases()} == set(CASES)
 
 
 @pytest.mark.parametrize("scenario,case", CASES)

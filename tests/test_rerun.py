@@ -14,8 +14,8 @@ from rerun.chunk import RrdReader
 
 from fesmj import Simulation
 from fesmj.controllers import RISE
-from fesmj.trajectories import SumOfSinusoids
-from fesmj.viz import RerunSink, signal_group
+from fesmj.parts.trajectories import SumOfSinusoids
+from fesmj.view.rerun_sink import RerunSink, signal_group
 
 from .conftest import LEG, leg_stimulator
 
@@ -129,9 +129,10 @@ def test_a_viewer_that_cannot_open_falls_back_to_saving(behaviour, tmp_path, mon
     import sys
     import time
 
-    from fesmj import viewer, viz
-    from fesmj.scenario import RunOptions
-    from fesmj.scenarios import SCENARIOS
+    from fesmj.view import rerun_sink as viz
+    from fesmj.view import viewer
+    from fesmj.experiment.scenario import RunOptions
+    from fesmj.experiment import registry
     fake = tmp_path / "rerun"
     fake.write_text(f"#!{sys.executable}\n{FAKE_VIEWERS[behaviour]}\n")
     fake.chmod(0o755)
@@ -142,7 +143,7 @@ def test_a_viewer_that_cannot_open_falls_back_to_saving(behaviour, tmp_path, mon
     monkeypatch.setattr(viz, "display_problem", lambda: None)
     monkeypatch.setattr(viz, "native_viewer", lambda bind: viewer.NativeViewer(bind, port))
     start = time.monotonic()
-    SCENARIOS["leg-tracking"].run(RunOptions(rerun="spawn", duration=0.5, out=tmp_path / "out", progress=False,
+    registry.table("scenario")["leg-tracking"].run(RunOptions(rerun="spawn", duration=0.5, out=tmp_path / "out", progress=False,
                                              executor="serial", figures=False))
     assert time.monotonic() - start < 30
     err = capsys.readouterr().err
@@ -189,9 +190,9 @@ def test_rrd_holds_every_sample_and_every_frame(rig, leg_participant, tmp_path):
                               alpha2=2.0, beta=10.0))
         duration = 2.5
     else:
-        from fesmj.scenario import RunOptions
-        from fesmj.scenarios.tricycle_cadence import plan
-        from fesmj.trial import build_simulation
+        from fesmj.experiment.scenario import RunOptions
+        from fesmj.scenarios.tricycle.cadence import plan
+        from fesmj.experiment.trial import build_simulation
         sim = build_simulation(plan(RunOptions(duration=1.2))[0])
         duration = 1.2
     path = tmp_path / f"{rig}.rrd"

@@ -162,10 +162,10 @@ def test_ctrl_c_in_a_single_trial_keeps_its_partial_record(tmp_path):
 def test_a_signal_python_dropped_is_raised_at_the_next_check(capfd):
     """A signal landing inside a weakref callback (as inside the import system's module-lock
     callbacks, seen once in CI: the run went on and exited 0): Python drops the raised exception, so
-    the interruption stays undelivered and :func:`fesmj.signals.check` (every recorded block, between
+    the interruption stays undelivered and :func:`fesmj.interrupts.check` (every recorded block, between
     jobs) raises it; Python's "Exception ignored" print of it is silenced."""
     import weakref
-    from fesmj.signals import Interrupted, check, handled, interrupt_of
+    from fesmj.interrupts import Interrupted, check, handled, interrupt_of
 
     class Thing:
         pass

@@ -11,8 +11,8 @@ import pytest
 
 from fesmj import Event, OpenLoop, ParameterError, Participant, Settled, Simulation, Stimulator
 from fesmj.controllers import PD, RISE
-from fesmj.sensors import Encoder, GaussianNoise
-from fesmj.trajectories import Sinusoid, Steps, SumOfSinusoids
+from fesmj.parts.sensors import Encoder, GaussianNoise
+from fesmj.parts.trajectories import Sinusoid, Steps, SumOfSinusoids
 
 from .conftest import LEG, FakeRig, leg_stimulator
 

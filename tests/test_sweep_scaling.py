@@ -13,19 +13,19 @@ import sys
 import numpy as np
 import pytest
 
-from fesmj import trial
-from fesmj.executors import RayExecutor, chunks, make_executor
-from fesmj.scenario import RunOptions
-from fesmj.scenarios import SCENARIOS
-from fesmj.sweep import sweep_jobs
-from fesmj.trial import build_simulation, run_trial
+from fesmj.experiment import trial
+from fesmj.experiment.executors import RayExecutor, chunks, make_executor
+from fesmj.experiment.scenario import RunOptions
+from fesmj.experiment import registry
+from fesmj.experiment.sweep import sweep_jobs
+from fesmj.experiment.trial import build_simulation, run_trial
 
 from .test_trials import spec
 
 
 def leg_tracking(n_ks: int, duration: float):
     options = RunOptions(participants=("subject1-rl",), duration=duration, executor="serial", rerun="none")
-    return sweep_jobs(SCENARIOS["leg-tracking"], options, {"rise.ks": [8.0 + i for i in range(n_ks)]})[1]
+    return sweep_jobs(registry.table("scenario")["leg-tracking"], options, {"rise.ks": [8.0 + i for i in range(n_ks)]})[1]
 
 
 def test_a_reused_reference_gives_the_record_of_a_fresh_one(monkeypatch):
@@ -88,7 +88,7 @@ def test_chunked_ray_tasks_give_the_serial_results_one_by_one(monkeypatch):
 def test_loading_the_registry_imports_no_scipy():
     """Every fresh worker (a Ray worker, a spawned process) loads the registry on its first trial;
     scipy.optimize and scipy.signal (about 1 s to import here) are imported only by the fits that use them."""
-    code = ("import sys; from fesmj.registry import ensure_loaded; ensure_loaded(); "
+    code = ("import sys; from fesmj.experiment.registry import preload; preload(); "
             "print(sorted(m for m in sys.modules if m in ('scipy.optimize', 'scipy.signal', 'scipy.stats')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == "[]", out.stdout + out.stderr

@@ -14,11 +14,11 @@ import pytest
 
 from fesmj import Controller, OpenLoop, ParameterError, Simulation, Stimulator, UnknownNameError
 from fesmj.cli import main
-from fesmj.executors import make_executor
-from fesmj.scenario import RunOptions
-from fesmj.scenarios import SCENARIOS
-from fesmj.sweep import parse_setting, run_sweep
-from fesmj.trial import TrialSpec, build_simulation, run_trial
+from fesmj.experiment.executors import make_executor
+from fesmj.experiment.scenario import RunOptions
+from fesmj.experiment import registry
+from fesmj.experiment.sweep import parse_setting, run_sweep
+from fesmj.experiment.trial import TrialSpec, build_simulation, run_trial
 
 from .test_simulation import PENDULUM_PARTICIPANT, PENDULUM_XML
 
@@ -79,7 +79,7 @@ def test_every_executor_gives_the_serial_results_bit_for_bit(kind):
 
 
 def test_the_sweep_example_gives_the_same_rows_on_every_backend(tmp_path):
-    scenario = SCENARIOS["leg-tracking"]
+    scenario = registry.table("scenario")["leg-tracking"]
     settings = dict([parse_setting("rise.ks=10,16.8")])
     rows = {}
     for kind in ("serial", "process", "ray"):

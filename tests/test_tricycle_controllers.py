@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from fesmj import Rig
-from fesmj.closed_chain import ClosedChain, find_legs
+from fesmj.rig.closed_chain import ClosedChain, find_legs
 from fesmj.controllers.adaptive_admittance import (PAPER_GAMMA, AdaptiveAdmittance, adaptive_admittance,
                                                    nominal_theta, regressor)
 from fesmj.controllers.admittance import AdmittanceFilter
 from fesmj.controllers.cadence import RPM, Cadence, CadenceRamp, cadence_law
-from fesmj.crank_windows import CrankWindows, intervals, transfer_ratios
+from fesmj.scenarios.tricycle.crank_windows import CrankWindows, intervals, transfer_ratios
 from fesmj.errors import ParameterError
 
 from .conftest import assert_kernel_is_pure

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from fesmj import OpenLoop, Rig, Simulation, Stimulator, load_participant
-from fesmj.closed_chain import ClosedChain, find_legs, home_keyframe
+from fesmj.rig.closed_chain import ClosedChain, find_legs, home_keyframe
 from fesmj.models import scene_path
 
 RIG = "split_crank_tricycle"
@@ -40,7 +40,7 @@ def test_legs_are_found_from_the_model(model):
 
 
 def test_home_keyframe_is_the_solved_closed_chain(model):
-    """The keyframe was written by ``python -m fesmj.closed_chain --write`` (left crank up, right down)."""
+    """The keyframe was written by ``python -m fesmj.rig.closed_chain --write`` (left crank up, right down)."""
     key = model.key("home").qpos
     assert residuals(model, [key]).max() < 1e-8
     np.testing.assert_allclose(home_keyframe(model, {"crank_left": 0.0, "crank_right": math.pi}), key, atol=1e-8)

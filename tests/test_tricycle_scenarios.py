@@ -14,8 +14,8 @@ import pytest
 from concurrent.futures import ProcessPoolExecutor
 
 from fesmj.models import scene_path
-from fesmj.scenarios import tricycle_common as common
-from fesmj.trial import TrialSpec, run_trial
+from fesmj.scenarios.tricycle import common
+from fesmj.experiment.trial import TrialSpec, run_trial
 
 from .test_regression import run as regression_run
 
@@ -115,7 +115,7 @@ def test_volition_takes_over_from_stimulation_and_the_cycle_assists_less(tmp_pat
 def test_a_trial_resumes_bit_for_bit_from_a_snapshot():
     """The controllers' and the pattern's state (filters, estimates, torque averages, the rider's
     effort) is in the snapshot: restoring it repeats the trial exactly."""
-    from fesmj.trial import build_simulation
+    from fesmj.experiment.trial import build_simulation
     sim = build_simulation(TrialSpec(**common.trial("test", "snap", "P4", "C", 4.0, t_on=1.0)))
     sim.run(2.0)
     snap = sim.snapshot()
@@ -130,7 +130,7 @@ def test_a_trial_resumes_bit_for_bit_from_a_snapshot():
 def test_the_rider_pedals_in_the_rerun_recording(tmp_path):
     from rerun.chunk import RrdReader
 
-    from fesmj.viz import RerunSink
+    from fesmj.view.rerun_sink import RerunSink
     path = tmp_path / "tri.rrd"
     run_trial(TrialSpec(**common.trial("test", "rrd", "P2", "A", 3.0, t_on=1.0)), sinks=[RerunSink("save", path)])
     translations = []

@@ -33,11 +33,11 @@ def _clean(v):
 
 
 def scenario_values() -> dict:
-    from fesmj.scenario import RunOptions
-    from fesmj.scenarios import SCENARIOS
+    from fesmj.experiment.scenario import RunOptions
+    from fesmj.experiment import registry
     values = {}
     with tempfile.TemporaryDirectory() as out:
-        for name, scenario in SCENARIOS.items():
+        for name, scenario in registry.table("scenario").items():
             values[name] = {}
             for case, fields in scenario.regression_cases():
                 options = RunOptions(out=Path(out), rerun="none", progress=False, **fields)

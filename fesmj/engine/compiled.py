@@ -1,0 +1,420 @@
+"""The compiled step loop: a whole trial's steps in machine code, at the physics limit.
+
+For a :class:`~fesmj.engine.simulation.Simulation` whose every part is built in (each has a kernel,
+:mod:`fesmj.kernel`), :class:`CompiledLoop` generates the Python source of one *block function* for
+the trial's structure (:mod:`fesmj.engine.compiled_source`: a few lines per part, each calling its kernel on
+float64 views of its ``p`` and ``s``), writes it to ``FESMJ_COMPILED_CACHE`` (default
+``~/.cache/fesmj/compiled``; named by a hash of the source and of fesmj's code) and compiles it with
+``numba.njit(cache=True)``: a later run of the structure, in any process, loads the machine code
+(``benchmarks/bench_loop.py --compile-cost``: about 4 s to compile the leg's, 0.4 s to load it). It
+calls MuJoCo's ``mj_step1`` / ``mj_step2`` directly (an LLVM declaration of the C symbol, resolved
+against ``libmujoco`` at load time, so the machine code caches too) and runs the step of
+:func:`fesmj.engine.python_loop.run_steps` with the same floating-point operations: bit-identical records.
+
+The block returns to Python only at the recorder's chunk boundaries (divergence checks, sinks,
+progress), at the end of a ``step``/``run`` call and at protocol events: it stops after the sensors
+of the step an event may fire in, Python fires the events (:meth:`Simulation.fire_events`), and the
+block resumes mid-step. A ``Settled`` condition on a recorded signal runs its kernel in the block
+where the Python loop evaluates it (any other condition: blocks of one step while pending). The
+parts' ``p``/``s`` lists stay the source of truth between calls (snapshots, the Python loop): each
+call copies them into two float64 arrays and writes the state back; a part swapped between calls
+gets a new layout. References come from each trajectory's numpy ``evaluate`` on the controller's
+grid (what :meth:`Trajectory.__call__` serves; the scalar kernels differ by an ulp), and Gaussian measurement noise is drawn before each block from the trial's
+generator in the Python loop's order (``rng.standard_normal(n)`` equals ``n`` scalar draws).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import types
+from typing import Any
+
+import numpy as np
+
+from fesmj.errors import ControllerOutputError, ParameterError
+
+LOOPS = ("auto", "python", "compiled")
+_JITTED: dict[Any, Any] = {}
+_BLOCKS: dict[str, Any] = {}          # source hash -> compiled block function (this process)
+REF_CACHE = 4096                        # reference samples evaluated at once per controller
+SHORT_RUN = 4   #: steps: shorter auto calls run the Python loop (compiled set-up per call: bench_loop.py --short-calls)
+
+
+def check_loop(loop: str | None) -> str:
+    """``loop`` checked; None: ``$FESMJ_LOOP`` (how ``fesmj run --loop`` reaches every trial, also in
+    worker processes) or ``"auto"``."""
+    import os
+    name = "loop"
+    if loop is None:
+        loop, name = os.environ.get("FESMJ_LOOP") or "auto", "FESMJ_LOOP"
+    if loop not in LOOPS:
+        raise ParameterError(name, loop, " or ".join(repr(x) for x in LOOPS))
+    return loop
+
+
+def choose(sim, loop: str) -> CompiledLoop | None:
+    """The compiled loop for ``sim`` or None (the Python loop): ``"auto"`` compiles when every part
+    is built in and numba is installed, else warns once naming the part that blocks it."""
+    if check_loop(loop) == "python":
+        return None
+    from fesmj.engine.compiled_source import blocker
+    why = blocker(sim) or (None if importlib.util.find_spec("numba") else "numba is not installed")
+    if why is None:
+        try:
+            return CompiledLoop(sim)
+        except ValueError as exc:          # e.g. a kernel that is not a module-level function
+            why = str(exc)
+    if loop == "compiled":
+        raise ParameterError("loop", loop, f"'auto' or 'python' for this trial ({why})")
+    sim.warn(f"running the Python step loop: {why}")
+    return None
+
+
+def set_loop(sim, loop: str | None) -> None:
+    """Switch ``sim`` to another step loop (between steps; the state stays in the parts' lists)."""
+    sim.loop = check_loop(loop)
+    sim._compiled = choose(sim, sim.loop)
+
+
+def part_ids(sim) -> tuple[int, ...]:
+    """The identities of a simulation's parts (a swapped part changes them)."""
+    return tuple(map(id, sim.parts().values())) + tuple(id(fn) for _, _, fn in sim._passive)
+
+
+def advance(sim, n: int, progress=None) -> None:
+    """Advance ``sim`` by ``n`` physics steps with its loop (an ``auto`` call of fewer than
+    :data:`SHORT_RUN` steps with the Python loop); ``progress(fraction)`` after each chunk."""
+    compiled = sim._compiled if n >= SHORT_RUN or sim.loop != "auto" else None
+    if compiled is not None and compiled.parts != part_ids(sim):   # a part was swapped since:
+        compiled = sim._compiled = choose(sim, sim.loop)            # lay out (or fall back) anew
+    if compiled is not None:
+        try:
+            compiled.compile()
+        except Exception as exc:                  # a kernel numba cannot compile: the Python loop runs
+            if sim.loop == "compiled":
+                raise
+            sim.warn(f"running the Python step loop: the compiled loop failed to build ({type(exc).__name__}: "
+                     f"{str(exc).splitlines()[0] if str(exc) else ''})")
+            compiled = sim._compiled = None
+    if compiled is not None:
+        k0 = sim._k
+        compiled.run(n, None if progress is None else lambda k: progress((k - k0) / n))
+        return
+    from fesmj.engine.python_loop import run_steps
+    done = 0
+    while done < n:
+        step = min(sim._chunk - (sim._k % sim._chunk), n - done)
+        run_steps(sim, step)
+        done += step
+        if progress is not None:
+            progress(done / n)
+
+
+# ---------------------------------------------------------------- numba pieces (imported lazily)
+def jit(fn):
+    """``numba.njit`` of a kernel, the plain functions it calls registered with ``register_jitable``
+    (kernels and modules unchanged). Not cached on their own (numba would check only each kernel's own
+    file, not its helpers' in other modules): the block's cache holds their machine code."""
+    if fn not in _JITTED:
+        import numba
+        _install_fsum()
+        _register_helpers(fn, set())
+        _JITTED[fn] = numba.njit(fn)
+    return _JITTED[fn]
+
+
+def _register_helpers(fn, seen: set) -> None:
+    from numba.extending import register_jitable
+    for name in fn.__code__.co_names:
+        obj = fn.__globals__.get(name)
+        if isinstance(obj, types.FunctionType) and obj is not fn and obj not in seen:
+            seen.add(obj)
+            _register_helpers(obj, seen)
+            if obj not in _JITTED.setdefault("helpers", set()):
+                register_jitable(obj)
+                _JITTED["helpers"].add(obj)
+
+
+def exact_sum(a) -> float:
+    """The correctly rounded sum of the finite floats ``a``: CPython's ``math.fsum`` algorithm
+    (Shewchuk's partials with its half-even correction), so numba code gets the same number."""
+    partials = np.empty(len(a) + 1)
+    n = 0
+    for v in a:
+        x, i = v, 0
+        for j in range(n):
+            y = partials[j]
+            if abs(x) < abs(y):
+                x, y = y, x
+            hi = x + y
+            lo = y - (hi - x)
+            if lo != 0.0:
+                partials[i] = lo
+                i += 1
+            x = hi
+        n = i
+        if x != 0.0:
+            partials[n] = x
+            n += 1
+    if n == 0:
+        return 0.0
+    n -= 1
+    hi, lo = partials[n], 0.0
+    while n > 0:
+        x = hi
+        n -= 1
+        y = partials[n]
+        hi = x + y
+        lo = y - (hi - x)
+        if lo != 0.0:
+            break
+    if n > 0 and ((lo < 0.0 and partials[n - 1] < 0.0) or (lo > 0.0 and partials[n - 1] > 0.0)):
+        y = lo * 2.0
+        x = hi + y
+        if y == x - hi:
+            hi = x
+    return hi
+
+
+def _install_fsum() -> None:
+    """Teach numba ``math.fsum`` of a float64 array (kernels re-sum ring buffers exactly with it)."""
+    if "fsum" in _JITTED:
+        return
+    from numba import types as nt
+    from numba.extending import overload, register_jitable
+    exact = register_jitable(exact_sum)
+
+    @overload(math.fsum)
+    def _fsum(a):
+        if isinstance(a, nt.Array):
+            return lambda a: exact(a)
+    _JITTED["fsum"] = _fsum
+
+
+def _mujoco_call(name: str):
+    """A numba intrinsic ``name(model_address, data_address)`` calling MuJoCo's C function directly."""
+    from llvmlite import ir
+    from numba import types as nt
+    from numba.core import cgutils
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def call(typingctx, m, d):
+        def codegen(context, builder, signature, args):
+            ptr = ir.IntType(8).as_pointer()
+            fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), [ptr, ptr]), name)
+            builder.call(fn, [builder.inttoptr(args[0], ptr), builder.inttoptr(args[1], ptr)])
+            return context.get_dummy_value()
+        return nt.void(nt.int64, nt.int64), codegen
+    return call
+
+
+def mujoco_calls():
+    """``(mj_step1, mj_step2, mj_step)`` for numba code (libmujoco loaded into LLVM's symbol table)."""
+    if "mj" not in _JITTED:
+        import glob
+        import os
+
+        import llvmlite.binding as llvm
+        import mujoco
+        folder = os.path.dirname(mujoco.__file__)
+        llvm.load_library_permanently(sorted(glob.glob(os.path.join(folder, "libmujoco.so*")))[0])
+        _JITTED["mj"] = tuple(_mujoco_call(n) for n in ("mj_step1", "mj_step2", "mj_step"))
+    return _JITTED["mj"]
+
+
+def load_block(source: str, digest: str):
+    """Write ``source`` to the cache folder (atomically, once) and return its compiled ``block``."""
+    if digest in _BLOCKS:
+        return _BLOCKS[digest]
+    import os
+    from pathlib import Path
+    folder = Path(os.environ.get("FESMJ_COMPILED_CACHE") or Path.home() / ".cache" / "fesmj" / "compiled")
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"block_{digest}.py"
+    if not path.exists() or path.read_text() != source:
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        tmp.write_text(source)
+        os.replace(tmp, path)
+    mujoco_calls()
+    import sys
+    spec = importlib.util.spec_from_file_location(f"fesmj_block_{digest}", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module       # numba's cache finds the module by name when it loads
+    spec.loader.exec_module(module)
+    _BLOCKS[digest] = module.block
+    return module.block
+
+
+# ---------------------------------------------------------------- the loop
+class CompiledLoop:
+    """Runs a :class:`Simulation` with its compiled block function (module docstring). Built when
+    the simulation is; compiles (or loads from the cache) on its first step."""
+
+    def __init__(self, sim):
+        import weakref
+
+        from fesmj.engine.compiled_source import Layout
+        self._sim = weakref.ref(sim)
+        self.parts = part_ids(sim)
+        self.layout = Layout(sim)
+        self.block = None
+        self._ref_base = np.full(max(len(self.layout.refs), 1), -(1 << 40), dtype=np.int64)
+        self._refs = np.zeros((3 * max(len(self.layout.refs), 1), REF_CACHE))
+        self._buffer, self._fill = None, 0
+
+    @property
+    def sim(self):
+        return self._sim()
+
+    def compile(self) -> None:
+        if self.block is None:
+            self.block = load_block(self.layout.source, self.layout.digest)
+
+    # ------------------------------------------------------------ Python side of a block
+    def _references(self, k0: int, k1: int) -> int:
+        """Make the reference cache cover the control steps in ``[k0, k1)``; return how many steps
+        from k0 it covers (at least one control period)."""
+        room = k1 - k0
+        for j, (ctl, every, traj) in enumerate(self.layout.refs):
+            first, last = -(-k0 // every), (k1 - 1) // every
+            if last < first:
+                continue
+            base = int(self._ref_base[j])
+            if first < base or last >= base + REF_CACHE:
+                if first < base or first >= base + REF_CACHE:
+                    base = first
+                    q, qd, qdd = traj.evaluate((base + np.arange(REF_CACHE)) * traj._grid)
+                    self._refs[3 * j], self._refs[3 * j + 1], self._refs[3 * j + 2] = q, qd, qdd
+                    self._ref_base[j] = base
+                room = min(room, (base + REF_CACHE) * every - k0)
+        return room
+
+    def _noise(self, k: int, stop: int, resume: bool) -> np.ndarray:
+        n = self.layout.n_noise
+        if not n:
+            return self._no_noise
+        se = self.sim.stack.sample_every
+        first = k + 1 if resume else k
+        count = (stop - 1) // se - (-(-first // se)) + 1 if stop > first else 0
+        return self.sim.rng.standard_normal(max(count, 0) * n)
+
+    def _rows(self) -> np.ndarray:
+        if self._buffer is None or self._fill >= len(self._buffer):
+            self._buffer, self._fill, self._fill_start = np.empty((self.sim._chunk, self.layout.n_columns)), 0, 0
+        return self._buffer
+
+    def _hand_rows(self) -> None:
+        if self._buffer is not None and self._fill:
+            self.sim.recorder.add_rows(self._buffer[self._fill_start:self._fill])
+        self._fill_start = self._fill
+
+    def run(self, n: int, progress=None) -> None:
+        """Advance the simulation ``n`` physics steps (flushing at chunk boundaries, firing events)."""
+        self.compile()
+        self._no_noise, self._no_conditions = np.zeros(1), np.zeros(2, dtype=np.int64)
+        sim, lay = self.sim, self.layout
+        sim.recorder.convert_rows()          # rows the Python loop left in this chunk come first
+        self._fill_start = self._fill         # the chunk buffer carries on (a short call does not take one)
+        P, S = lay.load_params(), lay.load_state()
+        I = np.zeros(4, dtype=np.int64)
+        m, d = sim.model._address, sim.data._address
+        views = lay.views(sim.data)
+        chunk, k, end, resume = sim._chunk, sim._k, sim._k + n, 0
+        try:
+            while k < end:
+                stop = min(end, (k // chunk + 1) * chunk)
+                ev = self._next_event(k, stop, resume)
+                if ev >= 0:
+                    stop = ev + 1
+                stop = k + min(stop - k, self._references(k, stop))
+                rows = self._rows()
+                stop = min(stop, k + len(rows) - self._fill)
+                drawn = sim.rng.bit_generator.state if lay.n_noise and lay.conditions else None
+                noise = self._noise(k, stop, bool(resume))
+                start, started = k, resume
+                self._fill = self.block(m, d, k, stop, ev, resume, P, S, I, self._refs, self._ref_base, noise, rows,
+                                        self._fill, sim.timestep, views[0], self._conditions(), *views[1:])
+                k, status = int(I[0]), int(I[2])
+                if status == 1 and k != ev and drawn is not None:     # a condition held early: give back the
+                    sim.rng.bit_generator.state = drawn                 # draws of the steps not run
+                    self._noise(start, k + 1, bool(started))
+                if status:
+                    lay.store_state(S, k)
+                    self._hand_rows()
+                    if status == 1:
+                        sim.fire_events(k * sim.timestep)
+                        P, S, resume = lay.load_params(), lay.load_state(), 1
+                        continue
+                    self._raise(status, int(I[3]), k, S)
+                resume = 0
+                if k % chunk == 0 or self._fill >= len(rows):
+                    self._hand_rows()
+                    if k % chunk == 0:
+                        lay.store_state(S, k)      # sinks and progress see the trial as it is now
+                        sim._flush()
+                        if progress is not None:
+                            progress(k)
+            if progress is not None and end % chunk:
+                progress(end)
+        finally:
+            lay.store_state(S, k)
+            self._hand_rows()
+
+    def _conditions(self) -> np.ndarray:
+        """``EV``: per in-block condition (``Layout.conditions``) the first and last sample step at
+        which the Python loop would evaluate it (its ``at`` reached, its ``until`` not passed);
+        an event no longer pending gets an empty range."""
+        sim, lay = self.sim, self.layout
+        if not lay.conditions:
+            return self._no_conditions
+        out = np.empty(2 * len(lay.conditions), dtype=np.int64)
+        for j, i in enumerate(lay.conditions):
+            if i not in sim._pending:
+                out[2 * j:2 * j + 2] = (1 << 62, -1)
+                continue
+            ev = sim.events[i]
+            first = self._first_sample(0, lambda t: t + 1e-12 >= ev.at, ev.at)
+            after = self._first_sample(0, lambda t: t > ev.until, ev.until) if math.isfinite(ev.until) else 1 << 62
+            out[2 * j:2 * j + 2] = (first, after - 1)
+        return out
+
+    def _first_sample(self, k: int, holds, near: float, stop: int = 1 << 62) -> int:
+        """The first sensor-sample step >= k whose time t makes ``holds(t)`` true (searched from
+        a little before ``near`` s), or ``stop``."""
+        se, dt = self.sim.stack.sample_every, self.sim.timestep
+        lo = max(k, -(-max(int(near / dt) - 2 * se, 0) // se) * se) if math.isfinite(near) else k
+        lo = -(-lo // se) * se
+        while lo < stop and not holds(lo * dt):
+            lo += se
+        return lo
+
+    def _next_event(self, k: int, stop: int, resume: int) -> int:
+        """The first sensor-sample step in ``[k, stop)`` where a pending event may fire (its ``at``
+        has come or its ``until`` has passed), or -1; ``resume``: step k's events already fired."""
+        sim = self.sim
+        if not sim._pending:
+            return -1
+        se = sim.stack.sample_every
+        k = k + 1 if resume else k
+        k = -(-k // se) * se
+        best = -1
+        for i in sim._pending:
+            ev = sim.events[i]
+            if i in self.layout.conditions:       # checked in the block; Python only drops it after until
+                lo = self._first_sample(k, lambda t: t > ev.until, ev.until, stop)
+            else:
+                lo = self._first_sample(k, lambda t: t + 1e-12 >= ev.at or t > ev.until, min(ev.at, ev.until), stop)
+            if lo < stop and (best < 0 or lo < best):
+                best = lo
+        return best
+
+    def _raise(self, status: int, which: int, k: int, S: np.ndarray) -> None:
+        sim, t = self.sim, k * self.sim.timestep
+        if status == 2:
+            ctl = sim.stack.controllers[which]
+            raise ctl._output_error(t, list(ctl._out))
+        command = sim._commands[which]
+        raise ControllerOutputError(f"the command for stimulator channel '{sim.stimulator.channels[which]}' is {command}")
+

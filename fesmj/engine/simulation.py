@@ -1,0 +1,420 @@
+"""One virtual experiment: a rig, a participant's muscles, a stimulator, a stimulation pattern and a
+stack of controllers, stepped together with recording, events, sinks and exact save / restore.
+
+Why a Python loop around ``mj_step1``/``mj_step2`` (figures: ``benchmarks/bench_loop.py``):
+MuJoCo's ``mjcb_*`` callbacks are process-global (they fire for every model in the process and
+break model compilation while set), and a Python callback adds microseconds per call on top of the
+same work. Splitting the step instead gives the controllers the sensors of the *current* state
+(``mj_step1`` computes positions, velocities and sensors), lets the muscles write this step's
+tensions into ``d.ctrl``, and then ``mj_step2`` applies actuation and integrates. Each :class:`Simulation`
+owns its rig and sets no global state, so any number coexist in one process. The data flow of one
+step: ``docs/architecture.md``; the loops: :mod:`fesmj.engine.python_loop` and :mod:`fesmj.engine.compiled`.
+"""
+
+from __future__ import annotations
+
+import logging
+import weakref
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from fesmj.parts.controller import Controller, ControlStack
+from fesmj.errors import (ComponentError, FesmjError, ParameterError, SimulationDivergedError, UnknownNameError, culprit,
+                     positive, whole_multiple)
+from fesmj.engine.compiled import advance, check_loop, choose
+from fesmj.parts.events import Event
+from fesmj.parts.muscle import Muscle, optimal_path_length
+from fesmj.parts.muscle.pool import NATIVE_BY_DEFAULT, check_stages
+from fesmj.parts.muscle.routing import route
+from fesmj.participant import Participant
+from fesmj.parts.pattern import Direct, Pattern, check_pattern
+from fesmj.engine.record import Recorder, TrialRecord
+from fesmj.rig.rig import Initializer, Rig, RigSnapshot
+from fesmj.interrupts import check as check_signals
+from fesmj.kernel import part_state, restore_part
+from fesmj.parts.stimulator import Stimulator
+
+log = logging.getLogger("fesmj")
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """Everything needed to resume a trial bit for bit (see :meth:`Simulation.snapshot`)."""
+
+    step: int
+    rig: RigSnapshot
+    parts: dict[str, Any]
+    rng_state: dict[str, Any]
+    n_rows: int
+    loop: dict[str, Any]
+
+
+class Simulation:
+    """One virtual experiment.
+
+    Parameters
+    ----------
+    model: rig name (``fesmj list``), MJCF path or ``mujoco.MjSpec``.
+    participant: the virtual participant (muscle and passive joint parameters).
+    stimulator: the stimulator; each channel drives the pools of the muscle of the same name, or
+        the pools that name it (``Pool.channels``), unless ``routing`` says otherwise.
+    controllers: a :class:`Controller`, a sequence of them or a mapping ``name -> controller``
+        (:class:`~fesmj.parts.controller.ControlStack`).
+    pattern: the stimulation pattern between controllers and stimulator (default
+        :class:`~fesmj.parts.pattern.Direct`).
+    routing: ``channel -> "muscle" | "muscle/pool" | [targets]``, overriding the default routing.
+    timestep: physics step (s), default 1 ms; control_period: the controllers' default period (s).
+    measurements: sensor name -> measurement model (e.g. :class:`~fesmj.parts.sensors.Encoder`).
+    events: protocol events (load changes, disturbances).
+    muscles: replace the participant's default muscles by name (custom components).
+    fatigue: build the participant's muscles with (True) or without fatigue.
+    seed: seeds the generator used by measurement noise and by events that want randomness.
+    initialize, spec_edits: see :class:`~fesmj.rig.rig.Rig`.
+    native: run delay and activation in MuJoCo where a pool can (default
+        :data:`~fesmj.parts.muscle.pool.NATIVE_BY_DEFAULT`).
+    chunk: rows per recorded block; divergence (non-finite values, MuJoCo warnings) is checked and
+        sinks are fed once per block, so a warning is located within ``chunk`` steps.
+    record_to: stream the record to Parquet files with this path prefix as the trial runs (memory
+        stays flat; :class:`~fesmj.engine.record.Recorder`) instead of keeping it in memory.
+    loop: ``"auto"`` (the compiled loop, :mod:`fesmj.engine.compiled`, when every part has a kernel and numba
+        is installed, else the Python loop with a warning naming the part), ``"python"`` or
+        ``"compiled"``; None: the environment variable ``FESMJ_LOOP`` (``fesmj run --loop``) or "auto".
+    """
+
+    def __init__(self, model: str | Path | mujoco.MjSpec, participant: Participant, stimulator: Stimulator,
+                 controllers: Controller | Sequence[Controller] | Mapping[str, Controller] | None = None, *,
+                 pattern: Pattern | None = None, routing: Mapping[str, str | Sequence[str]] | None = None,
+                 timestep: float = 0.001, control_period: float | None = None,
+                 measurements: Mapping[str, Callable[[float, np.random.Generator], float]] | None = None,
+                 events: Sequence[Event] = (), muscles: Iterable[Muscle] = (), fatigue: bool = True,
+                 seed: int = 0, initialize: Initializer = None, spec_edits: Iterable[Any] = (),
+                 native: bool | None = None, chunk: int = 250, record_to: str | Path | None = None,
+                 loop: str | None = None):
+        self.participant, self.stimulator = participant, stimulator
+        self.timestep = positive("timestep", timestep)
+        self.control_period = self.timestep if control_period is None else \
+            whole_multiple("control_period", control_period, self.timestep, "physics timestep") * self.timestep
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ParameterError("seed", seed, "an integer >= 0")
+        self.seed, self.loop = int(seed), check_loop(loop)
+        self.events = list(events)
+        self.sinks: list[Any] = []
+        self._chunk, self._record_to = int(chunk), (None if record_to is None else Path(record_to))
+        self.recorder: Recorder | None = None
+        self.stack = ControlStack(controllers)
+        self.pattern = check_pattern(pattern if pattern is not None else Direct())
+        self.muscles = self._muscles(participant, muscles, fatigue)
+        native = NATIVE_BY_DEFAULT if native is None else bool(native)
+        for what, part in [("stimulator", stimulator), ("pattern", self.pattern)] + \
+                [("controller", c) for c in self.stack.controllers] + [("muscle", mu) for mu in self.muscles]:
+            self._claim(what, part)
+
+        self.rig = Rig(model, timestep=self.timestep, spec_edits=spec_edits, initialize=initialize,
+                       configure=lambda spec: self._configure(spec, native))
+        self.model_name, self.model, self.data = self.rig.name, self.rig.model, self.rig.data
+        for mu in self.muscles:
+            aid = self.model.actuator(mu.name).id
+            mu.bind(self.model, self.data, optimal_path_length(self.model, aid, mu.optimal_pose))
+        self._passive = [(*self.rig.one_dof_joint(j), fm) for j, fm in participant.passive_moments().items()]
+        self._passive_names = list(participant.passive_moments())
+        self._targets = route(self.muscles, stimulator.channels, dict(routing or {}))
+        self.warnings: list[str] = []
+        for message in stimulator.advisories():
+            self.warn(message)
+        stimulator.bind(self.timestep)
+        self.pattern.bind(self.rig, stimulator.channels)
+        helpers = {mu.native_actuator(i) for mu in self.muscles for i, p in enumerate(mu.pools) if p.native}
+        names = {mu.name for mu in self.muscles}
+        self.motor_names = [a for a in self.rig.actuator_names if a not in names and a not in helpers]
+        self.stack.bind(self.rig, self.timestep, self.control_period, stimulator.units,
+                        list(self.pattern.inputs) + self.motor_names)
+        self._measures = self._measurements(dict(measurements or {}))
+        self._event_initial = [part_state(ev.when) for ev in self.events]
+        self.column_names = self._columns()
+        self.reset()
+        self._compiled = choose(self, self.loop)
+
+    # ---------------------------------------------------------------- building
+    @staticmethod
+    def _muscles(participant: Participant, custom: Iterable[Muscle], fatigue: bool) -> list[Muscle]:
+        built = {m.name: m for m in participant.build_muscles(fatigue=fatigue)}
+        for mu in custom:
+            if mu.name not in built:
+                raise UnknownNameError("muscle", mu.name, built)
+            check_stages(mu)
+            built[mu.name] = mu
+        return list(built.values())
+
+    def _configure(self, spec: mujoco.MjSpec, native: bool) -> None:
+        actuators = [a.name for a in spec.actuators]
+        for mu in self.muscles:
+            if mu.name not in actuators:
+                raise UnknownNameError("actuator (muscle)", mu.name, actuators)
+            mu.configure(spec, self.timestep, native)
+
+    def _claim(self, what: str, part: Any) -> None:
+        owner = getattr(part, "_fesmj_owner", None)
+        if owner is not None and owner() is not None and owner() is not self:
+            raise ParameterError(what, type(part).__name__, "an object not used by another live Simulation "
+                                 "(build a new one per simulation)")
+        part._fesmj_owner = weakref.ref(self)
+
+    def _measurements(self, measurements: dict[str, Any]) -> list[tuple[int, Any, int]]:
+        out, seen = [], set()
+        for name, fn in measurements.items():
+            i = self.rig.sensor_index(name)
+            source = getattr(fn, "source", None)
+            src = i if source is None else self.rig.sensor_index(source)
+            if source is not None and source in measurements and source not in seen:
+                raise ParameterError(f"measurements['{name}'].source", source,
+                                     "a sensor whose own measurement model is listed before this one")
+            bind = getattr(fn, "bind", None)
+            if bind is not None:
+                bind(self.stack.sample_every * self.timestep)
+            out.append((i, fn, src))
+            seen.add(name)
+        return out
+
+    def _columns(self) -> list[str]:
+        cols = ["time"] + [f"sensor/{n}" for n in self.rig.sensor_names] + self.stack.column_names()
+        cols += [f"pattern/{s}" for s in self.pattern.signal_names]
+        cols += [f"stim/{c}/command" for c in self.stimulator.channels]
+        cols += [f"stim/{c}/delivered" for c in self.stimulator.channels]
+        cols += [f"motor/{a}/command" for a in self.motor_names]
+        cols += [c for mu in self.muscles for c in mu.signal_names()]
+        cols += [f"joint/{n}" for n in self.rig.qpos_names] + [f"joint/{n}/velocity" for n in self.rig.dof_names]
+        cols += [f"joint/{n}/actuator_torque" for n in self.rig.dof_names]
+        cols += [f"joint/{j}/passive_torque" for j in self._passive_names]
+        return cols
+
+    def column_units(self) -> dict[str, str]:
+        """The SI unit of every record column whose unit is known (``meta["units"]``): the rig's sensors
+        and joints (:meth:`~fesmj.rig.rig.Rig.units`), controller and pattern signals (their ``signal_units``),
+        stimulation (the stimulator's units), muscle forces (N; recruitment, activation, fatigue and the
+        force factors are fractions, "1"), passive torques (N m)."""
+        units = {"time": "s", **self.rig.units()}
+        for n, c in self.stack.entries:
+            units.update({f"controller/{n}/{s}": u for s, u in (c.signal_units or {}).items() if s in c.signal_names})
+        units.update({f"stim/{c}/{k}": self.stimulator.units for c in self.stimulator.channels for k in ("command", "delivered")})
+        units.update({col: "N" if col.endswith("/force") else "1" for mu in self.muscles for col in mu.signal_names()})
+        units.update({f"joint/{j}/passive_torque": "N m" for j in self._passive_names})
+        units.update({f"pattern/{s}": u for s, u in self.pattern.signal_units.items()})
+        return {k: v for k, v in units.items() if k in self.column_names}
+
+    def parts(self) -> dict[str, Any]:
+        """Every stateful part of the trial by a stable name (what a snapshot saves)."""
+        out: dict[str, Any] = {"stimulator": self.stimulator, "pattern": self.pattern}
+        out.update({f"controller/{n}": c for n, c in self.stack.entries})
+        for mu in self.muscles:
+            out.update({f"muscle/{mu.name}/{k}": v for k, v in mu.parts().items()})
+        out.update({f"measurement/{self.rig.sensor_names[i]}": fn for i, fn, _ in self._measures})
+        out.update({f"event/{i}": ev.when for i, ev in enumerate(self.events) if ev.when is not None})
+        return out
+
+    # ---------------------------------------------------------------- lookups
+    def sensor_index(self, name: str) -> int:
+        return self.rig.sensor_index(name)
+
+    def value(self, name: str) -> float:
+        """Current value of ``"sensor/<sensor>"`` (as the controllers read it),
+        ``"controller/<controller>/<signal>"`` or ``"pattern/<signal>"``."""
+        kind, _, key = name.partition("/")
+        if kind == "sensor" and key in self.rig.sensor_names:
+            return self._readings[self.rig.sensor_index(key)]
+        if kind == "controller":
+            ctl, _, signal = key.partition("/")
+            for n, c in self.stack.entries:
+                if n == ctl and signal in c.signal_names:
+                    return c.signals[c.signal_names.index(signal)]
+        if kind == "pattern" and key in self.pattern.signal_names:
+            return self.pattern.signals[self.pattern.signal_names.index(key)]
+        choices = [f"sensor/{n}" for n in self.rig.sensor_names] + self.stack.column_names() + \
+            [f"pattern/{s}" for s in self.pattern.signal_names]
+        raise UnknownNameError("signal", name, choices)
+
+    @property
+    def time(self) -> float:
+        return self._k * self.timestep
+
+    @property
+    def step_index(self) -> int:
+        return self._k
+
+    # ---------------------------------------------------------------- model changes during a trial
+    def set_body_mass(self, body: str, mass: float) -> None:
+        """Change a body's mass (e.g. the load on the weight bar), scaling its inertia with it."""
+        self.rig.set_body_mass(body, mass)
+
+    def set_geom_rgba(self, geom: str, rgba: Sequence[float]) -> None:
+        """Change a geom's colour (e.g. show an added weight plate); sinks are told."""
+        self.rig.set_geom_rgba(geom, rgba)
+        gid = self.model.geom(geom).id
+        for sink in list(self.sinks):
+            self._guard(sink, "geom_changed", self.time, gid)
+
+    # ---------------------------------------------------------------- lifecycle
+    def reset(self) -> None:
+        """Back to t = 0: physics at the initial state, model edits undone, every part re-initialised."""
+        self.rig.reset()
+        for mu in self.muscles:
+            mu.reset()
+        self.stimulator.reset()
+        self.stack.reset()
+        self.pattern.reset()
+        for _, fn, _ in self._measures:
+            getattr(fn, "reset", lambda: None)()
+        for ev, initial in zip(self.events, self._event_initial):
+            restore_part(ev.when, initial)
+        self.rng = np.random.default_rng(self.seed)
+        if self.recorder is not None:
+            self.recorder.discard()
+        self.recorder = Recorder(self.column_names, self._chunk, self._record_to)
+        self.fired: list[tuple[str, float]] = []
+        self._pending = list(range(len(self.events)))
+        self._k = 0
+        self._readings = [0.0] * len(self.rig.sensor_names)
+        self._values = [0.0] * len(self.pattern.inputs)
+        self._commands = self._values if self.pattern.direct else [0.0] * self.stimulator.n_channels
+        self._motor_values = [0.0] * len(self.motor_names)
+        self._warnings = self._warning_counts()
+
+    def add_sink(self, sink: Any) -> None:
+        """Attach a sink (e.g. :class:`fesmj.view.rerun_sink.RerunSink`): it gets every recorded block."""
+        sink.start(self)
+        self.sinks.append(sink)
+
+    def close_sinks(self) -> None:
+        self._flush()
+        for sink in list(self.sinks):
+            self._guard(sink, "close")
+        self.sinks.clear()
+
+    def run(self, duration: float, progress: Callable[[float], None] | None = None) -> TrialRecord:
+        """Advance ``duration`` seconds from the current time and return the whole record so far."""
+        n = round(positive("duration", duration) / self.timestep)
+        if n < 1:
+            raise ParameterError("duration", duration, f">= one physics step ({self.timestep:g} s)")
+        for message in self.stack.advisories(self.rig, self.time, n, self.timestep):
+            self.warn(message)
+        self.step(n, progress)
+        self._flush()
+        return self.record()
+
+    def warn(self, message: str) -> None:
+        """Log a warning once and keep it in the record's metadata (``meta["warnings"]``): for
+        what is legal but suspicious (a reference beyond the joint's range, a coarse stimulator)."""
+        if message not in self.warnings:
+            self.warnings.append(message)
+            log.warning("%s", message)
+
+    def step(self, n: int = 1, progress: Callable[[float], None] | None = None) -> None:
+        """Advance ``n`` physics steps (the compiled loop, :mod:`fesmj.engine.compiled`, or the Python loop,
+        :func:`fesmj.engine.python_loop.run_steps`). A part that raises something other than a fesmj error (a
+        custom stage, a controller's law) is reported as a :class:`~fesmj.errors.ComponentError`
+        naming the part and the simulated time."""
+        try:
+            advance(self, n, progress)
+        except FesmjError:
+            raise
+        except Exception as exc:
+            raise ComponentError(culprit(exc, self.parts()), self.time, exc) from exc
+
+    def record(self) -> TrialRecord:
+        """The record so far (flushed), with :meth:`metadata`."""
+        self._flush()
+        return TrialRecord(self.recorder.columns(), list(self.fired), self.metadata())
+
+    def metadata(self) -> dict[str, Any]:
+        """What a record says about its simulation: model, participant, seed, timestep, controllers
+        and their periods, pattern, stimulator settings and limit counts, native pools, MuJoCo
+        version, warnings, column units and plot groups."""
+        return {
+            "model": self.model_name, "participant": self.participant.name, "seed": self.seed,
+            "timestep": self.timestep,
+            "controllers": {n: {"type": type(c).__name__, "control_period": e * self.timestep}
+                            for (n, c), e in zip(self.stack.entries, self.stack.every)},
+            "pattern": type(self.pattern).__name__,
+            "stimulator": {**self.stimulator.settings(), "counts": self.stimulator.counts},
+            "native_pools": [f"{mu.name}/{p.name}" for mu in self.muscles for p in mu.pools if p.native],
+            "mujoco": mujoco.__version__,
+            "warnings": list(self.warnings),
+            "units": self.column_units(), "plot_groups": self.stack.plot_groups(),
+        }
+
+    def fire_events(self, t: float) -> None:
+        for i in list(self._pending):
+            ev = self.events[i]
+            if t > ev.until:
+                self._pending.remove(i)
+            elif t + 1e-12 >= ev.at and (ev.when is None or ev.when(self)):
+                ev.fire(self)
+                self.fired.append((ev.name, t))
+                self._pending.remove(i)
+
+    # ---------------------------------------------------------------- divergence checks and sinks
+    def _warning_counts(self) -> list[int]:
+        return self.data.warning.number.tolist()
+
+    def _flush(self) -> None:
+        check_signals()   # a signal whose exception Python dropped stops the trial here
+        block = self.recorder.take_block()
+        if block is None:
+            return
+        names = self.recorder.names
+        if not np.isfinite(block).all():
+            raise SimulationDivergedError.non_finite(block, names)
+        counts = self._warning_counts()
+        if counts != self._warnings:
+            which = [mujoco.mjtWarning(i).name for i, (a, b) in enumerate(zip(counts, self._warnings)) if a != b]
+            t0, t1 = float(block[0, 0]), float(block[-1, 0])
+            self._warnings = counts
+            raise SimulationDivergedError(f"MuJoCo warning {', '.join(which)} between t = {t0:.3f} and {t1:.3f} s",
+                                          t1, dict(zip(names, block[-1])))
+        for sink in list(self.sinks):
+            self._guard(sink, "write", block)
+
+    def _guard(self, sink: Any, method: str, *args: Any) -> None:
+        """Call a sink; a failing sink is dropped with a warning, the trial and its record go on."""
+        try:
+            getattr(sink, method)(*args)
+        except Exception as exc:  # a viewer dying must never lose the trial
+            log.warning("sink %s failed in %s (%s: %s); continuing without it", type(sink).__name__, method,
+                        type(exc).__name__, exc)
+            if sink in self.sinks:
+                self.sinks.remove(sink)
+
+    # ---------------------------------------------------------------- save / restore
+    def snapshot(self) -> Snapshot:
+        """Capture the full trial state: physics (incl. actuator delay history) and model edits, every
+        part's state (kernel arrays or attribute copies), events, random generator and record length."""
+        loop = {"readings": list(self._readings), "values": list(self._values), "commands": list(self._commands),
+                "motor_values": list(self._motor_values), "signals": [list(c.signals) for c in self.stack.controllers],
+                "pattern_signals": list(self.pattern.signals), "pending": list(self._pending),
+                "fired": list(self.fired), "warnings": list(self._warnings)}
+        parts = {name: part_state(part) for name, part in self.parts().items()}
+        return Snapshot(self._k, self.rig.snapshot(), parts, self.rng.bit_generator.state, self.recorder.n_rows, loop)
+
+    def restore(self, snap: Snapshot) -> None:
+        """Return to a :meth:`snapshot`; the record is truncated to that point."""
+        if not isinstance(snap, Snapshot) or set(snap.parts) != set(self.parts()):
+            raise ParameterError("snapshot", type(snap).__name__, "a Snapshot taken from this simulation")
+        self.rig.restore(snap.rig)
+        for name, part in self.parts().items():
+            restore_part(part, snap.parts[name])
+        self.rng.bit_generator.state = snap.rng_state
+        self.recorder.truncate(snap.n_rows)
+        self._k = snap.step
+        loop = snap.loop
+        self._readings[:] = loop["readings"]
+        self._values[:] = loop["values"]
+        self._commands[:] = loop["commands"]
+        self._motor_values[:] = loop["motor_values"]
+        for c, signals in zip(self.stack.controllers, loop["signals"]):
+            c.signals = list(signals)
+        self.pattern.signals = list(loop["pattern_signals"])
+        self._pending, self.fired, self._warnings = list(loop["pending"]), list(loop["fired"]), list(loop["warnings"])

@@ -1,0 +1,119 @@
+"""Running and saving a scenario's trials: where the Rerun recording goes, the progress bars, and the
+worker-side :class:`Runner` that runs one trial, streams its record to its folder, saves it and
+draws its figure ``figure.png`` (picklable, so process-pool and Ray workers use it as they are)."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from fesmj.interrupts import deferred
+from fesmj.experiment.trial import Chain, TrialResult, TrialSpec, run_chain, run_trial
+from fesmj.view.viewer import display_problem
+
+
+def resolve_rerun(mode: str, path: Path | None, folder: Path, scenario: str) -> tuple[str, Path | None, str | None]:
+    """``(mode, path, why)``: ``auto`` spawns a viewer when a display is usable, else saves an
+    ``.rrd`` into ``folder`` (``why`` says why it did not spawn); ``save`` without a path saves
+    to ``folder/<scenario>.rrd``."""
+    why = None
+    if mode == "auto":
+        why = display_problem()
+        mode = "save" if why else "spawn"
+    if mode == "save" and path is None:
+        path = folder / f"{scenario}.rrd"
+    return mode, path, why
+
+
+@dataclass(frozen=True)
+class Runner:
+    """Runs one trial the way a scenario does: a Rerun sink as asked (a viewer that cannot open
+    falls back to saving an ``.rrd``), a progress bar, the record streamed to ``folder/<trial>/``
+    and saved there before any viewer is flushed (also what was recorded before a failure, marked
+    partial, before it re-raises), then the trial's figure (``spec.tags["plots"]``, else
+    :func:`fesmj.view.figures.default_plots`)."""
+
+    folder: Path
+    scenario: str
+    rerun: str
+    rrd: Path | None
+    n_trials: int
+    progress: bool
+    run_id: str = ""
+    csv: bool | None = None
+    figures: bool = True
+    bind: str = "127.0.0.1"
+
+    def rrd_path(self, trial: str) -> Path:
+        base = self.rrd or self.folder / f"{self.scenario}.rrd"
+        return base if self.n_trials == 1 else base.with_name(f"{base.stem}-{trial}{base.suffix}")
+
+    def sinks(self, trial: str, title: str) -> list[Any]:
+        if self.rerun == "none":
+            return []
+        from fesmj.view.rerun_sink import RerunSink
+        path = self.rrd_path(trial)
+        return [RerunSink(self.rerun, path if self.rerun == "save" else None, app_id=f"fesmj-{self.scenario}",
+                          title=title, recording_id=f"{self.scenario}-{trial}", fallback=path, bind=self.bind)]
+
+    def __call__(self, spec: TrialSpec) -> TrialResult:
+        title = spec.tags.get("title", spec.rig.replace("_", " "))
+        sinks = self.sinks(spec.name, title)
+        bar = ProgressBar(f"{self.scenario}/{spec.name}", spec.duration) if self.progress and spec.duration > 2.0 else None
+        folder = self.folder / spec.name
+        try:
+            result = run_trial(spec, sinks=sinks, progress=bar, persist=lambda record: self.save(record, folder),
+                               record_to=folder / ".record")
+        finally:
+            if bar:
+                bar.done()
+        result.rrd_paths = [s.saved for s in sinks if s.saved]
+        if self.figures:
+            from fesmj.view.figures import default_plots, trial_figure
+            plots = spec.tags.get("plots") or default_plots(result.record)
+            if plots:
+                trial_figure(result.record, plots, folder / "figure.png", f"{self.scenario}: {spec.name}")
+        return result
+
+    def save(self, record, folder: Path) -> None:
+        """Save ``record`` to ``folder`` (a signal meanwhile takes effect once it is saved)."""
+        record.meta["run"] = self.run_id
+        with deferred():
+            record.save(folder, csv=self.csv)
+
+
+def execute(job_and_runner: tuple[Any, Runner]) -> list[tuple[str, dict[str, Any], list[Path]]]:
+    """Worker side of :meth:`fesmj.experiment.scenario.Scenario.run`: run a job (a spec, a chain or a task),
+    save its records, return ``(trial, metrics, rrd paths)`` per trial."""
+    job, runner = job_and_runner
+    if isinstance(job, TrialSpec):
+        results = [runner(job)]
+    elif isinstance(job, Chain):
+        results = run_chain(job, runner)
+    else:
+        results = job.fn(job.item, runner)
+    return [(r.spec.name, r.metrics, getattr(r, "rrd_paths", [])) for r in results]
+
+
+class ProgressBar:
+    """A one-line progress bar on stderr (redrawn in place on a terminal, every 10 % otherwise)."""
+
+    def __init__(self, label: str, seconds: float, width: int = 30):
+        self.label, self.seconds, self.width = label, seconds, width
+        self.tty = sys.stderr.isatty()
+        self._last = -1
+
+    def __call__(self, fraction: float) -> None:
+        pct = int(100 * fraction)
+        if pct == self._last or (not self.tty and pct // 10 == self._last // 10):
+            return
+        self._last = pct
+        filled = int(self.width * fraction)
+        line = f"{self.label:28s} [{'#' * filled}{'.' * (self.width - filled)}] {pct:3d}% of {self.seconds:g} s"
+        print(("\r" if self.tty else "") + line, end="" if self.tty else "\n", file=sys.stderr, flush=True)
+
+    def done(self) -> None:
+        if self.tty:
+            print(file=sys.stderr)

@@ -1,0 +1,355 @@
+"""Scenarios: a paper's protocol as a plan of trials plus a report.
+
+A :class:`Scenario` has two functions: ``plan(options) -> list of jobs`` (each a
+:class:`~fesmj.experiment.trial.TrialSpec`, a :class:`~fesmj.experiment.trial.Chain`, or a :class:`Task` for protocols
+whose later trials depend on fits of earlier ones) and ``report(results, options) -> Report``
+(the printed tables and the ``summary`` rows). :meth:`Scenario.run` runs the jobs through an
+executor (each worker saves its records), prints the tables and writes ``OUT/<scenario>/
+metrics.json`` (strict JSON: ``summary`` row -> metric -> number, and every trial's metrics) and
+``tables.txt``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import uuid
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Union
+
+from fesmj.engine.compiled import LOOPS
+from fesmj.errors import ParameterError, UnknownNameError
+from fesmj.experiment.executors import BACKENDS, loop_environment, make_executor
+from fesmj.engine.record import strict_json, write_atomic
+from fesmj.experiment.runner import Runner, execute, resolve_rerun
+from fesmj.interrupts import check as check_signals, interrupt_of
+from fesmj.experiment.trial import MAX_DURATION, Chain, TrialResult, TrialSpec, seed_matters
+
+RERUN_MODES = ("spawn", "save", "web", "none", "auto")
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """What the user asked for on the command line (or from a script)."""
+
+    controller: str | None = None
+    duration: float | None = None
+    participants: tuple[str, ...] | None = None  # None: the scenario's own list
+    seed: int = 0
+    out: Path = Path("out")
+    rerun: str = "none"          # spawn | save | web | none | auto
+    rerun_path: Path | None = None
+    progress: bool = True
+    executor: str = "process"    # serial | process | ray
+    workers: int | None = None
+    address: str | None = None
+    values: tuple[tuple[str, Any], ...] = ()   # (address, value) applied to every trial (sweeps)
+    csv: bool | None = None      # record.csv: True always, False never, None for short trials only
+    figures: bool = True         # PNG figures of the trials and of the tables beside the paper's
+    bind: str = "127.0.0.1"      # address the Rerun web viewer's servers listen on
+    loop: str | None = None      # auto | python | compiled: the step loop of every trial (None: $FESMJ_LOOP or auto)
+
+    def __post_init__(self) -> None:
+        """Check every field (a typed :class:`~fesmj.errors.ParameterError` naming it and its range)."""
+        if self.controller is not None and not (isinstance(self.controller, str) and self.controller):
+            raise ParameterError("controller", self.controller, "a controller name (fesmj list), or None for the default")
+        if self.duration is not None:
+            d = self.duration
+            if isinstance(d, bool) or not isinstance(d, (int, float)) or not 0 < d <= MAX_DURATION:
+                raise ParameterError("duration", d, f"seconds in (0, {MAX_DURATION:g}], or None for the paper's")
+        if self.participants is not None:
+            if isinstance(self.participants, str) or not all(isinstance(p, str) and p for p in self.participants):
+                raise ParameterError("participants", self.participants, "a sequence of participant names")
+            object.__setattr__(self, "participants", tuple(self.participants))
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ParameterError("seed", self.seed, "an integer >= 0")
+        if not isinstance(self.out, (str, Path)) or not str(self.out) or Path(self.out).is_file():
+            raise ParameterError("out", str(self.out), "a folder path (not a file, not empty)")
+        object.__setattr__(self, "out", Path(self.out))
+        if self.rerun not in RERUN_MODES:
+            raise ParameterError("rerun", self.rerun, " | ".join(RERUN_MODES))
+        if self.rerun_path is not None:
+            object.__setattr__(self, "rerun_path", Path(self.rerun_path))
+            if self.rerun != "save" or self.rerun_path.suffix != ".rrd":
+                raise ParameterError("rerun_path", str(self.rerun_path), "a file path ending in .rrd, with rerun='save'")
+        if self.executor not in BACKENDS:
+            raise ParameterError("executor", self.executor, " | ".join(BACKENDS))
+        if self.workers is not None and (isinstance(self.workers, bool) or not isinstance(self.workers, int)
+                                         or self.workers < 1):
+            raise ParameterError("workers", self.workers, "an integer >= 1, or None for the machine's cores")
+        if self.csv not in (None, True, False):
+            raise ParameterError("csv", self.csv, "True (always), False (never) or None (short trials only)")
+        if not isinstance(self.bind, str) or not self.bind:
+            raise ParameterError("bind", self.bind, "an address to listen on, e.g. 127.0.0.1 or 0.0.0.0")
+        if self.loop is not None and self.loop not in LOOPS:
+            raise ParameterError("loop", self.loop, " | ".join(LOOPS))
+
+
+@dataclass(frozen=True)
+class Task:
+    """A job that is not one spec: ``fn(item, runner)`` (module-level, picklable) runs ``n_trials``
+    trials with ``runner(spec) -> TrialResult`` (which saves each record) and returns its results."""
+
+    fn: Callable[[Any, Callable[[TrialSpec], TrialResult]], list[TrialResult]]
+    item: Any
+    n_trials: int = 1
+
+
+Job = Union[TrialSpec, Chain, Task]
+
+
+@dataclass
+class Comparison:
+    """One chart of a simulated table beside the published one (drawn by :mod:`fesmj.view.figures`):
+    ``rows`` are ``(label, simulated, paper mean or None, paper SD or None)``; ``metric`` names the
+    quantity with its unit (the axis label)."""
+
+    title: str
+    metric: str
+    rows: list[tuple[str, float, float | None, float | None]]
+
+
+@dataclass
+class Report:
+    """What a scenario's report gives: the printed ``tables``, the ``summary`` rows (row -> metric
+    -> number, units in the names) and the ``comparisons`` charted beside the paper."""
+
+    tables: list[str] = field(default_factory=list)
+    summary: dict[str, dict[str, Any]] = field(default_factory=dict)
+    comparisons: list[Comparison] = field(default_factory=list)
+
+
+@dataclass
+class ScenarioResult:
+    metrics: dict[str, dict[str, Any]] = field(default_factory=dict)
+    summary: dict[str, dict[str, Any]] = field(default_factory=dict)
+    tables: list[str] = field(default_factory=list)
+    rrd_paths: list[Path] = field(default_factory=list)
+
+
+@dataclass
+class Scenario:
+    """A paper protocol. ``controllers``: the controllers its table compares (``compare=True``: all
+    of them run unless ``--controller`` picks one); ``participants``: who can run it (empty: a single
+    fixed participant), ``default_participants`` who runs by default; ``regression``: the option sets
+    pinned by ``tests/golden/scenarios.json`` (default: each controller)."""
+
+    name: str
+    summary: str
+    paper: str
+    controllers: tuple[str, ...]
+    default_controller: str
+    plan: Callable[[RunOptions], list[Job]]
+    report: Callable[[dict[str, dict[str, Any]], RunOptions], Report]
+    participants: tuple[str, ...] = ()
+    default_participants: tuple[str, ...] | None = None
+    compare: bool = False
+    default_duration: float | None = None
+    regression: tuple[dict[str, Any], ...] | None = None
+    open_to_registered: bool = False
+
+    def controller_names(self, options: RunOptions) -> tuple[str, ...]:
+        """``--controller`` if given (one of ``controllers``, or with ``open_to_registered`` any
+        registered controller), else the default one, or all of them for a comparison."""
+        if options.controller is None:
+            return self.controllers if self.compare else (self.default_controller,)
+        from fesmj.experiment import registry
+        allowed = list(self.controllers) + ([c for c, f in registry.table("controller").items() if c not in self.controllers
+                                             and _takes_reference(f)] if self.open_to_registered else [])
+        if options.controller not in allowed:
+            raise UnknownNameError(f"controller for scenario '{self.name}'", options.controller, allowed)
+        return (options.controller,)
+
+    def controller_name(self, options: RunOptions) -> str:
+        names = self.controller_names(options)
+        return names[0] if len(names) == 1 else self.default_controller
+
+    def participant_names(self, options: RunOptions) -> tuple[str, ...]:
+        if options.participants is None:
+            return self.default_participants if self.default_participants is not None else self.participants
+        unknown = [p for p in options.participants if p not in self.participants]
+        if unknown:
+            raise UnknownNameError(f"participant for scenario '{self.name}'", unknown[0], self.participants)
+        if len(set(options.participants)) != len(options.participants):
+            raise ParameterError("--participant", list(options.participants), "each participant once")
+        return tuple(options.participants)
+
+    def duration(self, options: RunOptions) -> float:
+        if options.duration is None:
+            if self.default_duration is None:
+                raise ParameterError("duration", None, f"a duration in seconds (scenario '{self.name}' has no default)")
+            return self.default_duration
+        if self.default_duration is None:
+            raise ParameterError("duration", options.duration, f"not given: scenario '{self.name}' has fixed durations")
+        if not options.duration > 0 or math.isinf(options.duration):
+            raise ParameterError("duration", options.duration, "> 0 seconds")
+        return float(options.duration)
+
+    def regression_cases(self) -> list[tuple[str, dict[str, Any]]]:
+        """(case name, RunOptions fields) pinned by ``tests/golden/scenarios.json``."""
+        cases = self.regression if self.regression is not None else tuple({"controller": c} for c in self.controllers)
+        return [("+".join([case["controller"], *case.get("participants", ())]), case) for case in cases]
+
+    def jobs(self, options: RunOptions) -> list[Job]:
+        """The plan with the options' ``values`` applied to every trial."""
+        jobs = self.plan(options)
+        if options.values:
+            values = dict(options.values)
+            if any(isinstance(j, Task) for j in jobs):
+                raise ParameterError("--set", values, f"a scenario whose trials are data (scenario '{self.name}' "
+                                     "fits later trials from earlier ones)")
+            jobs = [j.with_values(values) for j in jobs]
+        return jobs
+
+    def run(self, options: RunOptions) -> ScenarioResult:
+        """Run the plan, print the report, write ``metrics.json`` and ``tables.txt``. Interrupted
+        (SIGINT, SIGTERM, Ctrl-C: :mod:`fesmj.interrupts`), it stops the executor, writes what finished
+        (:func:`write_interrupted`), says so in one line and re-raises."""
+        jobs = self.jobs(options)
+        folder = writable_folder(options.out / self.name)
+        specs = [s for j in jobs for s in (j.specs if isinstance(j, Chain) else [j] if isinstance(j, TrialSpec) else [])]
+        if options.seed and len(specs) == sum(_count(j) for j in jobs) and not any(map(seed_matters, specs)):
+            print(f"{self.name}: --seed {options.seed} changes nothing here (no measurement noise, no random initial "
+                  "weights: the trials are deterministic)", file=sys.stderr, flush=True)
+        mode, path, why = resolve_rerun(options.rerun, options.rerun_path, folder, self.name)
+        if why:
+            print(f"{self.name}: {why}: saving the Rerun recording to {folder}/ instead of spawning a viewer",
+                  file=sys.stderr, flush=True)
+        n_trials = sum(_count(j) for j in jobs)
+        runner = Runner(folder, self.name, mode, path, n_trials, options.progress, uuid.uuid4().hex, options.csv,
+                        options.figures, options.bind)
+        kind = options.executor if mode not in ("spawn", "web") else "serial"
+        executor = make_executor(kind, options.workers, options.address)
+
+        def done(i: int, n: int) -> None:
+            print(f"{self.name}: {i}/{n} jobs done ({executor.workers} {executor.name} worker"
+                  f"{'s' if executor.workers > 1 else ''})", file=sys.stderr, flush=True)
+        verbose = options.progress and len(jobs) > 1
+        finished: dict[int, list] = {}
+        try:
+            with loop_environment(options.loop):     # every trial's step loop, also in worker processes
+                executor.map(execute, [(job, runner) for job in jobs], done if verbose else None, finished.__setitem__)
+                check_signals()
+        except BaseException as exc:
+            stop = interrupt_of(exc)
+            if stop is None:
+                raise
+            write_interrupted(self, options, runner, jobs, [finished[i] for i in sorted(finished)], stop.name)
+            raise
+        result = _collect(finished[i] for i in range(len(jobs)))
+        report = self.report(result.metrics, options)
+        result.summary, result.tables = report.summary, report.tables
+        write_outputs(folder, self.name, result.summary, result.metrics, report.tables)
+        if options.figures and report.comparisons:
+            from fesmj.view.figures import comparison_figure
+            comparison_figure(report.comparisons, folder / "comparison.png", f"{self.name}: simulated beside {self.paper}")
+        return result
+
+
+def writable_folder(folder: Path) -> Path:
+    """``folder``, created if need be; a :class:`ParameterError` on ``out`` if it cannot be written."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / f".probe-{uuid.uuid4().hex}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise ParameterError("out", str(folder.parent), f"a folder fesmj can create and write "
+                             f"({exc.strerror or exc}: {exc.filename or folder})") from None
+    return folder
+
+
+def _collect(outputs) -> ScenarioResult:
+    result = ScenarioResult()
+    for rows in outputs:
+        for trial, metrics, rrds in rows:
+            result.metrics[trial] = metrics
+            result.rrd_paths += rrds
+    return result
+
+
+def _planned_trials(jobs: Sequence[Job]) -> list[str]:
+    names: list[str] = []
+    for j in jobs:
+        names += [s.name for s in j.specs] if isinstance(j, Chain) else ([j.name] if isinstance(j, TrialSpec) else [])
+    return names
+
+
+def write_interrupted(scenario: Scenario, options: RunOptions, runner: Runner, jobs: Sequence[Job],
+                      outputs: Sequence[list], signal_name: str) -> None:
+    """After an interruption: ``metrics.json`` marked ``partial`` with every trial that finished
+    (those of finished jobs, and the complete records this run saved inside unfinished chains and
+    tasks), the trials that stopped half-way (their records are marked partial) and those never
+    started; the report's summary where it can be made from what finished; one line on stderr."""
+    result = _collect(outputs)
+    unfinished: list[str] = []
+    for path in sorted(runner.folder.glob("*/record.json")):
+        try:
+            info = json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue
+        meta = info.get("meta", {})
+        if meta.get("run") != runner.run_id:
+            continue
+        if meta.get("partial"):
+            unfinished.append(path.parent.name)
+        else:
+            result.metrics.setdefault(path.parent.name, info.get("metrics", {}))
+    try:
+        report = scenario.report(result.metrics, options)
+    except Exception:   # a report needs trials that did not finish: keep the trials' metrics alone
+        report = Report()
+    planned = _planned_trials(jobs)
+    not_started = [t for t in planned if t not in result.metrics and t not in unfinished]
+    write_outputs(runner.folder, scenario.name, report.summary, result.metrics, report.tables,
+                  {"partial": True, "interrupted_by": signal_name, "unfinished": unfinished, "not_started": not_started})
+    total = max(runner.n_trials, len(result.metrics) + len(unfinished))
+    print(f"{scenario.name}: interrupted by {signal_name}: {len(result.metrics)} of {total} trials finished"
+          f"{f', {len(unfinished)} stopped part-way (records marked partial)' if unfinished else ''}; "
+          f"records and metrics.json in {runner.folder}/", file=sys.stderr, flush=True)
+
+
+def _takes_reference(factory: Callable[..., Any]) -> bool:
+    """Whether a registered controller is built as ``factory(reference, **gains)`` (a tracker)."""
+    import inspect
+    try:
+        params = list(inspect.signature(factory).parameters)
+    except (TypeError, ValueError):
+        return False
+    return bool(params) and params[0] == "reference"
+
+
+def _count(job: Job) -> int:
+    return len(job.specs) if isinstance(job, Chain) else (job.n_trials if isinstance(job, Task) else 1)
+
+
+# ---------------------------------------------------------------- reporting
+
+def print_table(title: str, header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    """Print (and return) a plain-text table; floats with 2 decimals, missing values as '-'."""
+    def fmt(v: Any) -> str:
+        if v is None or (isinstance(v, float) and math.isnan(v)):
+            return "-"
+        return f"{v:.2f}" if isinstance(v, float) else str(v)
+    cells = [[fmt(v) for v in row] for row in rows]
+    widths = [max(len(h), *(len(r[i]) for r in cells)) if cells else len(h) for i, h in enumerate(header)]
+    lines = [title, "  ".join(h.ljust(w) for h, w in zip(header, widths)), "  ".join("-" * w for w in widths)]
+    lines += ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths))) for r in cells]
+    text = "\n".join(lines)
+    print(text)
+    return text
+
+
+def write_outputs(folder: Path, scenario: str, summary: dict[str, dict[str, Any]], trials: dict[str, dict[str, Any]],
+                  tables: Sequence[str] = (), extra: dict[str, Any] | None = None) -> Path:
+    """Write ``folder/metrics.json`` (strict JSON: the scenario, its ``summary``, every trial's
+    metrics and ``extra``; ``partial`` is false unless ``extra`` says otherwise) and
+    ``folder/tables.txt`` (the printed tables), each atomically; return the folder."""
+    folder.mkdir(parents=True, exist_ok=True)
+    content = {"scenario": scenario, "partial": False, **(extra or {}), "summary": summary, "trials": trials}
+    write_atomic(folder / "metrics.json", strict_json(content))
+    write_atomic(folder / "tables.txt", "\n".join(tables) + "\n")
+    return folder

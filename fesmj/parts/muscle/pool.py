@@ -1,0 +1,416 @@
+"""Muscles as sums of motor-unit pools on one MuJoCo tendon, and how they reach MuJoCo.
+
+A :class:`Pool` is one group of motor units with its own stages (recruitment -> delay ->
+activation -> fatigue) and its share ``max_force`` of the muscle's strength; each stimulator channel
+drives the pools it names. A :class:`Muscle` sums its pools' forces on its actuator:
+
+    F = sum_p F_p phi_p x_p f_L(L) f_V(L')     (paper 001 eq 2, one term per pool)
+
+with the force-length and force-velocity factors of the whole muscle (one tendon, one fibre length).
+
+**Force through data.** The muscle's actuator is a pure force source (``dyntype="none"``, gain -1,
+no bias): every physics step the muscle writes its tension F (N) into ``d.ctrl``, and MuJoCo applies
+``-F`` along the tendon (a muscle pulls its tendon shorter; the tendon's geometry gives the moment
+arms). Nothing in ``MjModel`` changes during a trial, so one compiled model can serve many trials.
+
+**Pulse-driven stages.** A stage whose class sets ``pulse_driven`` (the twitch model of
+:mod:`fesmj.parts.muscle.twitch`, the pulse fatigue of :mod:`fesmj.parts.muscle.pulse_fatigue`) also gets
+``pulse(u_pulse, u_pool)`` at every pulse of the pool's channels (its ``pulse_kernel`` for a built-in
+stage), with the fraction that pulse recruits and the pool's input after it, before the step's
+per-step calls; so force can depend on the timing of each pulse and fatigue on each pool's own pulses.
+
+**Native or Python dynamics**, chosen when the simulation is built from the stages a pool actually
+holds: a pool whose delay and activation are exactly :class:`ElectromechanicalDelay` and
+:class:`FirstOrderActivation` can run them in MuJoCo (a helper actuator per pool, with actuator
+``delay`` and ``dyntype="filterexact"`` and zero gain, carries the delayed, filtered activation in
+``d.act``); any other stage (a subclass, a custom object) runs the pool in Python. Which path is the
+default comes from ``benchmarks/bench_loop.py`` (see :data:`NATIVE_BY_DEFAULT`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from functools import partial
+from operator import attrgetter
+
+import mujoco
+
+from fesmj.errors import ParameterError, positive
+from fesmj.kernel import Kernel
+from fesmj.parts.muscle.activation import FirstOrderActivation
+from fesmj.parts.muscle.delay import ElectromechanicalDelay
+from fesmj.parts.muscle.fatigue import NoFatigue, RienerFatigue
+from fesmj.parts.muscle.force import HappeeForceVelocity, HatzeForceLength
+from fesmj.parts.muscle.pulse_fatigue import PulseFatigue
+from fesmj.parts.muscle.recruitment import LinearRecruitment
+from fesmj.parts.muscle.twitch import DingTwitch
+
+#: Per-pool signals, recorded every physics step in this order under ``muscle/<muscle>/[<pool>/]``.
+POOL_SIGNALS = ("recruitment", "activation", "fatigue")
+#: Per-muscle signals after its pools' (a named pool also records its own ``force``).
+MUSCLE_SIGNALS = ("force_length", "force_velocity", "force")
+
+#: Whether pools that can run natively do so by default. ``benchmarks/bench_loop.py`` runs both
+#: side by side: on the leg the native path was 2-5 % faster in most runs (2026-12-15; the README's
+#: performance section has the figures), so it is the default. The two give the same trials to 1e-9.
+NATIVE_BY_DEFAULT = True
+
+_KERNEL_STAGES = (LinearRecruitment, ElectromechanicalDelay, FirstOrderActivation, RienerFatigue, NoFatigue,
+                  HatzeForceLength, HappeeForceVelocity, DingTwitch, PulseFatigue)
+
+
+class Pool(Kernel):
+    """One motor-unit pool of a muscle.
+
+    ``recruitment(v) -> u`` (once per pulse), ``delay.step(u)``, ``activation`` (``x``,
+    ``advance(u_delayed)``), ``fatigue`` (``phi``, ``advance(x)``) as in :mod:`fesmj.parts.muscle`;
+    ``max_force`` F_p (N) at full activation, optimal length, zero velocity and no fatigue.
+    ``name`` ("" for a muscle's single default pool, whose signals are recorded directly under
+    ``muscle/<muscle>/``); ``channels`` the stimulator channels that drive it (None: the channel
+    named like its muscle). A pool listing two or more channels is a declared overlap: each channel
+    latches its own recruited fraction and the pool takes the largest (the units recruited by the
+    weaker electrode field are among those the stronger one recruits).
+
+    State ``s = [u, u_1, ..., u_n]``: the pool's input and the fraction latched by each of its n
+    channels at its last pulse.
+    """
+
+    def __init__(self, recruitment, delay, activation, fatigue, max_force: float, *, name: str = "",
+                 channels: Sequence[str] | None = None):
+        self.recruitment, self.delay, self.activation, self.fatigue = recruitment, delay, activation, fatigue
+        self.max_force = positive("max_force", max_force)
+        self.name = str(name)
+        if channels is not None and (isinstance(channels, str) or not channels):
+            raise ParameterError(f"pool '{name}' channels", channels, "a non-empty list of channel names")
+        self.channels = None if channels is None else tuple(str(c) for c in channels)
+        self.p = [self.max_force]
+        self.s = [0.0, 0.0]
+        self.native = False
+        self._pulsed: list[Callable[[float, float], None]] = []
+
+    def connect(self, n_channels: int) -> None:
+        """Size the latched inputs for the ``n_channels`` channels that drive this pool."""
+        self.s[:] = [0.0] * (n_channels + 1)
+
+    def stimulate(self, slot: int, delivered: float) -> float:
+        """A pulse of ``delivered`` stimulator units on the pool's channel ``slot``: latch its
+        recruited fraction; return the pool's input u."""
+        s = self.s
+        s[slot + 1] = self.recruitment(delivered)
+        s[0] = u = max(s[1:]) if len(s) > 2 else s[1]
+        if self._pulsed:
+            for pulse in self._pulsed:
+                pulse(s[slot + 1], u)
+        return u
+
+    def bind(self, dt: float) -> None:
+        """Bind every stage to the physics step ``dt`` and collect the pulse calls of the pulse-driven
+        ones; a pulse-driven activation times force from each pulse (its latency is the delay), so it
+        takes no separate delay."""
+        self.dt = dt
+        for stage in (self.delay, self.activation, self.fatigue):
+            stage.bind(dt)
+        if getattr(self.activation, "pulse_driven", False) and getattr(self.delay, "tau", 0.0) > 0.0:
+            raise ParameterError(f"pool '{self.name or '(default)'}' emd", self.delay.tau,
+                                 "0 s with a pulse-driven activation (the twitch model counts time from each pulse)")
+        self._pulsed = [_pulse_call(st) for st in (self.activation, self.fatigue) if getattr(st, "pulse_driven", False)]
+
+    def reset(self) -> None:
+        """Back to t = 0: no input latched, every stage at its initial state (a built-in stage's
+        ``reset``; a custom stage is re-bound, which its contract says re-initialises it)."""
+        self.s[:] = [0.0] * len(self.s)
+        for stage in (self.delay, self.activation, self.fatigue):
+            reset = getattr(stage, "reset", None)
+            if reset is not None:
+                reset()
+            else:
+                stage.bind(self.dt)
+
+    def parts(self) -> dict[str, object]:
+        return {"recruitment": self.recruitment, "delay": self.delay, "activation": self.activation,
+                "fatigue": self.fatigue}
+
+    def can_run_natively(self) -> bool:
+        return type(self.delay) is ElectromechanicalDelay and type(self.activation) is FirstOrderActivation
+
+    # ------------------------------------------------------------ the per-step calls
+    def stage_calls(self) -> tuple[Callable[[float], float], Callable[[float], float], Callable[[float], float]]:
+        """``(delay(u) -> u_delayed, activation(u_delayed) -> x, fatigue(x) -> phi)``, each returning
+        the value of this step and advancing its stage: the built-in stages' kernels bound to their
+        lists, or the custom objects' methods."""
+        return (_delay_call(self.delay), _current_then_advance(self.activation, "x"),
+                _current_then_advance(self.fatigue, "phi"))
+
+
+def _pulse_call(stage) -> Callable[[float, float], None]:
+    """``pulse(u_pulse, u_pool)`` of a pulse-driven stage: its pulse kernel bound to its lists, or its method."""
+    if type(stage) in _KERNEL_STAGES:
+        return partial(type(stage).pulse_kernel, stage.p, stage.s)
+    return stage.pulse
+
+
+def _kernel_call(stage) -> Callable[[float], float] | None:
+    if type(stage) in _KERNEL_STAGES:
+        return partial(type(stage).kernel, stage.p, stage.s)
+    return None
+
+
+def _delay_call(delay) -> Callable[[float], float]:
+    return _kernel_call(delay) or delay.step
+
+
+def _current_then_advance(stage, value: str) -> Callable[[float], float]:
+    """A stage with a ``value`` attribute (activation ``x``, fatigue ``phi``) and ``advance(input)``:
+    a call returning the value of this step and advancing the stage (its kernel, when built in)."""
+    fast = _kernel_call(stage)
+    if fast is not None:
+        return fast
+    current = attrgetter(value)
+
+    def call(v: float) -> float:
+        out = current(stage)
+        stage.advance(v)
+        return out
+    return call
+
+
+def _factor_call(stage) -> Callable[[float], float]:
+    """A stateless stage (recruitment, force-length, force-velocity): its kernel bound to ``p``."""
+    if type(stage) in _KERNEL_STAGES:
+        return partial(type(stage).kernel, stage.p)
+    return stage.__call__
+
+
+class Muscle:
+    """One stimulated muscle on one MuJoCo actuator: the sum of its ``pools`` (see the module
+    docstring), with ``force_length`` (``bind(optimal_path_length)``, ``__call__(L)``) and
+    ``force_velocity`` (``__call__(L')``) factors; ``optimal_pose`` the joint angles (rad) at which
+    the fibres are at optimal length. ``name`` is the actuator's name in the model.
+
+    A single-pool muscle also exposes its pool's stages as ``muscle.recruitment``, ``.delay``,
+    ``.activation`` and ``.fatigue`` (read and replace them there, e.g. ``muscle.fatigue = MyFatigue()``).
+    """
+
+    def __init__(self, name: str, pools: Sequence[Pool], force_length, force_velocity,
+                 optimal_pose: dict[str, float] | None = None):
+        self.name = str(name)
+        self.pools = list(pools)
+        if not self.pools:
+            raise ParameterError(f"muscle '{name}' pools", pools, "one or more pools")
+        names = [p.name for p in self.pools]
+        if len(self.pools) > 1 and ("" in names or len(set(names)) != len(names)):
+            raise ParameterError(f"muscle '{name}' pool names", names, "distinct non-empty names when there are several pools")
+        self.force_length, self.force_velocity = force_length, force_velocity
+        self.optimal_pose = dict(optimal_pose or {})
+        self.update: Callable | None = None
+
+    # ------------------------------------------------------------ single-pool conveniences
+    def _single(self) -> Pool:
+        if len(self.pools) != 1:
+            raise ParameterError(f"muscle '{self.name}' stage", f"{len(self.pools)} pools",
+                                 "a single-pool muscle (address the stages of muscle.pools[i])")
+        return self.pools[0]
+
+    recruitment = property(lambda self: self._single().recruitment,
+                           lambda self, v: setattr(self._single(), "recruitment", v))
+    delay = property(lambda self: self._single().delay, lambda self, v: setattr(self._single(), "delay", v))
+    activation = property(lambda self: self._single().activation,
+                          lambda self, v: setattr(self._single(), "activation", v))
+    fatigue = property(lambda self: self._single().fatigue, lambda self, v: setattr(self._single(), "fatigue", v))
+
+    @property
+    def max_force(self) -> float:
+        return math.fsum(p.max_force for p in self.pools)
+
+    def signal_names(self) -> list[str]:
+        """Record columns of this muscle, in the order :attr:`update` returns them."""
+        base = f"muscle/{self.name}"
+        if len(self.pools) == 1 and not self.pools[0].name:
+            return [f"{base}/{s}" for s in (*POOL_SIGNALS, *MUSCLE_SIGNALS)]
+        cols = [f"{base}/{p.name}/{s}" for p in self.pools for s in (*POOL_SIGNALS, "force")]
+        return cols + [f"{base}/{s}" for s in MUSCLE_SIGNALS]
+
+    def parts(self) -> dict[str, object]:
+        """Every stateful part by a stable name (for snapshots)."""
+        out: dict[str, object] = {"force_length": self.force_length, "force_velocity": self.force_velocity}
+        for i, pool in enumerate(self.pools):
+            out[f"pool{i}"] = pool
+            out.update({f"pool{i}.{k}": v for k, v in pool.parts().items()})
+        return out
+
+    # ------------------------------------------------------------ build time
+    def configure(self, spec: mujoco.MjSpec, dt: float, native: bool) -> None:
+        """Before compilation: make the muscle's actuator a force source and, with ``native``, add
+        a helper actuator per pool that can run its delay and activation in MuJoCo."""
+        actuator = spec.actuator(self.name)
+        actuator.dyntype = mujoco.mjtDyn.mjDYN_NONE
+        actuator.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+        actuator.gainprm[:] = 0.0
+        actuator.gainprm[0] = -1.0
+        actuator.biastype = mujoco.mjtBias.mjBIAS_NONE
+        actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        actuator.delay, actuator.nsample = 0.0, 0
+        for i, pool in enumerate(self.pools):
+            pool.native = native and pool.can_run_natively()
+            if pool.native:
+                helper = spec.add_actuator(name=self.native_actuator(i), trntype=actuator.trntype, target=actuator.target)
+                helper.gainprm[0] = 0.0
+                helper.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+                helper.ctrlrange = [0.0, 1.0]
+                pool.delay.configure_native(helper, dt)
+                pool.activation.configure_native(helper)
+
+    def native_actuator(self, i: int) -> str:
+        return f"{self.name}/{self.pools[i].name or 'pool'}/native"
+
+    def bind(self, model: mujoco.MjModel, data: mujoco.MjData, optimal_path_length: float) -> None:
+        """Attach to the compiled model: bind every stage to the step and build :attr:`update`."""
+        dt = model.opt.timestep
+        self.force_length.bind(optimal_path_length)
+        for pool in self.pools:
+            pool.bind(dt)
+        aid = model.actuator(self.name).id
+        native = {i: (model.actuator(self.native_actuator(i)).id,
+                      int(model.actuator_actadr[model.actuator(self.native_actuator(i)).id]))
+                  for i, p in enumerate(self.pools) if p.native}
+        self._native_ctrl = {i: a for i, (a, _) in native.items()}
+        self._ctrl = data.ctrl
+        self.update = _updater(self, data.ctrl, aid, {i: adr for i, (_, adr) in native.items()})
+        self.reset()
+
+    def reset(self) -> None:
+        for i, pool in enumerate(self.pools):
+            pool.reset()
+            if pool.native:
+                self._ctrl[self._native_ctrl[i]] = 0.0
+
+    def stimulate(self, pool_index: int, slot: int, delivered: float) -> None:
+        """A pulse on channel ``slot`` of pool ``pool_index``."""
+        u = self.pools[pool_index].stimulate(slot, delivered)
+        if pool_index in self._native_ctrl:
+            self._ctrl[self._native_ctrl[pool_index]] = u
+
+
+def _updater(muscle: Muscle, ctrl, aid: int, act_adr: dict[int, int]) -> Callable:
+    """``update(act, lengths, velocities) -> signals``: between ``mj_step1`` and ``mj_step2``,
+    advance the pools, write the tension into ``ctrl`` and return the signals of this step.
+    ``act``, ``lengths``, ``velocities`` are ``d.act``, ``d.actuator_length`` and
+    ``d.actuator_velocity`` as lists. Specialised here once, so the step loop makes one call."""
+    fl, fv = _factor_call(muscle.force_length), _factor_call(muscle.force_velocity)
+    pools = []
+    for i, pool in enumerate(muscle.pools):
+        d, a, f = pool.stage_calls()
+        pools.append((pool.s, pool.max_force, d, a, f, act_adr.get(i, -1)))
+    if len(pools) == 1 and not muscle.pools[0].name:
+        pool = muscle.pools[0]
+        s, fm, delay, activation, fatigue, adr = pools[0]
+        stages = (pool.delay, pool.activation, pool.fatigue, muscle.force_length, muscle.force_velocity)
+        if all(type(x) in _KERNEL_STAGES for x in stages):
+            return _builtin_update(s, fm, *stages, ctrl, aid, adr)
+
+        def update(act, lengths, velocities):
+            u = s[0]
+            x = act[adr] if adr >= 0 else activation(delay(u))
+            phi = fatigue(x)
+            f_l = fl(lengths[aid])
+            f_v = fv(velocities[aid])
+            force = fm * phi * f_l * f_v * x
+            ctrl[aid] = force
+            return (u, x, phi, f_l, f_v, force)
+        return update
+
+    if all(type(x) in _KERNEL_STAGES for pool in muscle.pools for x in (pool.delay, pool.activation, pool.fatigue)):
+        pools = [(pool.s, pool.max_force, *_direct(pool.delay), type(pool.activation).kernel, pool.activation.p,
+                  pool.activation.s, type(pool.fatigue).kernel, pool.fatigue.p, pool.fatigue.s, act_adr.get(i, -1))
+                 for i, pool in enumerate(muscle.pools)]
+
+        def update_builtin_pools(act, lengths, velocities):
+            f_l = fl(lengths[aid])
+            f_v = fv(velocities[aid])
+            total = 0.0
+            out = []
+            for s, fm, d_k, d_p, d_s, a_k, a_p, a_s, f_k, f_p, f_s, adr in pools:
+                u = s[0]
+                x = act[adr] if adr >= 0 else a_k(a_p, a_s, u if d_k is None else d_k(d_p, d_s, u))
+                phi = f_k(f_p, f_s, x)
+                force = fm * phi * f_l * f_v * x
+                total += force
+                out += (u, x, phi, force)
+            ctrl[aid] = total
+            return (*out, f_l, f_v, total)
+        return update_builtin_pools
+
+    def update_pools(act, lengths, velocities):
+        f_l = fl(lengths[aid])
+        f_v = fv(velocities[aid])
+        total = 0.0
+        out = []
+        for s, fm, delay, activation, fatigue, adr in pools:
+            u = s[0]
+            x = act[adr] if adr >= 0 else activation(delay(u))
+            phi = fatigue(x)
+            force = fm * phi * f_l * f_v * x
+            total += force
+            out += (u, x, phi, force)
+        ctrl[aid] = total
+        return (*out, f_l, f_v, total)
+    return update_pools
+
+
+def _direct(delay) -> tuple:
+    """A built-in delay as ``(kernel, p, s)`` for a direct call; ``(None, None, None)`` when it delays
+    by no step (the call is skipped: a zero delay returns its input)."""
+    if delay.p[0] == 0.0:
+        return None, None, None
+    return type(delay).kernel, delay.p, delay.s
+
+
+def _builtin_update(s, fm, delay, activation, fatigue, force_length, force_velocity, ctrl, aid, adr) -> Callable:
+    """The single-pool update of :func:`_updater` with every stage a built-in kernel called
+    directly (no partial objects: a third less call overhead in the hottest part of the loop);
+    ``adr >= 0``: the activation is MuJoCo's (native dynamics), ``act[adr]``."""
+    d_k, d_p, d_s = type(delay).kernel, delay.p, delay.s
+    a_k, a_p, a_s = type(activation).kernel, activation.p, activation.s
+    f_k, f_p, f_s = type(fatigue).kernel, fatigue.p, fatigue.s
+    l_k, l_p = type(force_length).kernel, force_length.p
+    v_k, v_p = type(force_velocity).kernel, force_velocity.p
+
+    def update(act, lengths, velocities):
+        u = s[0]
+        x = act[adr] if adr >= 0 else a_k(a_p, a_s, d_k(d_p, d_s, u))
+        phi = f_k(f_p, f_s, x)
+        f_l = l_k(l_p, lengths[aid])
+        f_v = v_k(v_p, velocities[aid])
+        force = fm * phi * f_l * f_v * x
+        ctrl[aid] = force
+        return (u, x, phi, f_l, f_v, force)
+    return update
+
+
+def optimal_path_length(model: mujoco.MjModel, actuator_id: int, pose: dict[str, float]) -> float:
+    """Actuator (tendon) length with the named joints at ``pose`` (rad) and the rest at qpos0."""
+    data = mujoco.MjData(model)
+    for joint, angle in pose.items():
+        data.qpos[model.jnt_qposadr[model.joint(joint).id]] = angle
+    mujoco.mj_forward(model, data)
+    return float(data.actuator_length[actuator_id])
+
+
+#: What each stage of a pool must have (the stages' contracts, :mod:`fesmj.parts.muscle`); a
+#: ``pulse_driven`` stage also has ``pulse(u_pulse, u_pool)``.
+STAGE_CONTRACT = {"recruitment": ("__call__",), "delay": ("bind", "step"), "activation": ("bind", "x", "advance"),
+                  "fatigue": ("bind", "phi", "advance")}
+
+
+def check_stages(muscle: Muscle) -> None:
+    """A :class:`ParameterError` naming the first stage of ``muscle``'s pools that lacks part of its
+    contract (:data:`STAGE_CONTRACT`), before anything is built from it."""
+    for i, pool in enumerate(muscle.pools):
+        for stage, needs in STAGE_CONTRACT.items():
+            part = getattr(pool, stage)
+            needs = needs + (("pulse",) if getattr(part, "pulse_driven", False) else ())
+            missing = [a for a in needs if not hasattr(part, a)]
+            if missing:
+                raise ParameterError(f"muscles['{muscle.name}'].pools[{i}].{stage}", type(part).__name__,
+                                     f"an object with {', '.join(needs)} (missing {', '.join(missing)})")

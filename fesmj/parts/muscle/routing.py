@@ -1,0 +1,62 @@
+"""Routing: which motor-unit pools each stimulator channel drives.
+
+By default channel ``c`` drives the pools that name it (``Pool.channels``), or, if none does, every
+pool of the muscle named ``c`` whose ``channels`` is unset, or every pool of it if all of them name
+their channels (conventional stimulation: one channel, the whole muscle; e.g. a muscle whose pools
+are the territories of four asynchronous channels' electrodes). ``routing`` overrides this per
+channel with ``"muscle"``, ``"muscle/pool"`` or a list of them. A pool driven by two or more
+channels must declare them all (a declared overlap); otherwise two channels on one pool are an
+error, as is a channel that drives nothing.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from fesmj.errors import ParameterError, UnknownNameError
+from fesmj.parts.muscle.pool import Muscle
+
+
+Key = tuple[str, str]   # (muscle name, pool name)
+
+
+def route(muscles: Sequence[Muscle], channels: Sequence[str], routing: dict[str, Any]) -> list[list[tuple[Muscle, int, int]]]:
+    """Per channel (in ``channels`` order), the ``(muscle, pool index, slot)`` it drives; sizes each
+    pool's latched inputs (``Pool.connect``) for the channels that drive it."""
+    pools = {(mu.name, p.name): (mu, i) for mu in muscles for i, p in enumerate(mu.pools)}
+    drivers: dict[Key, list[str]] = {key: [] for key in pools}
+    for c in channels:
+        for key in dict.fromkeys(_driven_by(c, routing, pools)):
+            drivers[key].append(c)
+    targets: list[list[tuple[Muscle, int, int]]] = [[] for _ in channels]
+    for (m, p), chans in drivers.items():
+        mu, i = pools[m, p]
+        if len(chans) > 1 and not set(chans) <= set(mu.pools[i].channels or ()):
+            raise ParameterError("routing", {c: f"{m}/{p}" if p else m for c in chans},
+                                 f"one channel per pool: pool '{p or '(default)'}' of muscle '{m}' is driven by "
+                                 f"{chans}; a pool shared by several channels must declare them (Pool.channels)")
+        mu.pools[i].connect(max(len(chans), 1))
+        for slot, c in enumerate(chans):
+            targets[list(channels).index(c)].append((mu, i, slot))
+    return targets
+
+
+def _driven_by(channel: str, routing: dict[str, Any], pools: dict[Key, tuple[Muscle, int]]) -> list[Key]:
+    names = sorted({m for m, _ in pools} | {f"{m}/{p}" for m, p in pools if p})
+    if channel in routing:
+        wanted = [routing[channel]] if isinstance(routing[channel], str) else list(routing[channel])
+        keys = []
+        for w in wanted:
+            m, _, p = str(w).partition("/")
+            found = [k for k in pools if k[0] == m and (not p or k[1] == p)]
+            if not found:
+                raise UnknownNameError(f"muscle or pool for stimulator channel '{channel}'", str(w), names)
+            keys += found
+        return keys
+    declared = [k for k, (mu, i) in pools.items() if channel in (mu.pools[i].channels or ())]
+    own = [k for k in pools if k[0] == channel]
+    keys = declared or [k for k in own if pools[k][0].pools[pools[k][1]].channels is None] or own
+    if not keys:
+        raise UnknownNameError(f"muscle for stimulator channel '{channel}'", channel, names)
+    return keys
