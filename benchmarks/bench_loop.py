@@ -41,14 +41,19 @@ from fesmj.experiment.scenario import RunOptions
 from fesmj.experiment.trial import build_simulation, run_trial
 from fesmj.view.rerun_sink import RerunSink
 
-RIGS = {"leg (RISE)": ("leg_tracking", None), "arm (PD-DC)": ("arm_tracking", "pd-dc"),
-        "tricycle (adaptive)": ("tricycle_cadence", None)}
+RIGS = {
+    "leg (RISE)": ("leg_tracking", None),
+    "arm (PD-DC)": ("arm_tracking", "pd-dc"),
+    "tricycle (adaptive)": ("tricycle_cadence", None),
+}
 
 
 def spec_of(module: str, controller: str | None, duration: float):
     import importlib
-    return importlib.import_module(f"fesmj.scenarios.{module}").plan(RunOptions(duration=duration,
-                                                                                controller=controller))[0]
+
+    return importlib.import_module(f"fesmj.scenarios.{module}").plan(
+        RunOptions(duration=duration, controller=controller)
+    )[0]
 
 
 def bare_python(sim, n: int) -> float:
@@ -65,12 +70,14 @@ _NUMBA_LOOP = []
 def bare_numba(sim, n: int) -> float:
     if not _NUMBA_LOOP:
         import numba
+
         step = compiled.mujoco_calls()[2]
 
         @numba.njit
         def loop(m, d, n):
             for _ in range(n):
                 step(m, d)
+
         _NUMBA_LOOP.append(loop)
     m, d = sim.model, mujoco.MjData(sim.model)
     _NUMBA_LOOP[0](m._address, d._address, 1)
@@ -105,13 +112,17 @@ def rig_cases(name: str, seconds: float, tmp: Path) -> dict:
     python, fast = build_simulation(spec), build_simulation(spec)
     compiled.set_loop(python, "python")
     compiled.set_loop(fast, "compiled")
-    fast.run(fast.timestep)                     # compile or load before timing
+    fast.run(fast.timestep)  # compile or load before timing
     n = round(seconds / fast.timestep)
     rrd = tmp / f"{module}.rrd"
-    return {"bare mj_step (python)": lambda: bare_python(fast, n), "bare mj_step (numba)": lambda: bare_numba(fast, n),
-            "python loop": lambda: full(python, n), "compiled loop": lambda: full(fast, n),
-            "python loop + .rrd": lambda: full(python, n, rrd, name),
-            "compiled loop + .rrd": lambda: full(fast, n, rrd, name)}, n
+    return {
+        "bare mj_step (python)": lambda: bare_python(fast, n),
+        "bare mj_step (numba)": lambda: bare_numba(fast, n),
+        "python loop": lambda: full(python, n),
+        "compiled loop": lambda: full(fast, n),
+        "python loop + .rrd": lambda: full(python, n, rrd, name),
+        "compiled loop + .rrd": lambda: full(fast, n, rrd, name),
+    }, n
 
 
 def short_calls(rounds: int, steps: int = 2000) -> None:
@@ -124,7 +135,7 @@ def short_calls(rounds: int, steps: int = 2000) -> None:
         sims = {loop: build_simulation(spec) for loop in ("compiled", "auto", "python")}
         for loop, sim in sims.items():
             compiled.set_loop(sim, loop)
-            sim.step(compiled.SHORT_RUN)          # compile or load before timing
+            sim.step(compiled.SHORT_RUN)  # compile or load before timing
         row = {}
         for k in (1, 4, 16):
             times = {loop: [] for loop in sims}
@@ -136,9 +147,14 @@ def short_calls(rounds: int, steps: int = 2000) -> None:
                         sim.step(k)
                     times[loop].append((time.perf_counter() - t0) / (steps // k * k))
             row[k] = {loop: statistics.median(v) * 1e6 for loop, v in times.items()}
-        print(f"  {name:20s} " + "  ".join(
-            f"step({k}): compiled {r['compiled']:.1f}, auto {r['auto']:.1f} ({r['compiled'] / r['auto']:.2f}x faster), "
-            f"python {r['python']:.1f}" for k, r in row.items()))
+        print(
+            f"  {name:20s} "
+            + "  ".join(
+                f"step({k}): compiled {r['compiled']:.1f}, auto {r['auto']:.1f} ({r['compiled'] / r['auto']:.2f}x faster), "
+                f"python {r['python']:.1f}"
+                for k, r in row.items()
+            )
+        )
 
 
 def trials() -> None:
@@ -171,21 +187,42 @@ print(f"{t2 - t1:.2f} {time.perf_counter() - t2:.3f}")
 
 def compile_cost() -> None:
     with tempfile.TemporaryDirectory() as cache:
-        env = {**os.environ, "NUMBA_CACHE_DIR": cache, "FESMJ_COMPILED_CACHE": cache, "FESMJ_LOOP": "compiled"}
+        env = {
+            **os.environ,
+            "NUMBA_CACHE_DIR": cache,
+            "FESMJ_COMPILED_CACHE": cache,
+            "FESMJ_LOOP": "compiled",
+        }
         for label in ("cold cache (first compile)", "warm cache (load)"):
-            out = subprocess.run([sys.executable, "-c", COMPILE], env=env, capture_output=True, text=True, check=True)
+            out = subprocess.run(
+                [sys.executable, "-c", COMPILE], env=env, capture_output=True, text=True, check=True
+            )
             build, run = out.stdout.split()
-            print(f"leg RISE block function, {label}: first step {build} s (numba start-up and compile or load), "
-                  f"then 1 s of trial in {run} s")
+            print(
+                f"leg RISE block function, {label}: first step {build} s (numba start-up and compile or load), "
+                f"then 1 s of trial in {run} s"
+            )
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per measurement")
     ap.add_argument("--rounds", type=int, default=3)
-    ap.add_argument("--compile-cost", action="store_true", help="time a cold compile and a warm load (fresh caches)")
-    ap.add_argument("--trials", action="store_true", help="time a 30 s leg trial and the 2-min FC trial end to end")
-    ap.add_argument("--short-calls", action="store_true", help="only time repeated sim.step(1 | 4 | 16) calls")
+    ap.add_argument(
+        "--compile-cost",
+        action="store_true",
+        help="time a cold compile and a warm load (fresh caches)",
+    )
+    ap.add_argument(
+        "--trials",
+        action="store_true",
+        help="time a 30 s leg trial and the 2-min FC trial end to end",
+    )
+    ap.add_argument(
+        "--short-calls", action="store_true", help="only time repeated sim.step(1 | 4 | 16) calls"
+    )
     args = ap.parse_args()
     if args.short_calls:
         return short_calls(args.rounds)
@@ -197,25 +234,33 @@ def main() -> None:
             for c, fn in cases.items():
                 times[r, c].append(fn())
     med = {k: statistics.median(v) for k, v in times.items()}
-    print(f"median of {args.rounds} interleaved rounds, {args.seconds:g} s of simulated time per row, 1 ms steps")
+    print(
+        f"median of {args.rounds} interleaved rounds, {args.seconds:g} s of simulated time per row, 1 ms steps"
+    )
     print(f"{'rig':20s} {'case':22s} {'us/step':>8s} {'x bare':>7s}")
     for r, (cases, n) in built.items():
         base = med[r, "bare mj_step (numba)"]
         for c in cases:
             print(f"{r:20s} {c:22s} {med[r, c] / n * 1e6:8.2f} {med[r, c] / base:7.2f}")
     for r in built:
-        print(f"{r}: compiled loop {med[r, 'compiled loop'] / med[r, 'bare mj_step (numba)']:.2f}x bare, recording "
-              f"{100 * (med[r, 'compiled loop + .rrd'] / med[r, 'compiled loop'] - 1):+.1f} %; python loop "
-              f"{med[r, 'python loop'] / med[r, 'bare mj_step (numba)']:.2f}x bare")
-    print("rerun sink set-up per trial (scene and blueprint, not in the rows above): " + ", ".join(
-        f"{r} {1e3 * statistics.median(SETUP[r]):.0f} ms" for r in built))
+        print(
+            f"{r}: compiled loop {med[r, 'compiled loop'] / med[r, 'bare mj_step (numba)']:.2f}x bare, recording "
+            f"{100 * (med[r, 'compiled loop + .rrd'] / med[r, 'compiled loop'] - 1):+.1f} %; python loop "
+            f"{med[r, 'python loop'] / med[r, 'bare mj_step (numba)']:.2f}x bare"
+        )
+    print(
+        "rerun sink set-up per trial (scene and blueprint, not in the rows above): "
+        + ", ".join(f"{r} {1e3 * statistics.median(SETUP[r]):.0f} ms" for r in built)
+    )
     if args.trials:
         trials()
     if args.compile_cost:
         compile_cost()
     leg = "leg (RISE)"
     print(f"full loop vs bare: {med[leg, 'compiled loop'] / med[leg, 'bare mj_step (numba)']:.2f}x")
-    print(f"recording overhead: {100 * (med[leg, 'compiled loop + .rrd'] / med[leg, 'compiled loop'] - 1):+.1f} %")
+    print(
+        f"recording overhead: {100 * (med[leg, 'compiled loop + .rrd'] / med[leg, 'compiled loop'] - 1):+.1f} %"
+    )
 
 
 if __name__ == "__main__":

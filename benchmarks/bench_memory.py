@@ -49,14 +49,21 @@ def peak_rss_mib(duration: float, mode: str) -> tuple[float, float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--long", type=float, default=1800.0, help="length of the long trial (s), default 30 min")
+    ap.add_argument(
+        "--long", type=float, default=1800.0, help="length of the long trial (s), default 30 min"
+    )
     args = ap.parse_args()
     rows = [("streamed", 60.0), ("streamed", args.long), ("in memory", args.long)]
     results = {}
     for mode, duration in rows:
-        results[(mode, duration)] = peak_rss_mib(duration, "streamed" if mode == "streamed" else "memory")
+        results[(mode, duration)] = peak_rss_mib(
+            duration, "streamed" if mode == "streamed" else "memory"
+        )
         rss, wall = results[(mode, duration)]
-        print(f"{mode:10s} {duration:7.0f} s trial: peak RSS {rss:7.1f} MiB ({wall:5.1f} s)", flush=True)
+        print(
+            f"{mode:10s} {duration:7.0f} s trial: peak RSS {rss:7.1f} MiB ({wall:5.1f} s)",
+            flush=True,
+        )
     short, long_ = results[("streamed", 60.0)][0], results[("streamed", args.long)][0]
     memory = results[("in memory", args.long)][0]
     print(f"streamed {args.long:g} s minus streamed 60 s: {long_ - short:+.1f} MiB")

@@ -34,9 +34,13 @@ def _api():
         scenarios = table("scenario")
     except ImportError:  # the flat layout before the layered package (fesmj 0.2)
         old = "fesmj"  # spelled apart so that renaming the modules leaves these names alone
-        RunOptions, Task = (getattr(importlib.import_module(f"{old}.scenario"), n) for n in ("RunOptions", "Task"))
+        RunOptions, Task = (
+            getattr(importlib.import_module(f"{old}.scenario"), n) for n in ("RunOptions", "Task")
+        )
         trial = importlib.import_module(f"{old}.trial")
-        Chain, TrialSpec, run_chain, run_trial = (getattr(trial, n) for n in ("Chain", "TrialSpec", "run_chain", "run_trial"))
+        Chain, TrialSpec, run_chain, run_trial = (
+            getattr(trial, n) for n in ("Chain", "TrialSpec", "run_chain", "run_trial")
+        )
         scenarios = importlib.import_module(f"{old}.scenarios").SCENARIOS
 
     return scenarios, RunOptions, Task, Chain, TrialSpec, run_chain, run_trial
@@ -90,14 +94,21 @@ def compare(before: Path, after: Path) -> int:
     for name in sorted(set(names_before) & set(names_after)):
         a, b = np.load(before / f"{name}.npz"), np.load(after / f"{name}.npz")
         if list(a.files) != list(b.files):
-            print(f"{name}: columns differ: {sorted(set(a.files) ^ set(b.files))[:8]} (or their order)")
+            print(
+                f"{name}: columns differ: {sorted(set(a.files) ^ set(b.files))[:8]} (or their order)"
+            )
             failures += 1
             continue
         bad = [k for k in a.files if a[k].dtype != b[k].dtype or a[k].tobytes() != b[k].tobytes()]
-        metrics_equal = (before / f"{name}.json").read_text() == (after / f"{name}.json").read_text()
+        metrics_equal = (before / f"{name}.json").read_text() == (
+            after / f"{name}.json"
+        ).read_text()
         status = "identical" if not bad and metrics_equal else "DIFFERENT"
-        print(f"{name}: {len(a.files)} columns {status}" + (f" (first: {bad[:3]})" if bad else "")
-              + ("" if metrics_equal else " (metrics differ)"))
+        print(
+            f"{name}: {len(a.files)} columns {status}"
+            + (f" (first: {bad[:3]})" if bad else "")
+            + ("" if metrics_equal else " (metrics differ)")
+        )
         failures += bool(bad) or not metrics_equal
     print(f"{len(names_after)} scenarios, {failures} with differences")
     return 1 if failures else 0

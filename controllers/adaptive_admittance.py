@@ -49,12 +49,11 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 
-from fesmj.parts.controller import KernelController
-from fesmj.errors import ParameterError, finite, non_negative, positive
-from fesmj.parts.trajectories import Trajectory
-
 from fesmj.controllers.admittance import AdmittanceFilter, admittance_step
 from fesmj.controllers.cadence import RPM, cadence_law
+from fesmj.errors import ParameterError, finite, non_negative, positive
+from fesmj.parts.controller import KernelController
+from fesmj.parts.trajectories import Trajectory
 
 SIDES = ("left", "right")
 N_THETA = 8
@@ -78,7 +77,9 @@ def regressor(q: float, q_dot: float, a: float, v: float, w: float) -> tuple[flo
     return (a, a * c2 - h * s2, a * s2 + h * c2, c, s, c2, s2, w)
 
 
-def nominal_theta(model, crank: str = "crank_left", samples: int = 360) -> tuple[list[float], dict[str, float]]:
+def nominal_theta(
+    model, crank: str = "crank_left", samples: int = 360
+) -> tuple[list[float], dict[str, float]]:
     """theta of the rig's rigid-body dynamics (cycle and rider segments) for the side of ``crank``:
     least squares of th1..th3 on its closed-chain inertia M(q) and th4..th7 on its weight's torque
     G(q) (:class:`fesmj.rig.closed_chain.ClosedChain`), th8 its crank's viscous damping (the passive
@@ -87,6 +88,7 @@ def nominal_theta(model, crank: str = "crank_left", samples: int = 360) -> tuple
     import numpy as np
 
     from fesmj.rig.closed_chain import ClosedChain, find_legs
+
     leg = next((x for x in find_legs(model) if x.crank == crank), None)
     if leg is None:
         raise ParameterError("crank", crank, [x.crank for x in find_legs(model)])
@@ -97,12 +99,18 @@ def nominal_theta(model, crank: str = "crank_left", samples: int = 360) -> tuple
     th_m = np.linalg.lstsq(basis_m, sweep["M"], rcond=None)[0]
     th_g = np.linalg.lstsq(basis_g, sweep["G"], rcond=None)[0]
     damping = float(model.dof_damping[model.jnt_dofadr[model.joint(crank).id]])
-    residuals = {"M_sd": float(np.std(sweep["M"])), "M_residual_sd": float(np.std(sweep["M"] - basis_m @ th_m)),
-                 "G_sd": float(np.std(sweep["G"])), "G_residual_sd": float(np.std(sweep["G"] - basis_g @ th_g))}
+    residuals = {
+        "M_sd": float(np.std(sweep["M"])),
+        "M_residual_sd": float(np.std(sweep["M"] - basis_m @ th_m)),
+        "G_sd": float(np.std(sweep["G"])),
+        "G_residual_sd": float(np.std(sweep["G"] - basis_g @ th_g)),
+    }
     return [*map(float, th_m), *map(float, th_g), damping], residuals
 
 
-def project(theta: list[float], rate: Sequence[float], lo: Sequence[float], hi: Sequence[float], dt: float) -> None:
+def project(
+    theta: list[float], rate: Sequence[float], lo: Sequence[float], hi: Sequence[float], dt: float
+) -> None:
     """One step of eq (16) with the box projection: ``theta`` (in place) += dt x rate, a component at
     a bound not moving outward; the result clipped to [lo, hi]."""
     for i in range(len(theta)):
@@ -131,8 +139,11 @@ def revolution_average(s: list[float], base: int, cells: int, q: float, tau: flo
         s[base + 3] -= s[work + cell]
         s[base + 4] -= s[angle + cell]
         s[work + cell] = s[angle + cell] = 0.0
-        if cell == 0:   # exact re-sum once per revolution: rounding cannot accumulate
-            s[base + 3], s[base + 4] = math.fsum(s[work:work + cells]), math.fsum(s[angle:angle + cells])
+        if cell == 0:  # exact re-sum once per revolution: rounding cannot accumulate
+            s[base + 3], s[base + 4] = (
+                math.fsum(s[work : work + cells]),
+                math.fsum(s[angle : angle + cells]),
+            )
     s[work + cell] += tau * dq
     s[angle + cell] += dq
     s[base + 3] += tau * dq
@@ -174,15 +185,30 @@ def adaptive_admittance(p, s, t, ref, y, out, sig) -> None:
         c2, s2 = c * c - sn * sn, 2.0 * sn * c
         h = q_dot * v
         Y = (a, a * c2 - h * s2, a * s2 + h * c2, c, sn, c2, s2, xi_dot + qd_dot - psi + beta * xi)
-        u_h = cadence_law(p[21], p[22], p[23], p[24], p[25], p[26], p[27], q_ref - q, e_dot)[2] if on else 0.0
+        u_h = (
+            cadence_law(p[21], p[22], p[23], p[24], p[25], p[26], p[27], q_ref - q, e_dot)[2]
+            if on
+            else 0.0
+        )
         sign = 1.0 if psi > 0.0 else (-1.0 if psi < 0.0 else 0.0)
-        torque = (Y[0] * s[base] + Y[1] * s[base + 1] + Y[2] * s[base + 2] + Y[3] * s[base + 3] + Y[4] * s[base + 4]
-                  + Y[5] * s[base + 5] + Y[6] * s[base + 6] + Y[7] * s[base + 7] + k5 * psi
-                  + (k6 + k7 * math.sqrt(xi * xi + psi * psi + xi_dot * xi_dot) + k8 * abs(u_h)) * sign)
+        torque = (
+            Y[0] * s[base]
+            + Y[1] * s[base + 1]
+            + Y[2] * s[base + 2]
+            + Y[3] * s[base + 3]
+            + Y[4] * s[base + 4]
+            + Y[5] * s[base + 5]
+            + Y[6] * s[base + 6]
+            + Y[7] * s[base + 7]
+            + k5 * psi
+            + (k6 + k7 * math.sqrt(xi * xi + psi * psi + xi_dot * xi_dot) + k8 * abs(u_h)) * sign
+        )
         current = p[ps + 3] * torque / b_e
-        current = p[ps + 4] if current < p[ps + 4] else (p[ps + 5] if current > p[ps + 5] else current)
+        current = (
+            p[ps + 4] if current < p[ps + 4] else (p[ps + 5] if current > p[ps + 5] else current)
+        )
         out[x] = current
-        if on:   # eq (16), box projection (:func:`project`)
+        if on:  # eq (16), box projection (:func:`project`)
             for i in range(N_THETA):
                 th, r = s[base + i], p[g + i] * Y[i] * psi
                 lo, hi = p[g + 8 + i], p[g + 16 + i]
@@ -190,8 +216,16 @@ def adaptive_admittance(p, s, t, ref, y, out, sig) -> None:
                     continue
                 th += dt * r
                 s[base + i] = lo if th < lo else (hi if th > hi else th)
-        sig[n * x:n * x + 8] = (xi, xi_d / RPM, psi, u_h, current, p[ps + 3] * current * b_e,
-                                tau_l if x == 0 else tau_r, q_dot / RPM)
+        sig[n * x : n * x + 8] = (
+            xi,
+            xi_d / RPM,
+            psi,
+            u_h,
+            current,
+            p[ps + 3] * current * b_e,
+            tau_l if x == 0 else tau_r,
+            q_dot / RPM,
+        )
         for i in range(N_THETA):
             sig[n * x + 8 + i] = s[base + i]
     sig[32], sig[33], sig[34] = xi_, (qd_dot + xi_dot) / RPM, qd_dot / RPM
@@ -200,7 +234,7 @@ def adaptive_admittance(p, s, t, ref, y, out, sig) -> None:
 def p_sensor(x: int) -> int:
     """Index in p of side x's block ``[i_angle, i_velocity, i_torque, sign, current_min, current_max]``
     (``p_sensor(2)``: the number of torque-averaging cells)."""
-    return 76 + 6 * x   # the kernel indexes these blocks directly (76, 82; 88)
+    return 76 + 6 * x  # the kernel indexes these blocks directly (76, 82; 88)
 
 
 class AdaptiveAdmittance(KernelController):
@@ -224,43 +258,105 @@ class AdaptiveAdmittance(KernelController):
     name = "adaptive-admittance"
     kernel = staticmethod(adaptive_admittance)
 
-    def __init__(self, reference: Trajectory, tau_d: float, beta: float, k5: float, cadence: Mapping[str, float], *,
-                 M_d: float = 2.0, B_d: float = 1.0, k6: float = 0.001, k7: float = 0.001, k8: float = 0.001,
-                 gamma: Sequence[float] = PAPER_GAMMA, theta0: Sequence[float] = (0.0,) * N_THETA,
-                 theta_min: Sequence[float] = (-50.0,) * N_THETA, theta_max: Sequence[float] = (50.0,) * N_THETA,
-                 t_on: float = 0.0, offset: float = math.pi, sensors: Mapping[str, Sequence[str]] | None = None,
-                 motors: Sequence[str] = ("motor_left", "motor_right"), torque_cells: int = 0):
+    def __init__(
+        self,
+        reference: Trajectory,
+        tau_d: float,
+        beta: float,
+        k5: float,
+        cadence: Mapping[str, float],
+        *,
+        M_d: float = 2.0,
+        B_d: float = 1.0,
+        k6: float = 0.001,
+        k7: float = 0.001,
+        k8: float = 0.001,
+        gamma: Sequence[float] = PAPER_GAMMA,
+        theta0: Sequence[float] = (0.0,) * N_THETA,
+        theta_min: Sequence[float] = (-50.0,) * N_THETA,
+        theta_max: Sequence[float] = (50.0,) * N_THETA,
+        t_on: float = 0.0,
+        offset: float = math.pi,
+        sensors: Mapping[str, Sequence[str]] | None = None,
+        motors: Sequence[str] = ("motor_left", "motor_right"),
+        torque_cells: int = 0,
+    ):
         self.reference = reference
         self.filters = [AdmittanceFilter(M_d, B_d, tau_d) for _ in SIDES]
         self.beta, self.k5 = positive("beta", beta), positive("k5", k5)
-        self.k6, self.k7, self.k8 = non_negative("k6", k6), non_negative("k7", k7), non_negative("k8", k8)
+        self.k6, self.k7, self.k8 = (
+            non_negative("k6", k6),
+            non_negative("k7", k7),
+            non_negative("k8", k8),
+        )
         self.gamma = _eight("gamma", gamma, non_negative)
-        self.theta0, self.theta_min, self.theta_max = (_eight(n, v, finite) for n, v in
-                                                       (("theta0", theta0), ("theta_min", theta_min), ("theta_max", theta_max)))
-        if any(not lo <= t0 <= hi for lo, t0, hi in zip(self.theta_min, self.theta0, self.theta_max)):
-            raise ParameterError("theta0", list(self.theta0), "theta_min <= theta0 <= theta_max, component by component")
+        self.theta0, self.theta_min, self.theta_max = (
+            _eight(n, v, finite)
+            for n, v in (("theta0", theta0), ("theta_min", theta_min), ("theta_max", theta_max))
+        )
+        if any(
+            not lo <= t0 <= hi for lo, t0, hi in zip(self.theta_min, self.theta0, self.theta_max)
+        ):
+            raise ParameterError(
+                "theta0",
+                list(self.theta0),
+                "theta_min <= theta0 <= theta_max, component by component",
+            )
         missing = [k for k in _CADENCE_KEYS if k not in cadence]
         if missing:
-            raise ParameterError("cadence", dict(cadence), f"the cadence controller's gains incl. {missing}")
+            raise ParameterError(
+                "cadence", dict(cadence), f"the cadence controller's gains incl. {missing}"
+            )
         self.cadence = {k: finite(f"cadence.{k}", cadence[k]) for k in _CADENCE_KEYS}
         self.t_on, self.offset = non_negative("t_on", t_on), finite("offset", offset)
         self.torque_cells = int(non_negative("torque_cells", torque_cells))
-        self.sensors = {x: tuple((sensors or {}).get(x, (f"crank_{x}_angle", f"crank_{x}_velocity", f"power_meter_{x}/z")))
-                        for x in SIDES}
+        self.sensors = {
+            x: tuple(
+                (sensors or {}).get(
+                    x, (f"crank_{x}_angle", f"crank_{x}_velocity", f"power_meter_{x}/z")
+                )
+            )
+            for x in SIDES
+        }
         self.outputs = tuple(motors)
         if len(self.outputs) != 2:
             raise ParameterError("motors", list(motors), "two motor actuators (left, right)")
-        self.signal_names = tuple(f"{name}_{x}" for x in SIDES for name in
-                                  (*SIDE_SIGNALS, *(f"theta_{i + 1}" for i in range(N_THETA)))) + SHARED_SIGNALS
+        self.signal_names = (
+            tuple(
+                f"{name}_{x}"
+                for x in SIDES
+                for name in (*SIDE_SIGNALS, *(f"theta_{i + 1}" for i in range(N_THETA)))
+            )
+            + SHARED_SIGNALS
+        )
         # the measured and desired cadences are in tracking already, from the per-side cadence controllers
-        self.plot_groups = {**{f"cadence_rpm_{x}": "admittance" for x in SIDES}, "admitted_cadence_rpm": "tracking",
-                            "desired_cadence_rpm": "admittance", **{f"xi_dot_rpm_{x}": "admittance" for x in SIDES},
-                            **{f"u_e_{x}": "motor" for x in SIDES}, **{f"tau_{x}": "interaction_torque" for x in SIDES},
-                            **{f"motor_torque_{x}": "interaction_torque" for x in SIDES},
-                            **{f"theta_{i + 1}_{x}": "estimates" for x in SIDES for i in range(N_THETA)}}
-        self.signal_units = {**{f"{k}_{x}": u for x in SIDES for k, u in (
-            ("xi", "rad"), ("xi_dot_rpm", "rpm"), ("cadence_rpm", "rpm"), ("u_e", "A"), ("motor_torque", "N m"),
-            ("tau", "N m"))}, "Xi": "rad", "admitted_cadence_rpm": "rpm", "desired_cadence_rpm": "rpm"}
+        self.plot_groups = {
+            **{f"cadence_rpm_{x}": "admittance" for x in SIDES},
+            "admitted_cadence_rpm": "tracking",
+            "desired_cadence_rpm": "admittance",
+            **{f"xi_dot_rpm_{x}": "admittance" for x in SIDES},
+            **{f"u_e_{x}": "motor" for x in SIDES},
+            **{f"tau_{x}": "interaction_torque" for x in SIDES},
+            **{f"motor_torque_{x}": "interaction_torque" for x in SIDES},
+            **{f"theta_{i + 1}_{x}": "estimates" for x in SIDES for i in range(N_THETA)},
+        }
+        self.signal_units = {
+            **{
+                f"{k}_{x}": u
+                for x in SIDES
+                for k, u in (
+                    ("xi", "rad"),
+                    ("xi_dot_rpm", "rpm"),
+                    ("cadence_rpm", "rpm"),
+                    ("u_e", "A"),
+                    ("motor_torque", "N m"),
+                    ("tau", "N m"),
+                )
+            },
+            "Xi": "rad",
+            "admitted_cadence_rpm": "rpm",
+            "desired_cadence_rpm": "rpm",
+        }
         self.p, self.s = [], [0.0] * self._state_size()
 
     def _state_size(self) -> int:
@@ -275,24 +371,52 @@ class AdaptiveAdmittance(KernelController):
         gears, limits = [], []
         for motor in self.outputs:
             if motor not in rig.actuator_names:
-                raise ParameterError("motors", motor, f"a motor actuator of the rig: {rig.actuator_names}")
+                raise ParameterError(
+                    "motors", motor, f"a motor actuator of the rig: {rig.actuator_names}"
+                )
             a = rig.model.actuator(motor)
             gears.append(float(rig.model.actuator_gear[a.id, 0]))
-            limits.append(tuple(rig.model.actuator_ctrlrange[a.id]) if rig.model.actuator_ctrllimited[a.id]
-                          else (-math.inf, math.inf))
+            limits.append(
+                tuple(rig.model.actuator_ctrlrange[a.id])
+                if rig.model.actuator_ctrllimited[a.id]
+                else (-math.inf, math.inf)
+            )
         b_e = abs(gears[0])
         if b_e == 0.0 or abs(abs(gears[1]) - b_e) > 1e-12 * b_e:
-            raise ParameterError("motor gears (B_e)", gears, "equal non-zero magnitudes on both sides")
+            raise ParameterError(
+                "motor gears (B_e)", gears, "equal non-zero magnitudes on both sides"
+            )
         for f in self.filters:
             f.bind(period)
         c = self.cadence
-        self.p = [self.beta, self.k5, self.k6, self.k7, self.k8, b_e, self.t_on, period, self.offset,
-                  *self.filters[0].p, *self.filters[1].p,
-                  c["alpha"], c["k1"], c["k2"], c["k3"], c["k4"], 1.0 / c["B_m"], c["rho"]]
+        self.p = [
+            self.beta,
+            self.k5,
+            self.k6,
+            self.k7,
+            self.k8,
+            b_e,
+            self.t_on,
+            period,
+            self.offset,
+            *self.filters[0].p,
+            *self.filters[1].p,
+            c["alpha"],
+            c["k1"],
+            c["k2"],
+            c["k3"],
+            c["k4"],
+            1.0 / c["B_m"],
+            c["rho"],
+        ]
         for _ in SIDES:
             self.p += [*self.gamma, *self.theta_min, *self.theta_max]
         for x, gear, (lo, hi) in zip(SIDES, gears, limits):
-            self.p += [float(rig.sensor_index(n)) for n in self.sensors[x]] + [math.copysign(1.0, gear), lo, hi]
+            self.p += [float(rig.sensor_index(n)) for n in self.sensors[x]] + [
+                math.copysign(1.0, gear),
+                lo,
+                hi,
+            ]
         self.p.append(float(self.torque_cells))
         assert len(self.p) == p_sensor(2) + 1
         super().bind(rig, period)

@@ -50,7 +50,11 @@ class AdmittanceFilter(Kernel):
     kernel = staticmethod(admittance_step)
 
     def __init__(self, M_d: float = 2.0, B_d: float = 1.0, tau_d: float = 0.0):
-        self.M_d, self.B_d, self.tau_d = positive("M_d", M_d), positive("B_d", B_d), finite("tau_d", tau_d)
+        self.M_d, self.B_d, self.tau_d = (
+            positive("M_d", M_d),
+            positive("B_d", B_d),
+            finite("tau_d", tau_d),
+        )
         self.p = [self.M_d, self.B_d, self.tau_d, 0.0, 1.0, 0.0]
         self.s = [0.0, 0.0]
 

@@ -34,8 +34,8 @@ from typing import Any
 
 import mujoco
 
-from fesmj.parts.controller import JointTracker
 from fesmj.errors import ParameterError, finite, non_negative, positive
+from fesmj.parts.controller import JointTracker
 from fesmj.parts.trajectories import Trajectory
 
 _SUBTHRESHOLD = ("deliver", "zero")
@@ -53,23 +53,38 @@ def estimates_from_table_i(participant, delay: bool = True) -> dict[str, Any]:
     table = paper.get("table_I") if isinstance(paper, Mapping) else None
     name = getattr(participant, "name", participant)
     if not isinstance(table, Mapping):
-        raise ParameterError("participant", name, "a participant whose file has paper 000's [paper.table_I] "
-                             "(e.g. arm_orthosis S1-S4)")
-    keys = [f"{what}_{m}_{unit}" for m in _TABLE_I_MUSCLES
-            for what, unit in (("threshold", "us"), ("saturation", "us"), ("emd", "ms"))]
+        raise ParameterError(
+            "participant",
+            name,
+            "a participant whose file has paper 000's [paper.table_I] (e.g. arm_orthosis S1-S4)",
+        )
+    keys = [
+        f"{what}_{m}_{unit}"
+        for m in _TABLE_I_MUSCLES
+        for what, unit in (("threshold", "us"), ("saturation", "us"), ("emd", "ms"))
+    ]
     missing = [k for k in keys if k not in table]
     if missing:
-        raise ParameterError(f"participant '{name}' [paper.table_I]", sorted(table), f"the keys {missing}")
-    est: dict[str, Any] = dict(thresholds={m: float(table[f"threshold_{m}_us"]) for m in _TABLE_I_MUSCLES},
-                               saturations={m: float(table[f"saturation_{m}_us"]) for m in _TABLE_I_MUSCLES})
+        raise ParameterError(
+            f"participant '{name}' [paper.table_I]", sorted(table), f"the keys {missing}"
+        )
+    est: dict[str, Any] = dict(
+        thresholds={m: float(table[f"threshold_{m}_us"]) for m in _TABLE_I_MUSCLES},
+        saturations={m: float(table[f"saturation_{m}_us"]) for m in _TABLE_I_MUSCLES},
+    )
     if delay:
-        est["tau"] = 0.5 * (float(table["emd_biceps_ms"]) / 1000.0 + float(table["emd_triceps_ms"]) / 1000.0)
+        est["tau"] = 0.5 * (
+            float(table["emd_biceps_ms"]) / 1000.0 + float(table["emd_triceps_ms"]) / 1000.0
+        )
     return est
 
 
 # ---------------------------------------------------------------- kernels
 
-def allocate(s_v: float, threshold: float, saturation: float, inv_span: float, zero: float) -> tuple[float, float]:
+
+def allocate(
+    s_v: float, threshold: float, saturation: float, inv_span: float, zero: float
+) -> tuple[float, float]:
     """Eqs (16)-(17) for one muscle: ``(u_i, pulse width)`` from its share ``s_v = S_i v`` (us), its
     estimated ``threshold`` and ``saturation`` (us), ``inv_span = 1 / (saturation - threshold)`` and
     ``zero`` (nonzero: no pulses while u_i = 0). Part of the kernels :func:`pd_dc` and :func:`pd_a`."""
@@ -106,7 +121,7 @@ def pd_dc(p, s, t, ref, y, out, sig) -> None:
         i += 1
         if i == n:
             i = 0
-            s[1] = math.fsum(s[2:2 + n])  # exact re-sum once per wrap: rounding cannot accumulate
+            s[1] = math.fsum(s[2 : 2 + n])  # exact re-sum once per wrap: rounding cannot accumulate
         s[0] = float(i)
     if p[13]:
         sig[:] = (qd, e1, e1_dot, e2, e_z, v, s1, s2, u2, u1, v2, v1)
@@ -143,6 +158,7 @@ def pd_a(p, s, t, ref, y, out, sig) -> None:
 
 # ---------------------------------------------------------------- controllers
 
+
 class _AntagonisticPair(JointTracker):
     """What PD-DC and PD-A share: sensors, per-muscle threshold / saturation, eqs (16)-(17).
 
@@ -154,28 +170,49 @@ class _AntagonisticPair(JointTracker):
     _uses_delay = False
     plot_groups = {"S1": "switching", "S2": "switching", "e2": "control", "v": "control"}
 
-    def __init__(self, reference: Trajectory, *, thresholds: Mapping[str, float], saturations: Mapping[str, float],
-                 channels: Sequence[str] = ("biceps", "triceps"), raises_q: str = "triceps",
-                 subthreshold: str = "deliver", angle_sensor: str = "elbow_angle",
-                 velocity_sensor: str = "elbow_velocity"):
+    def __init__(
+        self,
+        reference: Trajectory,
+        *,
+        thresholds: Mapping[str, float],
+        saturations: Mapping[str, float],
+        channels: Sequence[str] = ("biceps", "triceps"),
+        raises_q: str = "triceps",
+        subthreshold: str = "deliver",
+        angle_sensor: str = "elbow_angle",
+        velocity_sensor: str = "elbow_velocity",
+    ):
         self.reference = reference
         channels = tuple(channels)
-        if len(channels) != 2 or channels[0] == channels[1] or not all(isinstance(c, str) for c in channels):
-            raise ParameterError("channels", channels, "two distinct channel names (flexor, extensor)")
+        if (
+            len(channels) != 2
+            or channels[0] == channels[1]
+            or not all(isinstance(c, str) for c in channels)
+        ):
+            raise ParameterError(
+                "channels", channels, "two distinct channel names (flexor, extensor)"
+            )
         if raises_q not in channels:
             raise ParameterError("raises_q", raises_q, f"one of the channels {channels}")
         if subthreshold not in _SUBTHRESHOLD:
-            raise ParameterError("subthreshold", subthreshold, " or ".join(repr(s) for s in _SUBTHRESHOLD))
+            raise ParameterError(
+                "subthreshold", subthreshold, " or ".join(repr(s) for s in _SUBTHRESHOLD)
+            )
         for name, table in (("thresholds", thresholds), ("saturations", saturations)):
             if not isinstance(table, Mapping) or set(table) != set(channels):
-                raise ParameterError(name, table, f"a mapping with one value (us) per channel {channels}")
+                raise ParameterError(
+                    name, table, f"a mapping with one value (us) per channel {channels}"
+                )
         self.thresholds = {c: non_negative(f"thresholds['{c}']", thresholds[c]) for c in channels}
         self.saturations = {}
         for c in channels:
             sat = finite(f"saturations['{c}']", saturations[c])
             if sat <= self.thresholds[c]:
-                raise ParameterError(f"saturations['{c}']", saturations[c],
-                                     f"> thresholds['{c}'] ({self.thresholds[c]:g})")
+                raise ParameterError(
+                    f"saturations['{c}']",
+                    saturations[c],
+                    f"> thresholds['{c}'] ({self.thresholds[c]:g})",
+                )
             self.saturations[c] = sat
         self.outputs, self.units = channels, "us"
         self.raises_q, self.subthreshold = raises_q, subthreshold
@@ -188,17 +225,28 @@ class _AntagonisticPair(JointTracker):
         self._th2, self._sat2 = self.thresholds[c2], self.saturations[c2]
         self._inv1, self._inv2 = 1.0 / (self._sat1 - self._th1), 1.0 / (self._sat2 - self._th2)
         self._zero = subthreshold == "zero"
-        self.plot_groups = {**type(self).plot_groups, **{f"u_{c}": "switching" for c in channels},
-                            **{f"v_{c}": "stimulation" for c in channels}}
+        self.plot_groups = {
+            **type(self).plot_groups,
+            **{f"u_{c}": "switching" for c in channels},
+            **{f"v_{c}": "stimulation" for c in channels},
+        }
         self.p, self.s = [], []
 
     @classmethod
-    def from_participant(cls, reference: Trajectory, participant, *, channels: Sequence[str] = ("biceps", "triceps"),
-                         **options):
+    def from_participant(
+        cls,
+        reference: Trajectory,
+        participant,
+        *,
+        channels: Sequence[str] = ("biceps", "triceps"),
+        **options,
+    ):
         """The controller with thresholds, saturations (and for PD-DC the delay, the mean of the two
         muscles' EMDs) set to the virtual participant's own values, i.e. perfect identification."""
-        est: dict[str, object] = dict(thresholds={c: participant.muscles[c]["threshold"] for c in channels},
-                                      saturations={c: participant.muscles[c]["saturation"] for c in channels})
+        est: dict[str, object] = dict(
+            thresholds={c: participant.muscles[c]["threshold"] for c in channels},
+            saturations={c: participant.muscles[c]["saturation"] for c in channels},
+        )
         if cls._uses_delay:
             est["tau"] = sum(participant.muscles[c]["emd"] for c in channels) / len(channels)
         est.update(options)
@@ -209,7 +257,9 @@ class _AntagonisticPair(JointTracker):
         """The controller with paper 000 Table I's estimates for ``participant`` (what the paper's
         identification found: :func:`estimates_from_table_i`); ``options`` are the gains and may
         override any estimate. Channels ``biceps`` and ``triceps``."""
-        return cls(reference, **(estimates_from_table_i(participant, delay=cls._uses_delay) | options))
+        return cls(
+            reference, **(estimates_from_table_i(participant, delay=cls._uses_delay) | options)
+        )
 
     def _names(self, *head: str) -> tuple[str, ...]:
         c = self.outputs
@@ -217,8 +267,16 @@ class _AntagonisticPair(JointTracker):
 
     def _allocation(self) -> list[float]:
         """The allocation part of ``p``: ``[th_1, sat_1, 1 / span_1, th_2, sat_2, 1 / span_2, zero, swap]``."""
-        return [self._th1, self._sat1, self._inv1, self._th2, self._sat2, self._inv2,
-                1.0 if self._zero else 0.0, 1.0 if self._swap else 0.0]
+        return [
+            self._th1,
+            self._sat1,
+            self._inv1,
+            self._th2,
+            self._sat2,
+            self._inv2,
+            1.0 if self._zero else 0.0,
+            1.0 if self._swap else 0.0,
+        ]
 
     def bind(self, rig, period: float) -> None:
         super().bind(rig, period)
@@ -231,7 +289,10 @@ class _AntagonisticPair(JointTracker):
         sensor is a ``jointpos`` sensor and both channels are actuators of the same names; skipped
         otherwise (e.g. channels mapped to differently named muscles, or a test rig without a model)."""
         model = getattr(rig, "model", None)
-        if not isinstance(model, mujoco.MjModel) or model.sensor_type[self.iq] != mujoco.mjtSensor.mjSENS_JOINTPOS:
+        if (
+            not isinstance(model, mujoco.MjModel)
+            or model.sensor_type[self.iq] != mujoco.mjtSensor.mjSENS_JOINTPOS
+        ):
             return
         ids = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, c) for c in self.outputs]
         if min(ids) < 0:
@@ -249,11 +310,17 @@ class _AntagonisticPair(JointTracker):
             lengths.append([float(data.actuator_length[i]) for i in ids])
         raises = [c for c, a, b in zip(self.outputs, *lengths) if b < a]
         if raises != [self.raises_q]:
-            what = (f"the muscle of '{raises[0]}'" if len(raises) == 1
-                    else f"{len(raises)} of the channels {self.outputs}")
-            raise ParameterError("raises_q", self.raises_q,
-                                 f"the channel whose muscle raises '{self.angle_sensor}': on this model {what} "
-                                 f"raises it (tendon length vs q at q = {q0:g} rad)")
+            what = (
+                f"the muscle of '{raises[0]}'"
+                if len(raises) == 1
+                else f"{len(raises)} of the channels {self.outputs}"
+            )
+            raise ParameterError(
+                "raises_q",
+                self.raises_q,
+                f"the channel whose muscle raises '{self.angle_sensor}': on this model {what} "
+                f"raises it (tendon length vs q at q = {q0:g} rad)",
+            )
 
 
 class PDDC(_AntagonisticPair):
@@ -315,17 +382,36 @@ class PDDC(_AntagonisticPair):
     plot_groups = {**_AntagonisticPair.plot_groups, "e_z": "control"}
     kernel = staticmethod(pd_dc)
 
-    def __init__(self, reference: Trajectory, K: float, alpha: float, beta: float, kappa: float, tau: float, *,
-                 thresholds: Mapping[str, float], saturations: Mapping[str, float],
-                 channels: Sequence[str] = ("biceps", "triceps"), raises_q: str = "triceps",
-                 subthreshold: str = "deliver", angle_sensor: str = "elbow_angle",
-                 velocity_sensor: str = "elbow_velocity"):
+    def __init__(
+        self,
+        reference: Trajectory,
+        K: float,
+        alpha: float,
+        beta: float,
+        kappa: float,
+        tau: float,
+        *,
+        thresholds: Mapping[str, float],
+        saturations: Mapping[str, float],
+        channels: Sequence[str] = ("biceps", "triceps"),
+        raises_q: str = "triceps",
+        subthreshold: str = "deliver",
+        angle_sensor: str = "elbow_angle",
+        velocity_sensor: str = "elbow_velocity",
+    ):
         self.K, self.alpha = non_negative("K", K), non_negative("alpha", alpha)
         self.beta, self.kappa = non_negative("beta", beta), positive("kappa", kappa)
         self.tau = non_negative("tau", tau)
-        super().__init__(reference, thresholds=thresholds, saturations=saturations, channels=channels,
-                         raises_q=raises_q, subthreshold=subthreshold, angle_sensor=angle_sensor,
-                         velocity_sensor=velocity_sensor)
+        super().__init__(
+            reference,
+            thresholds=thresholds,
+            saturations=saturations,
+            channels=channels,
+            raises_q=raises_q,
+            subthreshold=subthreshold,
+            angle_sensor=angle_sensor,
+            velocity_sensor=velocity_sensor,
+        )
         self.signal_names = self._names("q_d", "error", "error_rate", "e2", "e_z", "v", "S1", "S2")
         self.window = 0  # N, set by bind
         self.s = [0.0, 0.0]
@@ -333,15 +419,30 @@ class PDDC(_AntagonisticPair):
     def bind(self, rig, period: float) -> None:
         self.window = round(self.tau / period)  # N: control periods in the e_z window
         if self.window and self.K * self.beta * period >= 1.0:
-            raise ParameterError("beta", self.beta, f"< 1 / (K dt) = {1.0 / (self.K * period):g} "
-                                 "(the discretised e_z loop of eqs 11-13 diverges for K beta dt >= 1)")
+            raise ParameterError(
+                "beta",
+                self.beta,
+                f"< 1 / (K dt) = {1.0 / (self.K * period):g} "
+                "(the discretised e_z loop of eqs 11-13 diverges for K beta dt >= 1)",
+            )
         super().bind(rig, period)
-        self.p = [self.K, self.alpha, self.beta, self.kappa, period, float(self.window), *self._allocation(),
-                  float(self.iq), float(self.iv)]
+        self.p = [
+            self.K,
+            self.alpha,
+            self.beta,
+            self.kappa,
+            period,
+            float(self.window),
+            *self._allocation(),
+            float(self.iq),
+            float(self.iv),
+        ]
 
     def reset(self) -> None:
         super().reset()
-        self.s[:] = [0.0] * (2 + self.window)  # slot, sum, then the last N values of v (v = 0 before t = 0)
+        self.s[:] = [0.0] * (
+            2 + self.window
+        )  # slot, sum, then the last N values of v (v = 0 before t = 0)
 
     @property
     def tau_effective(self) -> float:
@@ -370,14 +471,31 @@ class PDA(_AntagonisticPair):
     name = "pd-a"
     kernel = staticmethod(pd_a)
 
-    def __init__(self, reference: Trajectory, K: float, alpha: float, *, thresholds: Mapping[str, float],
-                 saturations: Mapping[str, float], channels: Sequence[str] = ("biceps", "triceps"),
-                 raises_q: str = "triceps", subthreshold: str = "deliver", angle_sensor: str = "elbow_angle",
-                 velocity_sensor: str = "elbow_velocity"):
+    def __init__(
+        self,
+        reference: Trajectory,
+        K: float,
+        alpha: float,
+        *,
+        thresholds: Mapping[str, float],
+        saturations: Mapping[str, float],
+        channels: Sequence[str] = ("biceps", "triceps"),
+        raises_q: str = "triceps",
+        subthreshold: str = "deliver",
+        angle_sensor: str = "elbow_angle",
+        velocity_sensor: str = "elbow_velocity",
+    ):
         self.K, self.alpha = non_negative("K", K), non_negative("alpha", alpha)
-        super().__init__(reference, thresholds=thresholds, saturations=saturations, channels=channels,
-                         raises_q=raises_q, subthreshold=subthreshold, angle_sensor=angle_sensor,
-                         velocity_sensor=velocity_sensor)
+        super().__init__(
+            reference,
+            thresholds=thresholds,
+            saturations=saturations,
+            channels=channels,
+            raises_q=raises_q,
+            subthreshold=subthreshold,
+            angle_sensor=angle_sensor,
+            velocity_sensor=velocity_sensor,
+        )
         self.signal_names = self._names("q_d", "error", "error_rate", "e2", "v", "S1", "S2")
 
     def bind(self, rig, period: float) -> None:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from fesmj.parts.controller import JointTracker
 from fesmj.errors import ParameterError, non_negative, positive
+from fesmj.parts.controller import JointTracker
 from fesmj.parts.trajectories import Trajectory
 
 
@@ -16,22 +16,28 @@ def async_rise(p, s, t, ref, y, out, sig) -> None:
     output, channel, chi)."""
     k, alpha1, alpha2, beta, dt, iq, iv, n, slot, transition, nu0 = p
     qd, qd_dot, _ = ref
-    e1 = qd - y[int(iq)]                                   # (4-9)
-    e2 = (qd_dot - y[int(iv)]) + alpha1 * e1               # (4-10)
+    e1 = qd - y[int(iq)]  # (4-9)
+    e2 = (qd_dot - y[int(iv)]) + alpha1 * e1  # (4-10)
     if not s[2]:
         s[0], s[1], s[2] = nu0, e2, 1.0
     nu = s[0]
-    v = k * (e2 - s[1]) + nu                               # (4-24)
+    v = k * (e2 - s[1]) + nu  # (4-24)
     sign = 1.0 if e2 > 0.0 else (-1.0 if e2 < 0.0 else 0.0)
-    s[0] = nu + (k * alpha2 * e2 + beta * sign) * dt       # (4-25), rectangle rule
+    s[0] = nu + (k * alpha2 * e2 + beta * sign) * dt  # (4-25), rectangle rule
     nc = int(n)
-    m = math.floor((t + transition) / slot + 1e-9) if nc > 1 else 0   # switching time t_m = m slot - transition
+    m = (
+        math.floor((t + transition) / slot + 1e-9) if nc > 1 else 0
+    )  # switching time t_m = m slot - transition
     since = t + transition - m * slot
-    chi = 0.5 * (1.0 + math.cos(math.pi * since / transition)) if nc > 1 and since < transition else 0.0  # (4-16)
+    chi = (
+        0.5 * (1.0 + math.cos(math.pi * since / transition))
+        if nc > 1 and since < transition
+        else 0.0
+    )  # (4-16)
     new = m % nc
     for c in range(nc):
         out[c] = 0.0
-    out[new] = (1.0 - chi) * v                             # (4-15)
+    out[new] = (1.0 - chi) * v  # (4-15)
     if chi > 0.0:
         out[(m - 1) % nc] += chi * v
     sig[:] = (qd, e1, e2, nu, v, float(new + 1), chi)
@@ -69,10 +75,22 @@ class AsyncRISE(JointTracker):
     state_names = ("nu", "e2_initial", "started")
     kernel = staticmethod(async_rise)
 
-    def __init__(self, reference: Trajectory, ks: float, alpha1: float, alpha2: float, beta: float, *,
-                 nu0: float = 0.0, channels: Sequence[str] = ("ch1", "ch2", "ch3", "ch4"), frequency: float = 16.0,
-                 transition: float = 0.005, units: str = "us", angle_sensor: str = "knee_angle",
-                 velocity_sensor: str = "knee_velocity"):
+    def __init__(
+        self,
+        reference: Trajectory,
+        ks: float,
+        alpha1: float,
+        alpha2: float,
+        beta: float,
+        *,
+        nu0: float = 0.0,
+        channels: Sequence[str] = ("ch1", "ch2", "ch3", "ch4"),
+        frequency: float = 16.0,
+        transition: float = 0.005,
+        units: str = "us",
+        angle_sensor: str = "knee_angle",
+        velocity_sensor: str = "knee_velocity",
+    ):
         self.reference = reference
         self.ks, self.alpha1 = positive("ks", ks), positive("alpha1", alpha1)
         self.alpha2, self.beta = positive("alpha2", alpha2), positive("beta", beta)
@@ -80,7 +98,10 @@ class AsyncRISE(JointTracker):
         if isinstance(channels, str) or not channels:
             raise ParameterError("channels", channels, "a non-empty list of stimulator channels")
         self.outputs, self.units = tuple(channels), units
-        self.frequency, self.transition = positive("frequency", frequency), positive("transition", transition)
+        self.frequency, self.transition = (
+            positive("frequency", frequency),
+            positive("transition", transition),
+        )
         self.angle_sensor, self.velocity_sensor = angle_sensor, velocity_sensor
         self.p, self.s = [], [0.0, 0.0, 0.0]
 
@@ -91,11 +112,25 @@ class AsyncRISE(JointTracker):
 
     def bind(self, rig, period: float) -> None:
         if len(self.outputs) > 1 and not self.transition < self.slot - period + 1e-12:
-            raise ParameterError("transition", self.transition,
-                                 f"< one slot ({self.slot:g} s) less a control period ({period:g} s)")
+            raise ParameterError(
+                "transition",
+                self.transition,
+                f"< one slot ({self.slot:g} s) less a control period ({period:g} s)",
+            )
         super().bind(rig, period)
-        self.p = [self.ks + 1.0, self.alpha1, self.alpha2, self.beta, period, float(self.iq), float(self.iv),
-                  float(len(self.outputs)), self.slot, self.transition, self.nu0]
+        self.p = [
+            self.ks + 1.0,
+            self.alpha1,
+            self.alpha2,
+            self.beta,
+            period,
+            float(self.iq),
+            float(self.iv),
+            float(len(self.outputs)),
+            self.slot,
+            self.transition,
+            self.nu0,
+        ]
 
     def reset(self) -> None:
         super().reset()

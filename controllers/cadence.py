@@ -12,11 +12,11 @@ import math
 
 import numpy as np
 
-from fesmj.parts.controller import JointTracker
 from fesmj.errors import finite, non_negative, positive
+from fesmj.parts.controller import JointTracker
 from fesmj.parts.trajectories import Trajectory
 
-RPM = 2.0 * math.pi / 60.0   #: rad/s per RPM
+RPM = 2.0 * math.pi / 60.0  #: rad/s per RPM
 
 
 def cadence_ramp(p: list[float], t: float) -> tuple[float, float, float]:
@@ -26,8 +26,11 @@ def cadence_ramp(p: list[float], t: float) -> tuple[float, float, float]:
         return start + w * (0.5 * T + (t - T)), w, 0.0
     x = t / T if t > 0.0 else 0.0
     x2 = x * x
-    return (start + w * T * x2 * x2 * (2.5 - 3.0 * x + x2), w * x2 * x * (10.0 - 15.0 * x + 6.0 * x2),
-            w * 30.0 * x2 * (1.0 - x) * (1.0 - x) / T)
+    return (
+        start + w * T * x2 * x2 * (2.5 - 3.0 * x + x2),
+        w * x2 * x * (10.0 - 15.0 * x + 6.0 * x2),
+        w * 30.0 * x2 * (1.0 - x) * (1.0 - x) / T,
+    )
 
 
 class CadenceRamp(Trajectory):
@@ -55,12 +58,23 @@ class CadenceRamp(Trajectory):
         if T == 0.0:
             return start + w * t, np.full_like(t, w), np.zeros_like(t)
         x = np.clip(t / T, 0.0, 1.0)
-        q = np.where(t >= T, start + w * (0.5 * T + (t - T)), start + w * T * x ** 4 * (2.5 - 3.0 * x + x * x))
-        return q, w * x ** 3 * (10.0 - 15.0 * x + 6.0 * x * x), w * 30.0 * x * x * (1.0 - x) ** 2 / T
+        q = np.where(
+            t >= T, start + w * (0.5 * T + (t - T)), start + w * T * x**4 * (2.5 - 3.0 * x + x * x)
+        )
+        return q, w * x**3 * (10.0 - 15.0 * x + 6.0 * x * x), w * 30.0 * x * x * (1.0 - x) ** 2 / T
 
 
-def cadence_law(alpha: float, k1: float, k2: float, k3: float, k4: float, inv_b: float, rho: float,
-                e: float, e_dot: float) -> tuple[float, float, float]:
+def cadence_law(
+    alpha: float,
+    k1: float,
+    k2: float,
+    k3: float,
+    k4: float,
+    inv_b: float,
+    rho: float,
+    e: float,
+    e_dot: float,
+) -> tuple[float, float, float]:
     """Eqs (6) and (8): ``(r, u, u_h)`` from the position error ``e`` (rad) and its rate (rad/s):
     ``r = e' + alpha e``, ``u = (k1 r + (k2 + k3 |z| + k4 |z|^2) sgn r) / B_m``, ``z = [e, r]``,
     ``u_h = sat_rho(u)`` with a negative command giving 0 (no pulses). Shared with the motor
@@ -104,17 +118,50 @@ class Cadence(JointTracker):
 
     name = "cadence"
     signal_names = ("q_d", "e", "r", "u", "u_h", "cadence_rpm", "desired_cadence_rpm")
-    plot_groups = {"cadence_rpm": "tracking", "desired_cadence_rpm": "tracking", "q_d": "angle", "e": "error",
-                   "u_h": "stimulation"}
-    signal_units = {"q_d": "rad", "e": "rad", "r": "rad/s", "cadence_rpm": "rpm", "desired_cadence_rpm": "rpm"}
+    plot_groups = {
+        "cadence_rpm": "tracking",
+        "desired_cadence_rpm": "tracking",
+        "q_d": "angle",
+        "e": "error",
+        "u_h": "stimulation",
+    }
+    signal_units = {
+        "q_d": "rad",
+        "e": "rad",
+        "r": "rad/s",
+        "cadence_rpm": "rpm",
+        "desired_cadence_rpm": "rpm",
+    }
     kernel = staticmethod(cadence)
 
-    def __init__(self, reference: Trajectory, alpha: float, k1: float, B_m: float, rho: float, k2: float = 0.1,
-                 k3: float = 0.1, k4: float = 0.1, *, t_on: float = 0.0, channel: str = "u_h_left",
-                 angle_sensor: str = "crank_left_angle", velocity_sensor: str = "crank_left_velocity", units: str = "us"):
+    def __init__(
+        self,
+        reference: Trajectory,
+        alpha: float,
+        k1: float,
+        B_m: float,
+        rho: float,
+        k2: float = 0.1,
+        k3: float = 0.1,
+        k4: float = 0.1,
+        *,
+        t_on: float = 0.0,
+        channel: str = "u_h_left",
+        angle_sensor: str = "crank_left_angle",
+        velocity_sensor: str = "crank_left_velocity",
+        units: str = "us",
+    ):
         self.reference = reference
-        self.alpha, self.k1, self.B_m = positive("alpha", alpha), positive("k1", k1), positive("B_m", B_m)
-        self.k2, self.k3, self.k4 = non_negative("k2", k2), non_negative("k3", k3), non_negative("k4", k4)
+        self.alpha, self.k1, self.B_m = (
+            positive("alpha", alpha),
+            positive("k1", k1),
+            positive("B_m", B_m),
+        )
+        self.k2, self.k3, self.k4 = (
+            non_negative("k2", k2),
+            non_negative("k3", k3),
+            non_negative("k4", k4),
+        )
         self.rho, self.t_on = positive("rho", rho), non_negative("t_on", t_on)
         self.outputs, self.units = (channel,), units
         self.angle_sensor, self.velocity_sensor = angle_sensor, velocity_sensor
@@ -122,5 +169,15 @@ class Cadence(JointTracker):
 
     def bind(self, rig, period: float) -> None:
         super().bind(rig, period)
-        self.p = [self.alpha, self.k1, self.k2, self.k3, self.k4, 1.0 / self.B_m, self.rho, self.t_on,
-                  float(self.iq), float(self.iv)]
+        self.p = [
+            self.alpha,
+            self.k1,
+            self.k2,
+            self.k3,
+            self.k4,
+            1.0 / self.B_m,
+            self.rho,
+            self.t_on,
+            float(self.iq),
+            float(self.iv),
+        ]

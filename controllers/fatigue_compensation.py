@@ -12,8 +12,8 @@ import math
 
 import numpy as np
 
-from fesmj.parts.controller import JointTracker
 from fesmj.errors import ParameterError, finite, in_range, non_negative, positive
+from fesmj.parts.controller import JointTracker
 from fesmj.parts.muscle.fatigue import riener_step
 from fesmj.parts.trajectories import Trajectory
 
@@ -25,8 +25,10 @@ VIRTUAL_SUBJECT1_RL_GAINS: dict[str, float] = dict(alpha=10.0, ks=0.2, k=6.25)
 
 # ---------------------------------------------------------------- NN pieces shared with pd_nn.py
 
-def initial_weights(seed: int, n_inputs: int, hidden: int, init_scale: float, u_bound: float,
-                    w_bound: float) -> tuple[np.ndarray, np.ndarray]:
+
+def initial_weights(
+    seed: int, n_inputs: int, hidden: int, init_scale: float, u_bound: float, w_bound: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Initial NN weights from ``numpy.random.default_rng(seed)``: the input layer U_hat
     ((n_inputs) x hidden, the first input is the bias "1") uniform in [-init_scale, init_scale], the
     output layer W_hat ((hidden + 1), first entry the hidden bias unit) zero, so S_hat(0) = 0 and the
@@ -54,8 +56,17 @@ def project(M: np.ndarray, bound: float) -> float:
     return math.sqrt(n2)
 
 
-def nn_step(s, iu: int, n_inputs: int, hidden: int, y_half, gw_r: float, gu_r: float, w_bound: float,
-            u_bound: float) -> tuple[float, float, float]:
+def nn_step(
+    s,
+    iu: int,
+    n_inputs: int,
+    hidden: int,
+    y_half,
+    gw_r: float,
+    gu_r: float,
+    w_bound: float,
+    u_bound: float,
+) -> tuple[float, float, float]:
     """One control period of the three-layer NN of paper 001 eqs (26)-(27), in place on the flat
     state ``s`` (part of the kernels :func:`fc` and :func:`~fesmj.controllers.pd_nn.pd_nn`).
 
@@ -77,22 +88,22 @@ def nn_step(s, iu: int, n_inputs: int, hidden: int, y_half, gw_r: float, gu_r: f
     hu, hw = 0.5 * gu_r, 0.5 * gw_r
     acc = nu = nw = 0.0
     for j in range(hidden):
-        h, k = 0.0, iu + j                        # h / 2 = (U^T y)_j / 2
+        h, k = 0.0, iu + j  # h / 2 = (U^T y)_j / 2
         for yi in y_half:
             h += yi * s[k]
             k += hidden
         th = math.tanh(h)
-        s2 = th + 1.0                             # 2 sigma(h)
+        s2 = th + 1.0  # 2 sigma(h)
         w = s[iw + 1 + j]
         acc += w * s2
-        c = ((1.0 - th * th) * w) * hu            # gamma_u dt r (sigma' w)_j / 2, as 4 sigma' = 1 - th^2
+        c = ((1.0 - th * th) * w) * hu  # gamma_u dt r (sigma' w)_j / 2, as 4 sigma' = 1 - th^2
         k = iu + j
-        for yi in y_half:                         # gamma_u dt r y (sigma' w)^T, y = 2 y_half
+        for yi in y_half:  # gamma_u dt r y (sigma' w)^T, y = 2 y_half
             u = s[k] + yi * c
             s[k] = u
             nu += u * u
             k += hidden
-        w += s2 * hw                              # gamma_w dt r sigma
+        w += s2 * hw  # gamma_w dt r sigma
         s[iw + 1 + j] = w
         nw += w * w
     w0 = s[iw]
@@ -100,7 +111,11 @@ def nn_step(s, iu: int, n_inputs: int, hidden: int, y_half, gw_r: float, gu_r: f
     w0 += gw_r
     s[iw] = w0
     nw += w0 * w0
-    return S_hat, rescale(s, iw, hidden + 1, nw, w_bound), rescale(s, iu, n_inputs * hidden, nu, u_bound)
+    return (
+        S_hat,
+        rescale(s, iw, hidden + 1, nw, w_bound),
+        rescale(s, iu, n_inputs * hidden, nu, u_bound),
+    )
 
 
 def rescale(s, start: int, n: int, n2: float, bound: float) -> float:
@@ -114,15 +129,28 @@ def rescale(s, start: int, n: int, n2: float, bound: float) -> float:
     return math.sqrt(n2)
 
 
-def _check_nn(hidden: int, gamma_w: float, gamma_u: float, w_bound: float, u_bound: float, init_scale: float,
-              seed: int) -> tuple[int, float, float, float, float, float, int]:
+def _check_nn(
+    hidden: int,
+    gamma_w: float,
+    gamma_u: float,
+    w_bound: float,
+    u_bound: float,
+    init_scale: float,
+    seed: int,
+) -> tuple[int, float, float, float, float, float, int]:
     if isinstance(hidden, bool) or not isinstance(hidden, (int, np.integer)) or hidden < 1:
         raise ParameterError("hidden", hidden, "an integer >= 1 (hidden neurons)")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
         raise ParameterError("seed", seed, "an integer")
-    return (int(hidden), non_negative("gamma_w", gamma_w), non_negative("gamma_u", gamma_u),
-            positive("w_bound", w_bound), positive("u_bound", u_bound), non_negative("init_scale", init_scale),
-            int(seed))
+    return (
+        int(hidden),
+        non_negative("gamma_w", gamma_w),
+        non_negative("gamma_u", gamma_u),
+        positive("w_bound", w_bound),
+        positive("u_bound", u_bound),
+        non_negative("init_scale", init_scale),
+        int(seed),
+    )
 
 
 def _check_stimulation_range(v_min_hat: float, v_max_hat: float) -> tuple[float, float]:
@@ -145,12 +173,14 @@ class NNWeights:
     @property
     def U(self) -> np.ndarray:
         iw = self.nn_offset + self.nn_inputs * self.hidden
-        return np.array(self.s[self.nn_offset:iw], dtype=np.float64).reshape(self.nn_inputs, self.hidden)
+        return np.array(self.s[self.nn_offset : iw], dtype=np.float64).reshape(
+            self.nn_inputs, self.hidden
+        )
 
     @property
     def W(self) -> np.ndarray:
         iw = self.nn_offset + self.nn_inputs * self.hidden
-        return np.array(self.s[iw:iw + self.hidden + 1], dtype=np.float64)
+        return np.array(self.s[iw : iw + self.hidden + 1], dtype=np.float64)
 
 
 # ---------------------------------------------------------------- the controller
@@ -172,9 +202,17 @@ def fc(p, s, t, ref, y, out, sig) -> None:
     x_hat, phi_hat = s[0], s[1]
 
     # virtual control (25) with the NN (21), (22), (26), and its update (27)
-    S_hat, W_norm, U_norm = nn_step(s, 4, _FC_INPUTS, int(p[19]),
-                                    (0.5, 0.5 * q, 0.5 * q_dot, 0.5 * qd_ddot, 0.5 * x_hat, 0.5 * e, 0.5 * r),
-                                    p[15] * r, p[16] * r, p[17], p[18])
+    S_hat, W_norm, U_norm = nn_step(
+        s,
+        4,
+        _FC_INPUTS,
+        int(p[19]),
+        (0.5, 0.5 * q, 0.5 * q_dot, 0.5 * qd_ddot, 0.5 * x_hat, 0.5 * e, 0.5 * r),
+        p[15] * r,
+        p[16] * r,
+        p[17],
+        p[18],
+    )
     x_d = (S_hat + p[1] * r) / phi_hat
 
     # backstepping error (29) and stimulation (34), with x_d' from the filter
@@ -190,7 +228,7 @@ def fc(p, s, t, ref, y, out, sig) -> None:
         v = v_min
     elif v > v_max:
         v = v_max
-    sat = (v - v_min) * p[5] if v < v_max else 1.0   # sat_hat[v], eq (6)
+    sat = (v - v_min) * p[5] if v < v_max else 1.0  # sat_hat[v], eq (6)
 
     # estimators (15), (16) and the x_d filter: exact steps with the inputs held
     s[1] = riener_step(phi_hat, x_hat, p[11], p[8], p[9], p[10])
@@ -285,32 +323,82 @@ class FatigueCompensation(NNWeights, JointTracker):
 
     name = "fc"
     nn_offset, nn_inputs = 4, _FC_INPUTS
-    signal_names = ("q_d", "error", "r", "x_hat", "phi_hat", "x_d", "e_x", "S_hat", "W_norm", "U_norm", "output")
+    signal_names = (
+        "q_d",
+        "error",
+        "r",
+        "x_hat",
+        "phi_hat",
+        "x_d",
+        "e_x",
+        "S_hat",
+        "W_norm",
+        "U_norm",
+        "output",
+    )
     # Rerun: the estimates beside the true activation and fatigue, backstepping errors, the NN
-    plot_groups = {"x_hat": "activation", "x_d": "activation", "phi_hat": "fatigue", "e_x": "backstepping",
-                   "S_hat": "backstepping", "W_norm": "network", "U_norm": "network"}
+    plot_groups = {
+        "x_hat": "activation",
+        "x_d": "activation",
+        "phi_hat": "fatigue",
+        "e_x": "backstepping",
+        "S_hat": "backstepping",
+        "W_norm": "network",
+        "U_norm": "network",
+    }
     kernel = staticmethod(fc)
 
-    def __init__(self, reference: Trajectory, alpha: float, ks: float, k: float, *, w_hat: float, T_f_hat: float,
-                 T_r_hat: float, phi_min_hat: float, v_min_hat: float, v_max_hat: float, phi_hat0: float = 1.0,
-                 x_hat0: float = 0.0, hidden: int = 10, gamma_w: float = 0.02, gamma_u: float = 0.005,
-                 w_bound: float = 2.0, u_bound: float = 20.0, init_scale: float = 1.0, seed: int = 0,
-                 tau_xd: float = 0.01, channel: str = "quadriceps", units: str = "mA",
-                 angle_sensor: str = "knee_angle", velocity_sensor: str = "knee_velocity"):
+    def __init__(
+        self,
+        reference: Trajectory,
+        alpha: float,
+        ks: float,
+        k: float,
+        *,
+        w_hat: float,
+        T_f_hat: float,
+        T_r_hat: float,
+        phi_min_hat: float,
+        v_min_hat: float,
+        v_max_hat: float,
+        phi_hat0: float = 1.0,
+        x_hat0: float = 0.0,
+        hidden: int = 10,
+        gamma_w: float = 0.02,
+        gamma_u: float = 0.005,
+        w_bound: float = 2.0,
+        u_bound: float = 20.0,
+        init_scale: float = 1.0,
+        seed: int = 0,
+        tau_xd: float = 0.01,
+        channel: str = "quadriceps",
+        units: str = "mA",
+        angle_sensor: str = "knee_angle",
+        velocity_sensor: str = "knee_velocity",
+    ):
         self.reference = reference
         self.alpha, self.ks, self.k = positive("alpha", alpha), positive("ks", ks), positive("k", k)
         self.w_hat = positive("w_hat", w_hat)
         self.T_f_hat, self.T_r_hat = positive("T_f_hat", T_f_hat), positive("T_r_hat", T_r_hat)
         self.phi_min_hat = in_range("phi_min_hat", phi_min_hat, 0.0, 1.0)
         if self.phi_min_hat <= 0.0:
-            raise ParameterError("phi_min_hat", phi_min_hat, "(0, 1] (eq 15 needs a positive estimate)")
+            raise ParameterError(
+                "phi_min_hat", phi_min_hat, "(0, 1] (eq 15 needs a positive estimate)"
+            )
         self.v_min_hat, self.v_max_hat = _check_stimulation_range(v_min_hat, v_max_hat)
         self.phi_hat0 = in_range("phi_hat0", phi_hat0, 0.0, 1.0)
         if self.phi_hat0 <= 0.0:
             raise ParameterError("phi_hat0", phi_hat0, "(0, 1] (eq 15: 1 >= phi_hat(0) > 0)")
         self.x_hat0 = in_range("x_hat0", x_hat0, 0.0, 1.0)
-        (self.hidden, self.gamma_w, self.gamma_u, self.w_bound, self.u_bound, self.init_scale,
-         self.seed) = _check_nn(hidden, gamma_w, gamma_u, w_bound, u_bound, init_scale, seed)
+        (
+            self.hidden,
+            self.gamma_w,
+            self.gamma_u,
+            self.w_bound,
+            self.u_bound,
+            self.init_scale,
+            self.seed,
+        ) = _check_nn(hidden, gamma_w, gamma_u, w_bound, u_bound, init_scale, seed)
         self.tau_xd = positive("tau_xd", tau_xd)
         self.outputs, self.units = (channel,), units
         self.angle_sensor, self.velocity_sensor = angle_sensor, velocity_sensor
@@ -318,35 +406,72 @@ class FatigueCompensation(NNWeights, JointTracker):
         self.s = [0.0] * (4 + _FC_INPUTS * self.hidden + self.hidden + 1)
 
     @classmethod
-    def from_participant(cls, reference: Trajectory, participant, alpha: float, ks: float, k: float, *,
-                         muscle: str = "quadriceps", **options) -> FatigueCompensation:
+    def from_participant(
+        cls,
+        reference: Trajectory,
+        participant,
+        alpha: float,
+        ks: float,
+        k: float,
+        *,
+        muscle: str = "quadriceps",
+        **options,
+    ) -> FatigueCompensation:
         """The controller with the estimates set to the participant's true muscle parameters
         (threshold, saturation, activation rate and Riener fatigue); ``options`` override any of them.
         (Paper 001's identified estimates are the participant file's ``[paper.table_1]``.)"""
         p = participant.muscles[muscle]
-        estimates = dict(w_hat=p["activation_rate"], v_min_hat=p["threshold"], v_max_hat=p["saturation"])
+        estimates = dict(
+            w_hat=p["activation_rate"], v_min_hat=p["threshold"], v_max_hat=p["saturation"]
+        )
         fat = p.get("fatigue")
         if fat is not None:
-            estimates.update(T_f_hat=fat["fatigue_time"], T_r_hat=fat["recovery_time"], phi_min_hat=fat["min_fitness"])
+            estimates.update(
+                T_f_hat=fat["fatigue_time"],
+                T_r_hat=fat["recovery_time"],
+                phi_min_hat=fat["min_fitness"],
+            )
         estimates.update(options)
         for name in ("T_f_hat", "T_r_hat", "phi_min_hat"):
             if name not in estimates:
-                raise ParameterError(name, None, f"a value (participant '{participant.name}' has no fatigue table)")
+                raise ParameterError(
+                    name, None, f"a value (participant '{participant.name}' has no fatigue table)"
+                )
         return cls(reference, alpha, ks, k, channel=estimates.pop("channel", muscle), **estimates)
 
     def bind(self, rig, period: float) -> None:
         super().bind(rig, period)
         half_w, span = 0.5 * self.w_hat, self.v_max_hat - self.v_min_hat
-        self.p = [self.alpha, self.ks, self.k, half_w, span, 1.0 / span, self.v_min_hat, self.v_max_hat,
-                  self.T_f_hat, self.T_r_hat, self.phi_min_hat, period,
-                  1.0 - math.exp(-half_w * period),        # activation estimator step (eq 16, input held)
-                  1.0 - math.exp(-period / self.tau_xd),   # x_d filter step
-                  1.0 / period, self.gamma_w * period, self.gamma_u * period, self.w_bound, self.u_bound,
-                  float(self.hidden), float(self.iq), float(self.iv)]
+        self.p = [
+            self.alpha,
+            self.ks,
+            self.k,
+            half_w,
+            span,
+            1.0 / span,
+            self.v_min_hat,
+            self.v_max_hat,
+            self.T_f_hat,
+            self.T_r_hat,
+            self.phi_min_hat,
+            period,
+            1.0 - math.exp(-half_w * period),  # activation estimator step (eq 16, input held)
+            1.0 - math.exp(-period / self.tau_xd),  # x_d filter step
+            1.0 / period,
+            self.gamma_w * period,
+            self.gamma_u * period,
+            self.w_bound,
+            self.u_bound,
+            float(self.hidden),
+            float(self.iq),
+            float(self.iv),
+        ]
 
     def reset(self) -> None:
         super().reset()
-        U, W = initial_weights(self.seed, _FC_INPUTS, self.hidden, self.init_scale, self.u_bound, self.w_bound)
+        U, W = initial_weights(
+            self.seed, _FC_INPUTS, self.hidden, self.init_scale, self.u_bound, self.w_bound
+        )
         self.s[:] = [self.x_hat0, self.phi_hat0, 0.0, 0.0, *U.ravel().tolist(), *W.tolist()]
 
     @property

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
-from fesmj.parts.controller import JointTracker
 from fesmj.errors import ParameterError, finite, non_negative
+from fesmj.parts.controller import JointTracker
 from fesmj.parts.trajectories import Trajectory
 
 
@@ -36,9 +36,19 @@ class PD(JointTracker):
     signal_names = ("q_d", "error", "error_rate", "output")
     kernel = staticmethod(pd)
 
-    def __init__(self, reference: Trajectory, kp: float, kd: float, offset: float = 0.0, *,
-                 limits: tuple[float, float] | None = None, channel: str = "quadriceps", units: str = "mA",
-                 angle_sensor: str = "knee_angle", velocity_sensor: str = "knee_velocity"):
+    def __init__(
+        self,
+        reference: Trajectory,
+        kp: float,
+        kd: float,
+        offset: float = 0.0,
+        *,
+        limits: tuple[float, float] | None = None,
+        channel: str = "quadriceps",
+        units: str = "mA",
+        angle_sensor: str = "knee_angle",
+        velocity_sensor: str = "knee_velocity",
+    ):
         self.reference = reference
         self.kp, self.kd = non_negative("kp", kp), non_negative("kd", kd)
         self.offset = finite("offset", offset)
@@ -53,7 +63,9 @@ class PD(JointTracker):
         self.p, self.s = [], []
 
     @classmethod
-    def normalised(cls, reference: Trajectory, kp: float, kd: float, v_min: float, v_max: float, **options) -> PD:
+    def normalised(
+        cls, reference: Trajectory, kp: float, kd: float, v_min: float, v_max: float, **options
+    ) -> PD:
         """Paper 001's PD: ``u = Kp e + Kd e'`` (dimensionless, Table 1 gains per rad and per rad/s),
         ``v = (v_max - v_min) u + v_min`` saturated to [v_min, v_max], the output mapping of its
         eq (34) (zero error stimulates at threshold). ``v_min``, ``v_max``: the estimated
@@ -61,15 +73,31 @@ class PD(JointTracker):
         span = finite("v_max", v_max) - finite("v_min", v_min)
         if span <= 0.0:
             raise ParameterError("v_max", v_max, f"> v_min ({v_min:g})")
-        return cls(reference, non_negative("kp", kp) * span, non_negative("kd", kd) * span, v_min,
-                   limits=(v_min, v_max), **options)
+        return cls(
+            reference,
+            non_negative("kp", kp) * span,
+            non_negative("kd", kd) * span,
+            v_min,
+            limits=(v_min, v_max),
+            **options,
+        )
 
     @classmethod
-    def from_participant(cls, reference: Trajectory, participant, kp: float, kd: float, *, muscle: str = "quadriceps",
-                         **options) -> PD:
+    def from_participant(
+        cls,
+        reference: Trajectory,
+        participant,
+        kp: float,
+        kd: float,
+        *,
+        muscle: str = "quadriceps",
+        **options,
+    ) -> PD:
         """:meth:`normalised` with the participant's recruitment threshold and saturation."""
         p = participant.muscles[muscle]
-        return cls.normalised(reference, kp, kd, p["threshold"], p["saturation"], **({"channel": muscle} | options))
+        return cls.normalised(
+            reference, kp, kd, p["threshold"], p["saturation"], **({"channel": muscle} | options)
+        )
 
     def saturate(self, v: float) -> float:
         if self.limits is None:

@@ -3,11 +3,16 @@ section 6, Table 5), with paper 001's output mapping (see :meth:`fesmj.controlle
 
 from __future__ import annotations
 
+from fesmj.controllers.fatigue_compensation import (
+    NNWeights,
+    _check_nn,
+    _check_stimulation_range,
+    initial_weights,
+    nn_step,
+)
+from fesmj.controllers.pd import PD
 from fesmj.errors import ParameterError, non_negative, positive
 from fesmj.parts.trajectories import Trajectory
-
-from fesmj.controllers.fatigue_compensation import NNWeights, _check_nn, _check_stimulation_range, initial_weights, nn_step
-from fesmj.controllers.pd import PD
 
 _INPUTS = 4  # y_d = [1, q_d, q_d', q_d'']
 
@@ -21,8 +26,17 @@ def pd_nn(p, s, t, ref, y, out, sig) -> None:
     e = qd - y[int(p[5])]
     e_dot = qd_dot - y[int(p[6])]
     r = e_dot + p[7] * e
-    S_ff, W_norm, U_norm = nn_step(s, 0, _INPUTS, int(p[13]), (0.5, 0.5 * qd, 0.5 * qd_dot, 0.5 * qd_ddot),
-                                   p[9] * r, p[10] * r, p[11], p[12])
+    S_ff, W_norm, U_norm = nn_step(
+        s,
+        0,
+        _INPUTS,
+        int(p[13]),
+        (0.5, 0.5 * qd, 0.5 * qd_dot, 0.5 * qd_ddot),
+        p[9] * r,
+        p[10] * r,
+        p[11],
+        p[12],
+    )
     v = p[2] + p[0] * e + p[1] * e_dot + p[8] * S_ff
     v = p[3] if v < p[3] else (p[4] if v > p[4] else v)
     sig[:] = (qd, e, e_dot, S_ff, W_norm, U_norm, v)
@@ -62,31 +76,74 @@ class PDNN(NNWeights, PD):
     signal_names = ("q_d", "error", "error_rate", "S_hat", "W_norm", "U_norm", "output")
     kernel = staticmethod(pd_nn)
 
-    def __init__(self, reference: Trajectory, kp: float, kd: float, *, v_min_hat: float, v_max_hat: float,
-                 alpha: float | None = None, hidden: int = 10, gamma_w: float = 0.05, gamma_u: float = 0.01,
-                 w_bound: float = 2.0, u_bound: float = 20.0, init_scale: float = 1.0, seed: int = 0,
-                 channel: str = "quadriceps", units: str = "mA", angle_sensor: str = "knee_angle",
-                 velocity_sensor: str = "knee_velocity"):
+    def __init__(
+        self,
+        reference: Trajectory,
+        kp: float,
+        kd: float,
+        *,
+        v_min_hat: float,
+        v_max_hat: float,
+        alpha: float | None = None,
+        hidden: int = 10,
+        gamma_w: float = 0.05,
+        gamma_u: float = 0.01,
+        w_bound: float = 2.0,
+        u_bound: float = 20.0,
+        init_scale: float = 1.0,
+        seed: int = 0,
+        channel: str = "quadriceps",
+        units: str = "mA",
+        angle_sensor: str = "knee_angle",
+        velocity_sensor: str = "knee_velocity",
+    ):
         v_min_hat, v_max_hat = _check_stimulation_range(v_min_hat, v_max_hat)
         self._span = v_max_hat - v_min_hat
-        super().__init__(reference, non_negative("kp", kp) * self._span, non_negative("kd", kd) * self._span,
-                         v_min_hat, limits=(v_min_hat, v_max_hat), channel=channel, units=units,
-                         angle_sensor=angle_sensor, velocity_sensor=velocity_sensor)
+        super().__init__(
+            reference,
+            non_negative("kp", kp) * self._span,
+            non_negative("kd", kd) * self._span,
+            v_min_hat,
+            limits=(v_min_hat, v_max_hat),
+            channel=channel,
+            units=units,
+            angle_sensor=angle_sensor,
+            velocity_sensor=velocity_sensor,
+        )
         if alpha is None:
             if self.kd <= 0.0:
-                raise ParameterError("alpha", alpha, "> 0, given explicitly when kd = 0 (the default is Kp / Kd)")
+                raise ParameterError(
+                    "alpha", alpha, "> 0, given explicitly when kd = 0 (the default is Kp / Kd)"
+                )
             alpha = self.kp / self.kd
         self.alpha = positive("alpha", alpha)
-        (self.hidden, self.gamma_w, self.gamma_u, self.w_bound, self.u_bound, self.init_scale,
-         self.seed) = _check_nn(hidden, gamma_w, gamma_u, w_bound, u_bound, init_scale, seed)
+        (
+            self.hidden,
+            self.gamma_w,
+            self.gamma_u,
+            self.w_bound,
+            self.u_bound,
+            self.init_scale,
+            self.seed,
+        ) = _check_nn(hidden, gamma_w, gamma_u, w_bound, u_bound, init_scale, seed)
         self.s = [0.0] * (_INPUTS * self.hidden + self.hidden + 1)
 
     def bind(self, rig, period: float) -> None:
-        super().bind(rig, period)   # p[:7]: PD's [kp, kd, offset, low, high, i_angle, i_velocity]
-        self.p = [*self.p, self.alpha, self._span, self.gamma_w * period, self.gamma_u * period, self.w_bound,
-                  self.u_bound, float(self.hidden)]
+        super().bind(rig, period)  # p[:7]: PD's [kp, kd, offset, low, high, i_angle, i_velocity]
+        self.p = [
+            *self.p,
+            self.alpha,
+            self._span,
+            self.gamma_w * period,
+            self.gamma_u * period,
+            self.w_bound,
+            self.u_bound,
+            float(self.hidden),
+        ]
 
     def reset(self) -> None:
         super().reset()
-        U, W = initial_weights(self.seed, _INPUTS, self.hidden, self.init_scale, self.u_bound, self.w_bound)
+        U, W = initial_weights(
+            self.seed, _INPUTS, self.hidden, self.init_scale, self.u_bound, self.w_bound
+        )
         self.s[:] = [*U.ravel().tolist(), *W.tolist()]

@@ -31,10 +31,10 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from fesmj.rig.closed_chain import ClosedChain, find_legs
-from fesmj.parts.controller import KernelController
 from fesmj.errors import ParameterError, non_negative, positive
+from fesmj.parts.controller import KernelController
 from fesmj.parts.trajectories import Trajectory
+from fesmj.rig.closed_chain import ClosedChain, find_legs
 
 SIDES = ("left", "right")
 CELLS = 720
@@ -81,21 +81,35 @@ class Rider(KernelController):
     outputs = tuple(f"rider_{j}_{x}" for x in SIDES for j in JOINTS)
     kernel = staticmethod(rider)
 
-    def __init__(self, reference: Trajectory | None = None, tremor: Mapping[str, float] | None = None,
-                 frequency: float = 5.0, volition: Mapping[str, float] | None = None, displayed: str = "right",
-                 t_on: float = 0.0):
+    def __init__(
+        self,
+        reference: Trajectory | None = None,
+        tremor: Mapping[str, float] | None = None,
+        frequency: float = 5.0,
+        volition: Mapping[str, float] | None = None,
+        displayed: str = "right",
+        t_on: float = 0.0,
+    ):
         self.reference = reference
         tremor = dict(tremor or {})
         unknown = set(tremor) - {f"{j}_{x}" for j in JOINTS for x in SIDES}
         if unknown:
-            raise ParameterError("tremor", sorted(unknown), "amplitudes keyed hip_left, knee_left, hip_right, knee_right")
+            raise ParameterError(
+                "tremor",
+                sorted(unknown),
+                "amplitudes keyed hip_left, knee_left, hip_right, knee_right",
+            )
         self.tremor = {k: non_negative(f"tremor.{k}", v) for k, v in tremor.items()}
         self.frequency = positive("frequency", frequency)
         v = dict(volition or {})
         if v and reference is None:
-            raise ParameterError("volition", v, "a reference (the displayed desired trajectory) as well")
-        self.volition = {k: non_negative(f"volition.{k}", v.get(k, d)) for k, d in
-                         (("k_p", 0.0), ("k_i", 0.0), ("tau_h", 0.3), ("max", 20.0))}
+            raise ParameterError(
+                "volition", v, "a reference (the displayed desired trajectory) as well"
+            )
+        self.volition = {
+            k: non_negative(f"volition.{k}", v.get(k, d))
+            for k, d in (("k_p", 0.0), ("k_i", 0.0), ("tau_h", 0.3), ("max", 20.0))
+        }
         if displayed not in SIDES:
             raise ParameterError("displayed", displayed, " or ".join(SIDES))
         self.displayed, self.t_on = displayed, non_negative("t_on", t_on)
@@ -111,16 +125,31 @@ class Rider(KernelController):
         angles = np.arange(CELLS) * (2.0 * math.pi / CELLS)
         for x in SIDES:
             if x not in legs or len(legs[x].joints) != 2:
-                raise ParameterError("rig", rig.name, "a rig with a hip-knee leg on crank_left and crank_right")
+                raise ParameterError(
+                    "rig", rig.name, "a rig with a hip-knee leg on crank_left and crank_right"
+                )
             T = ClosedChain(rig.model, legs[x]).sweep(angles)["T"]
             norm = float(np.mean(T[:, 0] ** 2 + T[:, 1] ** 2))
             tables += [list(T[:, 0] / norm), list(T[:, 1] / norm)]
         vol = self.volition
-        self.p = [2.0 * math.pi * self.frequency, *(self.tremor.get(f"{j}_{x}", 0.0) for x in SIDES for j in JOINTS),
-                  vol["k_p"], vol["k_i"], vol["tau_h"], vol["max"], self.t_on, period,
-                  float(rig.sensor_index(f"crank_{self.displayed}_velocity")),
-                  float(rig.sensor_index("crank_left_angle")), float(rig.sensor_index("crank_right_angle")),
-                  CELLS / (2.0 * math.pi), *tables[0], *tables[1], *tables[2], *tables[3]]
+        self.p = [
+            2.0 * math.pi * self.frequency,
+            *(self.tremor.get(f"{j}_{x}", 0.0) for x in SIDES for j in JOINTS),
+            vol["k_p"],
+            vol["k_i"],
+            vol["tau_h"],
+            vol["max"],
+            self.t_on,
+            period,
+            float(rig.sensor_index(f"crank_{self.displayed}_velocity")),
+            float(rig.sensor_index("crank_left_angle")),
+            float(rig.sensor_index("crank_right_angle")),
+            CELLS / (2.0 * math.pi),
+            *tables[0],
+            *tables[1],
+            *tables[2],
+            *tables[3],
+        ]
         super().bind(rig, period)
 
     def reference_at(self, t: float):

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from fesmj.parts.controller import JointTracker
 from fesmj.errors import non_negative, positive
+from fesmj.parts.controller import JointTracker
 from fesmj.parts.trajectories import Trajectory
 
 
@@ -51,9 +51,20 @@ class RISE(JointTracker):
     state_names = ("integral", "e2_initial", "started")
     kernel = staticmethod(rise)
 
-    def __init__(self, reference: Trajectory, ks: float, alpha1: float, alpha2: float, beta: float, *,
-                 channel: str = "quadriceps", units: str = "mA", angle_sensor: str = "knee_angle",
-                 velocity_sensor: str = "knee_velocity", nu0: float = 0.0):
+    def __init__(
+        self,
+        reference: Trajectory,
+        ks: float,
+        alpha1: float,
+        alpha2: float,
+        beta: float,
+        *,
+        channel: str = "quadriceps",
+        units: str = "mA",
+        angle_sensor: str = "knee_angle",
+        velocity_sensor: str = "knee_velocity",
+        nu0: float = 0.0,
+    ):
         self.reference = reference
         self.ks, self.alpha1 = positive("ks", ks), positive("alpha1", alpha1)
         self.alpha2, self.beta = positive("alpha2", alpha2), positive("beta", beta)
@@ -64,7 +75,16 @@ class RISE(JointTracker):
 
     def bind(self, rig, period: float) -> None:
         super().bind(rig, period)
-        self.p = [self.ks + 1.0, self.alpha1, self.alpha2, self.beta, period, float(self.iq), float(self.iv), self.nu0]
+        self.p = [
+            self.ks + 1.0,
+            self.alpha1,
+            self.alpha2,
+            self.beta,
+            period,
+            float(self.iq),
+            float(self.iv),
+            self.nu0,
+        ]
 
     def reset(self) -> None:
         super().reset()

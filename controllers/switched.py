@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from fesmj.parts.controller import JointTracker
 from fesmj.errors import ParameterError, positive
+from fesmj.parts.controller import JointTracker
 from fesmj.parts.trajectories import Trajectory
 
 
@@ -19,16 +19,18 @@ def switched(p, s, t, ref, y, out, sig) -> None:
     qd, qd_dot, _ = ref
     e = qd - y[int(iq)]
     e_dot = qd_dot - y[int(iv)]
-    e0 = s[0]                                              # (5-4), rectangle rule up to t - dt
-    e1 = e + alpha0 * e0                                   # (5-5): e0' = e
-    e2 = e_dot + alpha0 * e + alpha1 * e1                  # (5-6): e1' = e' + alpha0 e
+    e0 = s[0]  # (5-4), rectangle rule up to t - dt
+    e1 = e + alpha0 * e0  # (5-5): e0' = e
+    e2 = e_dot + alpha0 * e + alpha1 * e1  # (5-6): e1' = e' + alpha0 e
     s[0] = e0 + e * dt
-    active = math.floor(t / slot + 1e-9) % nc if nc > 1 else 0     # sigma(t): the channel that pulses next
+    active = (
+        math.floor(t / slot + 1e-9) % nc if nc > 1 else 0
+    )  # sigma(t): the channel that pulses next
     sign = 1.0 if e2 > 0.0 else (-1.0 if e2 < 0.0 else 0.0)
-    nu = p[7 + active] * e2 + p[7 + nc + active] * sign    # (5-12)
+    nu = p[7 + active] * e2 + p[7 + nc + active] * sign  # (5-12)
     for c in range(nc):
         out[c] = 0.0
-    out[active] = nu                                       # (5-2)
+    out[active] = nu  # (5-2)
     sig[:] = (qd, e, e0, e1, e2, float(active + 1), nu)
 
 
@@ -63,16 +65,29 @@ class Switched(JointTracker):
     state_names = ("e0",)
     kernel = staticmethod(switched)
 
-    def __init__(self, reference: Trajectory, alpha0: float, alpha1: float, k1: float | Sequence[float],
-                 k2: float | Sequence[float], k3: float | Sequence[float], *,
-                 channels: Sequence[str] = ("ch1", "ch2", "ch3", "ch4"), frequency: float = 16.0, units: str = "us",
-                 angle_sensor: str = "knee_angle", velocity_sensor: str = "knee_velocity"):
+    def __init__(
+        self,
+        reference: Trajectory,
+        alpha0: float,
+        alpha1: float,
+        k1: float | Sequence[float],
+        k2: float | Sequence[float],
+        k3: float | Sequence[float],
+        *,
+        channels: Sequence[str] = ("ch1", "ch2", "ch3", "ch4"),
+        frequency: float = 16.0,
+        units: str = "us",
+        angle_sensor: str = "knee_angle",
+        velocity_sensor: str = "knee_velocity",
+    ):
         self.reference = reference
         self.alpha0, self.alpha1 = positive("alpha0", alpha0), positive("alpha1", alpha1)
         if isinstance(channels, str) or not channels:
             raise ParameterError("channels", channels, "a non-empty list of stimulator channels")
         n = len(channels)
-        self.k1, self.k2, self.k3 = (_per_channel(k, v, n) for k, v in (("k1", k1), ("k2", k2), ("k3", k3)))
+        self.k1, self.k2, self.k3 = (
+            _per_channel(k, v, n) for k, v in (("k1", k1), ("k2", k2), ("k3", k3))
+        )
         self.outputs, self.units = tuple(channels), units
         self.frequency = positive("frequency", frequency)
         self.angle_sensor, self.velocity_sensor = angle_sensor, velocity_sensor
@@ -81,8 +96,17 @@ class Switched(JointTracker):
     def bind(self, rig, period: float) -> None:
         super().bind(rig, period)
         n = len(self.outputs)
-        self.p = [self.alpha0, self.alpha1, period, float(self.iq), float(self.iv), float(n),
-                  1.0 / (n * self.frequency), *(a + b for a, b in zip(self.k1, self.k2)), *self.k3]
+        self.p = [
+            self.alpha0,
+            self.alpha1,
+            period,
+            float(self.iq),
+            float(self.iv),
+            float(n),
+            1.0 / (n * self.frequency),
+            *(a + b for a, b in zip(self.k1, self.k2)),
+            *self.k3,
+        ]
 
     def reset(self) -> None:
         super().reset()

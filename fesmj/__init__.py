@@ -27,7 +27,13 @@ from fesmj.experiment.registry import register
 from fesmj.experiment.scenario import RunOptions, Scenario
 from fesmj.experiment.trial import Chain, TrialResult, TrialSpec, run_trial
 from fesmj.participant import Participant, list_participants, load_participant
-from fesmj.parts.controller import Controller, ControlStack, JointTracker, KernelController, OpenLoop
+from fesmj.parts.controller import (
+    Controller,
+    ControlStack,
+    JointTracker,
+    KernelController,
+    OpenLoop,
+)
 from fesmj.parts.events import Event, Settled
 from fesmj.parts.stimulator import Stimulator
 from fesmj.rig.rig import Rig

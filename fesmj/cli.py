@@ -11,17 +11,18 @@ import sys
 import textwrap
 import time
 
+from fesmj.engine.record import CSV_MAX_ROWS
 from fesmj.errors import FesmjError, ParameterError, UnknownNameError
 from fesmj.experiment.executors import BACKENDS
 from fesmj.experiment.scenario import RERUN_MODES, RunOptions, writable_folder
-from fesmj.engine.record import CSV_MAX_ROWS
 from fesmj.interrupts import Interrupted, handled
 from fesmj.view.viewer import rerun_executable
 
 
 def _registry():
-    from fesmj.models import list_models
     from fesmj.experiment import registry
+    from fesmj.models import list_models
+
     return registry.table("scenario"), registry.table("controller"), list_models()
 
 
@@ -30,25 +31,37 @@ def _first_sentence(doc: str | None) -> str:
     equations with a colon ends there)."""
     paragraph = " ".join((doc or "").strip().split("\n\n")[0].split()).replace("``", "")
     end = re.search(r"(?<!\bal)(?<!e\.g)(?<!i\.e)\.\s+(?=[A-Z(])", paragraph)
-    text = paragraph[:end.start() + 1] if end else paragraph
+    text = paragraph[: end.start() + 1] if end else paragraph
     return text[:-1] + "." if text.endswith(":") else text
 
 
 def _entry(name: str, text: str, width: int) -> str:
     """``name`` then ``text`` wrapped to the terminal, continuation lines aligned under the text."""
     columns = max(60, shutil.get_terminal_size((100, 20)).columns)
-    return textwrap.fill(text, width=columns, initial_indent=f"  {name:{width}s}", subsequent_indent=" " * (width + 2))
+    return textwrap.fill(
+        text,
+        width=columns,
+        initial_indent=f"  {name:{width}s}",
+        subsequent_indent=" " * (width + 2),
+    )
 
 
 def cmd_list(_: argparse.Namespace) -> int:
     scenarios, controllers, models = _registry()
     from fesmj.participant import list_participants
+
     width = max(len(n) for n in [*scenarios, *controllers, *models]) + 2
     print("scenarios:")
     for s in scenarios.values():
         who = f"; participants: {', '.join(s.participants)}" if s.participants else ""
         runs = "all compared" if s.compare else f"default {s.default_controller}"
-        print(_entry(s.name, f"{s.summary} [{s.paper}; controllers: {', '.join(s.controllers)} ({runs}){who}]", width))
+        print(
+            _entry(
+                s.name,
+                f"{s.summary} [{s.paper}; controllers: {', '.join(s.controllers)} ({runs}){who}]",
+                width,
+            )
+        )
     print("controllers:")
     for name, cls in controllers.items():
         print(_entry(name, _first_sentence(cls.__doc__), width))
@@ -58,7 +71,9 @@ def cmd_list(_: argparse.Namespace) -> int:
     return 0
 
 
-RERUN_HELP = "spawn | save [PATH.rrd] | web | none (default: spawn with a display, else save into --out)"
+RERUN_HELP = (
+    "spawn | save [PATH.rrd] | web | none (default: spawn with a display, else save into --out)"
+)
 
 
 def split_rerun(argv: list[str]) -> list[str]:
@@ -78,12 +93,16 @@ def split_rerun(argv: list[str]) -> list[str]:
             if mode not in RERUN_MODES or mode == "auto":
                 raise ParameterError("--rerun", mode, RERUN_HELP)
             out += ["--rerun", mode]
-            path = argv[i] if mode == "save" and i < len(argv) and not argv[i].startswith("-") else ""
+            path = (
+                argv[i] if mode == "save" and i < len(argv) and not argv[i].startswith("-") else ""
+            )
             if path.endswith(".rrd"):
                 out += ["--rerun-path", path]
                 i += 1
-            elif "/" in path or "." in path:       # a path, not a scenario name
-                raise ParameterError("--rerun save", path, "a file path ending in .rrd (or none: save into --out)")
+            elif "/" in path or "." in path:  # a path, not a scenario name
+                raise ParameterError(
+                    "--rerun save", path, "a file path ending in .rrd (or none: save into --out)"
+                )
             continue
         out.append(arg)
         i += 1
@@ -92,12 +111,23 @@ def split_rerun(argv: list[str]) -> list[str]:
 
 def _options(args: argparse.Namespace) -> RunOptions:
     rerun = getattr(args, "rerun", None) or "none"
-    return RunOptions(controller=args.controller, duration=args.duration, seed=args.seed, out=args.out,
-                      rerun=rerun, rerun_path=getattr(args, "rerun_path", None), progress=not args.no_progress,
-                      participants=tuple(args.participant) if args.participant else None,
-                      executor=args.executor, workers=args.workers, address=args.address,
-                      csv=True if args.csv else None, figures=not args.no_figures, bind=args.bind,
-                      loop=getattr(args, "loop", None))
+    return RunOptions(
+        controller=args.controller,
+        duration=args.duration,
+        seed=args.seed,
+        out=args.out,
+        rerun=rerun,
+        rerun_path=getattr(args, "rerun_path", None),
+        progress=not args.no_progress,
+        participants=tuple(args.participant) if args.participant else None,
+        executor=args.executor,
+        workers=args.workers,
+        address=args.address,
+        csv=True if args.csv else None,
+        figures=not args.no_figures,
+        bind=args.bind,
+        loop=getattr(args, "loop", None),
+    )
 
 
 def _scenario(name: str):
@@ -113,8 +143,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     scenario.controller_names(options)  # fail on a bad controller or participant before any work
     scenario.participant_names(options)
     result = scenario.run(options)
-    print(f"records: {options.out / scenario.name}/<trial>/record.parquet (.json; .csv when short or --csv); "
-          f"metrics: {options.out / scenario.name / 'metrics.json'}")
+    print(
+        f"records: {options.out / scenario.name}/<trial>/record.parquet (.json; .csv when short or --csv); "
+        f"metrics: {options.out / scenario.name / 'metrics.json'}"
+    )
     for p in result.rrd_paths:
         print(f"rerun recording: {p}  (open it with: {rerun_executable()} {p})")
     if options.rerun == "web":
@@ -122,13 +154,14 @@ def cmd_run(args: argparse.Namespace) -> int:
         try:
             while True:
                 time.sleep(1.0)
-        except (KeyboardInterrupt, Interrupted):   # the way to stop serving
+        except (KeyboardInterrupt, Interrupted):  # the way to stop serving
             pass
     return 0
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from fesmj.experiment.sweep import parse_setting, print_rows, run_sweep, write_rows
+
     scenario = _scenario(args.scenario)
     options = _options(args)
     settings = dict(parse_setting(s) for s in args.set or ())
@@ -146,14 +179,28 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     import shlex
     from dataclasses import replace as _replace
 
-    from fesmj.fit import (FitParameter, MetricTarget, calibrate_scenario, participant_file, print_result,
-                              write_calibration, write_participant)
     from fesmj.experiment.executors import make_executor
+    from fesmj.fit import (
+        FitParameter,
+        MetricTarget,
+        calibrate_scenario,
+        participant_file,
+        print_result,
+        write_calibration,
+        write_participant,
+    )
+
     scenario = _scenario(args.scenario)
     if not args.fit:
-        raise ParameterError("--fit", None, "one or more ADDRESS=LOWER:UPPER, e.g. participant.muscles.biceps.emd=0.05:0.15")
+        raise ParameterError(
+            "--fit",
+            None,
+            "one or more ADDRESS=LOWER:UPPER, e.g. participant.muscles.biceps.emd=0.05:0.15",
+        )
     if args.participant and len(args.participant) > 1:
-        raise ParameterError("--participant", args.participant, "one participant (the one calibrated)")
+        raise ParameterError(
+            "--participant", args.participant, "one participant (the one calibrated)"
+        )
     if args.signal and not args.record:
         raise ParameterError("--signal", args.signal, "given with --record FILE")
     options = _replace(_options(args), rerun="none", figures=False, progress=False)
@@ -162,12 +209,25 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     targets = [MetricTarget.parse(t) for t in args.target or ()]
     out = writable_folder(options.out)
     executor = make_executor(options.executor, options.workers, options.address)
-    result, template = calibrate_scenario(scenario, options, parameters, targets, args.record, args.signal or (),
-                                          args.record_sd, executor, method=args.method, diff_step=args.diff_step,
-                                          max_evaluations=args.max_evaluations, seed=args.seed)
+    result, template = calibrate_scenario(
+        scenario,
+        options,
+        parameters,
+        targets,
+        args.record,
+        args.signal or (),
+        args.record_sd,
+        executor,
+        method=args.method,
+        diff_step=args.diff_step,
+        max_evaluations=args.max_evaluations,
+        seed=args.seed,
+    )
     result.command = "fesmj " + shlex.join(args.argv)
     print_result(result)
-    path = write_calibration(result, out / "calibration.json")     # first: the fit is kept if the next fails
+    path = write_calibration(
+        result, out / "calibration.json"
+    )  # first: the fit is kept if the next fails
     print(f"calibration: {path}")
     base = participant_file(template.rig, template.participant)
     print(f"participant file: {write_participant(result, base, out / base.name, template.rig)}")
@@ -175,25 +235,55 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", help="scenario name (fesmj list; fesmj run SCENARIO --help for its options)")
-    p.add_argument("--controller", help="controller name (default: the scenario's; see fesmj run SCENARIO --help)")
-    p.add_argument("--duration", type=float, help="trial duration in seconds (default: the paper's)")
-    p.add_argument("--participant", action="append", metavar="NAME",
-                   help="run only this participant (repeatable; scenarios with several participants)")
-    p.add_argument("--seed", type=int, default=0,
-                   help="seed of the random parts: measurement noise and NN initial weights (fatigue-compensating "
-                        "controllers); deterministic scenarios say it changes nothing (default 0)")
-    p.add_argument("--executor", choices=BACKENDS, default="process",
-                   help="run independent trials serially, on local processes or on Ray (default: process)")
-    p.add_argument("--workers", type=int, help="processes or Ray CPUs (default: the machine's cores)")
-    p.add_argument("--address", help="Ray cluster address (ray start --head prints it; default: a local Ray)")
-    p.add_argument("--csv", action="store_true",
-                   help=f"also write record.csv for long trials (default: only trials of <= {CSV_MAX_ROWS} rows)")
+    p.add_argument(
+        "scenario", help="scenario name (fesmj list; fesmj run SCENARIO --help for its options)"
+    )
+    p.add_argument(
+        "--controller",
+        help="controller name (default: the scenario's; see fesmj run SCENARIO --help)",
+    )
+    p.add_argument(
+        "--duration", type=float, help="trial duration in seconds (default: the paper's)"
+    )
+    p.add_argument(
+        "--participant",
+        action="append",
+        metavar="NAME",
+        help="run only this participant (repeatable; scenarios with several participants)",
+    )
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="seed of the random parts: measurement noise and NN initial weights (fatigue-compensating "
+        "controllers); deterministic scenarios say it changes nothing (default 0)",
+    )
+    p.add_argument(
+        "--executor",
+        choices=BACKENDS,
+        default="process",
+        help="run independent trials serially, on local processes or on Ray (default: process)",
+    )
+    p.add_argument(
+        "--workers", type=int, help="processes or Ray CPUs (default: the machine's cores)"
+    )
+    p.add_argument(
+        "--address", help="Ray cluster address (ray start --head prints it; default: a local Ray)"
+    )
+    p.add_argument(
+        "--csv",
+        action="store_true",
+        help=f"also write record.csv for long trials (default: only trials of <= {CSV_MAX_ROWS} rows)",
+    )
     p.add_argument("--no-figures", action="store_true", help="do not draw the PNG figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    p.add_argument("--loop", default=None, metavar="LOOP",
-                   help="step loop: auto (compiled when every part has a kernel), python or compiled "
-                        "(default: $FESMJ_LOOP or auto)")
+    p.add_argument(
+        "--loop",
+        default=None,
+        metavar="LOOP",
+        help="step loop: auto (compiled when every part has a kernel), python or compiled "
+        "(default: $FESMJ_LOOP or auto)",
+    )
 
 
 def scenario_help(name: str) -> str | None:
@@ -203,16 +293,28 @@ def scenario_help(name: str) -> str | None:
     if name not in scenarios:
         return None
     sc = scenarios[name]
-    runs = ("all of them are compared unless --controller picks one" if sc.compare
-            else f"default {sc.default_controller}")
-    lines = [f"scenario {sc.name}: {sc.summary}", f"  paper:        {sc.paper}",
-             f"  controllers:  {', '.join(sc.controllers)} ({runs})"]
+    runs = (
+        "all of them are compared unless --controller picks one"
+        if sc.compare
+        else f"default {sc.default_controller}"
+    )
+    lines = [
+        f"scenario {sc.name}: {sc.summary}",
+        f"  paper:        {sc.paper}",
+        f"  controllers:  {', '.join(sc.controllers)} ({runs})",
+    ]
     if sc.participants:
-        default = sc.default_participants if sc.default_participants is not None else sc.participants
-        lines.append(f"  participants: {', '.join(sc.participants)} (default: {', '.join(default)})")
+        default = (
+            sc.default_participants if sc.default_participants is not None else sc.participants
+        )
+        lines.append(
+            f"  participants: {', '.join(sc.participants)} (default: {', '.join(default)})"
+        )
     else:
         lines.append("  participants: one fixed participant")
-    lines.append(f"  duration:     {f'{sc.default_duration:g} s by default (--duration S)' if sc.default_duration else 'fixed by the protocol'}")
+    lines.append(
+        f"  duration:     {f'{sc.default_duration:g} s by default (--duration S)' if sc.default_duration else 'fixed by the protocol'}"
+    )
     return "\n".join(lines)
 
 
@@ -220,53 +322,121 @@ def build_parser(epilog: str | None = None) -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="fesmj", description="MuJoCo simulator of FES experiments")
     sub = ap.add_subparsers(dest="command", required=True)
     sub.add_parser("list", help="scenarios, controllers and models").set_defaults(func=cmd_list)
-    run = sub.add_parser("run", help="run a scenario and print the paper's table", epilog=epilog,
-                         formatter_class=argparse.RawDescriptionHelpFormatter)
+    run = sub.add_parser(
+        "run",
+        help="run a scenario and print the paper's table",
+        epilog=epilog,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     _common(run)
-    run.add_argument("--rerun", default="auto", metavar="MODE", choices=[m for m in RERUN_MODES if m != "auto"],
-                     help=RERUN_HELP)
+    run.add_argument(
+        "--rerun",
+        default="auto",
+        metavar="MODE",
+        choices=[m for m in RERUN_MODES if m != "auto"],
+        help=RERUN_HELP,
+    )
     run.add_argument("--rerun-path", help=argparse.SUPPRESS)
-    run.add_argument("--bind", default="127.0.0.1",
-                     help="address the --rerun web servers listen on (default 127.0.0.1: this machine only)")
+    run.add_argument(
+        "--bind",
+        default="127.0.0.1",
+        help="address the --rerun web servers listen on (default 127.0.0.1: this machine only)",
+    )
     run.add_argument("--out", default="out", help="output folder for records (default: out)")
     run.set_defaults(func=cmd_run)
-    sweep = sub.add_parser("sweep", help="run a scenario's trials over a grid of participants and parameter values",
-                           epilog=epilog, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sweep = sub.add_parser(
+        "sweep",
+        help="run a scenario's trials over a grid of participants and parameter values",
+        epilog=epilog,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     _common(sweep)
-    sweep.add_argument("--set", action="append", metavar="ADDRESS=V1,V2",
-                       help="values of a parameter, e.g. rise.ks=10,16.8 (repeatable: the grid of all combinations)")
-    sweep.add_argument("--out", default="out/sweep", help="folder for sweep.csv / sweep.parquet (default: out/sweep)")
+    sweep.add_argument(
+        "--set",
+        action="append",
+        metavar="ADDRESS=V1,V2",
+        help="values of a parameter, e.g. rise.ks=10,16.8 (repeatable: the grid of all combinations)",
+    )
+    sweep.add_argument(
+        "--out",
+        default="out/sweep",
+        help="folder for sweep.csv / sweep.parquet (default: out/sweep)",
+    )
     sweep.set_defaults(func=cmd_sweep, bind="127.0.0.1")
-    cal = sub.add_parser("calibrate", help="fit participant values to a scenario's target metrics or to a recorded trial",
-                         epilog=epilog, formatter_class=argparse.RawDescriptionHelpFormatter)
+    cal = sub.add_parser(
+        "calibrate",
+        help="fit participant values to a scenario's target metrics or to a recorded trial",
+        epilog=epilog,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     _common(cal)
-    cal.add_argument("--fit", action="append", metavar="ADDRESS=LO:HI[@START]",
-                     help="a fitted value and its bounds, e.g. participant.muscles.biceps.emd=0.05:0.15 (repeatable; "
-                          "start: the participant's value unless @START)")
-    cal.add_argument("--target", action="append", metavar="ROW/METRIC=VALUE[+-SD]",
-                     help="a metric to reproduce: a summary row of metrics.json or a trial, e.g. "
-                          "S1/biceps/single/measured_emd_ms=118 (repeatable; SD scales the residual, default 1)")
-    cal.add_argument("--record", metavar="FILE", help="a recorded trial (CSV or Parquet: time, stim/<channel>/command, "
-                                                      "the --signal columns) whose stimulation is replayed open loop")
-    cal.add_argument("--signal", action="append", metavar="COLUMN",
-                     help="a record column compared with the simulation, e.g. joint/knee_joint/angle (repeatable)")
-    cal.add_argument("--record-sd", type=float, default=1.0, help="residual scale of the record's signals, their units (default 1)")
-    cal.add_argument("--method", choices=("lsq", "global"), default="lsq",
-                     help="lsq: bounded least squares (smooth costs; default); global: differential evolution, then "
-                          "lsq (rough or quantised costs, e.g. EMD from encoder counts)")
-    cal.add_argument("--diff-step", type=float, default=0.01,
-                     help="finite-difference step, a fraction of each bound width (default 0.01; larger for quantised metrics)")
-    cal.add_argument("--max-evaluations", type=int, default=40,
-                     help="limit of least-squares steps, each 1 + (number of --fit) protocol runs (default 40)")
-    cal.add_argument("--out", default="out/calibration", help="folder for <participant>.toml and calibration.json "
-                                                              "(default: out/calibration)")
+    cal.add_argument(
+        "--fit",
+        action="append",
+        metavar="ADDRESS=LO:HI[@START]",
+        help="a fitted value and its bounds, e.g. participant.muscles.biceps.emd=0.05:0.15 (repeatable; "
+        "start: the participant's value unless @START)",
+    )
+    cal.add_argument(
+        "--target",
+        action="append",
+        metavar="ROW/METRIC=VALUE[+-SD]",
+        help="a metric to reproduce: a summary row of metrics.json or a trial, e.g. "
+        "S1/biceps/single/measured_emd_ms=118 (repeatable; SD scales the residual, default 1)",
+    )
+    cal.add_argument(
+        "--record",
+        metavar="FILE",
+        help="a recorded trial (CSV or Parquet: time, stim/<channel>/command, "
+        "the --signal columns) whose stimulation is replayed open loop",
+    )
+    cal.add_argument(
+        "--signal",
+        action="append",
+        metavar="COLUMN",
+        help="a record column compared with the simulation, e.g. joint/knee_joint/angle (repeatable)",
+    )
+    cal.add_argument(
+        "--record-sd",
+        type=float,
+        default=1.0,
+        help="residual scale of the record's signals, their units (default 1)",
+    )
+    cal.add_argument(
+        "--method",
+        choices=("lsq", "global"),
+        default="lsq",
+        help="lsq: bounded least squares (smooth costs; default); global: differential evolution, then "
+        "lsq (rough or quantised costs, e.g. EMD from encoder counts)",
+    )
+    cal.add_argument(
+        "--diff-step",
+        type=float,
+        default=0.01,
+        help="finite-difference step, a fraction of each bound width (default 0.01; larger for quantised metrics)",
+    )
+    cal.add_argument(
+        "--max-evaluations",
+        type=int,
+        default=40,
+        help="limit of least-squares steps, each 1 + (number of --fit) protocol runs (default 40)",
+    )
+    cal.add_argument(
+        "--out",
+        default="out/calibration",
+        help="folder for <participant>.toml and calibration.json (default: out/calibration)",
+    )
     cal.set_defaults(func=cmd_calibrate, bind="127.0.0.1")
     return ap
 
 
 def _epilog(argv: list[str]) -> str | None:
     """The scenario's help when ``argv`` asks for ``run|sweep SCENARIO --help``."""
-    if len(argv) < 2 or argv[0] not in ("run", "sweep", "calibrate") or not {"-h", "--help"} & set(argv):
+    if (
+        len(argv) < 2
+        or argv[0] not in ("run", "sweep", "calibrate")
+        or not {"-h", "--help"} & set(argv)
+    ):
         return None
     names = [a for a in argv[1:] if not a.startswith("-")]
     return scenario_help(names[0]) if names else None

@@ -42,7 +42,9 @@ class UnknownNameError(FesmjError, KeyError):
 
     def __init__(self, kind: str, name: str, choices: Iterable[str]):
         self.kind, self.name, self.choices = kind, name, sorted(choices)
-        super().__init__(f"unknown {kind} '{name}'; choose one of: {', '.join(self.choices) or '(none)'}")
+        super().__init__(
+            f"unknown {kind} '{name}'; choose one of: {', '.join(self.choices) or '(none)'}"
+        )
 
     def __str__(self) -> str:  # KeyError would quote the whole message
         return self.args[0]
@@ -57,8 +59,13 @@ class ControllerOutputError(FesmjError, ValueError):
     number of values, a value that is not a real number, or a non-finite one. The message names the
     controller, the output and the simulated time; the same fields are attributes."""
 
-    def __init__(self, message: str, controller: str | None = None, output: str | None = None,
-                 time: float | None = None):
+    def __init__(
+        self,
+        message: str,
+        controller: str | None = None,
+        output: str | None = None,
+        time: float | None = None,
+    ):
         self.controller, self.output, self.time = controller, output, time
         super().__init__(message)
 
@@ -99,7 +106,13 @@ class SimulationDivergedError(FesmjError, RuntimeError):
     signals at that sample (and ``last_good`` the ones before it, when there is one).
     """
 
-    def __init__(self, reason: str, time: float, state: Mapping[str, float], last_good: Mapping[str, float] | None = None):
+    def __init__(
+        self,
+        reason: str,
+        time: float,
+        state: Mapping[str, float],
+        last_good: Mapping[str, float] | None = None,
+    ):
         self.reason, self.time, self.state, self.last_good = reason, time, dict(state), last_good
         shown = ", ".join(f"{k}={v:.6g}" for k, v in list(self.state.items())[:12])
         super().__init__(f"simulation diverged at t = {time:.4f} s: {reason}; state: {shown}")
@@ -111,11 +124,16 @@ class SimulationDivergedError(FesmjError, RuntimeError):
         bad = next(i for i, row in enumerate(block) if not all(math.isfinite(v) for v in row))
         first = [n for n, v in zip(names, block[bad]) if not math.isfinite(v)]
         last = dict(zip(names, block[bad - 1])) if bad > 0 else None
-        return cls(f"non-finite values, first in {', '.join(first[:3])}{' ...' if len(first) > 3 else ''}",
-                   float(block[bad][0]), dict(zip(names, block[bad])), last)
+        return cls(
+            f"non-finite values, first in {', '.join(first[:3])}{' ...' if len(first) > 3 else ''}",
+            float(block[bad][0]),
+            dict(zip(names, block[bad])),
+            last,
+        )
 
 
 # ---------------------------------------------------------------- checks
+
 
 def finite(name: str, value: float) -> float:
     """Return ``value`` as float, or raise if it is not a finite real number."""

@@ -31,7 +31,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
-SAME_EVENT = 1.0   #: s: a signal this soon after the first is the same event, not a second one
+SAME_EVENT = 1.0  #: s: a signal this soon after the first is the same event, not a second one
 
 
 class Interrupted(SystemExit):
@@ -46,7 +46,13 @@ class Interrupted(SystemExit):
 def interrupt_of(exc: BaseException) -> Interrupted | None:
     """The interruption ``exc`` stands for (a ``KeyboardInterrupt`` is SIGINT), or None; an
     interruption seen here has been delivered (:func:`check` does not raise it again)."""
-    stop = exc if isinstance(exc, Interrupted) else Interrupted(signal.SIGINT) if isinstance(exc, KeyboardInterrupt) else None
+    stop = (
+        exc
+        if isinstance(exc, Interrupted)
+        else Interrupted(signal.SIGINT)
+        if isinstance(exc, KeyboardInterrupt)
+        else None
+    )
     if stop is not None:
         _HANDLER.undelivered = None
     return stop
@@ -76,11 +82,13 @@ class _Handler:
     def __init__(self) -> None:
         self.received: int | None = None
         self.children: set[int] = set()
-        self.depth = 0            # > 0: inside deferred(): remember the signal, raise at its end
+        self.depth = 0  # > 0: inside deferred(): remember the signal, raise at its end
         self.pending: int | None = None
-        self.undelivered: int | None = None   # raised, not yet seen by interrupt_of (check raises it again)
+        self.undelivered: int | None = (
+            None  # raised, not yet seen by interrupt_of (check raises it again)
+        )
         self.main = True
-        self.active = False       # handled() is in force
+        self.active = False  # handled() is in force
 
     def __call__(self, signum: int, frame) -> None:
         if self.received is not None and time.monotonic() - self.at < SAME_EVENT:
@@ -127,7 +135,12 @@ def handled() -> Iterator[None]:
         return
     previous = {s: signal.getsignal(s) for s in SIGNALS}
     previous_hook = sys.unraisablehook
-    _HANDLER.received, _HANDLER.pending, _HANDLER.undelivered, _HANDLER.active = None, None, None, True
+    _HANDLER.received, _HANDLER.pending, _HANDLER.undelivered, _HANDLER.active = (
+        None,
+        None,
+        None,
+        True,
+    )
     for s in SIGNALS:
         signal.signal(s, _HANDLER)
     sys.unraisablehook = _quiet_unraisable
@@ -175,7 +188,13 @@ def worker_init() -> None:
     """Initializer of worker processes: SIGINT and SIGTERM raise :class:`Interrupted` in the running
     trial (which saves its partial record; a record being saved is completed first) and end the
     worker quietly."""
-    _HANDLER.main, _HANDLER.received, _HANDLER.pending, _HANDLER.undelivered, _HANDLER.depth = False, None, None, None, 0
+    _HANDLER.main, _HANDLER.received, _HANDLER.pending, _HANDLER.undelivered, _HANDLER.depth = (
+        False,
+        None,
+        None,
+        None,
+        0,
+    )
     _HANDLER.children.clear()
     sys.unraisablehook = _quiet_unraisable
     for s in SIGNALS:

@@ -37,8 +37,11 @@ class Stateful:
     _handles: tuple[str, ...] = ()
 
     def get_state(self) -> dict[str, Any]:
-        return {k: v.get_state() if isinstance(v, Stateful) else copy.deepcopy(v)
-                for k, v in self.__dict__.items() if k not in self._handles and k != "_fesmj_owner"}
+        return {
+            k: v.get_state() if isinstance(v, Stateful) else copy.deepcopy(v)
+            for k, v in self.__dict__.items()
+            if k not in self._handles and k != "_fesmj_owner"
+        }
 
     def set_state(self, state: dict[str, Any]) -> None:
         for k, v in state.items():
@@ -79,8 +82,12 @@ class Kernel:
         values = np.asarray(state, dtype=np.float64)
         if values.shape != (len(self.s),):
             from fesmj.errors import ParameterError
-            raise ParameterError(f"{type(self).__name__} state", f"shape {values.shape}",
-                                 f"a flat array of {len(self.s)} values (this part's state)")
+
+            raise ParameterError(
+                f"{type(self).__name__} state",
+                f"shape {values.shape}",
+                f"a flat array of {len(self.s)} values (this part's state)",
+            )
         self.s[:] = values.tolist()
 
 

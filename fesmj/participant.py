@@ -74,8 +74,19 @@ from typing import Any
 
 from fesmj.errors import ModelFileError, ParameterError, UnknownNameError
 from fesmj.models import list_models, participants_dir
-from fesmj.parts.muscle import (DingTwitch, ElectromechanicalDelay, FirstOrderActivation, HappeeForceVelocity, HatzeForceLength,
-                     LinearRecruitment, Muscle, NoFatigue, Pool, PulseFatigue, RienerFatigue)
+from fesmj.parts.muscle import (
+    DingTwitch,
+    ElectromechanicalDelay,
+    FirstOrderActivation,
+    HappeeForceVelocity,
+    HatzeForceLength,
+    LinearRecruitment,
+    Muscle,
+    NoFatigue,
+    Pool,
+    PulseFatigue,
+    RienerFatigue,
+)
 from fesmj.rig.passive import PassiveJointMoment
 
 _STAGE_KEYS = {"threshold", "saturation", "emd", "activation_rate", "twitch", "fatigue"}
@@ -87,12 +98,34 @@ _TWITCH_KEYS = {"tauc", "tau1", "tau2", "km", "r0_offset"}
 _FL_KEYS = {"optimal_fiber_length", "width", "optimal_pose"}
 _FV_KEYS = {"max_velocity", "d1", "d2", "d3", "d4"}
 _PASSIVE_KEYS = {"k1", "k2", "k3", "B1", "B2", "B3"}
-_TOP_KEYS = {"description", "source", "muscles", "joints", "paper", "gains", "estimates", "provenance"}
+_TOP_KEYS = {
+    "description",
+    "source",
+    "muscles",
+    "joints",
+    "paper",
+    "gains",
+    "estimates",
+    "provenance",
+}
 #: Kinds of provenance a value can carry (see the module docstring).
 PROVENANCE_KINDS = ("paper", "calibrated", "literature", "unstated")
 #: Keys a provenance entry may have (``kind`` and ``source`` are required).
-PROVENANCE_KEYS = {"kind", "source", "paper", "table", "row", "citation", "targets", "residual", "residual_unit",
-                   "se", "command", "start", "bounds"}
+PROVENANCE_KEYS = {
+    "kind",
+    "source",
+    "paper",
+    "table",
+    "row",
+    "citation",
+    "targets",
+    "residual",
+    "residual_unit",
+    "se",
+    "command",
+    "start",
+    "bounds",
+}
 
 
 @dataclass(frozen=True)
@@ -111,23 +144,41 @@ class Participant:
 
     def __post_init__(self) -> None:
         if not isinstance(self.muscles, Mapping) or not self.muscles:
-            raise ParameterError("muscles", self.muscles, "a table with one entry per stimulated muscle")
+            raise ParameterError(
+                "muscles", self.muscles, "a table with one entry per stimulated muscle"
+            )
         for muscle, p in self.muscles.items():
-            optional = {"fatigue", "pools", "twitch"} | ({"activation_rate"} if "twitch" in p else set())
+            optional = {"fatigue", "pools", "twitch"} | (
+                {"activation_rate"} if "twitch" in p else set()
+            )
             _check_keys(f"muscles.{muscle}", p, _MUSCLE_KEYS, required=_MUSCLE_KEYS - optional)
             _check_stage_tables(f"muscles.{muscle}", p)
-            _check_keys(f"muscles.{muscle}.force_length", p["force_length"], _FL_KEYS, required=_FL_KEYS)
+            _check_keys(
+                f"muscles.{muscle}.force_length", p["force_length"], _FL_KEYS, required=_FL_KEYS
+            )
             if not isinstance(p["force_length"]["optimal_pose"], Mapping):
-                raise ParameterError(f"muscles.{muscle}.force_length.optimal_pose", p["force_length"]["optimal_pose"],
-                                     "a table {joint = angle in rad}")
-            _check_keys(f"muscles.{muscle}.force_velocity", p["force_velocity"], _FV_KEYS, required={"max_velocity"})
+                raise ParameterError(
+                    f"muscles.{muscle}.force_length.optimal_pose",
+                    p["force_length"]["optimal_pose"],
+                    "a table {joint = angle in rad}",
+                )
+            _check_keys(
+                f"muscles.{muscle}.force_velocity",
+                p["force_velocity"],
+                _FV_KEYS,
+                required={"max_velocity"},
+            )
             for i, pool in enumerate(p.get("pools", ())):
-                _check_keys(f"muscles.{muscle}.pools[{i}]", pool, _POOL_KEYS, required={"name", "share"})
+                _check_keys(
+                    f"muscles.{muscle}.pools[{i}]", pool, _POOL_KEYS, required={"name", "share"}
+                )
                 _check_stage_tables(f"muscles.{muscle}.pools[{i}]", pool)
         for joint, p in self.joints.items():
             _check_keys(f"joints.{joint}", p, {"passive"}, required=set())
             if "passive" in p:
-                _check_keys(f"joints.{joint}.passive", p["passive"], _PASSIVE_KEYS, required=_PASSIVE_KEYS)
+                _check_keys(
+                    f"joints.{joint}.passive", p["passive"], _PASSIVE_KEYS, required=_PASSIVE_KEYS
+                )
         for table in ("paper", "gains", "estimates", "provenance"):
             if not isinstance(getattr(self, table), Mapping):
                 raise ParameterError(table, getattr(self, table), "a table")
@@ -144,22 +195,36 @@ class Participant:
             if entry["kind"] not in PROVENANCE_KINDS:
                 raise ParameterError(f"{where}.kind", entry["kind"], " | ".join(PROVENANCE_KINDS))
             if not isinstance(entry["source"], str) or not entry["source"]:
-                raise ParameterError(f"{where}.source", entry["source"], "a non-empty text saying where the value comes from")
+                raise ParameterError(
+                    f"{where}.source",
+                    entry["source"],
+                    "a non-empty text saying where the value comes from",
+                )
             try:
                 self.value(path)
             except (UnknownNameError, ParameterError):
-                raise ParameterError(where, path, "the dotted path of a value of this participant "
-                                     "(e.g. muscles.<muscle>.emd)") from None
+                raise ParameterError(
+                    where,
+                    path,
+                    "the dotted path of a value of this participant (e.g. muscles.<muscle>.emd)",
+                ) from None
 
     def value(self, path: str) -> Any:
         """The value at dotted ``path`` (``muscles.biceps.emd``; tables ``muscles``, ``joints``,
         ``paper``, ``gains``, ``estimates``); an :class:`UnknownNameError` naming the first missing key."""
         keys = str(path).split(".")
-        node: Any = {k: getattr(self, k) for k in ("muscles", "joints", "paper", "gains", "estimates")}
+        node: Any = {
+            k: getattr(self, k) for k in ("muscles", "joints", "paper", "gains", "estimates")
+        }
         for depth, key in enumerate(keys):
             if not isinstance(node, Mapping) or key not in node:
-                raise UnknownNameError("participant value", ".".join(keys[:depth + 1]),
-                                       [".".join(keys[:depth] + [k]) for k in node] if isinstance(node, Mapping) else [])
+                raise UnknownNameError(
+                    "participant value",
+                    ".".join(keys[: depth + 1]),
+                    [".".join(keys[:depth] + [k]) for k in node]
+                    if isinstance(node, Mapping)
+                    else [],
+                )
             node = node[key]
         return node
 
@@ -177,43 +242,70 @@ class Participant:
         for table, share in zip(tables, shares):
             merged = {k: table.get(k, p.get(k)) for k in _STAGE_KEYS}
             fat = merged["fatigue"]
-            pools.append(Pool(
-                recruitment=LinearRecruitment(merged["threshold"], merged["saturation"]),
-                delay=ElectromechanicalDelay(merged["emd"]),
-                activation=DingTwitch(**merged["twitch"]) if merged["twitch"] is not None else
-                FirstOrderActivation(merged["activation_rate"]),
-                fatigue=_fatigue_stage(fat) if fatigue and fat is not None else NoFatigue(),
-                max_force=p["max_force"] * share, name=table["name"], channels=table.get("channels")))
+            pools.append(
+                Pool(
+                    recruitment=LinearRecruitment(merged["threshold"], merged["saturation"]),
+                    delay=ElectromechanicalDelay(merged["emd"]),
+                    activation=DingTwitch(**merged["twitch"])
+                    if merged["twitch"] is not None
+                    else FirstOrderActivation(merged["activation_rate"]),
+                    fatigue=_fatigue_stage(fat) if fatigue and fat is not None else NoFatigue(),
+                    max_force=p["max_force"] * share,
+                    name=table["name"],
+                    channels=table.get("channels"),
+                )
+            )
         fl = {k: v for k, v in p["force_length"].items() if k != "optimal_pose"}
-        return Muscle(name, pools, HatzeForceLength(**fl), HappeeForceVelocity(**p["force_velocity"]),
-                      optimal_pose=p["force_length"]["optimal_pose"])
+        return Muscle(
+            name,
+            pools,
+            HatzeForceLength(**fl),
+            HappeeForceVelocity(**p["force_velocity"]),
+            optimal_pose=p["force_length"]["optimal_pose"],
+        )
 
     def passive_moments(self) -> dict[str, PassiveJointMoment]:
-        return {j: PassiveJointMoment(**p["passive"]) for j, p in self.joints.items() if "passive" in p}
+        return {
+            j: PassiveJointMoment(**p["passive"]) for j, p in self.joints.items() if "passive" in p
+        }
 
     # ---------------------------------------------------------------- variants
     def with_overrides(self, overrides: Mapping[str, Any]) -> Participant:
         """A copy with values replaced by dotted path, e.g. ``{"muscles.quadriceps.fatigue.initial":
         0.8}``; every path must exist except a last key that the table allows (the copy is validated)."""
-        data = {k: copy.deepcopy(getattr(self, k)) for k in ("muscles", "joints", "paper", "gains", "estimates")}
+        data = {
+            k: copy.deepcopy(getattr(self, k))
+            for k in ("muscles", "joints", "paper", "gains", "estimates")
+        }
         for path, value in overrides.items():
             keys = str(path).split(".")
             node: Any = data
             for depth, key in enumerate(keys[:-1]):
                 if not isinstance(node, dict) or key not in node:
-                    raise UnknownNameError("participant value", ".".join(keys[:depth + 1]),
-                                           list(node) if isinstance(node, dict) else [])
+                    raise UnknownNameError(
+                        "participant value",
+                        ".".join(keys[: depth + 1]),
+                        list(node) if isinstance(node, dict) else [],
+                    )
                 node = node[key]
             if not isinstance(node, dict):
                 raise ParameterError(str(path), value, "a path to a value inside a table")
             node[keys[-1]] = copy.deepcopy(value)
-        return Participant(self.name, description=self.description, source=self.source, provenance=self.provenance, **data)
+        return Participant(
+            self.name,
+            description=self.description,
+            source=self.source,
+            provenance=self.provenance,
+            **data,
+        )
 
     def gains_for(self, controller: str) -> dict[str, Any]:
         """This participant's gains for ``controller`` (the ``[gains.<controller>]`` table, without its
         ``source``)."""
         if controller not in self.gains:
-            raise UnknownNameError(f"gains of participant '{self.name}' for controller", controller, self.gains)
+            raise UnknownNameError(
+                f"gains of participant '{self.name}' for controller", controller, self.gains
+            )
         return {k: v for k, v in self.gains[controller].items() if k != "source"}
 
 
@@ -232,7 +324,11 @@ def _check_stage_tables(where: str, table: Mapping[str, Any]) -> None:
         if model not in (None, "pulse"):
             raise ParameterError(f"{where}.fatigue.model", model, "'pulse' or no model (Riener's)")
         keys = _PULSE_FATIGUE_KEYS if model == "pulse" else _FATIGUE_KEYS
-        required = {"pulses", "recovery_time", "min_fitness"} if model == "pulse" else _FATIGUE_KEYS - {"initial"}
+        required = (
+            {"pulses", "recovery_time", "min_fitness"}
+            if model == "pulse"
+            else _FATIGUE_KEYS - {"initial"}
+        )
         _check_keys(f"{where}.fatigue", fat, keys, required=required)
     if "twitch" in table:
         _check_keys(f"{where}.twitch", table["twitch"], _TWITCH_KEYS, required=set())
@@ -253,10 +349,16 @@ def _check_keys(where: str, table: Any, allowed: set[str], required: set[str]) -
         raise ParameterError(where, table, "a table")
     unknown = set(table) - allowed
     if unknown:
-        raise ParameterError(f"{where}.{sorted(unknown)[0]}", table[sorted(unknown)[0]], f"one of the keys {sorted(allowed)}")
+        raise ParameterError(
+            f"{where}.{sorted(unknown)[0]}",
+            table[sorted(unknown)[0]],
+            f"one of the keys {sorted(allowed)}",
+        )
     missing = required - set(table)
     if missing:
-        raise ParameterError(f"{where}.{sorted(missing)[0]}", None, "a value (required key is missing)")
+        raise ParameterError(
+            f"{where}.{sorted(missing)[0]}", None, "a value (required key is missing)"
+        )
 
 
 def list_participants(rig: str) -> list[str]:
@@ -280,7 +382,14 @@ def load_participant(rig: str, name: str | Path) -> Participant:
         except tomllib.TOMLDecodeError as exc:
             raise ModelFileError(f"participant file {path} is not valid TOML: {exc}") from exc
     _check_keys(str(path), data, _TOP_KEYS, required={"muscles"})
-    return Participant(name=path.stem, muscles=data["muscles"], joints=data.get("joints", {}),
-                       description=data.get("description", ""), source=data.get("source", ""),
-                       paper=data.get("paper", {}), gains=data.get("gains", {}), estimates=data.get("estimates", {}),
-                       provenance=data.get("provenance", {}))
+    return Participant(
+        name=path.stem,
+        muscles=data["muscles"],
+        joints=data.get("joints", {}),
+        description=data.get("description", ""),
+        source=data.get("source", ""),
+        paper=data.get("paper", {}),
+        gains=data.get("gains", {}),
+        estimates=data.get("estimates", {}),
+        provenance=data.get("provenance", {}),
+    )

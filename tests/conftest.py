@@ -25,9 +25,17 @@ def leg_stimulator(frequency: float = 30.0, **kw) -> Stimulator:
     return Stimulator("amplitude", frequency, ["quadriceps"], **kw)
 
 
-def open_loop_leg(participant, command, *, frequency: float = 30.0, duration: float | None = None, **sim_kw) -> Simulation:
+def open_loop_leg(
+    participant, command, *, frequency: float = 30.0, duration: float | None = None, **sim_kw
+) -> Simulation:
     """A leg simulation driven by ``command(t)`` (mA) on the quadriceps channel."""
-    sim = Simulation(LEG, participant, leg_stimulator(frequency), OpenLoop({"quadriceps": command}, units="mA"), **sim_kw)
+    sim = Simulation(
+        LEG,
+        participant,
+        leg_stimulator(frequency),
+        OpenLoop({"quadriceps": command}, units="mA"),
+        **sim_kw,
+    )
     if duration is not None:
         sim.run(duration)
     return sim
@@ -60,10 +68,17 @@ def assert_kernel_is_pure(ctl, readings, start: int, dt: float = 0.001) -> None:
         ref = ctl.reference_at(t)
         results = []
         for _ in range(2):
-            p, s, y, r = list(ctl.p), list(ctl.s), list(readings[k]), None if ref is None else tuple(ref)
+            p, s, y, r = (
+                list(ctl.p),
+                list(ctl.s),
+                list(readings[k]),
+                None if ref is None else tuple(ref),
+            )
             out, sig = [0.0] * len(ctl.outputs), [0.0] * len(ctl.signal_names)
             kernel(p, s, t, r, y, out, sig)
-            assert p == ctl.p and y == list(readings[k]) and r == (None if ref is None else tuple(ref))
+            assert (
+                p == ctl.p and y == list(readings[k]) and r == (None if ref is None else tuple(ref))
+            )
             results.append((out, sig, s))
         assert results[0] == results[1]
         out, sig, s = results[0]

@@ -9,16 +9,18 @@ import numpy as np
 import pytest
 
 from fesmj import ParameterError, load_participant
-from fesmj.parts.controller import ControlStack
 from fesmj.controllers.antagonist import PDA, PDDC, estimates_from_table_i, pd_a, pd_dc
 from fesmj.models import models_dir
 from fesmj.participant import list_participants
+from fesmj.parts.controller import ControlStack
 from fesmj.parts.trajectories import Sinusoid, Steps
 
 from .conftest import assert_kernel_is_pure
 
 DT = 0.001
-LIMITS = dict(thresholds={"biceps": 160.0, "triceps": 170.0}, saturations={"biceps": 420.0, "triceps": 450.0})
+LIMITS = dict(
+    thresholds={"biceps": 160.0, "triceps": 170.0}, saturations={"biceps": 420.0, "triceps": 450.0}
+)
 GAINS = dict(K=300.0, alpha=3.0, beta=0.2, kappa=8.0, tau=0.125)
 
 
@@ -43,7 +45,10 @@ def pda(reference=None, **options) -> PDA:
 
 def random_readings(n: int, seed: int = 0, scale: float = 1.0) -> list[list[float]]:
     rng = np.random.default_rng(seed)
-    return [[float(a), float(b)] for a, b in zip(rng.uniform(-0.5, 1.5, n) * scale, rng.uniform(-3, 3, n) * scale)]
+    return [
+        [float(a), float(b)]
+        for a, b in zip(rng.uniform(-0.5, 1.5, n) * scale, rng.uniform(-3, 3, n) * scale)
+    ]
 
 
 def run(ctl, readings, dt: float = DT, k0: int = 0):
@@ -59,16 +64,33 @@ def run(ctl, readings, dt: float = DT, k0: int = 0):
 
 # ---------------------------------------------------------------- PD-DC equations
 
+
 def test_contract():
     ctl = pddc()
     assert ctl.outputs == ("biceps", "triceps") and ctl.units == "us"
-    assert ctl.signal_names == ("q_d", "error", "error_rate", "e2", "e_z", "v", "S1", "S2",
-                                "u_biceps", "u_triceps", "v_biceps", "v_triceps")
+    assert ctl.signal_names == (
+        "q_d",
+        "error",
+        "error_rate",
+        "e2",
+        "e_z",
+        "v",
+        "S1",
+        "S2",
+        "u_biceps",
+        "u_triceps",
+        "v_biceps",
+        "v_triceps",
+    )
     assert ctl.window == 125 and ctl.tau_effective == pytest.approx(0.125)
     assert len(ctl.s) == 2 + 125  # slot, sum, the ring of the last N values of v
     assert (PDDC.name, PDA.name) == ("pd-dc", "pd-a")
-    with pytest.raises(ParameterError, match="units"):  # the stack checks units when a simulation is built
-        ControlStack(PDDC(Steps([0.0], [0.5]), **GAINS, **LIMITS)).bind(fake_rig(), DT, DT, "mA", ["biceps", "triceps"])
+    with pytest.raises(
+        ParameterError, match="units"
+    ):  # the stack checks units when a simulation is built
+        ControlStack(PDDC(Steps([0.0], [0.5]), **GAINS, **LIMITS)).bind(
+            fake_rig(), DT, DT, "mA", ["biceps", "triceps"]
+        )
 
 
 def test_the_discretised_delay_loop_must_be_stable():
@@ -91,10 +113,11 @@ def test_errors_and_switching_operators_follow_eqs_10_to_15():
     qd, qd_dot, _ = ref.evaluate(t)
     q, q_dot = np.array(readings).T
     np.testing.assert_allclose(s["q_d"], qd, atol=1e-12)
-    np.testing.assert_allclose(s["error"], qd - q, atol=1e-12)                           # (10)
-    np.testing.assert_allclose(s["e2"], (qd_dot - q_dot) + GAINS["alpha"] * (qd - q) - GAINS["beta"] * s["e_z"],
-                               atol=1e-9)                                                 # (11)
-    np.testing.assert_allclose(s["v"], GAINS["K"] * s["e2"], rtol=1e-15, atol=0)          # (13)
+    np.testing.assert_allclose(s["error"], qd - q, atol=1e-12)  # (10)
+    np.testing.assert_allclose(
+        s["e2"], (qd_dot - q_dot) + GAINS["alpha"] * (qd - q) - GAINS["beta"] * s["e_z"], atol=1e-9
+    )  # (11)
+    np.testing.assert_allclose(s["v"], GAINS["K"] * s["e2"], rtol=1e-15, atol=0)  # (13)
     S1, S2 = s["S1"], s["S2"]
     assert np.all((S1 >= 0) & (S1 <= 1)) and np.all((S2 >= -1) & (S2 <= 0))
     np.testing.assert_allclose(S1 - S2, 1.0, atol=1e-15)
@@ -108,8 +131,8 @@ def test_e_z_is_the_integral_of_the_recorded_v_over_the_last_tau():
         n = round(tau / dt)
         assert ctl.window == n
         _, s = run(ctl, random_readings(1000, seed=2), dt=dt)  # several wraps of the ring
-        v = np.concatenate([np.zeros(n), s["v"]])             # v = 0 before the first call
-        expected = np.array([v[k:k + n].sum() * dt for k in range(len(s["v"]))])
+        v = np.concatenate([np.zeros(n), s["v"]])  # v = 0 before the first call
+        expected = np.array([v[k : k + n].sum() * dt for k in range(len(s["v"]))])
         np.testing.assert_allclose(s["e_z"], expected, rtol=1e-12, atol=1e-9)
         assert np.all(s["e_z"] == 0.0) if n == 0 else np.ptp(s["e_z"]) > 0
 
@@ -127,15 +150,22 @@ def test_delay_compensation_is_what_makes_e2_differ_from_PD_A():
 def test_normalisation_follows_eqs_16_17():
     ctl = pddc(K=2000.0)
     out, s = run(ctl, random_readings(2000, seed=4))
-    for i, muscle, S in ((1, "triceps", s["S1"]), (0, "biceps", s["S2"])):  # raises_q = "triceps": muscle 1
+    for i, muscle, S in (
+        (1, "triceps", s["S1"]),
+        (0, "biceps", s["S2"]),
+    ):  # raises_q = "triceps": muscle 1
         th, sat = LIMITS["thresholds"][muscle], LIMITS["saturations"][muscle]
-        v_i = S * s["v"] + th                                                         # (16)
+        v_i = S * s["v"] + th  # (16)
         u = np.where(v_i <= th, 0.0, np.where(v_i >= sat, 1.0, S * s["v"] / (sat - th)))  # (17)
         np.testing.assert_allclose(s[f"u_{muscle}"], u, atol=1e-12)
-        np.testing.assert_allclose(out[:, i], np.clip(v_i, 0.0, sat), atol=1e-9)   # delivered pulse width
+        np.testing.assert_allclose(
+            out[:, i], np.clip(v_i, 0.0, sat), atol=1e-9
+        )  # delivered pulse width
         np.testing.assert_array_equal(out[:, i], s[f"v_{muscle}"])
         active = u > 0
-        np.testing.assert_allclose(out[active, i], th + u[active] * (sat - th), rtol=1e-12)  # inverse of (17)
+        np.testing.assert_allclose(
+            out[active, i], th + u[active] * (sat - th), rtol=1e-12
+        )  # inverse of (17)
         assert 0.05 < active.mean() < 0.95
 
 
@@ -144,7 +174,9 @@ def test_normalisation_follows_eqs_16_17():
 def test_outputs_are_never_negative_nor_above_saturation(make, subthreshold):
     # a huge K and, for PD-DC, a soft switch: the wrong-sign share S_i v reaches -0.14 K / kappa,
     # far below zero pulse width, and the right-sign share far above saturation
-    ctl = make(K=5.0e4, subthreshold=subthreshold, **({"kappa": 0.5, "beta": 0.01} if make is pddc else {}))
+    ctl = make(
+        K=5.0e4, subthreshold=subthreshold, **({"kappa": 0.5, "beta": 0.01} if make is pddc else {})
+    )
     out, s = run(ctl, random_readings(3000, seed=5, scale=3.0))
     sat = np.array([LIMITS["saturations"]["biceps"], LIMITS["saturations"]["triceps"]])
     assert np.all(out >= 0.0) and np.all(out <= sat)
@@ -182,9 +214,15 @@ def test_PD_A_switches_on_the_sign_of_e_II():
     ctl = pda(Steps([0.0], [0.5]), K=100.0, alpha=2.0)
     th, sat = LIMITS["thresholds"], LIMITS["saturations"]
     # e_II = 2 (0.5 - q) - q'
-    assert ctl.compute(0.0, [0.4, 0.0]) == [th["biceps"], pytest.approx(th["triceps"] + 100.0 * 0.2)]
+    assert ctl.compute(0.0, [0.4, 0.0]) == [
+        th["biceps"],
+        pytest.approx(th["triceps"] + 100.0 * 0.2),
+    ]
     assert ctl.signals[5:7] == [1.0, 0.0]
-    assert ctl.compute(0.0, [0.5, 0.3]) == [pytest.approx(th["biceps"] + 100.0 * 0.3), th["triceps"]]
+    assert ctl.compute(0.0, [0.5, 0.3]) == [
+        pytest.approx(th["biceps"] + 100.0 * 0.3),
+        th["triceps"],
+    ]
     assert ctl.signals[5:7] == [0.0, -1.0]
     assert ctl.compute(0.0, [0.5, 0.0]) == [th["biceps"], th["triceps"]]  # e_II = 0: v = 0
     assert ctl.compute(0.0, [-5.0, 0.0]) == [th["biceps"], sat["triceps"]]
@@ -195,33 +233,52 @@ def test_PD_A_switches_on_the_sign_of_e_II():
 
 # ---------------------------------------------------------------- parameters, state
 
-@pytest.mark.parametrize("name, value", [
-    ("K", -1.0), ("K", math.nan), ("alpha", -0.1), ("alpha", math.inf), ("beta", -1e-3), ("beta", math.nan),
-    ("kappa", 0.0), ("kappa", -2.0), ("kappa", math.nan), ("tau", -0.01), ("tau", math.nan), ("tau", "soon"),
-])
+
+@pytest.mark.parametrize(
+    "name, value",
+    [
+        ("K", -1.0),
+        ("K", math.nan),
+        ("alpha", -0.1),
+        ("alpha", math.inf),
+        ("beta", -1e-3),
+        ("beta", math.nan),
+        ("kappa", 0.0),
+        ("kappa", -2.0),
+        ("kappa", math.nan),
+        ("tau", -0.01),
+        ("tau", math.nan),
+        ("tau", "soon"),
+    ],
+)
 def test_bad_pd_dc_gains_raise_naming_the_parameter(name, value):
     with pytest.raises(ParameterError) as exc:
         PDDC(Steps([0.0], [0.5]), **{**GAINS, name: value}, **LIMITS)
     assert exc.value.name == name
 
 
-@pytest.mark.parametrize("name, value", [("K", -1.0), ("K", math.nan), ("alpha", -1.0), ("alpha", math.nan)])
+@pytest.mark.parametrize(
+    "name, value", [("K", -1.0), ("K", math.nan), ("alpha", -1.0), ("alpha", math.nan)]
+)
 def test_bad_pd_a_gains_raise_naming_the_parameter(name, value):
     with pytest.raises(ParameterError) as exc:
         PDA(Steps([0.0], [0.5]), **{"K": 1.0, "alpha": 1.0, name: value}, **LIMITS)
     assert exc.value.name == name
 
 
-@pytest.mark.parametrize("options, name", [
-    (dict(thresholds={"biceps": -1.0, "triceps": 170.0}), "thresholds['biceps']"),
-    (dict(thresholds={"biceps": 160.0, "triceps": math.nan}), "thresholds['triceps']"),
-    (dict(saturations={"biceps": 160.0, "triceps": 450.0}), "saturations['biceps']"),
-    (dict(saturations={"biceps": 420.0}), "saturations"),
-    (dict(thresholds=(160.0, 170.0)), "thresholds"),
-    (dict(raises_q="deltoid"), "raises_q"),
-    (dict(subthreshold="off"), "subthreshold"),
-    (dict(channels=("biceps",)), "channels"),
-])
+@pytest.mark.parametrize(
+    "options, name",
+    [
+        (dict(thresholds={"biceps": -1.0, "triceps": 170.0}), "thresholds['biceps']"),
+        (dict(thresholds={"biceps": 160.0, "triceps": math.nan}), "thresholds['triceps']"),
+        (dict(saturations={"biceps": 160.0, "triceps": 450.0}), "saturations['biceps']"),
+        (dict(saturations={"biceps": 420.0}), "saturations"),
+        (dict(thresholds=(160.0, 170.0)), "thresholds"),
+        (dict(raises_q="deltoid"), "raises_q"),
+        (dict(subthreshold="off"), "subthreshold"),
+        (dict(channels=("biceps",)), "channels"),
+    ],
+)
 def test_bad_limits_and_options_raise_naming_the_parameter(options, name):
     with pytest.raises(ParameterError) as exc:
         PDDC(Steps([0.0], [0.5]), **GAINS, **{**LIMITS, **options})
@@ -234,7 +291,9 @@ def test_state_round_trip_reproduces_later_outputs_bit_for_bit(make):
     readings = random_readings(1200, seed=6)
     run(ctl, readings[:700])  # past a wrap of the e_z ring
     state = ctl.get_state()
-    assert isinstance(state, np.ndarray) and state.dtype == np.float64 and state.shape == (len(ctl.s),)
+    assert (
+        isinstance(state, np.ndarray) and state.dtype == np.float64 and state.shape == (len(ctl.s),)
+    )
     a, sa = run(ctl, readings[700:], k0=700)
     ctl.set_state(state)
     assert ctl.get_state().tobytes() == state.tobytes()  # bit for bit
@@ -254,9 +313,11 @@ def test_set_state_rejects_a_state_of_the_wrong_size():
         ctl.set_state(np.zeros(len(ctl.s) + 1))
 
 
-@pytest.mark.parametrize("make", [pddc, lambda: pddc(tau=0.0), pda,
-                                  lambda: pda(raises_q="biceps", subthreshold="zero")],
-                         ids=["PD-DC", "PD-DC tau=0", "PD-A", "PD-A swapped"])
+@pytest.mark.parametrize(
+    "make",
+    [pddc, lambda: pddc(tau=0.0), pda, lambda: pda(raises_q="biceps", subthreshold="zero")],
+    ids=["PD-DC", "PD-DC tau=0", "PD-A", "PD-A swapped"],
+)
 def test_kernel_is_pure(make):
     """The kernel reads only its arguments and writes only s, out and signals: two calls from copies
     of the same p, s and inputs give the same outputs, signals and next state, and leave p, the
@@ -281,17 +342,37 @@ def test_table1_and_participant_estimates():
         for m in ("biceps", "triceps"):
             assert est["thresholds"][m] == table[f"threshold_{m}_us"]
             assert est["saturations"][m] == table[f"saturation_{m}_us"]
-        assert est["tau"] == pytest.approx(0.5e-3 * (table["emd_biceps_ms"] + table["emd_triceps_ms"]), rel=1e-15)
-        ctl = PDDC.from_table_i(Steps([0.0], [0.5]), person, **{k: v for k, v in GAINS.items() if k != "tau"})
-        assert (ctl.thresholds, ctl.saturations, ctl.tau) == (est["thresholds"], est["saturations"], est["tau"])
-        assert PDA.from_table_i(Steps([0.0], [0.5]), person, K=1.0, alpha=1.0).thresholds == est["thresholds"]
+        assert est["tau"] == pytest.approx(
+            0.5e-3 * (table["emd_biceps_ms"] + table["emd_triceps_ms"]), rel=1e-15
+        )
+        ctl = PDDC.from_table_i(
+            Steps([0.0], [0.5]), person, **{k: v for k, v in GAINS.items() if k != "tau"}
+        )
+        assert (ctl.thresholds, ctl.saturations, ctl.tau) == (
+            est["thresholds"],
+            est["saturations"],
+            est["tau"],
+        )
+        assert (
+            PDA.from_table_i(Steps([0.0], [0.5]), person, K=1.0, alpha=1.0).thresholds
+            == est["thresholds"]
+        )
     with pytest.raises(ParameterError):  # no Table I: a leg participant
         estimates_from_table_i(load_participant("leg_extension", "subject1-rl"))
-    person = SimpleNamespace(muscles={"biceps": dict(threshold=100.0, saturation=410.0, emd=0.10),
-                                      "triceps": dict(threshold=90.0, saturation=390.0, emd=0.12)})
-    ctl = PDDC.from_participant(Steps([0.0], [0.5]), person, **{k: v for k, v in GAINS.items() if k != "tau"})
+    person = SimpleNamespace(
+        muscles={
+            "biceps": dict(threshold=100.0, saturation=410.0, emd=0.10),
+            "triceps": dict(threshold=90.0, saturation=390.0, emd=0.12),
+        }
+    )
+    ctl = PDDC.from_participant(
+        Steps([0.0], [0.5]), person, **{k: v for k, v in GAINS.items() if k != "tau"}
+    )
     assert ctl.tau == pytest.approx(0.11) and ctl.saturations == {"biceps": 410.0, "triceps": 390.0}
-    assert PDA.from_participant(Steps([0.0], [0.5]), person, K=1.0, alpha=1.0).thresholds["triceps"] == 90.0
+    assert (
+        PDA.from_participant(Steps([0.0], [0.5]), person, K=1.0, alpha=1.0).thresholds["triceps"]
+        == 90.0
+    )
 
 
 # ---------------------------------------------------------------- closed loop on the arm orthosis
@@ -308,8 +389,11 @@ def _arm_or_skip():
     if not (arm / "scene.xml").is_file() or not (arm / "participants" / "S1.toml").is_file():
         pytest.skip("models/arm_orthosis (scene.xml, participants/S1.toml) is not there yet")
     from fesmj import Simulation, Stimulator, load_participant
+
     # RehaStim: pulse widths 20-500 us in 1 us steps
-    stim = Stimulator("pulse_width", 35.0, ["biceps", "triceps"], device_range=(20.0, 500.0), resolution=1.0)
+    stim = Stimulator(
+        "pulse_width", 35.0, ["biceps", "triceps"], device_range=(20.0, 500.0), resolution=1.0
+    )
     return Simulation, stim, load_participant(ARM, "S1")
 
 
@@ -321,11 +405,19 @@ def test_pd_dc_tracks_the_paper_sinusoid_on_the_arm_orthosis():
     record = Simulation(ARM, participant, stim, ctl).run(8.0)
     q = np.asarray(record["sensor/elbow_angle"])
     qd = np.asarray(record["controller/pd-dc/q_d"])
-    for name in ("controller/pd-dc/v", "controller/pd-dc/e_z", "stim/biceps/command", "stim/triceps/command"):
+    for name in (
+        "controller/pd-dc/v",
+        "controller/pd-dc/e_z",
+        "stim/biceps/command",
+        "stim/triceps/command",
+    ):
         assert np.all(np.isfinite(np.asarray(record[name]))), name
     rms_error = float(np.sqrt(np.mean((qd - q) ** 2)))
     rms_trajectory = float(np.sqrt(np.mean((qd - qd.mean()) ** 2)))  # 30 / sqrt(2) = 21 deg
-    assert rms_error < 0.35 * rms_trajectory, (math.degrees(rms_error), math.degrees(rms_trajectory))
+    assert rms_error < 0.35 * rms_trajectory, (
+        math.degrees(rms_error),
+        math.degrees(rms_trajectory),
+    )
     for muscle in ("biceps", "triceps"):  # both muscles take part
         assert np.ptp(np.asarray(record[f"stim/{muscle}/delivered"])) > 0, muscle
 
@@ -333,7 +425,12 @@ def test_pd_dc_tracks_the_paper_sinusoid_on_the_arm_orthosis():
 def test_bind_rejects_the_muscle_that_does_not_raise_the_angle():
     """arm_orthosis reads q positive towards extension (the paper's convention): the triceps raises q."""
     Simulation, stim, participant = _arm_or_skip()
-    ctl = PDDC(Sinusoid(0.0, 1.0, 4.0), **ARM_GAINS, **estimates_from_table_i(participant), raises_q="biceps")
+    ctl = PDDC(
+        Sinusoid(0.0, 1.0, 4.0),
+        **ARM_GAINS,
+        **estimates_from_table_i(participant),
+        raises_q="biceps",
+    )
     with pytest.raises(ParameterError) as exc:
         Simulation(ARM, participant, stim, ctl)
     assert exc.value.name == "raises_q"

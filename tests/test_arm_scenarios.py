@@ -12,20 +12,25 @@ import pytest
 
 from fesmj.errors import ParameterError
 from fesmj.experiment.metrics import rms
-from fesmj.parts.sensors import EncoderVelocity
 from fesmj.experiment.trial import TrialSpec, build_simulation, run_trial
-from fesmj.scenarios.arm.tuning import antagonist_tuning_trial
+from fesmj.parts.sensors import EncoderVelocity
 from fesmj.scenarios.arm import common
 from fesmj.scenarios.arm import disturbance as arm_disturbance
-from fesmj.scenarios.arm import fatigue as arm_fatigue
-from fesmj.scenarios.arm import tracking as arm_tracking
 from fesmj.scenarios.arm import emd_identification as emd
+from fesmj.scenarios.arm import fatigue as arm_fatigue
 from fesmj.scenarios.arm import recruitment_identification as rec
+from fesmj.scenarios.arm import tracking as arm_tracking
+from fesmj.scenarios.arm.tuning import antagonist_tuning_trial
+
+
 def spec(who: str = "S1", controllers=(), duration: float = 1.0, **fields) -> TrialSpec:
-    return TrialSpec(**common.trial("test", "test", who, list(controllers), duration, 0, [], **fields))
+    return TrialSpec(
+        **common.trial("test", "test", who, list(controllers), duration, 0, [], **fields)
+    )
 
 
 # ---------------------------------------------------------------- building blocks
+
 
 def test_encoder_velocity_follows_a_ramp_with_the_filter_delay():
     """s / (tau s + 1)^2 on q = c t: the estimate tends to c (after ~10 tau); one count is a short blip."""
@@ -35,7 +40,9 @@ def test_encoder_velocity_follows_a_ramp_with_the_filter_delay():
     assert values[0] == 0.0 and values[-1] == pytest.approx(0.5, rel=1e-6)
     est.reset()
     blip = [est(0.0, None)] + [est(common.COUNT, None) for _ in range(200)]
-    assert max(blip) == pytest.approx(common.COUNT / 0.01 / math.e, rel=0.05) and abs(blip[-1]) < 1e-6
+    assert (
+        max(blip) == pytest.approx(common.COUNT / 0.01 / math.e, rel=0.05) and abs(blip[-1]) < 1e-6
+    )
 
 
 def test_a_positive_hand_torque_extends_the_elbow_as_a_torque_about_the_elbow_axis():
@@ -46,8 +53,8 @@ def test_a_positive_hand_torque_extends_the_elbow_as_a_torque_about_the_elbow_ax
     hand = sim.model.body("hand").id
     assert np.array_equal(sim.data.xfrc_applied[hand], [0.0, 0.0, 0.0, 0.0, 0.0, -1.0])
     record = sim.run(0.15)
-    assert record["joint/elbow_joint/velocity"][-1] > 0.5          # rad/s, towards extension (q rises)
-    assert not np.any(sim.data.xfrc_applied)                       # released after 0.1 s
+    assert record["joint/elbow_joint/velocity"][-1] > 0.5  # rad/s, towards extension (q rises)
+    assert not np.any(sim.data.xfrc_applied)  # released after 0.1 s
 
 
 def test_the_arm_velocity_is_the_differentiated_encoder():
@@ -70,9 +77,11 @@ def test_the_arm_velocity_is_the_differentiated_encoder():
 
 def test_table_i_and_the_gains_come_from_the_participant_files():
     p = common.participant("S1")
-    table = p.paper["table_I"]   # S1: biceps 160-420 us, triceps 170-450 us
-    assert emd.pulse_widths("S1", "biceps") == (round(0.8 * table["saturation_biceps_us"]),
-                                                round(table["threshold_triceps_us"] + 0.1 * table["saturation_triceps_us"]))
+    table = p.paper["table_I"]  # S1: biceps 160-420 us, triceps 170-450 us
+    assert emd.pulse_widths("S1", "biceps") == (
+        round(0.8 * table["saturation_biceps_us"]),
+        round(table["threshold_triceps_us"] + 0.1 * table["saturation_triceps_us"]),
+    )
     assert emd.pulse_widths("S1", "biceps") == (336, 215)
     ctl = common.controller("pd-dc", "S1", common.reference())
     assert ctl["K"] == p.gains["pd-dc"]["K"] and ctl["tau"] == pytest.approx(0.5 * (0.118 + 0.131))
@@ -97,6 +106,7 @@ def test_the_arm_muscles_fatigue_per_recruitment_group():
     groups of a muscle fatigues with its own pulses, so units the controller has not yet recruited stay
     fresh (the reserve of paper 000's Fig. 6 before 70 s)."""
     from fesmj.parts.muscle import PulseFatigue
+
     sim = build_simulation(arm_fatigue.spec("pd-dc", "S1", 1.0))
     for mu in sim.muscles:
         (pool,) = mu.pools
@@ -114,16 +124,22 @@ def test_the_controllers_keep_table_i_while_the_participants_pure_delay_is_calib
         assert tau == pytest.approx(0.5e-3 * (table["emd_biceps_ms"] + table["emd_triceps_ms"]))
         for muscle in common.CHANNELS:
             assert 0.02 <= p.muscles[muscle]["emd"] < 1e-3 * table[f"emd_{muscle}_ms"]
-            assert 10.0 - 1e-9 <= p.muscles[muscle]["activation_rate"] <= 2.0 / 0.03 + 0.01   # 2 / w in 30-200 ms
+            assert (
+                10.0 - 1e-9 <= p.muscles[muscle]["activation_rate"] <= 2.0 / 0.03 + 0.01
+            )  # 2 / w in 30-200 ms
 
 
 # ---------------------------------------------------------------- arm-tracking (Table II)
 
+
 @pytest.fixture(scope="module")
 def tracking_rmse():
     """RMSE (deg) of 12-s trials (3 periods) of the tracking task, per controller and participant."""
-    return {(c, who): run_trial(arm_tracking.spec(c, who, 12.0)).metrics["rms_error_deg"]
-            for c in common.CONTROLLERS for who in common.PARTICIPANTS}
+    return {
+        (c, who): run_trial(arm_tracking.spec(c, who, 12.0)).metrics["rms_error_deg"]
+        for c in common.CONTROLLERS
+        for who in common.PARTICIPANTS
+    }
 
 
 @pytest.mark.parametrize("who", common.PARTICIPANTS)
@@ -131,7 +147,9 @@ def test_pd_dc_tracks_better_than_pd_a_for_every_participant(tracking_rmse, who)
     """Paper 000 Table II: PD-DC's RMSE below PD-A's on each participant (the paper: by 17.3 % on
     average; here 26-54 % on 32 s)."""
     assert tracking_rmse["pd-dc", who] < 0.9 * tracking_rmse["pd-a", who]
-    assert tracking_rmse["pd-dc", who] < 10.0   # and within the paper's range of RMSEs (6.3-10.7 deg)
+    assert (
+        tracking_rmse["pd-dc", who] < 10.0
+    )  # and within the paper's range of RMSEs (6.3-10.7 deg)
 
 
 # ---------------------------------------------------------------- arm-disturbance (Table III)
@@ -156,31 +174,43 @@ def test_impulses_in_both_directions_are_rejected(trial, who):
     m = run_trial(arm_disturbance.spec("pd-dc", who, trial, 30.0)).metrics
     for i in (1, 2):
         deviation = m[f"disturbance_{i}_peak_deviation_deg"]
-        assert sign * deviation > math.degrees(arm_disturbance.BAND)    # the pushed way, out of the settling band
-        assert m[f"disturbance_{i}_settling_time_s"] < 10.0             # before the next impulse / the end
+        assert sign * deviation > math.degrees(
+            arm_disturbance.BAND
+        )  # the pushed way, out of the settling band
+        assert m[f"disturbance_{i}_settling_time_s"] < 10.0  # before the next impulse / the end
         # back to the angle it held before the push (the controllers have no integral action)
         assert abs(m[f"disturbance_{i}_steady_state_error_deg"] - m["steady_state_error_deg"]) < 1.5
-    assert m["step_settling_time_s"] <= 8.3                             # paper: 6.3-8.3 s
+    assert m["step_settling_time_s"] <= 8.3  # paper: 6.3-8.3 s
 
 
 # ---------------------------------------------------------------- arm-emd-identification (Table I, EMD)
 
+
 @pytest.fixture(scope="module")
 def emd_all():
     """The EMD protocol (20 Hz, 3 trials x 6 steps) for every participant, muscle and condition."""
-    return {(who, muscle, c): run_trial(emd.spec(who, muscle, c)).metrics
-            for who in common.PARTICIPANTS for muscle in common.CHANNELS for c in emd.CONDITIONS}
+    return {
+        (who, muscle, c): run_trial(emd.spec(who, muscle, c)).metrics
+        for who in common.PARTICIPANTS
+        for muscle in common.CHANNELS
+        for c in emd.CONDITIONS
+    }
 
 
 @pytest.fixture(scope="module")
 def emd_s1(emd_all):
-    return {(muscle, condition): emd_all["S1", muscle, condition] for muscle in common.CHANNELS
-            for condition in emd.CONDITIONS}
+    return {
+        (muscle, condition): emd_all["S1", muscle, condition]
+        for muscle in common.CHANNELS
+        for condition in emd.CONDITIONS
+    }
 
 
 @pytest.mark.parametrize("muscle", common.CHANNELS)
 @pytest.mark.parametrize("condition", emd.CONDITIONS)
-def test_emd_protocol_recovers_the_configured_delay_within_its_bias_bound(emd_s1, muscle, condition):
+def test_emd_protocol_recovers_the_configured_delay_within_its_bias_bound(
+    emd_s1, muscle, condition
+):
     """Every trial: L + lag <= measured - configured <= L + lag + t_move(1 count) for an arm at rest when
     the step starts (wider, without knowing L: 0 .. 1/f + 76 ms), and the bias model (first-pulse wait +
     step-loop lag + the movement to the next count) reproduces the measurement to 1 ms."""
@@ -192,7 +222,9 @@ def test_emd_protocol_recovers_the_configured_delay_within_its_bias_bound(emd_s1
         assert abs(measured - m[f"expected_{k}_ms"]) <= 1.0 + 1e-6
         assert 0.0 <= measured - configured < 1e3 / emd.FREQUENCY + 76.0
         if m[f"crept_counts_{k}"] == 0:
-            assert L + lag - 1e-6 <= measured - configured <= L + lag + m[f"t_move_count_{k}_ms"] + 1.0
+            assert (
+                L + lag - 1e-6 <= measured - configured <= L + lag + m[f"t_move_count_{k}_ms"] + 1.0
+            )
     assert m["emd_corrected_mean_ms"] == pytest.approx(configured, abs=1.0)
 
 
@@ -204,14 +236,21 @@ def test_the_first_pulse_waits_spread_over_the_pulse_period(emd_s1, muscle):
     m = emd_s1[muscle, "single"]
     L = np.array([m[f"latency_{k}_ms"] for k in range(1, emd.STEPS + 1)])
     assert L.min() >= 0.0 and L.max() < 1e3 / emd.FREQUENCY
-    assert L.max() - L.min() > 0.6e3 / emd.FREQUENCY and abs(L.mean() - 0.5e3 / emd.FREQUENCY) < 10.0
+    assert (
+        L.max() - L.min() > 0.6e3 / emd.FREQUENCY and abs(L.mean() - 0.5e3 / emd.FREQUENCY) < 10.0
+    )
 
 
 def test_step_protocol_waits_come_from_the_seed_and_bad_values_are_named():
     from fesmj.scenarios.arm.step_protocol import StepProtocol
+
     make = lambda **kw: StepProtocol("biceps", 300.0, 0.0, 1.0, steps=4, **kw)
     waits = make(trigger_jitter=0.05, seed=[3, 7]).waits
-    assert waits == make(trigger_jitter=0.05, seed=[3, 7]).waits != make(trigger_jitter=0.05, seed=[3, 8]).waits
+    assert (
+        waits
+        == make(trigger_jitter=0.05, seed=[3, 7]).waits
+        != make(trigger_jitter=0.05, seed=[3, 8]).waits
+    )
     assert len(waits) == 4 and all(0.0 <= w < 0.05 for w in waits) and make().waits == [0.0] * 4
     for bad in ({"seed": -1}, {"seed": "x"}, {"seed": 1.5}, {"trigger_jitter": -0.01}):
         with pytest.raises(ParameterError, match="seed|trigger_jitter"):
@@ -231,6 +270,7 @@ def test_the_step_protocol_resumes_bit_for_bit_from_a_snapshot():
 
 
 # ---------------------------------------------------------------- arm-recruitment-identification (Table I)
+
 
 @pytest.mark.parametrize("muscle", common.CHANNELS)
 def test_recruitment_ramp_recovers_threshold_and_saturation(muscle):
@@ -255,13 +295,18 @@ EMD_EXCEPTIONS_MS = {("S2", "biceps"): 30.0}
 
 @pytest.mark.parametrize("who", common.PARTICIPANTS)
 @pytest.mark.parametrize("muscle", common.CHANNELS)
-def test_table_i_emd_is_what_the_protocol_measures_on_the_calibrated_participants(emd_all, who, muscle):
+def test_table_i_emd_is_what_the_protocol_measures_on_the_calibrated_participants(
+    emd_all, who, muscle
+):
     """Paper 000 Table I (trigger to the first encoder count), single-muscle and co-activated, within
     the tolerance of ``EMD_TOLERANCE_MS`` (10 ms unless documented there)."""
     table = common.table_i(who)
     for c, key in zip(emd.CONDITIONS, (f"emd_{muscle}_ms", f"emd_co_{muscle}_ms")):
         tol = EMD_EXCEPTIONS_MS.get((who, muscle), EMD_TOLERANCE_MS[c])
-        assert emd_all[who, muscle, c]["emd_mean_ms"] == pytest.approx(table[key], abs=tol), (c, table[key])
+        assert emd_all[who, muscle, c]["emd_mean_ms"] == pytest.approx(table[key], abs=tol), (
+            c,
+            table[key],
+        )
 
 
 def test_most_table_i_values_are_within_10_ms_and_emd_is_present_under_co_activation(emd_all):
@@ -269,8 +314,15 @@ def test_most_table_i_values_are_within_10_ms_and_emd_is_present_under_co_activa
     remove the EMD (section V-A: "the delay in the co-activation cases [is] similar and even bigger"):
     every co-activated EMD above 50 ms, and on average over the participants not shorter than the
     single-muscle one by more than the noise (15 ms)."""
-    misses = [(who, mu, c) for (who, mu, c), m in emd_all.items()
-              if abs(m["emd_mean_ms"] - common.table_i(who)[f"emd_{mu}_ms" if c == "single" else f"emd_co_{mu}_ms"]) > 10.0]
+    misses = [
+        (who, mu, c)
+        for (who, mu, c), m in emd_all.items()
+        if abs(
+            m["emd_mean_ms"]
+            - common.table_i(who)[f"emd_{mu}_ms" if c == "single" else f"emd_co_{mu}_ms"]
+        )
+        > 10.0
+    ]
     assert len(misses) <= 2, misses
     for muscle in common.CHANNELS:
         co = [emd_all[who, muscle, "co-activation"]["emd_mean_ms"] for who in common.PARTICIPANTS]
@@ -312,7 +364,10 @@ def test_the_tracking_statistics_use_participants_as_the_independent_units():
     metrics = {}
     for i, who in enumerate(who_all):
         for c, base in (("pd-a", 9.0), ("pd-dc", 7.0)):
-            m = {k: base + 0.3 * i + (0.1 * i * i if c == "pd-dc" else 0.0) for k in arm_tracking.METRICS}
+            m = {
+                k: base + 0.3 * i + (0.1 * i * i if c == "pd-dc" else 0.0)
+                for k in arm_tracking.METRICS
+            }
             m.update({arm_tracking.sd_key(k): 0.5 for k in arm_tracking.METRICS})
             metrics[arm_tracking.trial_name(c, who)] = m
     text = arm_tracking.comparison(metrics, who_all)

@@ -29,7 +29,9 @@ def test_ripple_falls_with_rate_and_asynchronous_stimulation_is_stronger(tmp_pat
     """Tables 3-1, 3-2: ripple A8 > A10 > A12 > A14 > A16 and C20 > C40, A16 and C40 near the volitional
     1 %; at the same current A16 gives more torque than C40."""
     m = run("async-ripple", "open-loop+downey-ripple-e", tmp_path_factory)
-    ripple = {p: only(m, p)["ripple_percent"] for p in ("A8", "A10", "A12", "A14", "A16", "C20", "C40")}
+    ripple = {
+        p: only(m, p)["ripple_percent"] for p in ("A8", "A10", "A12", "A14", "A16", "C20", "C40")
+    }
     assert ripple["A8"] > ripple["A10"] > ripple["A12"] > ripple["A14"] > ripple["A16"]
     assert ripple["C20"] > ripple["C40"] and ripple["A16"] < 2.5 and ripple["C40"] < 2.5
     assert only(m, "A16")["mean_torque_Nm"] > 1.3 * only(m, "C40")["mean_torque_Nm"]
@@ -42,8 +44,12 @@ def test_channels_differ_in_effectiveness(tmp_path_factory):
     assert max(eff) > 1.5 * min(eff) > 0.0
 
 
-@pytest.mark.parametrize("scenario,controller", [("async-rise", "async-rise"), ("async-switched", "switched")])
-def test_asynchronous_stimulation_tracks_longer_with_the_same_baseline(scenario, controller, tmp_path_factory):
+@pytest.mark.parametrize(
+    "scenario,controller", [("async-rise", "async-rise"), ("async-switched", "switched")]
+)
+def test_asynchronous_stimulation_tracks_longer_with_the_same_baseline(
+    scenario, controller, tmp_path_factory
+):
     """Tables 4-1, 4-2, 5-2, 5-3: the successful run time of A16 is longer than C64's, with baseline RMS
     errors of the same size (both tuned to 5 deg)."""
     m = run(scenario, f"{controller}+downey-tracking-b-r", tmp_path_factory)

@@ -32,10 +32,16 @@ def response(tw: DingTwitch, pulse_steps, n: int, u: float = 1.0) -> tuple[np.nd
 def reference(tw: DingTwitch, pulses: list[float], end: float) -> np.ndarray:
     """Ding 2003 eqs (1)-(2), normalised, integrated with solve_ivp (rtol 1e-10) between pulses, at the
     step ends."""
+
     def rhs(t, y):
         e, cn, x = y
         m = cn / (tw.km + cn)
-        return [-e / tw.tauc, (e - cn) / tw.tauc, m / (tw.tau1 + tw.tau2) - x / (tw.tau1 + tw.tau2 * m)]
+        return [
+            -e / tw.tauc,
+            (e - cn) / tw.tauc,
+            m / (tw.tau1 + tw.tau2) - x / (tw.tau1 + tw.tau2 * m),
+        ]
+
     y, out, last = [0.0, 0.0, 0.0], [], None
     for i, t0 in enumerate(pulses):
         y[0] += 1.0 if last is None else 1.0 + (tw.r0 - 1.0) * math.exp(-(t0 - last) / tw.tauc)
@@ -53,7 +59,9 @@ def test_one_pulse_gives_the_closed_form_calcium_transient():
     _, cn = response(tw, {0}, 200)
     t = (np.arange(200) + 1) * DT
     np.testing.assert_allclose(cn, [tw.single_twitch_calcium(v) for v in t], rtol=1e-12, atol=1e-15)
-    assert t[np.argmax(cn)] == pytest.approx(tw.tauc, abs=DT) and cn.max() == pytest.approx(math.exp(-1.0), rel=1e-3)
+    assert t[np.argmax(cn)] == pytest.approx(tw.tauc, abs=DT) and cn.max() == pytest.approx(
+        math.exp(-1.0), rel=1e-3
+    )
 
 
 def test_a_pulse_train_matches_a_tight_reference_integration():
@@ -61,12 +69,12 @@ def test_a_pulse_train_matches_a_tight_reference_integration():
     pulses = [0.0, 0.05, 0.1, 0.125, 0.3]
     x, _ = response(tw, {round(p / DT) for p in pulses}, 500)
     ref = reference(tw, pulses, 0.5)
-    assert np.max(np.abs(x - ref)) < 1e-3 * ref.max()      # 0.1 % of the peak at 1 ms steps
+    assert np.max(np.abs(x - ref)) < 1e-3 * ref.max()  # 0.1 % of the peak at 1 ms steps
 
 
 def test_mean_calcium_of_a_steady_train_is_the_closed_form():
     tw = DingTwitch()
-    f = 25.0                      # a period of exactly 40 steps
+    f = 25.0  # a period of exactly 40 steps
     _, cn = response(tw, set(range(0, 2000, 40)), 2000)
     assert np.mean(cn[1600:2000]) == pytest.approx(tw.mean_calcium(f), rel=2e-3)
 

@@ -18,27 +18,48 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from fesmj.fit import (FitParameter, MetricProblem, MetricTarget, RecordProblem, RecordTarget, calibrate,
-                               calibrate_scenario, load_record, participant_file, replay_spec, scenario_jobs, start_values, uncertainty,
-                               write_participant)
 from fesmj.cli import main
 from fesmj.errors import ParameterError, UnknownNameError
-from fesmj.experiment.executors import make_executor
-from fesmj.participant import load_participant
-from fesmj.experiment.scenario import RunOptions
 from fesmj.experiment import registry
+from fesmj.experiment.executors import make_executor
+from fesmj.experiment.scenario import RunOptions
 from fesmj.experiment.trial import run_trial
+from fesmj.fit import (
+    FitParameter,
+    MetricProblem,
+    MetricTarget,
+    RecordProblem,
+    RecordTarget,
+    calibrate,
+    calibrate_scenario,
+    load_record,
+    participant_file,
+    replay_spec,
+    scenario_jobs,
+    start_values,
+    uncertainty,
+    write_participant,
+)
+from fesmj.participant import load_participant
 
 LEG, ARM = "subject1-rl", "S1"
-FORCE, RATE = "participant.muscles.quadriceps.max_force", "participant.muscles.quadriceps.activation_rate"
+FORCE, RATE = (
+    "participant.muscles.quadriceps.max_force",
+    "participant.muscles.quadriceps.activation_rate",
+)
 TRUTH = {FORCE: 1100.0, RATE: 12.5}
 LEG_FIT = [FitParameter(FORCE, 600.0, 1600.0, 850.0), FitParameter(RATE, 5.0, 25.0, 8.0)]
 ANGLE = "joint/knee_joint/angle"
-TRAINS = ((0.3, 1.3, 45.0), (1.8, 2.4, 60.0))   #: s, s, mA: two open-loop trains, edges on the 10 ms samples
+TRAINS = (
+    (0.3, 1.3, 45.0),
+    (1.8, 2.4, 60.0),
+)  #: s, s, mA: two open-loop trains, edges on the 10 ms samples
 
 
 def leg_template():
-    return scenario_jobs(registry.table("scenario")["leg-fatigue-30s"], RunOptions(participants=(LEG,)))[1]
+    return scenario_jobs(
+        registry.table("scenario")["leg-fatigue-30s"], RunOptions(participants=(LEG,))
+    )[1]
 
 
 def write_record(path, template, truth, noise_deg=0.0, seed=1):
@@ -50,11 +71,14 @@ def write_record(path, template, truth, noise_deg=0.0, seed=1):
         cmd[(t >= on - 1e-9) & (t < off - 1e-9)] = v
     spec = replay_spec(template, RecordTarget(t, {"quadriceps": cmd}, {}))
     sim = run_trial(spec.with_values(truth)).record
-    angle = np.interp(t, sim.time, sim[ANGLE]) + np.random.default_rng(seed).normal(0.0, math.radians(noise_deg), len(t))
+    angle = np.interp(t, sim.time, sim[ANGLE]) + np.random.default_rng(seed).normal(
+        0.0, math.radians(noise_deg), len(t)
+    )
     columns = {"time": t, "stim/quadriceps/command": cmd, ANGLE: angle}
     if str(path).endswith(".parquet"):
         import pyarrow as pa
         import pyarrow.parquet as pq
+
         pq.write_table(pa.table(columns), path)
     else:
         with open(path, "w", newline="") as f:
@@ -74,10 +98,10 @@ def leg_fit(tmp_path_factory):
 
 def test_leg_strength_and_activation_rate_recovered_from_a_noise_free_record(leg_fit):
     _, result = leg_fit
-    assert result.start_cost > 1e-3                      # the start is visibly wrong
+    assert result.start_cost > 1e-3  # the start is visibly wrong
     for p, v in zip(result.parameters, result.values):
         assert v == pytest.approx(TRUTH[p.address], rel=1e-4)
-    assert result.residuals[0]["rms_error"] < 1e-6       # rad
+    assert result.residuals[0]["rms_error"] < 1e-6  # rad
     assert result.uncertainty == "ok" and result.m == 300
     for p, v, se in zip(result.parameters, result.values, result.se):
         assert abs(v - TRUTH[p.address]) <= 3 * se + 1e-6 * TRUTH[p.address]
@@ -102,28 +126,50 @@ def test_the_global_method_recovers_the_strength_from_a_far_start(tmp_path):
     template = leg_template()
     path = write_record(tmp_path / "lab.csv", template, TRUTH)
     problem = RecordProblem(template, load_record(path, ["quadriceps"], [ANGLE]))
-    result = calibrate(problem, [FitParameter(FORCE, 300.0, 3000.0)], [2900.0], method="global", popsize=4,
-                       generations=2, seed=3)
+    result = calibrate(
+        problem,
+        [FitParameter(FORCE, 300.0, 3000.0)],
+        [2900.0],
+        method="global",
+        popsize=4,
+        generations=2,
+        seed=3,
+    )
     assert result.values[0] == pytest.approx(1100.0, rel=1e-4)
     assert "differential evolution" in result.message
 
 
 def short_emd_trial():
     """The scenario's jobs and its biceps single-muscle EMD trial cut to one step (9 s)."""
-    jobs, _ = scenario_jobs(registry.table("scenario")["arm-emd-identification"], RunOptions(participants=(ARM,)))
+    jobs, _ = scenario_jobs(
+        registry.table("scenario")["arm-emd-identification"], RunOptions(participants=(ARM,))
+    )
     single = next(j for j in jobs if j.name == f"{ARM}-biceps-single")
     short = single.with_values({"step-protocol.steps": 1, "duration": 9.0})
-    return jobs, replace(short, metrics=[{**m, "steps_per_trial": 1} if "steps_per_trial" in m else m
-                                         for m in short.metrics])
+    return jobs, replace(
+        short,
+        metrics=[
+            {**m, "steps_per_trial": 1} if "steps_per_trial" in m else m for m in short.metrics
+        ],
+    )
 
 
 def test_arm_pure_delay_recovered_from_the_emd_protocol():
     jobs, short = short_emd_trial()
-    measured = run_trial(short.with_values({"participant.muscles.biceps.emd": 0.07})).metrics["emd_mean_ms"]
-    problem = MetricProblem([short if j.name == short.name else j for j in jobs],
-                            [MetricTarget(short.name, "emd_mean_ms", measured)])
-    assert [j.name for j in problem.jobs] == [short.name]   # only the target's trial runs
-    result = calibrate(problem, [FitParameter("participant.muscles.biceps.emd", 0.03, 0.15)], [0.11], diff_step=0.05)
+    measured = run_trial(short.with_values({"participant.muscles.biceps.emd": 0.07})).metrics[
+        "emd_mean_ms"
+    ]
+    problem = MetricProblem(
+        [short if j.name == short.name else j for j in jobs],
+        [MetricTarget(short.name, "emd_mean_ms", measured)],
+    )
+    assert [j.name for j in problem.jobs] == [short.name]  # only the target's trial runs
+    result = calibrate(
+        problem,
+        [FitParameter("participant.muscles.biceps.emd", 0.03, 0.15)],
+        [0.11],
+        diff_step=0.05,
+    )
     assert abs(result.values[0] - 0.07) <= 0.002
     assert result.se == [None] and result.uncertainty.startswith("undefined: m = 1")
 
@@ -134,11 +180,13 @@ def test_uncertainty_of_a_linear_model_and_when_it_is_undefined():
     r = rng.normal(size=50)
     cov, status = uncertainty(J, r)
     assert status == "ok"
-    assert np.allclose(cov, np.sum(r ** 2) / 48 * np.linalg.inv(J.T @ J))
+    assert np.allclose(cov, np.sum(r**2) / 48 * np.linalg.inv(J.T @ J))
     assert uncertainty(J[:2], r[:2])[0] is None
     cov, status = uncertainty(np.column_stack([J[:, 0], np.zeros(50)]), r)
     assert cov is None and "rank-deficient" in status
-    cov, status = uncertainty(np.column_stack([J[:, 0], J[:, 0] + 1e-8 * J[:, 1]]), r)   # nearly collinear
+    cov, status = uncertainty(
+        np.column_stack([J[:, 0], J[:, 0] + 1e-8 * J[:, 1]]), r
+    )  # nearly collinear
     assert cov is not None and status.startswith("ill-conditioned"), status
 
 
@@ -155,50 +203,83 @@ def test_provenance_round_trip(leg_fit, tmp_path):
         assert entry["kind"] == "calibrated" and entry["command"] == result.command
         assert entry["targets"] == ["lab.csv:" + ANGLE] and entry["residual"] < 1e-6
     original = load_participant("leg_extension", base)
-    numbers = [f"muscles.{m}.{k}" for m, t in original.muscles.items() for k, v in t.items() if isinstance(v, float)]
+    numbers = [
+        f"muscles.{m}.{k}"
+        for m, t in original.muscles.items()
+        for k, v in t.items()
+        if isinstance(v, float)
+    ]
     assert numbers and all(n in p.provenance for n in numbers)
-    assert all(e["kind"] in ("paper", "calibrated", "literature", "unstated") for e in p.provenance.values())
-    assert "# " in out.read_text().split("[provenance]")[0]    # the human comments are kept
-    again = write_participant(result, out, tmp_path / "again.toml")   # a file with [provenance] in, one out
+    assert all(
+        e["kind"] in ("paper", "calibrated", "literature", "unstated")
+        for e in p.provenance.values()
+    )
+    assert "# " in out.read_text().split("[provenance]")[0]  # the human comments are kept
+    again = write_participant(
+        result, out, tmp_path / "again.toml"
+    )  # a file with [provenance] in, one out
     q = load_participant("leg_extension", again)
     fitted = {par.path for par in result.parameters}
-    assert {k: v for k, v in q.provenance.items() if k not in fitted} == {k: v for k, v in p.provenance.items()
-                                                                          if k not in fitted}
-    assert all(q.provenance[k]["kind"] == "calibrated" and "before: calibrated" in q.provenance[k]["source"]
-               for k in fitted)
+    assert {k: v for k, v in q.provenance.items() if k not in fitted} == {
+        k: v for k, v in p.provenance.items() if k not in fitted
+    }
+    assert all(
+        q.provenance[k]["kind"] == "calibrated"
+        and "before: calibrated" in q.provenance[k]["source"]
+        for k in fitted
+    )
     assert q.muscles == p.muscles
-    assert all(p.provenance[k] == v for k, v in original.provenance.items() if k not in fitted)   # kept as declared
+    assert all(
+        p.provenance[k] == v for k, v in original.provenance.items() if k not in fitted
+    )  # kept as declared
     assert p.with_overrides({"muscles.quadriceps.emd": 0.07}).provenance == p.provenance
 
 
 def test_a_value_inside_an_inline_table_is_written_in_place(leg_fit, tmp_path):
     _, result = leg_fit
     pose = "muscles.quadriceps.force_length.optimal_pose.knee_joint"
-    one = replace(result, parameters=[FitParameter("participant." + pose, 0.0, 1.0)], start=[0.5], values=[0.61],
-                  se=[0.01], bound_hit=[""])
+    one = replace(
+        result,
+        parameters=[FitParameter("participant." + pose, 0.0, 1.0)],
+        start=[0.5],
+        values=[0.61],
+        se=[0.01],
+        bound_hit=[""],
+    )
     out = write_participant(one, participant_file("leg_extension", LEG), tmp_path / "pose.toml")
     p = load_participant("leg_extension", out)
-    assert p.value(pose) == 0.61 and p.provenance[pose]["kind"] == "calibrated" and p.provenance[pose]["se"] == 0.01
+    assert (
+        p.value(pose) == 0.61
+        and p.provenance[pose]["kind"] == "calibrated"
+        and p.provenance[pose]["se"] == 0.01
+    )
 
 
 def test_serial_and_process_executors_give_the_same_residuals(tmp_path):
     from fesmj.fit.calibrate import _Evaluator
+
     template = leg_template()
-    problem = RecordProblem(template, load_record(write_record(tmp_path / "lab.csv", template, TRUTH),
-                                                  ["quadriceps"], [ANGLE]))
+    problem = RecordProblem(
+        template,
+        load_record(write_record(tmp_path / "lab.csv", template, TRUTH), ["quadriceps"], [ANGLE]),
+    )
     points = [np.array([0.2, 0.3]), np.array([0.7, 0.1])]
     serial = _Evaluator(problem, LEG_FIT, make_executor("serial")).batch(points)
     pool = _Evaluator(problem, LEG_FIT, make_executor("process", 2)).batch(points)
     assert all(np.array_equal(a[1], b[1]) for a, b in zip(serial, pool))
 
 
-@pytest.mark.parametrize("bad, error, names", [
-    ({"kind": "guessed", "source": "x"}, ParameterError, "kind"),
-    ({"kind": "paper"}, ParameterError, "source"),
-    ({"kind": "paper", "source": "x", "colour": 1}, ParameterError, "colour"),
-])
+@pytest.mark.parametrize(
+    "bad, error, names",
+    [
+        ({"kind": "guessed", "source": "x"}, ParameterError, "kind"),
+        ({"kind": "paper"}, ParameterError, "source"),
+        ({"kind": "paper", "source": "x", "colour": 1}, ParameterError, "colour"),
+    ],
+)
 def test_a_bad_provenance_entry_is_refused(tmp_path, bad, error, names):
     from fesmj.fit.files import _toml_value
+
     text = participant_text() + f'\n[provenance]\n"muscles.quadriceps.emd" = {_toml_value(bad)}\n'
     (tmp_path / "p.toml").write_text(text)
     with pytest.raises(error, match=names):
@@ -206,8 +287,10 @@ def test_a_bad_provenance_entry_is_refused(tmp_path, bad, error, names):
 
 
 def test_a_provenance_path_must_name_a_value(tmp_path):
-    (tmp_path / "p.toml").write_text(participant_text() + '\n[provenance]\n"muscles.quadriceps.colour" = '
-                                     '{ kind = "paper", source = "x" }\n')
+    (tmp_path / "p.toml").write_text(
+        participant_text() + '\n[provenance]\n"muscles.quadriceps.colour" = '
+        '{ kind = "paper", source = "x" }\n'
+    )
     with pytest.raises(ParameterError, match="colour"):
         load_participant("leg_extension", tmp_path / "p.toml")
 
@@ -229,9 +312,11 @@ def test_bad_inputs_name_the_thing(tmp_path):
     with pytest.raises(ParameterError, match="participant.<dotted path>"):
         FitParameter("rise.ks", 1.0, 2.0)
     with pytest.raises(ParameterError, match="start"):
-        start_values(template, [FitParameter(FORCE, 100.0, 200.0)])       # the file's value is outside
+        start_values(template, [FitParameter(FORCE, 100.0, 200.0)])  # the file's value is outside
     with pytest.raises(ParameterError, match="start"):
-        FitParameter.parse(f"{FORCE}=600:1600@2000") and start_values(template, [FitParameter.parse(f"{FORCE}=600:1600@2000")])
+        FitParameter.parse(f"{FORCE}=600:1600@2000") and start_values(
+            template, [FitParameter.parse(f"{FORCE}=600:1600@2000")]
+        )
     with pytest.raises(ParameterError, match="--fit"):
         FitParameter.parse(f"{FORCE}=600")
     with pytest.raises(ParameterError, match="--target"):
@@ -251,20 +336,44 @@ def test_an_unknown_target_metric_or_row_is_named():
     with pytest.raises(UnknownNameError, match="no_such_ms"):
         calibrate(MetricProblem([short], [MetricTarget(short.name, "no_such_ms", 1.0)]), fit, [0.1])
     with pytest.raises(UnknownNameError, match="S9/biceps"):
-        calibrate(MetricProblem([short], [MetricTarget("S9/biceps", "emd_mean_ms", 1.0)]), fit, [0.1])
+        calibrate(
+            MetricProblem([short], [MetricTarget("S9/biceps", "emd_mean_ms", 1.0)]), fit, [0.1]
+        )
     with pytest.raises(ParameterError, match="--target / --record"):
-        calibrate_scenario(registry.table("scenario")["arm-emd-identification"], RunOptions(participants=(ARM,)), fit)
-    with pytest.raises(ParameterError, match="--participant"):   # whom to calibrate: one participant
-        calibrate_scenario(registry.table("scenario")["arm-emd-identification"], RunOptions(), fit,
-                           [MetricTarget(short.name, "emd_mean_ms", 1.0)])
+        calibrate_scenario(
+            registry.table("scenario")["arm-emd-identification"],
+            RunOptions(participants=(ARM,)),
+            fit,
+        )
+    with pytest.raises(ParameterError, match="--participant"):  # whom to calibrate: one participant
+        calibrate_scenario(
+            registry.table("scenario")["arm-emd-identification"],
+            RunOptions(),
+            fit,
+            [MetricTarget(short.name, "emd_mean_ms", 1.0)],
+        )
 
 
 def test_calibrate_command_end_to_end(tmp_path, capsys):
     template = leg_template()
     path = write_record(tmp_path / "lab.csv", template, {FORCE: 1300.0})
     out = tmp_path / "out"
-    argv = ["calibrate", "leg-fatigue-30s", "--participant", LEG, "--fit", f"{FORCE}=600:1600@900", "--record",
-            str(path), "--signal", ANGLE, "--out", str(out), "--executor", "serial"]
+    argv = [
+        "calibrate",
+        "leg-fatigue-30s",
+        "--participant",
+        LEG,
+        "--fit",
+        f"{FORCE}=600:1600@900",
+        "--record",
+        str(path),
+        "--signal",
+        ANGLE,
+        "--out",
+        str(out),
+        "--executor",
+        "serial",
+    ]
     assert main(argv) == 0
     text = capsys.readouterr().out
     assert "bound hit" in text and "max_force" in text and "RMS" in text
@@ -276,16 +385,36 @@ def test_calibrate_command_end_to_end(tmp_path, capsys):
     assert p.provenance["muscles.quadriceps.max_force"]["kind"] == "calibrated"
     assert main(argv[:4] + ["--fit", f"{FORCE}=1600:600", "--out", str(out)]) == 2
     assert "--fit" in capsys.readouterr().err
-    assert main(argv[:4] + ["--fit", f"{FORCE}=600:1600", "--record", str(path), "--signal", "nope", "--out", str(out)]) == 2
+    assert (
+        main(
+            argv[:4]
+            + [
+                "--fit",
+                f"{FORCE}=600:1600",
+                "--record",
+                str(path),
+                "--signal",
+                "nope",
+                "--out",
+                str(out),
+            ]
+        )
+        == 2
+    )
     assert "nope" in capsys.readouterr().err
 
 
 def test_a_record_file_with_extra_text_columns_and_blank_lines_loads(tmp_path):
     """Only the columns a fit uses are read as numbers (a lab file's notes column is fine); a blank
     line (a trailing newline) is skipped; a used column that is not numeric is named."""
-    (tmp_path / "lab.csv").write_text("time,stim/quadriceps/command,note,angle\n0.0,0,start,0.1\n0.01,20,,0.2\n\n")
+    (tmp_path / "lab.csv").write_text(
+        "time,stim/quadriceps/command,note,angle\n0.0,0,start,0.1\n0.01,20,,0.2\n\n"
+    )
     target = load_record(tmp_path / "lab.csv", ["quadriceps"], ["angle"])
-    assert list(target.time) == [0.0, 0.01] and list(target.stimulation["quadriceps"]) == [0.0, 20.0]
+    assert list(target.time) == [0.0, 0.01] and list(target.stimulation["quadriceps"]) == [
+        0.0,
+        20.0,
+    ]
     (tmp_path / "bad.csv").write_text("time,stim/quadriceps/command,angle\n0.0,0,x\n0.01,20,0.2\n")
     with pytest.raises(ParameterError, match="column angle"):
         load_record(tmp_path / "bad.csv", ["quadriceps"], ["angle"])

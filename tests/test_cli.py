@@ -12,31 +12,63 @@ import pytest
 from fesmj.cli import main
 from fesmj.engine.record import TrialRecord
 
+
 def test_list_names_scenarios_controllers_and_models(capsys):
     assert main(["list"]) == 0
     out = capsys.readouterr().out
-    for word in ("leg-tracking", "leg-trajectories", "leg-step-load", "rise", "pd", "leg_extension", "subject1-rl"):
+    for word in (
+        "leg-tracking",
+        "leg-trajectories",
+        "leg-step-load",
+        "rise",
+        "pd",
+        "leg_extension",
+        "subject1-rl",
+    ):
         assert word in out
 
 
 def test_run_saves_record_metrics_and_rrd(tmp_path, capsys):
     rrd = tmp_path / "trial.rrd"
-    code = main(["run", "leg-tracking", "--duration", "2.5", "--rerun", "save", str(rrd), "--out", str(tmp_path / "out"), "--seed", "3"])
+    code = main(
+        [
+            "run",
+            "leg-tracking",
+            "--duration",
+            "2.5",
+            "--rerun",
+            "save",
+            str(rrd),
+            "--out",
+            str(tmp_path / "out"),
+            "--seed",
+            "3",
+        ]
+    )
     assert code == 0
     out = capsys.readouterr().out
     assert "RMS error (deg)" in out and f"rerun recording: {rrd}" in out and f"rerun {rrd}" in out
     assert rrd.stat().st_size > 10_000
     folder = tmp_path / "out" / "leg-tracking" / "rise-subject3-rl"
     record = TrialRecord.load(folder)
-    assert len(record.time) == 2500 and record.meta["seed"] == 3 and "rms_error_deg" in record.metrics
+    assert (
+        len(record.time) == 2500 and record.meta["seed"] == 3 and "rms_error_deg" in record.metrics
+    )
     csv = np.loadtxt(folder / "record.csv", delimiter=",", skiprows=1)
     np.testing.assert_allclose(csv[:, 0], record.time)
     text = (tmp_path / "out" / "leg-tracking" / "metrics.json").read_text()
     metrics = json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} in metrics.json"))
     assert metrics["trials"]["rise-subject3-rl"]["rms_error_deg"] == record.metrics["rms_error_deg"]
     assert metrics["summary"]["rise"]["rms_error_deg"] == record.metrics["rms_error_deg"]
-    assert metrics["summary"]["subject3-rl/rise"]["stimulation_rms_mA"] == record.metrics["stimulation_rms_mA"]
-    assert (tmp_path / "out" / "leg-tracking" / "tables.txt").read_text().startswith("\nleg-tracking: RISE")
+    assert (
+        metrics["summary"]["subject3-rl/rise"]["stimulation_rms_mA"]
+        == record.metrics["stimulation_rms_mA"]
+    )
+    assert (
+        (tmp_path / "out" / "leg-tracking" / "tables.txt")
+        .read_text()
+        .startswith("\nleg-tracking: RISE")
+    )
 
 
 def test_bad_rerun_arguments_are_refused(tmp_path, capsys):
@@ -46,9 +78,27 @@ def test_bad_rerun_arguments_are_refused(tmp_path, capsys):
 
 
 def test_the_command_line_runs_as_a_module(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "fesmj", "run", "leg-step-load", "--controller", "pd",
-                           "--duration", "1", "--rerun", "none", "--out", str(tmp_path)],
-                          capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "fesmj",
+            "run",
+            "leg-step-load",
+            "--controller",
+            "pd",
+            "--duration",
+            "1",
+            "--rerun",
+            "none",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "leg-step-load: PD" in proc.stdout and "Warning" not in proc.stderr
     assert (tmp_path / "leg-step-load" / "pd-subject3-rl" / "record.parquet").is_file()

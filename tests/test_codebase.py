@@ -27,11 +27,19 @@ def test_modules_and_functions_are_short(path):
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
             length = node.end_lineno - node.lineno + 1
             doc = ast.get_docstring(node) or ""
-            assert length <= FUNCTION_LINES or "on purpose" in doc, f"{path.name}:{node.name}: {length} lines"
+            assert length <= FUNCTION_LINES or "on purpose" in doc, (
+                f"{path.name}:{node.name}: {length} lines"
+            )
 
 
 def test_nothing_refers_outside_the_repository():
-    out = subprocess.run(["git", "grep", "-n", "-E", r"\.\./shared|DESIGN\.md", "--", "."], cwd=ROOT,
-                         capture_output=True, text=True)
-    hits = [line for line in out.stdout.splitlines() if not line.startswith("tests/test_codebase.py")]
+    out = subprocess.run(
+        ["git", "grep", "-n", "-E", r"\.\./shared|DESIGN\.md", "--", "."],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
+    hits = [
+        line for line in out.stdout.splitlines() if not line.startswith("tests/test_codebase.py")
+    ]
     assert not hits, "\n".join(hits)

@@ -27,27 +27,39 @@ from fesmj.errors import ParameterError
 from fesmj.experiment.scenario import RunOptions
 from fesmj.experiment.trial import Chain, TrialSpec, build_simulation
 
-CASES = {   # id: (scenario module, controller, which spec of its plan)
-    "leg-pd": ("leg.fatigue_2min", "pd", 0), "leg-rise": ("leg.tracking", None, 0),
-    "leg-fc": ("leg.fatigue_2min", "fc", 0), "leg-pd-nn": ("leg.fatigue_bandwidth", "pd-nn", 0),
-    "arm-pd-dc": ("arm.tracking", "pd-dc", 0), "arm-pd-a": ("arm.tracking", "pd-a", 0),
-    "tricycle-adaptive": ("tricycle.cadence", None, 0), "tricycle-volition": ("tricycle.volition", None, 0),
-    "async-rise": ("asynchronous.rise", None, 0), "async-switched": ("asynchronous.switched", None, 0),
+CASES = {  # id: (scenario module, controller, which spec of its plan)
+    "leg-pd": ("leg.fatigue_2min", "pd", 0),
+    "leg-rise": ("leg.tracking", None, 0),
+    "leg-fc": ("leg.fatigue_2min", "fc", 0),
+    "leg-pd-nn": ("leg.fatigue_bandwidth", "pd-nn", 0),
+    "arm-pd-dc": ("arm.tracking", "pd-dc", 0),
+    "arm-pd-a": ("arm.tracking", "pd-a", 0),
+    "tricycle-adaptive": ("tricycle.cadence", None, 0),
+    "tricycle-volition": ("tricycle.volition", None, 0),
+    "async-rise": ("asynchronous.rise", None, 0),
+    "async-switched": ("asynchronous.switched", None, 0),
 }
 
 
 def spec_of(case: str, duration: float = 1.0) -> TrialSpec:
     module, controller, index = CASES[case]
-    items = importlib.import_module(f"fesmj.scenarios.{module}").plan(RunOptions(duration=duration,
-                                                                                 controller=controller))
-    specs = [s for it in items for s in (it.specs if isinstance(it, Chain) else [it] if isinstance(it, TrialSpec) else [])]
+    items = importlib.import_module(f"fesmj.scenarios.{module}").plan(
+        RunOptions(duration=duration, controller=controller)
+    )
+    specs = [
+        s
+        for it in items
+        for s in (it.specs if isinstance(it, Chain) else [it] if isinstance(it, TrialSpec) else [])
+    ]
     return specs[index]
 
 
 def pair(spec: TrialSpec):
     python, fast = build_simulation(spec), build_simulation(spec)
     compiled.set_loop(python, "python")
-    compiled.set_loop(fast, "compiled")      # a compiled loop that fails to build raises, never falls back
+    compiled.set_loop(
+        fast, "compiled"
+    )  # a compiled loop that fails to build raises, never falls back
     return python, fast
 
 
@@ -68,16 +80,37 @@ def test_records_are_bit_identical(case):
 def test_events_fire_at_the_same_step():
     """The +4.5 kg load of leg-step-load (a Settled condition) and the arm's impulse torques."""
     leg = spec_of("leg-rise")
-    load = {"name": "+4.5 kg", "at": 0.3, "until": 2.0,
-            "when": {"type": "settled", "signal": "sensor/knee_angle", "tolerance": math.radians(3.0),
-                     "duration": 0.2, "reference": None},
-            "actions": [{"type": "set_body_mass", "body": "weight_plates", "mass": 9.0}]}
+    load = {
+        "name": "+4.5 kg",
+        "at": 0.3,
+        "until": 2.0,
+        "when": {
+            "type": "settled",
+            "signal": "sensor/knee_angle",
+            "tolerance": math.radians(3.0),
+            "duration": 0.2,
+            "reference": None,
+        },
+        "actions": [{"type": "set_body_mass", "body": "weight_plates", "mass": 9.0}],
+    }
     leg = dataclasses.replace(leg, events=[load], duration=1.5)
     arm = spec_of("arm-pd-dc")
-    impulse = [{"name": "push", "at": 0.4, "actions": [{"type": "joint_axis_torque", "body": "hand",
-                                                         "joint": "elbow_joint", "torque": 2.0}]},
-               {"name": "release", "at": 0.6, "actions": [{"type": "joint_axis_torque", "body": "hand",
-                                                            "joint": "elbow_joint", "torque": 0.0}]}]
+    impulse = [
+        {
+            "name": "push",
+            "at": 0.4,
+            "actions": [
+                {"type": "joint_axis_torque", "body": "hand", "joint": "elbow_joint", "torque": 2.0}
+            ],
+        },
+        {
+            "name": "release",
+            "at": 0.6,
+            "actions": [
+                {"type": "joint_axis_torque", "body": "hand", "joint": "elbow_joint", "torque": 0.0}
+            ],
+        },
+    ]
     arm = dataclasses.replace(arm, events=impulse)
     for spec, n in ((leg, 1), (arm, 2)):
         python, fast = pair(spec)
@@ -97,14 +130,17 @@ def test_snapshot_restore_continues_alike_in_both_loops():
     fast.run(0.35)
     assert_same(first, fast.record())
     python.run(0.4)
-    python.restore(snap)             # a compiled loop's snapshot continues in the Python loop alike
+    python.restore(snap)  # a compiled loop's snapshot continues in the Python loop alike
     python.run(0.35)
     assert_same(first, python.record())
 
 
 def test_noise_draws_match_the_python_loop():
-    spec = dataclasses.replace(spec_of("leg-rise"), measurements={
-        "knee_angle": {"type": "gaussian_noise", "std": 0.001}}, seed=7)
+    spec = dataclasses.replace(
+        spec_of("leg-rise"),
+        measurements={"knee_angle": {"type": "gaussian_noise", "std": 0.001}},
+        seed=7,
+    )
     python, fast = pair(spec)
     assert_same(python.run(1.0), fast.run(1.0))
     assert python.rng.bit_generator.state == fast.rng.bit_generator.state
@@ -115,6 +151,7 @@ def test_a_custom_part_falls_back_with_a_notice_naming_it(caplog):
 
     class MyFatigue(RienerFatigue):
         pass
+
     spec = spec_of("leg-rise")
     sim = build_simulation(spec)
     sim.muscles[0].fatigue = MyFatigue(30.0, 50.0, 0.2)
@@ -138,6 +175,7 @@ def test_a_run_option_loop_reaches_the_trials_and_is_undone_after(monkeypatch):
     """``RunOptions(loop=...)`` (``fesmj run --loop``) sets the loop of every trial of that run, in worker
     processes too (through FESMJ_LOOP), and leaves the environment as it found it."""
     from fesmj.experiment.executors import loop_environment
+
     monkeypatch.setenv("FESMJ_LOOP", "compiled")
     with loop_environment("python"):
         assert build_simulation(spec_of("leg-rise", 0.1))._compiled is None
@@ -168,11 +206,15 @@ print("numba" in sys.modules, *((sum(block.stats.cache_misses.values()), sum(blo
 
 def test_python_loop_imports_no_numba_and_a_cached_structure_does_not_recompile():
     spec = spec_of("leg-rise", 0.5)
-    build_simulation(spec).run(0.5)           # this structure is in the cache folder now
-    out = {loop: subprocess.run([sys.executable, "-c", RUN, loop], capture_output=True, text=True, check=True)
-           .stdout.split() for loop in ("python", "auto")}
+    build_simulation(spec).run(0.5)  # this structure is in the cache folder now
+    out = {
+        loop: subprocess.run(
+            [sys.executable, "-c", RUN, loop], capture_output=True, text=True, check=True
+        ).stdout.split()
+        for loop in ("python", "auto")
+    }
     assert out["python"] == ["False", "-1", "-1"]
-    assert out["auto"] == ["True", "0", "1"]          # loaded from the cache folder, not compiled
+    assert out["auto"] == ["True", "0", "1"]  # loaded from the cache folder, not compiled
 
 
 def test_switching_loops_mid_chunk_records_every_step_once():
@@ -197,7 +239,7 @@ def test_short_auto_calls_run_the_python_loop_and_keep_the_record_bit_identical(
     compiled.set_loop(mixed, "auto")
     for _ in range(5):
         mixed.step(1)
-    assert mixed._compiled is not None and mixed._compiled.block is None      # nothing compiled yet
+    assert mixed._compiled is not None and mixed._compiled.block is None  # nothing compiled yet
     calls = [3, 7, compiled.SHORT_RUN, 250, 1, 7, 1, 3] * 20
     total = 5
     for n in calls:
@@ -229,6 +271,7 @@ def test_a_stage_swapped_between_runs_is_the_one_that_runs():
     """A muscle stage replaced after the simulation was built (and bound, as the simulation binds its
     stages) runs in the compiled loop as in the Python loop: the loop lays the trial out anew."""
     from fesmj.parts.muscle import RienerFatigue
+
     spec = spec_of("leg-rise", 0.5)
     records = []
     for sim in pair(spec):
@@ -238,7 +281,7 @@ def test_a_stage_swapped_between_runs_is_the_one_that_runs():
         mu.bind(sim.model, sim.data, mu.force_length.optimal_path_length)
         records.append(sim.run(0.3))
     assert_same(*records)
-    assert records[1]["muscle/quadriceps/fatigue"][-1] < 0.999        # the fast-fatiguing stage ran
+    assert records[1]["muscle/quadriceps/fatigue"][-1] < 0.999  # the fast-fatiguing stage ran
 
 
 def test_progress_reaches_one_when_a_run_ends_mid_chunk():

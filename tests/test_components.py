@@ -10,8 +10,15 @@ import pytest
 from scipy.optimize import brentq
 
 from fesmj import OpenLoop, Simulation
-from fesmj.parts.muscle import (FirstOrderActivation, HappeeForceVelocity, HatzeForceLength,
-                          LinearRecruitment, NoFatigue, RienerFatigue, optimal_path_length)
+from fesmj.parts.muscle import (
+    FirstOrderActivation,
+    HappeeForceVelocity,
+    HatzeForceLength,
+    LinearRecruitment,
+    NoFatigue,
+    RienerFatigue,
+    optimal_path_length,
+)
 from fesmj.parts.muscle.fatigue import riener_trajectory
 from fesmj.rig.passive import PassiveJointMoment
 from fesmj.rig.rig import load_spec
@@ -65,19 +72,29 @@ def test_fatigue_exponential_solutions():
 
 def test_vectorised_fatigue_is_the_plants_riener_fatigue():
     dt, rng = 0.001, np.random.default_rng(4)
-    x = np.clip(np.cumsum(rng.normal(0, 0.05, 20000)), 0.0, 1.0)         # an arbitrary activation in [0, 1]
+    x = np.clip(
+        np.cumsum(rng.normal(0, 0.05, 20000)), 0.0, 1.0
+    )  # an arbitrary activation in [0, 1]
     plant = RienerFatigue(19.7, 126.0, 0.138, initial=0.9)
     plant.bind(dt)
     reference = []
     for xk in x:
         reference.append(plant.phi)
         plant.advance(xk)
-    np.testing.assert_allclose(riener_trajectory(x, dt, 19.7, 126.0, 0.138, 0.9), reference, rtol=1e-10)
-    t = np.arange(5000) * dt                                               # closed forms at x = 1 and x = 0
-    np.testing.assert_allclose(riener_trajectory(np.ones(5000), dt, 20.0, 100.0, 0.2, 1.0), 0.2 + 0.8 * np.exp(-t / 20.0),
-                               rtol=1e-12)
-    np.testing.assert_allclose(riener_trajectory(np.zeros(5000), dt, 20.0, 100.0, 0.2, 0.3),
-                               1.0 - 0.7 * np.exp(-t / 100.0), rtol=1e-12)
+    np.testing.assert_allclose(
+        riener_trajectory(x, dt, 19.7, 126.0, 0.138, 0.9), reference, rtol=1e-10
+    )
+    t = np.arange(5000) * dt  # closed forms at x = 1 and x = 0
+    np.testing.assert_allclose(
+        riener_trajectory(np.ones(5000), dt, 20.0, 100.0, 0.2, 1.0),
+        0.2 + 0.8 * np.exp(-t / 20.0),
+        rtol=1e-12,
+    )
+    np.testing.assert_allclose(
+        riener_trajectory(np.zeros(5000), dt, 20.0, 100.0, 0.2, 0.3),
+        1.0 - 0.7 * np.exp(-t / 100.0),
+        rtol=1e-12,
+    )
 
 
 def test_fatigue_stays_within_bounds_and_can_be_switched_off():
@@ -115,7 +132,9 @@ def test_force_length_peak_is_at_the_participants_optimal_pose(leg_participant):
         values[q] = mu.force_length(length)
     best = max(values, key=values.get)
     assert best == pytest.approx(q_opt, abs=math.radians(0.6))
-    assert mu.force_length(optimal_path_length(sim.model, aid, {"knee_joint": q_opt})) == pytest.approx(1.0, abs=1e-12)
+    assert mu.force_length(
+        optimal_path_length(sim.model, aid, {"knee_joint": q_opt})
+    ) == pytest.approx(1.0, abs=1e-12)
 
 
 def test_force_velocity_shape():
@@ -134,8 +153,13 @@ def test_delay_is_an_exact_shift_and_activation_follows_closed_form(leg_particip
     on x(t) = u (1 - exp(-w (t - t_on - tau) / 2)) (delay: native MuJoCo history or Python buffer)."""
     t_on, command = 0.2, 60.0
     # a pulse every physics step, so the command is latched exactly at t_on
-    sim = open_loop_leg(leg_participant, lambda t: command if t >= t_on - 1e-9 else 0.0, frequency=1000.0,
-                        fatigue=False, native=native)
+    sim = open_loop_leg(
+        leg_participant,
+        lambda t: command if t >= t_on - 1e-9 else 0.0,
+        frequency=1000.0,
+        fatigue=False,
+        native=native,
+    )
     assert sim.muscles[0].pools[0].native is native
     rec = sim.run(1.0)
     p = leg_participant.muscles["quadriceps"]
@@ -144,7 +168,9 @@ def test_delay_is_an_exact_shift_and_activation_follows_closed_form(leg_particip
     t, x = rec.time, rec["muscle/quadriceps/activation"]
     start = t_on + tau
     assert np.all(x[t <= start + 1e-9] == 0.0)
-    assert x[np.searchsorted(t, start + 0.001 - 1e-9)] > 0.0  # moves one physics step after t_on + tau
+    assert (
+        x[np.searchsorted(t, start + 0.001 - 1e-9)] > 0.0
+    )  # moves one physics step after t_on + tau
     after = t > start
     expected = u * (1.0 - np.exp(-w * (t[after] - start) / 2.0))
     np.testing.assert_allclose(x[after], expected, rtol=0, atol=1e-12)
@@ -152,11 +178,18 @@ def test_delay_is_an_exact_shift_and_activation_follows_closed_form(leg_particip
 
 def test_native_and_python_paths_give_the_same_trial(leg_participant):
     def trial(native):
-        sim = open_loop_leg(leg_participant, lambda t: 40.0 + 30.0 * math.sin(3.0 * t), native=native)
+        sim = open_loop_leg(
+            leg_participant, lambda t: 40.0 + 30.0 * math.sin(3.0 * t), native=native
+        )
         return sim, sim.run(3.0)
+
     (native, a), (python, b) = trial(True), trial(False)
-    assert native.model.nu == 2 and python.model.nu == 1   # the native pool's helper actuator
-    for name in ("muscle/quadriceps/activation", "muscle/quadriceps/force", "joint/knee_joint/angle"):
+    assert native.model.nu == 2 and python.model.nu == 1  # the native pool's helper actuator
+    for name in (
+        "muscle/quadriceps/activation",
+        "muscle/quadriceps/force",
+        "joint/knee_joint/angle",
+    ):
         np.testing.assert_allclose(a[name], b[name], rtol=0, atol=1e-9)
 
 
@@ -186,7 +219,9 @@ def test_swapping_a_stage_changes_what_runs(leg_participant, native):
     a, b = sim.run(1.0), reference.run(1.0)
     assert mu.delay.calls == 1000 and not mu.pools[0].native and sim.model.nu == 1
     assert reference.muscles[0].pools[0].native is native
-    np.testing.assert_allclose(a["muscle/quadriceps/activation"], b["muscle/quadriceps/activation"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(
+        a["muscle/quadriceps/activation"], b["muscle/quadriceps/activation"], rtol=0, atol=1e-9
+    )
 
 
 # ---------------------------------------------------------------- passive moments and torque balance
@@ -225,8 +260,13 @@ def test_stimulated_leg_rests_where_muscle_passive_and_gravity_torques_balance(l
     """Constant stimulation, fatigue off: at rest F = F_m u f_L(q) (f_V = 1), and the tendon's moment
     arm times F balances the passive and gravity moments (moment arm from MuJoCo's tendon Jacobian)."""
     command = 60.0
-    sim = Simulation(_frictionless_leg(), leg_participant, leg_stimulator(), OpenLoop({"quadriceps": lambda t: command}),
-                     fatigue=False)
+    sim = Simulation(
+        _frictionless_leg(),
+        leg_participant,
+        leg_stimulator(),
+        OpenLoop({"quadriceps": lambda t: command}),
+        fatigue=False,
+    )
     rec = sim.run(25.0)
     p = leg_participant.muscles["quadriceps"]
     u = (command - p["threshold"]) / (p["saturation"] - p["threshold"])

@@ -9,7 +9,14 @@ import math
 import mujoco
 import pytest
 
-from fesmj import ComponentError, ControllerOutputError, OpenLoop, Participant, Simulation, SimulationDivergedError
+from fesmj import (
+    ComponentError,
+    ControllerOutputError,
+    OpenLoop,
+    Participant,
+    Simulation,
+    SimulationDivergedError,
+)
 from fesmj.rig.rig import load_spec
 
 from .conftest import LEG, leg_stimulator
@@ -23,7 +30,9 @@ def test_a_diverging_simulation_stops_with_time_and_state(leg_participant, tmp_p
     strong = Participant("hulk", muscles, leg_participant.joints)
     spec = load_spec(LEG)
     spec.joint("knee_joint").limited = mujoco.mjtLimited.mjLIMITED_FALSE
-    sim = Simulation(spec, strong, leg_stimulator(), OpenLoop({"quadriceps": lambda t: 80.0 if t > 0.1 else 0.0}))
+    sim = Simulation(
+        spec, strong, leg_stimulator(), OpenLoop({"quadriceps": lambda t: 80.0 if t > 0.1 else 0.0})
+    )
     with pytest.raises(SimulationDivergedError) as info:
         sim.run(5.0)
     err = info.value
@@ -32,10 +41,22 @@ def test_a_diverging_simulation_stops_with_time_and_state(leg_participant, tmp_p
 
 
 def test_a_controller_returning_nan_is_named(leg_participant):
-    sim = Simulation(LEG, leg_participant, leg_stimulator(), OpenLoop({"quadriceps": lambda t: math.nan if t > 0.05 else 1}))
-    with pytest.raises(ControllerOutputError, match="controller 'open-loop' .* at t = 0.0510 s: output 'quadriceps' is nan") as info:
+    sim = Simulation(
+        LEG,
+        leg_participant,
+        leg_stimulator(),
+        OpenLoop({"quadriceps": lambda t: math.nan if t > 0.05 else 1}),
+    )
+    with pytest.raises(
+        ControllerOutputError,
+        match="controller 'open-loop' .* at t = 0.0510 s: output 'quadriceps' is nan",
+    ) as info:
         sim.run(0.1)
-    assert info.value.controller == "open-loop" and info.value.output == "quadriceps" and info.value.time == pytest.approx(0.051)
+    assert (
+        info.value.controller == "open-loop"
+        and info.value.output == "quadriceps"
+        and info.value.time == pytest.approx(0.051)
+    )
 
 
 def test_a_part_that_raises_is_named_with_the_time(leg_participant):
@@ -43,13 +64,16 @@ def test_a_part_that_raises_is_named_with_the_time(leg_participant):
         if t >= 0.02:
             raise KeyError("lookup table")
         return 10.0
-    sim = Simulation(LEG, leg_participant, leg_stimulator(), OpenLoop({"quadriceps": command}, units="mA"))
+
+    sim = Simulation(
+        LEG, leg_participant, leg_stimulator(), OpenLoop({"quadriceps": command}, units="mA")
+    )
     with pytest.raises(ComponentError) as info:
         sim.run(0.1)
     err = info.value
-    assert err.part == "controller/open-loop (OpenLoop)"    # the part whose command function raised
+    assert err.part == "controller/open-loop (OpenLoop)"  # the part whose command function raised
     assert err.time == pytest.approx(0.02) and isinstance(err.__cause__, KeyError)
-    assert sim.time == pytest.approx(0.02)          # the simulation stopped at the step that raised
+    assert sim.time == pytest.approx(0.02)  # the simulation stopped at the step that raised
 
 
 def test_errors_cross_process_boundaries_whole():
@@ -58,8 +82,15 @@ def test_errors_cross_process_boundaries_whole():
     import pickle
 
     from fesmj.errors import ParameterError, UnknownNameError
-    for error in (ParameterError("duration", 1e-9, ">= one physics step"), UnknownNameError("scenario", "x", ["a"]),
-                  ControllerOutputError("bad", "pd", "quadriceps", 1.5), ComponentError("controller/pd", 2.0, ValueError("v"))):
+
+    for error in (
+        ParameterError("duration", 1e-9, ">= one physics step"),
+        UnknownNameError("scenario", "x", ["a"]),
+        ControllerOutputError("bad", "pd", "quadriceps", 1.5),
+        ComponentError("controller/pd", 2.0, ValueError("v")),
+    ):
         copy = pickle.loads(pickle.dumps(error))
         assert type(copy) is type(error) and str(copy) == str(error)
-        assert {k: str(v) for k, v in vars(copy).items()} == {k: str(v) for k, v in vars(error).items()}
+        assert {k: str(v) for k, v in vars(copy).items()} == {
+            k: str(v) for k, v in vars(error).items()
+        }

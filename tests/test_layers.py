@@ -14,8 +14,12 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 
 #: Where each importable package lives in the repository (the folders installed under ``fesmj.``).
-SOURCES = {"fesmj": ROOT / "fesmj", "fesmj.controllers": ROOT / "controllers", "fesmj.scenarios": ROOT / "scenarios",
-           "fesmj.models": ROOT / "models"}
+SOURCES = {
+    "fesmj": ROOT / "fesmj",
+    "fesmj.controllers": ROOT / "controllers",
+    "fesmj.scenarios": ROOT / "scenarios",
+    "fesmj.models": ROOT / "models",
+}
 
 #: The layers, lowest first. A module belongs to the longest prefix listed.
 LAYERS = (
@@ -76,7 +80,10 @@ def imports_of(name: str, path: Path, known: set[str], type_only: bool = True) -
             if node.level:
                 anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
                 base = ".".join([*anchor, *([base] if base else [])])
-            targets = [f"{base}.{alias.name}" if f"{base}.{alias.name}" in known else base for alias in node.names]
+            targets = [
+                f"{base}.{alias.name}" if f"{base}.{alias.name}" in known else base
+                for alias in node.names
+            ]
         else:
             continue
         for target in targets:
@@ -108,9 +115,14 @@ def upward_imports(graph: dict[str, set[str]]) -> list[str]:
             if layer_of(target) > layer_of(name):
                 bad.append(f"{name} -> {target}")
                 continue
-            allowed = next((v for k, v in ONLY.items() if name == k or name.startswith(k + ".")), None)
+            allowed = next(
+                (v for k, v in ONLY.items() if name == k or name.startswith(k + ".")), None
+            )
             own = next(k for k in ONLY if name == k or name.startswith(k + ".")) if allowed else ""
-            if allowed and not (target.startswith(own) or any(target == a or target.startswith(a + ".") for a in allowed)):
+            if allowed and not (
+                target.startswith(own)
+                or any(target == a or target.startswith(a + ".") for a in allowed)
+            ):
                 bad.append(f"{name} -> {target} (allowed: {', '.join(allowed)})")
     return bad
 
@@ -181,8 +193,13 @@ def test_no_modules_import_each_other_round_a_circle():
 
 def test_only_the_command_line_names_scenarios_or_controllers():
     graph = import_graph(SOURCES)
-    users = sorted(n for n, targets in graph.items() if n.startswith("fesmj.") and layer_of(n) < layer_of("fesmj.controllers")
-                   and any(t.startswith(("fesmj.scenarios", "fesmj.controllers")) for t in targets))
+    users = sorted(
+        n
+        for n, targets in graph.items()
+        if n.startswith("fesmj.")
+        and layer_of(n) < layer_of("fesmj.controllers")
+        and any(t.startswith(("fesmj.scenarios", "fesmj.controllers")) for t in targets)
+    )
     assert users == []
 
 
@@ -198,17 +215,35 @@ def _plant(tmp_path: Path, files: dict[str, str]) -> dict[str, Path]:
 def test_the_checker_finds_a_planted_upward_import(tmp_path, lazy):
     line = "from fesmj.experiment.trial import run_trial\n"
     body = f"def f():\n    {line}" if lazy else line
-    sources = _plant(tmp_path, {"fesmj/__init__.py": "", "fesmj/errors.py": "", "fesmj/parts/__init__.py": "",
-                                "fesmj/parts/stimulator.py": "from fesmj.errors import x\n" + body,
-                                "fesmj/experiment/__init__.py": "", "fesmj/experiment/trial.py": ""})
-    assert upward_imports(import_graph(sources)) == ["fesmj.parts.stimulator -> fesmj.experiment.trial"]
+    sources = _plant(
+        tmp_path,
+        {
+            "fesmj/__init__.py": "",
+            "fesmj/errors.py": "",
+            "fesmj/parts/__init__.py": "",
+            "fesmj/parts/stimulator.py": "from fesmj.errors import x\n" + body,
+            "fesmj/experiment/__init__.py": "",
+            "fesmj/experiment/trial.py": "",
+        },
+    )
+    assert upward_imports(import_graph(sources)) == [
+        "fesmj.parts.stimulator -> fesmj.experiment.trial"
+    ]
 
 
 def test_the_checker_finds_a_planted_circle_and_a_controller_reaching_past_the_parts(tmp_path):
-    sources = _plant(tmp_path, {"fesmj/__init__.py": "", "fesmj/engine/__init__.py": "",
-                                "fesmj/engine/simulation.py": "from fesmj.engine import compiled\n",
-                                "fesmj/engine/compiled.py": "def f():\n    from fesmj.engine.simulation import S\n"})
+    sources = _plant(
+        tmp_path,
+        {
+            "fesmj/__init__.py": "",
+            "fesmj/engine/__init__.py": "",
+            "fesmj/engine/simulation.py": "from fesmj.engine import compiled\n",
+            "fesmj/engine/compiled.py": "def f():\n    from fesmj.engine.simulation import S\n",
+        },
+    )
     assert circles(import_graph(sources)) == [["fesmj.engine.compiled", "fesmj.engine.simulation"]]
     graph = {"fesmj.controllers.pd": {"fesmj.parts.controller", "fesmj.engine.simulation"}}
-    assert upward_imports(graph) == ["fesmj.controllers.pd -> fesmj.engine.simulation (allowed: fesmj.errors, "
-                                     "fesmj.kernel, fesmj.parts, fesmj.rig)"]
+    assert upward_imports(graph) == [
+        "fesmj.controllers.pd -> fesmj.engine.simulation (allowed: fesmj.errors, "
+        "fesmj.kernel, fesmj.parts, fesmj.rig)"
+    ]

@@ -10,23 +10,31 @@ import numpy as np
 import pytest
 
 from fesmj import ParameterError, load_participant
-from fesmj.scenarios.leg import isometric
 from fesmj.experiment.scenario import RunOptions
+from fesmj.experiment.trial import run_trial
 from fesmj.scenarios.leg import fatigue_common as common
 from fesmj.scenarios.leg import identification as ident
-from fesmj.experiment.trial import run_trial
+from fesmj.scenarios.leg import isometric
 
 #: Stated tolerance of the identification: 1 % relative (w, T_f, T_r, v_min, v_max), 0.005 absolute (phi_min).
 REL, PHI_ABS = 0.01, 0.005
-LEG = "subject2-rl"   # the fastest-fatiguing leg: the paper's simplifications bias it most
+LEG = "subject2-rl"  # the fastest-fatiguing leg: the paper's simplifications bias it most
 
 
 def test_locked_rig_holds_the_knee_and_its_load_cell_reads_the_muscle_torque():
-    spec = replace(ident.day_trial("subject1-rl", "step", [[0.5, 2.5, 95.0]], seed=0), measurements={}, duration=3.0)
+    spec = replace(
+        ident.day_trial("subject1-rl", "step", [[0.5, 2.5, 95.0]], seed=0),
+        measurements={},
+        duration=3.0,
+    )
     rec = run_trial(spec).record
-    assert np.max(np.abs(rec["joint/knee_joint/angle"])) < 2e-3          # isometric: the lock holds at q = 0
+    assert (
+        np.max(np.abs(rec["joint/knee_joint/angle"])) < 2e-3
+    )  # isometric: the lock holds at q = 0
     torque = rec["sensor/load_cell"]
-    np.testing.assert_allclose(torque[1:], rec["joint/knee_joint/actuator_torque"][:-1], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(
+        torque[1:], rec["joint/knee_joint/actuator_torque"][:-1], rtol=1e-9, atol=1e-9
+    )
     # 36.9 N m at u = 1 for F_m = 1100 N (models/leg_extension/README), in proportion to the leg's F_m;
     # 3 %: the 95 mA train reaches u = 1 and x = 1 - exp(-w t / 2) > 0.999 within its 2 s
     F_m = load_participant(common.RIG, "subject1-rl").muscles["quadriceps"]["max_force"]
@@ -41,13 +49,17 @@ def test_activation_model_is_the_delayed_first_order_step_response():
     x = isometric.activation(t, u, w, d)
     on, off = 0.5 + d, 2.0 + d
     expected = np.where(t > on, 1.0 - np.exp(-w * (t - on) / 2.0), 0.0)
-    expected = np.where(t > off, (1.0 - np.exp(-w * (off - on) / 2.0)) * np.exp(-w * (t - off) / 2.0), expected)
+    expected = np.where(
+        t > off, (1.0 - np.exp(-w * (off - on) / 2.0)) * np.exp(-w * (t - off) / 2.0), expected
+    )
     np.testing.assert_allclose(x, expected, atol=1e-12)
 
 
 def test_recruitment_fit_finds_the_breakpoints_between_the_amplitudes():
     v = np.array(ident.RECRUITMENT_AMPLITUDES)
-    r = 37.0 * isometric.recruitment(v, 24.3, 71.7) + np.random.default_rng(1).normal(0.0, 0.02, len(v))
+    r = 37.0 * isometric.recruitment(v, 24.3, 71.7) + np.random.default_rng(1).normal(
+        0.0, 0.02, len(v)
+    )
     v_min, v_max, _ = isometric.fit_recruitment(r, v)
     assert v_min == pytest.approx(24.3, abs=0.1) and v_max == pytest.approx(71.7, abs=0.1)
 
@@ -56,7 +68,9 @@ def test_recruitment_fit_finds_the_breakpoints_between_the_amplitudes():
 def identified():
     """The leg's identification task, its days run unsaved (``run_trial`` as the runner)."""
     (result,) = ident.identify_leg({"leg": LEG, "seed": 0}, run_trial)
-    assert result.spec.name == LEG and result.spec.tags["days"] == [f"{LEG}-{d}" for d in ident.DAYS]
+    assert result.spec.name == LEG and result.spec.tags["days"] == [
+        f"{LEG}-{d}" for d in ident.DAYS
+    ]
     return result.metrics
 
 
@@ -69,8 +83,13 @@ def test_identification_recovers_the_true_parameters(identified):
             assert fit[k] == pytest.approx(true[k], rel=REL), k
     # the fits' residuals are the load cell's noise: the identified model explains the data
     for name in ("step", "fatigue", "recovery"):
-        assert identified[f"fit_rms_{name}"] < 1.2 * ident.LOAD_CELL_NOISE / identified["torque_max_Nm"], name
-    assert identified["delay_s"] == pytest.approx(0.06, abs=0.01)        # EMD 60 ms (+ pulse wait, sensor lag)
+        assert (
+            identified[f"fit_rms_{name}"]
+            < 1.2 * ident.LOAD_CELL_NOISE / identified["torque_max_Nm"]
+        ), name
+    assert identified["delay_s"] == pytest.approx(
+        0.06, abs=0.01
+    )  # EMD 60 ms (+ pulse wait, sensor lag)
 
 
 def test_the_papers_simplifications_bias_the_fits_the_corrections_remove(identified):
@@ -79,13 +98,16 @@ def test_the_papers_simplifications_bias_the_fits_the_corrections_remove(identif
     true, paper = ident.true_values(LEG), ident.fitted(identified, "paper_")
     assert paper["T_r"] > 1.5 * true["T_r"]
     assert paper["T_f"] < 0.85 * true["T_f"]
-    assert paper["v_max"] < true["v_max"] - 3.0                          # fatigue during the recruitment series
+    assert paper["v_max"] < true["v_max"] - 3.0  # fatigue during the recruitment series
     assert identified["phi_fatigue_start"] < 0.85
 
 
 def test_stored_estimates_are_what_the_scenario_identifies(identified):
     """The leg's ``[estimates.identified]`` (what the trial scenarios use) is this scenario's output for seed 0."""
-    stored, fit = load_participant(common.RIG, LEG).estimates["identified"], ident.fitted(identified)
+    stored, fit = (
+        load_participant(common.RIG, LEG).estimates["identified"],
+        ident.fitted(identified),
+    )
     for k in isometric.PARAMETERS:
         assert fit[k] == pytest.approx(stored[k], rel=1e-4, abs=1e-6), k
 
@@ -95,7 +117,12 @@ def test_table1_participants_hold_table1_as_their_true_values():
         p = load_participant(common.RIG, leg)
         true, table = ident.true_values(leg), p.paper["table_1"]
         assert (true["w"], true["T_f"], true["T_r"], true["v_min"], true["v_max"]) == (
-            table["w_hat"], table["T_f_hat"], table["T_r_hat"], table["v_min_hat"], table["v_max_hat"]), leg
+            table["w_hat"],
+            table["T_f_hat"],
+            table["T_r_hat"],
+            table["v_min_hat"],
+            table["v_max_hat"],
+        ), leg
         assert true["phi_min"] == pytest.approx(table["phi_min_hat"], rel=1e-12, abs=1e-15), leg
         assert "identified" in p.estimates and math.isfinite(common.estimates(leg)["phi_min_hat"])
         assert common.estimates(leg, "true") == common.true_estimates(p)

@@ -18,8 +18,15 @@ from .golden.regenerate import model_sizes
 
 SCENES = sorted(models_dir().glob("*/scene.xml"))
 GOLDEN = json.loads((Path(__file__).parent / "golden" / "models.json").read_text())
-_NAMED = [("body", "nbody", 1), ("joint", "njnt", 0), ("geom", "ngeom", 0), ("site", "nsite", 0),
-          ("tendon", "ntendon", 0), ("actuator", "nu", 0), ("sensor", "nsensor", 0)]
+_NAMED = [
+    ("body", "nbody", 1),
+    ("joint", "njnt", 0),
+    ("geom", "ngeom", 0),
+    ("site", "nsite", 0),
+    ("tendon", "ntendon", 0),
+    ("actuator", "nu", 0),
+    ("sensor", "nsensor", 0),
+]
 
 
 def test_there_are_rigs():
@@ -59,8 +66,13 @@ def test_random_in_range_stimulation_gives_no_warnings(rig):
         rng = np.random.default_rng(0)
         levels = rng.uniform(0.0, 1.0, size=(101, len(muscles)))
         spans = [participant.muscles[mu]["saturation"] * 1.2 for mu in muscles]
-        commands = {mu: (lambda t, i=i: float(levels[int(t / 0.05), i] * spans[i])) for i, mu in enumerate(muscles)}
-        stim = Stimulator("amplitude", 35.0, muscles, device_range=(0.0, max(spans)), resolution=0.1)
+        commands = {
+            mu: (lambda t, i=i: float(levels[int(t / 0.05), i] * spans[i]))
+            for i, mu in enumerate(muscles)
+        }
+        stim = Stimulator(
+            "amplitude", 35.0, muscles, device_range=(0.0, max(spans)), resolution=0.1
+        )
         sim = Simulation(rig, participant, stim, OpenLoop(commands))
         rec = sim.run(5.0)  # raises SimulationDivergedError on warnings or NaN
         assert all(w.number == 0 for w in sim.data.warning)

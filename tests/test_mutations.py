@@ -25,8 +25,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from fesmj.participant import load_participant
 from fesmj.experiment.trial import TrialSpec, build_simulation
+from fesmj.participant import load_participant
 
 from . import physics_checks as checks
 
@@ -53,7 +53,9 @@ def emd_zero(spec: TrialSpec) -> TrialSpec:
 
 def gravity_off(spec: TrialSpec) -> TrialSpec:
     """No gravity (MuJoCo's ``opt.gravity`` = 0)."""
-    return replace(spec, spec_edits=[*spec.spec_edits, ["set_gravity", {"gravity": [0.0, 0.0, 0.0]}]])
+    return replace(
+        spec, spec_edits=[*spec.spec_edits, ["set_gravity", {"gravity": [0.0, 0.0, 0.0]}]]
+    )
 
 
 def fatigue_off(spec: TrialSpec) -> TrialSpec:
@@ -66,7 +68,9 @@ def passive_off(spec: TrialSpec) -> TrialSpec:
     values = {}
     for joint, table in _participant(spec).joints.items():
         if "passive" in table:
-            values.update({f"participant.joints.{joint}.passive.{k}": 0.0 for k in ("k1", "B1", "B3")})
+            values.update(
+                {f"participant.joints.{joint}.passive.{k}": 0.0 for k in ("k1", "B1", "B3")}
+            )
     return spec.with_values(values)
 
 
@@ -80,9 +84,14 @@ def doubled_inertia(spec: TrialSpec) -> TrialSpec:
     return replace(spec, spec_edits=[*spec.spec_edits, ["scale_joint_inertia", {"factor": 2.0}]])
 
 
-for _f, _n in ((emd_zero, "EMD = 0"), (gravity_off, "gravity off"), (fatigue_off, "fatigue off"),
-               (passive_off, "passive moments off"), (doubled_mass, "doubled mass and inertia"),
-               (doubled_inertia, "doubled joint inertia")):
+for _f, _n in (
+    (emd_zero, "EMD = 0"),
+    (gravity_off, "gravity off"),
+    (fatigue_off, "fatigue off"),
+    (passive_off, "passive moments off"),
+    (doubled_mass, "doubled mass and inertia"),
+    (doubled_inertia, "doubled joint inertia"),
+):
     _f.__name__ = _n
 
 MUTATIONS = (emd_zero, gravity_off, fatigue_off, passive_off, doubled_mass, doubled_inertia)
@@ -91,8 +100,12 @@ MUTATIONS = (emd_zero, gravity_off, fatigue_off, passive_off, doubled_mass, doub
 EXPECTED = {
     "EMD = 0": {"leg_torque_onset_delay", "arm_emd_biceps", "arm_emd_triceps"},
     "gravity off": {"leg_gravity_moment"},
-    "fatigue off": {"leg_fatigue_rate", "leg_recovery_time", "leg_fatigue_rate_of_table_1",
-                    "leg_recovery_time_of_table_1"},
+    "fatigue off": {
+        "leg_fatigue_rate",
+        "leg_recovery_time",
+        "leg_fatigue_rate_of_table_1",
+        "leg_recovery_time_of_table_1",
+    },
     "passive moments off": {"leg_passive_hanging", "leg_passive_extended", "leg_pendulum_damping"},
     "doubled mass and inertia": {"leg_gravity_moment", "leg_inertia"},
     "doubled joint inertia": {"leg_inertia"},
@@ -114,13 +127,27 @@ def test_the_unmutated_code_passes_every_check(results):
 
 def test_each_mutation_reaches_the_model():
     """The mutations change what they say (so a mutation no check catches is a gap in the checks)."""
-    base = TrialSpec(name="m", rig=checks.LEG, participant=checks.LEG_PARTICIPANT, duration=0.01,
-                     stimulator=checks.RELAXED)
+    base = TrialSpec(
+        name="m",
+        rig=checks.LEG,
+        participant=checks.LEG_PARTICIPANT,
+        duration=0.01,
+        stimulator=checks.RELAXED,
+    )
     ref = build_simulation(base)
-    assert all(p.delay.tau == 0.0 for mu in build_simulation(emd_zero(base)).muscles for p in mu.pools)
+    assert all(
+        p.delay.tau == 0.0 for mu in build_simulation(emd_zero(base)).muscles for p in mu.pools
+    )
     assert all(p.delay.tau > 0.0 for mu in ref.muscles for p in mu.pools)
-    assert np.all(build_simulation(gravity_off(base)).model.opt.gravity == 0.0) and ref.model.opt.gravity[2] < -9.0
-    assert {type(p.fatigue).__name__ for mu in build_simulation(fatigue_off(base)).muscles for p in mu.pools} == {"NoFatigue"}
+    assert (
+        np.all(build_simulation(gravity_off(base)).model.opt.gravity == 0.0)
+        and ref.model.opt.gravity[2] < -9.0
+    )
+    assert {
+        type(p.fatigue).__name__
+        for mu in build_simulation(fatigue_off(base)).muscles
+        for p in mu.pools
+    } == {"NoFatigue"}
     off = build_simulation(passive_off(base))
     assert all(fm.k1 == fm.B1 == fm.B3 == 0.0 for fm in off.participant.passive_moments().values())
     shank = ref.model.body("shank").id
@@ -140,7 +167,9 @@ def test_the_mutation_is_caught(results, mutation):
     for k in caught:
         print(f"    {results[name][k]}")
     assert caught, f"no physics check fails with {name}"
-    assert EXPECTED[name] & set(caught), f"{name} is caught only by {caught}, not by any of {sorted(EXPECTED[name])}"
+    assert EXPECTED[name] & set(caught), (
+        f"{name} is caught only by {caught}, not by any of {sorted(EXPECTED[name])}"
+    )
 
 
 def test_print_the_matrix(results):
@@ -156,6 +185,8 @@ def test_print_the_matrix(results):
             r = results[c][n]
             cells.append(f"{r.measured:>13.4g} {'x' if not r.ok else ' '}")
         lines.append(f"{n:<{width}}  " + "  ".join(cells))
-    lines.append("('x': outside the check's allowed interval; units and intervals in tests/physics_checks.py)")
+    lines.append(
+        "('x': outside the check's allowed interval; units and intervals in tests/physics_checks.py)"
+    )
     print("\n".join(lines))
     assert all(any(not results[c][n].ok for n in names) for c in columns[1:])

@@ -17,19 +17,25 @@ import pytest
 
 from fesmj import load_participant
 from fesmj.experiment.scenario import RunOptions
+from fesmj.experiment.trial import run_trial
 from fesmj.scenarios.leg import fatigue_2min as two_min
 from fesmj.scenarios.leg import fatigue_bandwidth as bandwidth
 from fesmj.scenarios.leg import fatigue_common as common
 from fesmj.scenarios.leg import identification as ident
-from fesmj.experiment.trial import run_trial
 
 LEGS = common.LEGS
 
 
 @pytest.fixture(scope="module")
 def two_minutes(tmp_path_factory):
-    options = RunOptions(participants=LEGS, out=tmp_path_factory.mktemp("paper001"), rerun="none", progress=False,
-                         executor="process", workers=2)
+    options = RunOptions(
+        participants=LEGS,
+        out=tmp_path_factory.mktemp("paper001"),
+        rerun="none",
+        progress=False,
+        executor="process",
+        workers=2,
+    )
     result = two_min.SCENARIO.run(options)
     return result.metrics, result.summary
 
@@ -40,12 +46,15 @@ def trial(two_minutes, controller, leg):
 
 # ---------------------------------------------------------------- Table 1: per-leg participants
 
+
 def test_each_leg_has_its_own_calibrated_strength_in_a_physiological_range():
     """Strength is per leg (calibrated to the leg's FC currents, Tables 2-3), the rest of the muscle
     as subject1-rl. Saturated isometric knee torque at 60 deg flexion, 52 N m per 1100 N (README):
     20-100 N m, the range of surface-NMES-evoked knee-extension torques (a fraction of an adult's
     150-250 N m MVC)."""
-    forces = {leg: load_participant(common.RIG, leg).muscles["quadriceps"]["max_force"] for leg in LEGS}
+    forces = {
+        leg: load_participant(common.RIG, leg).muscles["quadriceps"]["max_force"] for leg in LEGS
+    }
     assert len(set(forces.values())) == len(LEGS)
     for leg, F in forces.items():
         assert 20.0 < 52.0 * F / 1100.0 < 100.0, leg
@@ -70,6 +79,7 @@ def test_stored_identification_recovers_table1_on_every_leg():
 
 # ---------------------------------------------------------------- Tables 2 and 3
 
+
 @pytest.mark.parametrize("leg", LEGS)
 def test_fc_beats_pd_on_every_leg_over_30_s_and_2_min(two_minutes, leg):
     """Tables 2 and 3: FC's RMS error is below PD's on each of the six legs (paper: 6 of 6 both)."""
@@ -90,7 +100,8 @@ def test_table3_errors_and_currents_are_the_papers_size(two_minutes):
             assert abs(np.mean(values) - mean) < 2.0 * sd, (c, key, values)
     for i, leg in enumerate(LEGS):
         assert trial(two_minutes, "fc", leg)["stimulation_rms_mA"] == pytest.approx(
-            two_min.PAPER_TABLE_3["fc"]["stimulation_rms_mA"][i], abs=6.0), leg
+            two_min.PAPER_TABLE_3["fc"]["stimulation_rms_mA"][i], abs=6.0
+        ), leg
 
 
 def test_no_collapse_within_2_min(two_minutes):
@@ -108,13 +119,20 @@ def test_pd_sags_with_fatigue_and_fc_does_not(two_minutes):
     at least 5 of 6 legs; FC's stays within 1 deg (it compensates). (The RMS increase the paper reports,
     2.3 deg for PD, is not reproduced: on the fresh leg PD overshoots and rings, so its early RMS is
     already large; the sag is the fatigue.)"""
-    sag = {c: [trial(two_minutes, c, leg)["mean_error_last_30s_deg"] - trial(two_minutes, c, leg)["mean_error_first_30s_deg"]
-               for leg in LEGS] for c in ("fc", "pd")}
+    sag = {
+        c: [
+            trial(two_minutes, c, leg)["mean_error_last_30s_deg"]
+            - trial(two_minutes, c, leg)["mean_error_first_30s_deg"]
+            for leg in LEGS
+        ]
+        for c in ("fc", "pd")
+    }
     assert np.mean(sag["pd"]) > 2.0 and sum(s > 1.0 for s in sag["pd"]) >= 5, sag["pd"]
     assert all(abs(s) < 1.0 for s in sag["fc"]), sag["fc"]
 
 
 # ---------------------------------------------------------------- Table 4
+
 
 def test_end_fatigue_is_in_the_papers_range(two_minutes):
     """Table 4: end estimates 0.41-0.92 over both controllers and six legs. Simulated within 0.12 below
@@ -136,18 +154,23 @@ def test_fc_and_pd_end_fatigue_estimates_do_not_differ(two_minutes):
     test = two_minutes[1]["paired/fatigue_estimate_end"]
     assert test["p_legs"] > 0.05 and test["same_sign"] == 0.0, test
     assert abs(test["mean_difference"] - (-0.011)) < 0.053, test
-    assert 0.25 <= test["p_subjects"] <= 1.0     # reported: with three subjects it cannot be significant
+    assert (
+        0.25 <= test["p_subjects"] <= 1.0
+    )  # reported: with three subjects it cannot be significant
 
 
 def test_fc_pd_rms_difference_is_consistent_over_legs(two_minutes):
     """Table 3's Wilcoxon (footnote 4: W = 0, the six differences of one sign), by leg; by subject
     the test cannot reach 5 % (n = 3), which the report states."""
     test = two_minutes[1]["paired/rms_error_deg"]
-    assert test["W_legs"] == 0.0 and test["same_sign"] == 1.0 and test["mean_difference"] < -2.0, test
+    assert test["W_legs"] == 0.0 and test["same_sign"] == 1.0 and test["mean_difference"] < -2.0, (
+        test
+    )
     assert test["p_subjects"] == pytest.approx(0.25)
 
 
 # ---------------------------------------------------------------- Table 5
+
 
 @pytest.fixture(scope="module")
 def table5():
@@ -167,5 +190,10 @@ def test_fc_beats_pd_nn_at_1_s_and_4_s_on_both_legs_of_subject2(table5, leg, tra
     least 0.5 deg (the paper's smallest margin is 0.3 deg, 4-s LL; 0.5 deg is well above the spread
     of the five trials of a session)."""
     fc, nn = table5["fc", leg, traj], table5["pd-nn", leg, traj]
-    assert fc["rms_error_deg"] < nn["rms_error_deg"] - 0.5, (fc["rms_error_deg"], nn["rms_error_deg"])
-    assert fc["rms_error_deg"] < 7.0 and math.isfinite(fc["stimulation_rms_mA"])   # paper FC 3.4-5.8 deg
+    assert fc["rms_error_deg"] < nn["rms_error_deg"] - 0.5, (
+        fc["rms_error_deg"],
+        nn["rms_error_deg"],
+    )
+    assert fc["rms_error_deg"] < 7.0 and math.isfinite(
+        fc["stimulation_rms_mA"]
+    )  # paper FC 3.4-5.8 deg

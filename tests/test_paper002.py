@@ -14,30 +14,39 @@ from dataclasses import replace
 import pytest
 
 from fesmj.controllers.rise import RISE, rise
-from fesmj.participant import load_participant
-from fesmj.experiment.scenario import RunOptions
 from fesmj.experiment import registry
+from fesmj.experiment.metrics import oscillation_deg
+from fesmj.experiment.scenario import RunOptions
+from fesmj.experiment.trial import TrialSpec, run_trial
+from fesmj.participant import load_participant
+from fesmj.parts.trajectories import Sinusoid
 from fesmj.scenarios.leg import common
 from fesmj.scenarios.leg import trajectories as leg_trajectories
-from fesmj.parts.trajectories import Sinusoid
-from fesmj.experiment.trial import TrialSpec, run_trial
-from fesmj.experiment.metrics import oscillation_deg
 
 #: Paper 002 Table II, ten legs: RMS error 2.00-3.47 deg (mean 2.75, SD 0.53), maximum steady-state
 #: error 4.25-7.55 deg (mean 6.32, SD 1.18).
 TABLE_II_RMS, TABLE_II_MAX_SSE = (2.75, 0.53), (4.25, 7.55)
 
 
-def _spec(scenario: str, controller: str = "rise", duration: float | None = None,
-          who: str = common.REFERENCE_PARTICIPANT, index: int = 0) -> TrialSpec:
+def _spec(
+    scenario: str,
+    controller: str = "rise",
+    duration: float | None = None,
+    who: str = common.REFERENCE_PARTICIPANT,
+    index: int = 0,
+) -> TrialSpec:
     options = RunOptions(controller=controller, duration=duration, participants=(who,))
-    return [j for j in registry.table("scenario")[scenario].plan(options) if isinstance(j, TrialSpec)][index]
+    return [
+        j for j in registry.table("scenario")[scenario].plan(options) if isinstance(j, TrialSpec)
+    ][index]
 
 
 _cache: dict = {}
 
 
-def _metrics(scenario: str, controller: str = "rise", duration: float | None = None, index: int = 0) -> dict:
+def _metrics(
+    scenario: str, controller: str = "rise", duration: float | None = None, index: int = 0
+) -> dict:
     key = (scenario, controller, duration, index)
     if key not in _cache:
         _cache[key] = run_trial(_spec(scenario, controller, duration, index=index)).metrics
@@ -45,6 +54,7 @@ def _metrics(scenario: str, controller: str = "rise", duration: float | None = N
 
 
 # ---------------------------------------------------------------- RISE's start (paper 002 eq 22, 004 eq 4-25)
+
 
 def test_rise_starts_at_nu0_and_eq22_at_zero():
     """V(0) = nu0 (the integral's initial value, paper 004 eq 4-25); nu0 = 0 is paper 002 eq 22's V(0) = 0.
@@ -63,11 +73,16 @@ def test_the_leg_scenarios_start_rise_at_each_legs_threshold_estimate():
     """Every leg's RISE starts at its identified recruitment threshold (``[estimates.identified] v_min``)."""
     for who in common.LEGS:
         p = load_participant(common.RIG, who)
-        assert common.controller("rise", who, {"type": "steps", "times": [0.0], "values": [0.3]})["nu0"] == \
-            p.estimates["identified"]["v_min"]
+        assert (
+            common.controller("rise", who, {"type": "steps", "times": [0.0], "values": [0.3]})[
+                "nu0"
+            ]
+            == p.estimates["identified"]["v_min"]
+        )
 
 
 # ---------------------------------------------------------------- Table II
+
 
 def test_table_ii_rms_inside_the_papers_spread_and_rise_beats_pd():
     """Paper 002 Table II on the reference leg, the 30-s two-period protocol of ``leg-tracking``: the RMS
@@ -80,7 +95,11 @@ def test_table_ii_rms_inside_the_papers_spread_and_rise_beats_pd():
     assert lo <= m["rms_error_deg"] <= hi
     assert TABLE_II_MAX_SSE[0] <= m["max_steady_state_error_deg"] <= TABLE_II_MAX_SSE[1]
     options = RunOptions(controller="rise", participants=(common.REFERENCE_PARTICIPANT,))
-    summary = registry.table("scenario")["leg-tracking"].report({f"rise-{common.REFERENCE_PARTICIPANT}": m}, options).summary
+    summary = (
+        registry.table("scenario")["leg-tracking"]
+        .report({f"rise-{common.REFERENCE_PARTICIPANT}": m}, options)
+        .summary
+    )
     assert summary["rise"]["rms_error_deg"] == m["rms_error_deg"]
 
 
@@ -100,25 +119,36 @@ def test_starting_from_zero_stimulation_is_what_made_table_ii_fail():
     ctl = dict(spec.controller("rise"), nu0=0.0)
     m0 = run_trial(replace(spec, controllers=[ctl])).metrics
     m = _metrics("leg-tracking")
-    assert m0["rms_error_deg"] > m["rms_error_deg"] + 1.0 and m0["rms_error_deg"] > sum(TABLE_II_RMS)
+    assert m0["rms_error_deg"] > m["rms_error_deg"] + 1.0 and m0["rms_error_deg"] > sum(
+        TABLE_II_RMS
+    )
     assert abs(m0["steady_state_rms_error_deg"] - m["steady_state_rms_error_deg"]) < 0.5
 
 
 # ---------------------------------------------------------------- Table III
+
 
 def test_table_iii_rms_ordering_and_the_reproduced_part_of_the_max_error_ordering():
     """Paper 002 Table III (one subject, four 30-s trajectories): RMS error 6 s < triple < 2 s < triple
     with the higher range. Maximum steady-state error: the paper's 6 s < triple is not reproduced (the
     6-s trajectory's maximum after 4 s comes from its second period, while RISE's integral is still
     converging: see the leg README); the rest of its ordering, triple < 2 s < higher range, is."""
-    m = {k: _metrics("leg-trajectories", index=i) for i, k in enumerate(leg_trajectories.PAPER_TABLE_III)}
-    rms = [m[k]["rms_error_deg"] for k in ("constant-6s", "triple", "constant-2s", "triple-high-range")]
+    m = {
+        k: _metrics("leg-trajectories", index=i)
+        for i, k in enumerate(leg_trajectories.PAPER_TABLE_III)
+    }
+    rms = [
+        m[k]["rms_error_deg"] for k in ("constant-6s", "triple", "constant-2s", "triple-high-range")
+    ]
     assert rms == sorted(rms) and len(set(rms)) == 4
-    sse = [m[k]["max_steady_state_error_deg"] for k in ("triple", "constant-2s", "triple-high-range")]
+    sse = [
+        m[k]["max_steady_state_error_deg"] for k in ("triple", "constant-2s", "triple-high-range")
+    ]
     assert sse == sorted(sse) and len(set(sse)) == 3
 
 
 # ---------------------------------------------------------------- Fig. 7
+
 
 def test_fig7_steps_held_within_1_deg_and_the_load_transient_bounded():
     """Paper 002 Fig. 7: the load is added once the limb settles (the paper: between 23 and 24 s), every
@@ -129,13 +159,18 @@ def test_fig7_steps_held_within_1_deg_and_the_load_transient_bounded():
     step-down time is not given."""
     m = _metrics("leg-step-load")
     assert 12.5 < m["load_added_at_s"] < 32.0
-    for key in ("steady_state_error_high_deg", "steady_state_error_low_deg", "steady_state_error_after_load_deg",
-                "steady_state_error_final_deg"):
+    for key in (
+        "steady_state_error_high_deg",
+        "steady_state_error_low_deg",
+        "steady_state_error_after_load_deg",
+        "steady_state_error_final_deg",
+    ):
         assert m[key] < 1.0, key
     assert 1.0 < m["max_error_after_load_deg"] < 5.0
 
 
 # ---------------------------------------------------------------- the passive knee
+
 
 def test_passive_knee_is_the_relaxed_knee_of_the_pendulum_literature():
     """Every leg's passive knee (paper 002 eqs 2-3) against the relaxed-knee pendulum test at 90 deg of
@@ -144,7 +179,7 @@ def test_passive_knee_is_the_relaxed_knee_of_the_pendulum_literature():
     force-velocity relation, so B3 is not the 'FES-induced' 1.53 N m s/rad.)"""
     for who in common.LEGS:
         knee = load_participant(common.RIG, who).joints["knee_joint"]["passive"]
-        stiffness = knee["k1"] * (1.0 + knee["k2"] * knee["k3"])   # -d M_e / dq at q = 0
+        stiffness = knee["k1"] * (1.0 + knee["k2"] * knee["k3"])  # -d M_e / dq at q = 0
         assert abs(stiffness - 15.3) <= 2.37, who
         assert abs(knee["B3"] - 0.41) <= 0.21, who
 
@@ -163,4 +198,3 @@ def test_papers_pd_limit_cycles_through_the_emd_on_any_plausible_knee(B3):
     if B3 == 0.41:
         quiet = spec.with_values({"participant.muscles.quadriceps.emd": 0.0})
         assert oscillation_deg(run_trial(quiet).record, "pd") < 1.0
-

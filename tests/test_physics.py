@@ -18,8 +18,16 @@ def test_physics_check(name):
 
 
 @pytest.mark.parametrize("participant", checks.PAPER_001_LEGS)
-@pytest.mark.parametrize("name", ["leg_torque_onset_delay", "leg_fatigue_rate", "leg_recovery_time",
-                                  "leg_fatigue_rate_of_table_1", "leg_recovery_time_of_table_1"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "leg_torque_onset_delay",
+        "leg_fatigue_rate",
+        "leg_recovery_time",
+        "leg_fatigue_rate_of_table_1",
+        "leg_recovery_time_of_table_1",
+    ],
+)
 def test_every_paper_001_leg_has_its_delay_fatigue_and_recovery(name, participant):
     check = checks.CHECKS[name](participant=participant)
     print(f"\n{participant}: {check}")

@@ -43,27 +43,38 @@ def test_a_streamed_record_holds_at_most_one_row_group_in_memory(leg_participant
     record = streamed.run(40.0)
     assert watch.most <= ROW_GROUP + streamed._chunk
     assert isinstance(record.columns, ParquetColumns) and record.n_rows() == 40_000
-    assert sum(pq.ParquetFile(p).metadata.num_row_groups for p in record.columns.files) >= 40_000 // ROW_GROUP
+    assert (
+        sum(pq.ParquetFile(p).metadata.num_row_groups for p in record.columns.files)
+        >= 40_000 // ROW_GROUP
+    )
     kept = open_loop_leg(leg_participant, ramp, duration=40.0).record()
     for name in kept.columns:
         np.testing.assert_array_equal(record[name], kept[name], err_msg=name)
 
 
 def test_a_saved_record_is_read_lazily_and_by_pandas(leg_participant, tmp_path):
-    sim = open_loop_leg(leg_participant, ramp, record_to=tmp_path / "trial" / ".record", duration=2.0)
+    sim = open_loop_leg(
+        leg_participant, ramp, record_to=tmp_path / "trial" / ".record", duration=2.0
+    )
     record = sim.record()
     record.metrics["nothing"] = float("nan")
     paths = record.save(tmp_path / "trial")
-    assert sorted(p.name for p in (tmp_path / "trial").iterdir()) == ["record.csv", "record.json", "record.parquet"]
+    assert sorted(p.name for p in (tmp_path / "trial").iterdir()) == [
+        "record.csv",
+        "record.json",
+        "record.parquet",
+    ]
     loaded = TrialRecord.load(tmp_path / "trial")
-    assert loaded.columns._cache == {}                      # nothing read yet
+    assert loaded.columns._cache == {}  # nothing read yet
     np.testing.assert_array_equal(loaded["sensor/knee_angle"], record["sensor/knee_angle"])
     assert list(loaded.columns._cache) == ["sensor/knee_angle"]
     frame = pd.read_parquet(paths["parquet"])
     np.testing.assert_array_equal(frame["time"].to_numpy(), record.time)
     csv = np.loadtxt(paths["csv"], delimiter=",", skiprows=1)
     np.testing.assert_allclose(csv[:, 0], record.time)
-    info = json.loads(paths["json"].read_text(), parse_constant=lambda c: pytest.fail(f"{c} in record.json"))
+    info = json.loads(
+        paths["json"].read_text(), parse_constant=lambda c: pytest.fail(f"{c} in record.json")
+    )
     assert info["metrics"]["nothing"] is None and info["meta"]["partial"] is False
 
 
@@ -74,8 +85,10 @@ def test_csv_only_for_short_records_unless_asked(tmp_path):
     assert record.save(tmp_path / "asked", csv=True)["csv"].is_file()
     short = TrialRecord({"time": np.arange(10) * 1e-3, "x": np.ones(10)})
     (tmp_path / "long" / "record.csv").write_text("stale")
-    assert "csv" in short.save(tmp_path / "short") and "csv" not in short.save(tmp_path / "never", csv=False)
-    record.save(tmp_path / "long")                          # a stale CSV of an earlier run is removed
+    assert "csv" in short.save(tmp_path / "short") and "csv" not in short.save(
+        tmp_path / "never", csv=False
+    )
+    record.save(tmp_path / "long")  # a stale CSV of an earlier run is removed
     assert not (tmp_path / "long" / "record.csv").exists()
 
 
@@ -89,6 +102,7 @@ def test_a_failed_save_leaves_no_file_that_looks_complete(tmp_path, monkeypatch)
         if len(calls) == 2:
             raise OSError("no space left on device")
         return original(self, table, *a, **k)
+
     original = pq.ParquetWriter.write_table
     monkeypatch.setattr(pq.ParquetWriter, "write_table", fail)
     with pytest.raises(OSError, match="no space"):

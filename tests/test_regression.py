@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from fesmj.engine.record import plain
-from fesmj.experiment.scenario import RunOptions
 from fesmj.experiment import registry
+from fesmj.experiment.scenario import RunOptions
 from fesmj.scenarios.leg.common import REFERENCE_PARTICIPANT as REF
 
 GOLDEN = json.loads((Path(__file__).parent / "golden" / "scenarios.json").read_text())
@@ -28,19 +28,27 @@ def run(scenario: str, case: str, tmp_path_factory) -> dict:
         out = tmp_path_factory.mktemp(f"{scenario}-{case}")
         options = RunOptions(out=out, rerun="none", progress=False, **fields)
         _results[scenario, case] = registry.table("scenario")[scenario].run(options).metrics
-        written = json.loads((out / scenario / "metrics.json").read_text(),
-                             parse_constant=lambda name: pytest.fail(f"{name} in {scenario}/metrics.json"))
+        written = json.loads(
+            (out / scenario / "metrics.json").read_text(),
+            parse_constant=lambda name: pytest.fail(f"{name} in {scenario}/metrics.json"),
+        )
         assert written["summary"] and written["trials"] == plain(_results[scenario, case])
         for row, values in written["summary"].items():
-            assert values and all(v is None or isinstance(v, (int, float)) for v in values.values()), row
+            assert values and all(
+                v is None or isinstance(v, (int, float)) for v in values.values()
+            ), row
         assert (out / scenario / "tables.txt").read_text().strip()
         trials = [p for p in (out / scenario).iterdir() if (p / "record.json").is_file()]
-        assert trials and all((p / "figure.png").is_file() for p in trials)    # the paper-style trial figure
+        assert trials and all(
+            (p / "figure.png").is_file() for p in trials
+        )  # the paper-style trial figure
     return _results[scenario, case]
 
 
 def test_every_regression_case_has_golden_values():
-    assert {(s, c) for s, sc in registry.table("scenario").items() for c, _ in sc.regression_cases()} == set(CASES)
+    assert {
+        (s, c) for s, sc in registry.table("scenario").items() for c, _ in sc.regression_cases()
+    } == set(CASES)
 
 
 @pytest.mark.parametrize("scenario,case", CASES)
@@ -54,14 +62,19 @@ def test_metrics_match_golden(scenario, case, tmp_path_factory):
             if isinstance(expected, float) and math.isnan(expected) or expected is None:
                 assert got is None or math.isnan(got), f"{trial}/{key}"
             else:
-                assert got == pytest.approx(expected, rel=TOL["rel"], abs=TOL["abs"]), f"{scenario}/{case}/{trial}/{key}"
+                assert got == pytest.approx(expected, rel=TOL["rel"], abs=TOL["abs"]), (
+                    f"{scenario}/{case}/{trial}/{key}"
+                )
 
 
 def test_table_iii_ordering(tmp_path_factory):
     """Paper 002 Table III: RMS error grows from the constant 6 s trajectory to the triple periodic
     one, the constant 2 s one and the triple periodic one with the higher range of motion."""
     m = run("leg-trajectories", "rise", tmp_path_factory)
-    rms = [m[f"rise-{REF}-{k}"]["rms_error_deg"] for k in ("constant-6s", "triple", "constant-2s", "triple-high-range")]
+    rms = [
+        m[f"rise-{REF}-{k}"]["rms_error_deg"]
+        for k in ("constant-6s", "triple", "constant-2s", "triple-high-range")
+    ]
     assert rms == sorted(rms) and len(set(rms)) == 4
 
 
@@ -71,9 +84,14 @@ def test_rise_tracks_the_two_period_trajectory_within_a_few_degrees(tmp_path_fac
 
 
 def test_rise_beats_the_pd_baseline_on_every_trajectory(tmp_path_factory):
-    rise, pd = run("leg-trajectories", "rise", tmp_path_factory), run("leg-trajectories", "pd", tmp_path_factory)
+    rise, pd = (
+        run("leg-trajectories", "rise", tmp_path_factory),
+        run("leg-trajectories", "pd", tmp_path_factory),
+    )
     for trial in rise:
-        assert rise[trial]["rms_error_deg"] < pd[trial.replace("rise", "pd", 1)]["rms_error_deg"], trial
+        assert rise[trial]["rms_error_deg"] < pd[trial.replace("rise", "pd", 1)]["rms_error_deg"], (
+            trial
+        )
 
 
 def test_load_change_is_rejected(tmp_path_factory):

@@ -42,7 +42,12 @@ def read_rrd(path):
 def test_rrd_holds_scene_and_signals_equal_to_the_record(leg_participant, tmp_path):
     path = tmp_path / "trial.rrd"
     reference = SumOfSinusoids(math.radians(10), math.radians(50), (4.0, 6.0))
-    sim = Simulation(LEG, leg_participant, leg_stimulator(), RISE(reference, ks=16.0, alpha1=2.0, alpha2=2.0, beta=10.0))
+    sim = Simulation(
+        LEG,
+        leg_participant,
+        leg_stimulator(),
+        RISE(reference, ks=16.0, alpha1=2.0, alpha2=2.0, beta=10.0),
+    )
     sink = RerunSink("save", path, pose_rate=50.0)
     sim.add_sink(sink)
     record = sim.run(3.0)
@@ -50,8 +55,13 @@ def test_rrd_holds_scene_and_signals_equal_to_the_record(leg_participant, tmp_pa
     data = read_rrd(path)
 
     # the 3D scene: static geometry of the machine and the leg, streamed poses, the muscle's tendon
-    for entity in ("/world/machine_frame/seat_pan", "/world/shank/shank_skin", "/world/weight_plates/plate_1",
-                   "/world/lever/ankle_pad", "/world/tendons/quadriceps_tendon"):
+    for entity in (
+        "/world/machine_frame/seat_pan",
+        "/world/shank/shank_skin",
+        "/world/weight_plates/plate_1",
+        "/world/lever/ankle_pad",
+        "/world/tendons/quadriceps_tendon",
+    ):
         assert entity in data, entity
     shank = data["/world/shank"]
     assert len(shank["time"]) == 150  # 3 s at 50 Hz
@@ -67,12 +77,25 @@ def test_rrd_holds_scene_and_signals_equal_to_the_record(leg_participant, tmp_pa
         order = np.argsort(times, kind="stable")
         np.testing.assert_allclose(times[order], record.time, atol=1e-9)
         for j, name in enumerate(members):
-            shown = np.degrees(record[name]) if units.get(name) in ("rad", "rad/s") else record[name]
+            shown = (
+                np.degrees(record[name]) if units.get(name) in ("rad", "rad/s") else record[name]
+            )
             np.testing.assert_allclose(rows[order, j], shown, rtol=1e-15, atol=0, err_msg=name)
-    assert [names[i] for i in sink.groups["tracking"]] == ["sensor/knee_angle", "controller/rise/q_d"]
+    assert [names[i] for i in sink.groups["tracking"]] == [
+        "sensor/knee_angle",
+        "controller/rise/q_d",
+    ]
     assert [names[i] for i in sink.groups["error"]] == ["controller/rise/error"]
-    assert {"/signals/tracking", "/signals/error", "/signals/angle", "/signals/stimulation", "/signals/activation", "/signals/fatigue", "/signals/force",
-            "/signals/torque"} <= set(data)
+    assert {
+        "/signals/tracking",
+        "/signals/error",
+        "/signals/angle",
+        "/signals/stimulation",
+        "/signals/activation",
+        "/signals/fatigue",
+        "/signals/force",
+        "/signals/torque",
+    } <= set(data)
 
 
 class BrokenViewer:
@@ -101,12 +124,20 @@ def test_controllers_choose_the_plot_of_their_signals(leg_participant, tmp_path)
     class GroupedPD(PD):
         plot_groups = {"error": "errors", "error_rate": "errors"}
 
-    sim = Simulation(LEG, leg_participant, leg_stimulator(), GroupedPD(SumOfSinusoids(0.2, 0.8, (4.0,)), 90.0, 20.0, 30.0))
+    sim = Simulation(
+        LEG,
+        leg_participant,
+        leg_stimulator(),
+        GroupedPD(SumOfSinusoids(0.2, 0.8, (4.0,)), 90.0, 20.0, 30.0),
+    )
     sink = RerunSink("save", tmp_path / "g.rrd")
     sim.add_sink(sink)
     sim.run(0.5)
     sim.close_sinks()
-    assert [sink.names[i] for i in sink.groups["errors"]] == ["controller/pd/error", "controller/pd/error_rate"]
+    assert [sink.names[i] for i in sink.groups["errors"]] == [
+        "controller/pd/error",
+        "controller/pd/error_rate",
+    ]
     assert "controller/pd/q_d" in [sink.names[i] for i in sink.groups["tracking"]]
     assert "/signals/errors" in read_rrd(tmp_path / "g.rrd")
 
@@ -115,10 +146,12 @@ FAKE_VIEWERS = {
     # exits before it listens: a viewer that cannot start
     "exits-at-once": "import sys; print('Error: cannot open the display', file=sys.stderr); sys.exit(1)",
     # listens, then exits as it opens its window (a viewer without a usable GPU does this)
-    "dies-after-listening": ("import socket, sys, time; s = socket.socket(); s.setsockopt(socket.SOL_SOCKET, "
-                             "socket.SO_REUSEADDR, 1); s.bind(('127.0.0.1', int(sys.argv[sys.argv.index('--port') + 1])));"
-                             " s.listen(); time.sleep(0.2); print('Error: app creation error: no GPU', file=sys.stderr);"
-                             " sys.exit(1)"),
+    "dies-after-listening": (
+        "import socket, sys, time; s = socket.socket(); s.setsockopt(socket.SOL_SOCKET, "
+        "socket.SO_REUSEADDR, 1); s.bind(('127.0.0.1', int(sys.argv[sys.argv.index('--port') + 1])));"
+        " s.listen(); time.sleep(0.2); print('Error: app creation error: no GPU', file=sys.stderr);"
+        " sys.exit(1)"
+    ),
 }
 
 
@@ -129,10 +162,11 @@ def test_a_viewer_that_cannot_open_falls_back_to_saving(behaviour, tmp_path, mon
     import sys
     import time
 
+    from fesmj.experiment import registry
+    from fesmj.experiment.scenario import RunOptions
     from fesmj.view import rerun_sink as viz
     from fesmj.view import viewer
-    from fesmj.experiment.scenario import RunOptions
-    from fesmj.experiment import registry
+
     fake = tmp_path / "rerun"
     fake.write_text(f"#!{sys.executable}\n{FAKE_VIEWERS[behaviour]}\n")
     fake.chmod(0o755)
@@ -143,12 +177,24 @@ def test_a_viewer_that_cannot_open_falls_back_to_saving(behaviour, tmp_path, mon
     monkeypatch.setattr(viz, "display_problem", lambda: None)
     monkeypatch.setattr(viz, "native_viewer", lambda bind: viewer.NativeViewer(bind, port))
     start = time.monotonic()
-    registry.table("scenario")["leg-tracking"].run(RunOptions(rerun="spawn", duration=0.5, out=tmp_path / "out", progress=False,
-                                             executor="serial", figures=False))
+    registry.table("scenario")["leg-tracking"].run(
+        RunOptions(
+            rerun="spawn",
+            duration=0.5,
+            out=tmp_path / "out",
+            progress=False,
+            executor="serial",
+            figures=False,
+        )
+    )
     assert time.monotonic() - start < 30
     err = capsys.readouterr().err
     folder = tmp_path / "out" / "leg-tracking"
-    assert "rerun spawn:" in err and "Error:" in err and f"saving the recording to {folder / 'leg-tracking.rrd'}" in err
+    assert (
+        "rerun spawn:" in err
+        and "Error:" in err
+        and f"saving the recording to {folder / 'leg-tracking.rrd'}" in err
+    )
     assert "/signals/angle" in read_rrd(folder / "leg-tracking.rrd")
     assert (folder / "rise-subject3-rl" / "record.json").is_file()
 
@@ -158,10 +204,31 @@ def test_an_unusable_display_finishes_and_saves(tmp_path):
     import os
     import subprocess
     import sys
-    env = dict(os.environ, DISPLAY=":55", PATH=f"{os.path.dirname(sys.executable)}{os.pathsep}{os.environ['PATH']}")
+
+    env = dict(
+        os.environ,
+        DISPLAY=":55",
+        PATH=f"{os.path.dirname(sys.executable)}{os.pathsep}{os.environ['PATH']}",
+    )
     env.pop("WAYLAND_DISPLAY", None)
-    proc = subprocess.run([sys.executable, "-m", "fesmj.cli", "run", "leg-tracking", "--duration", "1", "--no-figures",
-                           "--out", str(tmp_path)], env=env, capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "fesmj.cli",
+            "run",
+            "leg-tracking",
+            "--duration",
+            "1",
+            "--no-figures",
+            "--out",
+            str(tmp_path),
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "no X server answers on DISPLAY=:55" in proc.stderr
     assert (tmp_path / "leg-tracking" / "leg-tracking.rrd").stat().st_size > 0
@@ -173,7 +240,7 @@ def _frames(entity: dict, component: str) -> tuple[np.ndarray, list]:
     (static rows carry no time)."""
     column = [c for c in entity if c.endswith(component)][0]
     times = np.array(entity["time"], dtype=float)
-    values = entity[column][-len(times):]
+    values = entity[column][-len(times) :]
     order = np.argsort(times, kind="stable")
     return times[order], [values[i] for i in order]
 
@@ -184,15 +251,26 @@ def test_rrd_holds_every_sample_and_every_frame(rig, leg_participant, tmp_path):
     the rest sent at close): every scalar sample once per signal, the 3D frames at pose_rate, each
     pose the forward kinematics of the recorded joint positions, each tendon its MuJoCo path."""
     import mujoco
+
     if rig == "leg":
-        sim = Simulation(LEG, leg_participant, leg_stimulator(),
-                         RISE(SumOfSinusoids(math.radians(10), math.radians(50), (4.0, 6.0)), ks=16.0, alpha1=2.0,
-                              alpha2=2.0, beta=10.0))
+        sim = Simulation(
+            LEG,
+            leg_participant,
+            leg_stimulator(),
+            RISE(
+                SumOfSinusoids(math.radians(10), math.radians(50), (4.0, 6.0)),
+                ks=16.0,
+                alpha1=2.0,
+                alpha2=2.0,
+                beta=10.0,
+            ),
+        )
         duration = 2.5
     else:
         from fesmj.experiment.scenario import RunOptions
-        from fesmj.scenarios.tricycle.cadence import plan
         from fesmj.experiment.trial import build_simulation
+        from fesmj.scenarios.tricycle.cadence import plan
+
         sim = build_simulation(plan(RunOptions(duration=1.2))[0])
         duration = 1.2
     path = tmp_path / f"{rig}.rrd"
@@ -205,10 +283,10 @@ def test_rrd_holds_every_sample_and_every_frame(rig, leg_participant, tmp_path):
     assert rows == round(duration / sim.timestep)
     for group, indices in sink.groups.items():
         times, values = _frames(data[f"/signals/{group}"], "Scalars:scalars")
-        assert len(times) == rows, group                      # every sample, none twice
+        assert len(times) == rows, group  # every sample, none twice
         assert all(len(v) == len(indices) for v in values)
         np.testing.assert_allclose(times, record.time, atol=1e-9)
-    every = round(1.0 / (30.0 * sim.timestep))               # 33 steps: 30 Hz of simulated time
+    every = round(1.0 / (30.0 * sim.timestep))  # 33 steps: 30 Hz of simulated time
     frames = np.arange(0, rows, every)
     m, d = sim.model, mujoco.MjData(sim.model)
     qpos = np.column_stack([record[f"joint/{n}"] for n in sim.rig.qpos_names])
@@ -218,7 +296,10 @@ def test_rrd_holds_every_sample_and_every_frame(rig, leg_participant, tmp_path):
     assert moving and tendons
     poses = {name: _frames(data[f"/world/{name}"], "Transform3D:translation") for name in moving}
     turns = {name: _frames(data[f"/world/{name}"], "Transform3D:quaternion")[1] for name in moving}
-    strips = {t: _frames(data[f"/world/tendons/{m.tendon(t).name}"], "LineStrips3D:strips") for t in tendons}
+    strips = {
+        t: _frames(data[f"/world/tendons/{m.tendon(t).name}"], "LineStrips3D:strips")
+        for t in tendons
+    }
     for name in moving:
         np.testing.assert_allclose(poses[name][0], record.time[frames], atol=1e-9, err_msg=name)
     for t in tendons:
@@ -229,14 +310,19 @@ def test_rrd_holds_every_sample_and_every_frame(rig, leg_participant, tmp_path):
         for name in moving:
             b = m.body(name).id
             np.testing.assert_allclose(poses[name][1][k][0], d.xpos[b], atol=1e-6, err_msg=name)
-            np.testing.assert_allclose(turns[name][k][0], d.xquat[b][[1, 2, 3, 0]], atol=1e-6, err_msg=name)
+            np.testing.assert_allclose(
+                turns[name][k][0], d.xquat[b][[1, 2, 3, 0]], atol=1e-6, err_msg=name
+            )
         for t in tendons:
             adr, num = d.ten_wrapadr[t], d.ten_wrapnum[t]
-            np.testing.assert_allclose(strips[t][1][k][0], d.wrap_xpos.reshape(-1, 3)[adr:adr + num], atol=1e-6)
+            np.testing.assert_allclose(
+                strips[t][1][k][0], d.wrap_xpos.reshape(-1, 3)[adr : adr + num], atol=1e-6
+            )
 
 
 def test_bad_sink_arguments_are_typed_errors(tmp_path):
     from fesmj.errors import ParameterError
+
     for bad in (0, 2.5, "5"):
         with pytest.raises(ParameterError, match="send_every"):
             RerunSink("save", tmp_path / "x.rrd", send_every=bad)

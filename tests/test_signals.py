@@ -19,8 +19,15 @@ import pytest
 from fesmj import TrialRecord
 
 LEGS = ("subject1-rl", "subject2-rl", "subject3-rl")
-CASES = [(executor, sig, target) for executor in ("serial", "process", "ray")
-         for sig, target in ((signal.SIGINT, "process"), (signal.SIGTERM, "process"), (signal.SIGINT, "group"))]
+CASES = [
+    (executor, sig, target)
+    for executor in ("serial", "process", "ray")
+    for sig, target in (
+        (signal.SIGINT, "process"),
+        (signal.SIGTERM, "process"),
+        (signal.SIGINT, "group"),
+    )
+]
 
 #: The executors handle the signals whichever loop steps the trials; the Python loop keeps the trials
 #: long enough for a signal to land while some still run (a two-minute fatigue-compensation trial takes
@@ -67,15 +74,35 @@ def finished_records(folder: Path) -> list[Path]:
     return out
 
 
-@pytest.mark.parametrize("executor,sig,target", CASES,
-                         ids=[f"{e}-{signal.Signals(s).name}-{t}" for e, s, t in CASES])
+@pytest.mark.parametrize(
+    "executor,sig,target", CASES, ids=[f"{e}-{signal.Signals(s).name}-{t}" for e, s, t in CASES]
+)
 def test_a_signal_ends_the_run_cleanly_and_keeps_what_finished(tmp_path, executor, sig, target):
     """Six trials of TRIAL_S on two workers, the signal once the first has finished: the others still
     run (each takes about 1 s in the Python loop, far longer than the run takes to react)."""
-    cmd = [sys.executable, "-m", "fesmj.cli", "run", "leg-fatigue-2min", "--duration", f"{TRIAL_S:g}", "--rerun", "none",
-           "--no-progress", "--out", str(tmp_path), "--executor", executor, "--workers", "2", *SLOW_LOOP]
+    cmd = [
+        sys.executable,
+        "-m",
+        "fesmj.cli",
+        "run",
+        "leg-fatigue-2min",
+        "--duration",
+        f"{TRIAL_S:g}",
+        "--rerun",
+        "none",
+        "--no-progress",
+        "--out",
+        str(tmp_path),
+        "--executor",
+        executor,
+        "--workers",
+        "2",
+        *SLOW_LOOP,
+    ]
     cmd += [a for leg in LEGS for a in ("--participant", leg)]
-    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        cmd, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     folder = tmp_path / "leg-fatigue-2min"
     deadline = time.monotonic() + 90
     while not finished_records(folder) and proc.poll() is None and time.monotonic() < deadline:
@@ -96,10 +123,10 @@ def test_a_signal_ends_the_run_cleanly_and_keeps_what_finished(tmp_path, executo
     assert metrics["partial"] is True and metrics["interrupted_by"] == signal.Signals(sig).name
     assert metrics["trials"] and len(metrics["trials"]) < 2 * len(LEGS)
     for trial in metrics["trials"]:
-        record = TrialRecord.load(folder / trial)                 # finished: complete and readable
+        record = TrialRecord.load(folder / trial)  # finished: complete and readable
         assert not record.meta["partial"] and len(record.time) == ROWS
     for trial in metrics["unfinished"]:
-        record = TrialRecord.load(folder / trial)                 # stopped part-way: marked partial
+        record = TrialRecord.load(folder / trial)  # stopped part-way: marked partial
         assert record.meta["partial"] and 0 < len(record.time) < ROWS
     assert not list(folder.glob("**/*.tmp"))
 
@@ -109,20 +136,46 @@ def test_an_interrupted_sweep_writes_the_rows_that_finished(tmp_path, executor):
     """SIGTERM to a sweep's main process: exit 143, the finished rows written, no process left (12 jobs
     on 2 workers: the pool's and Ray's chunked tasks, four per worker)."""
     values = ",".join(f"{1.0 + 0.2 * i:.1f}" for i in range(12))
-    cmd = [sys.executable, "-m", "fesmj.cli", "sweep", "leg-fatigue-2min", "--duration", "120", "--controller", "pd",
-           "--participant", "subject1-rl", "--set", f"pd.kp={values}", "--executor", executor,
-           "--workers", "2", "--out", str(tmp_path), *SLOW_LOOP]
-    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    cmd = [
+        sys.executable,
+        "-m",
+        "fesmj.cli",
+        "sweep",
+        "leg-fatigue-2min",
+        "--duration",
+        "120",
+        "--controller",
+        "pd",
+        "--participant",
+        "subject1-rl",
+        "--set",
+        f"pd.kp={values}",
+        "--executor",
+        executor,
+        "--workers",
+        "2",
+        "--out",
+        str(tmp_path),
+        *SLOW_LOOP,
+    ]
+    proc = subprocess.Popen(
+        cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+    )
     lines: list[str] = []
 
     def read() -> None:
         for line in proc.stderr:
             lines.append(line)
+
     reader = threading.Thread(target=read, daemon=True)
     reader.start()
     deadline = time.monotonic() + 120
-    while proc.poll() is None and time.monotonic() < deadline and not any("jobs done" in line for line in lines):
-        time.sleep(0.05)            # stop the sweep once its first job has finished
+    while (
+        proc.poll() is None
+        and time.monotonic() < deadline
+        and not any("jobs done" in line for line in lines)
+    ):
+        time.sleep(0.05)  # stop the sweep once its first job has finished
     family = descendants(proc.pid)
     os.kill(proc.pid, signal.SIGTERM)
     proc.wait(timeout=60)
@@ -131,8 +184,10 @@ def test_an_interrupted_sweep_writes_the_rows_that_finished(tmp_path, executor):
     assert proc.returncode == 143 and "Traceback" not in err, err
     assert "interrupted by SIGTERM" in err and "jobs finished" in err
     rows = (tmp_path / "sweep.csv").read_text().splitlines()
-    assert 2 <= len(rows) < 13 and rows[0].startswith("scenario,participant,pd.kp")   # header + finished rows
-    time.sleep(1.0)                 # Ray reaps its idle workers a moment after the driver ends
+    assert 2 <= len(rows) < 13 and rows[0].startswith(
+        "scenario,participant,pd.kp"
+    )  # header + finished rows
+    time.sleep(1.0)  # Ray reaps its idle workers a moment after the driver ends
     assert not [p for p in family if alive(p)], "processes left behind"
 
 
@@ -140,23 +195,53 @@ def test_ctrl_c_in_a_single_trial_keeps_its_partial_record(tmp_path):
     """Ctrl-C (SIGINT to the terminal's process group) in a one-trial run: exit 130, one line saying
     what was interrupted and where the partial record is, the record marked partial up to the
     moment it stopped, no traceback, no temporary file."""
-    cmd = [sys.executable, "-m", "fesmj.cli", "run", "leg-fatigue-2min", "--controller", "pd", "--participant",
-           "subject1-rl", "--rerun", "none", "--no-progress", "--no-figures", "--out", str(tmp_path), *SLOW_LOOP]
-    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    cmd = [
+        sys.executable,
+        "-m",
+        "fesmj.cli",
+        "run",
+        "leg-fatigue-2min",
+        "--controller",
+        "pd",
+        "--participant",
+        "subject1-rl",
+        "--rerun",
+        "none",
+        "--no-progress",
+        "--no-figures",
+        "--out",
+        str(tmp_path),
+        *SLOW_LOOP,
+    ]
+    proc = subprocess.Popen(
+        cmd, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     parts = tmp_path / "leg-fatigue-2min" / "pd-subject1-rl"
     deadline = time.monotonic() + 60
-    while proc.poll() is None and time.monotonic() < deadline and not list(parts.glob(".record.*.parquet")):
-        time.sleep(0.05)              # the trial has streamed its first row group: it is under way
+    while (
+        proc.poll() is None
+        and time.monotonic() < deadline
+        and not list(parts.glob(".record.*.parquet"))
+    ):
+        time.sleep(0.05)  # the trial has streamed its first row group: it is under way
     os.killpg(proc.pid, signal.SIGINT)
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "Traceback" not in err + out, err
     lines = [line for line in err.splitlines() if line.strip()]
-    assert len(lines) == 1 and "interrupted by SIGINT" in lines[0] and str(parts.parent) in lines[0], err
+    assert (
+        len(lines) == 1 and "interrupted by SIGINT" in lines[0] and str(parts.parent) in lines[0]
+    ), err
     record = TrialRecord.load(parts)
     assert record.meta["partial"] and record.meta["error"] == "interrupted by SIGINT"
-    assert 0 < record.meta["time_s"] < 120 and len(record.time) == round(record.meta["time_s"] * 1000)
-    assert json.loads((parts.parent / "metrics.json").read_text())["unfinished"] == ["pd-subject1-rl"]
-    assert not [p for p in tmp_path.glob("**/*") if p.name.endswith(".tmp") or p.name.startswith(".record")]
+    assert 0 < record.meta["time_s"] < 120 and len(record.time) == round(
+        record.meta["time_s"] * 1000
+    )
+    assert json.loads((parts.parent / "metrics.json").read_text())["unfinished"] == [
+        "pd-subject1-rl"
+    ]
+    assert not [
+        p for p in tmp_path.glob("**/*") if p.name.endswith(".tmp") or p.name.startswith(".record")
+    ]
 
 
 def test_a_signal_python_dropped_is_raised_at_the_next_check(capfd):
@@ -165,24 +250,25 @@ def test_a_signal_python_dropped_is_raised_at_the_next_check(capfd):
     the interruption stays undelivered and :func:`fesmj.interrupts.check` (every recorded block, between
     jobs) raises it; Python's "Exception ignored" print of it is silenced."""
     import weakref
+
     from fesmj.interrupts import Interrupted, check, handled, interrupt_of
 
     class Thing:
         pass
 
     with handled():
-        check()                                            # nothing received: nothing raised
+        check()  # nothing received: nothing raised
         thing = Thing()
         ref = weakref.ref(thing, lambda _: (os.kill(os.getpid(), signal.SIGTERM), time.sleep(0.5)))
-        del thing                                          # the handler raises inside the callback
+        del thing  # the handler raises inside the callback
         with pytest.raises(Interrupted) as stop:
             check()
         assert stop.value.code == 143 and ref() is None
-        check()                                            # raised once, not again
-    with handled():                                        # (a second signal would end the process)
+        check()  # raised once, not again
+    with handled():  # (a second signal would end the process)
         with pytest.raises(Interrupted) as stop:
             os.kill(os.getpid(), signal.SIGINT)
             time.sleep(0.5)
         assert interrupt_of(stop.value) is stop.value
-        check()                                            # delivered normally: check does not repeat it
+        check()  # delivered normally: check does not repeat it
     assert "Exception ignored" not in capfd.readouterr().err

@@ -38,11 +38,25 @@ PENDULUM_XML = """
   <keyframe><key name="home" qpos="0"/></keyframe>
 </mujoco>
 """
-PENDULUM_PARTICIPANT = Participant("pendulum", muscles={"flexor": {
-    "threshold": 10.0, "saturation": 60.0, "emd": 0.03, "activation_rate": 10.0, "max_force": 200.0,
-    "fatigue": {"fatigue_time": 30.0, "recovery_time": 50.0, "min_fitness": 0.2},
-    "force_length": {"optimal_fiber_length": 0.1, "width": 0.5, "optimal_pose": {"hinge": 0.0}},
-    "force_velocity": {"max_velocity": 1.0}}})
+PENDULUM_PARTICIPANT = Participant(
+    "pendulum",
+    muscles={
+        "flexor": {
+            "threshold": 10.0,
+            "saturation": 60.0,
+            "emd": 0.03,
+            "activation_rate": 10.0,
+            "max_force": 200.0,
+            "fatigue": {"fatigue_time": 30.0, "recovery_time": 50.0, "min_fitness": 0.2},
+            "force_length": {
+                "optimal_fiber_length": 0.1,
+                "width": 0.5,
+                "optimal_pose": {"hinge": 0.0},
+            },
+            "force_velocity": {"max_velocity": 1.0},
+        }
+    },
+)
 
 
 def rise_leg(participant, seed=0, noise=True, **kw):
@@ -50,14 +64,26 @@ def rise_leg(participant, seed=0, noise=True, **kw):
     measurements = {"knee_angle": Encoder(10000)}
     if noise:
         measurements["knee_velocity"] = GaussianNoise(0.01)
-    return Simulation(LEG, participant, leg_stimulator(), RISE(reference, ks=16.0, alpha1=2.0, alpha2=2.0, beta=10.0),
-                      measurements=measurements, seed=seed, **kw)
+    return Simulation(
+        LEG,
+        participant,
+        leg_stimulator(),
+        RISE(reference, ks=16.0, alpha1=2.0, alpha2=2.0, beta=10.0),
+        measurements=measurements,
+        seed=seed,
+        **kw,
+    )
 
 
 def pendulum_sim():
     spec = mujoco.MjSpec.from_string(PENDULUM_XML)
     stim = Stimulator("pulse_width", 40.0, ["flexor"], device_range=(20.0, 500.0), resolution=1.0)
-    return Simulation(spec, PENDULUM_PARTICIPANT, stim, OpenLoop({"flexor": lambda t: 35.0 + 20.0 * math.sin(2 * t)}))
+    return Simulation(
+        spec,
+        PENDULUM_PARTICIPANT,
+        stim,
+        OpenLoop({"flexor": lambda t: 35.0 + 20.0 * math.sin(2 * t)}),
+    )
 
 
 def assert_same(a, b):
@@ -148,7 +174,9 @@ def test_controllers_drive_motors_beside_muscles():
         mujoco.mj_forward(sim.model, d)
         muscle = -float(np.atleast_2d(d.ten_J)[0, 0]) * rec["muscle/flexor/force"][i]
         motor = -2.0 if rec.time[i] >= 0.5 else 0.0
-        assert rec["joint/hinge/actuator_torque"][i] == pytest.approx(muscle + motor, rel=1e-9, abs=1e-12)
+        assert rec["joint/hinge/actuator_torque"][i] == pytest.approx(
+            muscle + motor, rel=1e-9, abs=1e-12
+        )
     snap = sim.snapshot()
     after = sim.run(0.5)
     sim.restore(snap)
@@ -157,12 +185,23 @@ def test_controllers_drive_motors_beside_muscles():
 
 # ---------------------------------------------------------------- stimulator
 def test_command_is_latched_once_per_pulse_and_limits_are_counted(leg_participant):
-    stim = Stimulator("amplitude", 25.0, ["quadriceps"], device_range=(0.0, 100.0), resolution=2.0, comfort_limit=70.0)
-    sim = Simulation(LEG, leg_participant, stim, OpenLoop({"quadriceps": lambda t: 10.0 + 100.0 * t}))
+    stim = Stimulator(
+        "amplitude",
+        25.0,
+        ["quadriceps"],
+        device_range=(0.0, 100.0),
+        resolution=2.0,
+        comfort_limit=70.0,
+    )
+    sim = Simulation(
+        LEG, leg_participant, stim, OpenLoop({"quadriceps": lambda t: 10.0 + 100.0 * t})
+    )
     rec = sim.run(1.0)
     t, cmd, out = rec.time, rec["stim/quadriceps/command"], rec["stim/quadriceps/delivered"]
     changes = t[1:][np.diff(out) != 0]
-    assert np.allclose(np.round(changes / 0.04), changes / 0.04, atol=1e-6), "delivered changes only at 25 Hz pulses"
+    assert np.allclose(np.round(changes / 0.04), changes / 0.04, atol=1e-6), (
+        "delivered changes only at 25 Hz pulses"
+    )
     pulses = np.arange(0, 25) * 40  # step index of each pulse
     latched = cmd[pulses]
     expected = np.minimum(np.floor(latched / 2.0 + 0.5) * 2.0, 70.0)
@@ -182,7 +221,9 @@ def test_pulse_width_below_the_device_minimum_delivers_no_pulse():
 
 
 def test_interleaved_channels_pulse_at_their_phase():
-    stim = Stimulator("amplitude", 20.0, ["a", "b"], device_range=(0, 100), resolution=1, phases=(0.0, 0.5))
+    stim = Stimulator(
+        "amplitude", 20.0, ["a", "b"], device_range=(0, 100), resolution=1, phases=(0.0, 0.5)
+    )
     stim.bind(0.001)
     fired = {0: [], 1: []}
     for k in range(200):
@@ -235,12 +276,21 @@ def test_controller_state_round_trips(leg_participant):
 
 
 # ---------------------------------------------------------------- trajectories
-@pytest.mark.parametrize("traj", [Sinusoid(0.1, 0.8, 6.0), SumOfSinusoids(0.1, 0.8, (4.0, 6.0)),
-                                  SumOfSinusoids(0.1, 1.2, (2.0, 4.0, 6.0))], ids=["sin", "two", "triple"])
+@pytest.mark.parametrize(
+    "traj",
+    [
+        Sinusoid(0.1, 0.8, 6.0),
+        SumOfSinusoids(0.1, 0.8, (4.0, 6.0)),
+        SumOfSinusoids(0.1, 1.2, (2.0, 4.0, 6.0)),
+    ],
+    ids=["sin", "two", "triple"],
+)
 def test_trajectory_range_start_and_derivatives(traj):
     t = np.arange(0, 12.0, 0.001)
     q, qd, qdd = traj.evaluate(t)
-    assert q.min() == pytest.approx(traj.low, abs=1e-9) and q.max() == pytest.approx(traj.high, abs=1e-6)
+    assert q.min() == pytest.approx(traj.low, abs=1e-9) and q.max() == pytest.approx(
+        traj.high, abs=1e-6
+    )
     assert q[0] == pytest.approx(traj.low) and qd[0] == pytest.approx(0.0, abs=1e-12)
     np.testing.assert_allclose(np.gradient(q, t)[1:-1], qd[1:-1], atol=2e-5)
     np.testing.assert_allclose(np.gradient(qd, t)[1:-1], qdd[1:-1], atol=2e-4)
@@ -259,10 +309,21 @@ def test_steps():
 def test_load_event_fires_when_the_limb_has_settled(leg_participant):
     reference = Steps([0.0], [math.radians(30)])
     fired = []
-    events = (Event("add load", lambda s: (fired.append(s.time), s.set_body_mass("weight_plates", 9.0)), at=1.0,
-                    when=Settled("sensor/knee_angle", math.radians(1.5), 1.0, reference=None)),)
-    sim = Simulation(LEG, leg_participant, leg_stimulator(), RISE(reference, ks=16.0, alpha1=2.0, alpha2=2.0, beta=10.0),
-                     events=events)
+    events = (
+        Event(
+            "add load",
+            lambda s: (fired.append(s.time), s.set_body_mass("weight_plates", 9.0)),
+            at=1.0,
+            when=Settled("sensor/knee_angle", math.radians(1.5), 1.0, reference=None),
+        ),
+    )
+    sim = Simulation(
+        LEG,
+        leg_participant,
+        leg_stimulator(),
+        RISE(reference, ks=16.0, alpha1=2.0, alpha2=2.0, beta=10.0),
+        events=events,
+    )
     rec = sim.run(15.0)
     assert len(fired) == 1 and rec.events[0][0] == "add load"
     t_load = fired[0]

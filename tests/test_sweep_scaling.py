@@ -13,10 +13,9 @@ import sys
 import numpy as np
 import pytest
 
-from fesmj.experiment import trial
+from fesmj.experiment import registry, trial
 from fesmj.experiment.executors import RayExecutor, chunks, make_executor
 from fesmj.experiment.scenario import RunOptions
-from fesmj.experiment import registry
 from fesmj.experiment.sweep import sweep_jobs
 from fesmj.experiment.trial import build_simulation, run_trial
 
@@ -24,8 +23,14 @@ from .test_trials import spec
 
 
 def leg_tracking(n_ks: int, duration: float):
-    options = RunOptions(participants=("subject1-rl",), duration=duration, executor="serial", rerun="none")
-    return sweep_jobs(registry.table("scenario")["leg-tracking"], options, {"rise.ks": [8.0 + i for i in range(n_ks)]})[1]
+    options = RunOptions(
+        participants=("subject1-rl",), duration=duration, executor="serial", rerun="none"
+    )
+    return sweep_jobs(
+        registry.table("scenario")["leg-tracking"],
+        options,
+        {"rise.ks": [8.0 + i for i in range(n_ks)]},
+    )[1]
 
 
 def test_a_reused_reference_gives_the_record_of_a_fresh_one(monkeypatch):
@@ -33,8 +38,8 @@ def test_a_reused_reference_gives_the_record_of_a_fresh_one(monkeypatch):
     sum of sinusoids costs about 10 ms to build): same record bit for bit, no object shared."""
     first, second = leg_tracking(2, 1.0)
     monkeypatch.setattr(trial, "_REFERENCES", {})
-    fresh = run_trial(second).record                               # built from its data
-    run_trial(first)                                               # the same reference, then reused
+    fresh = run_trial(second).record  # built from its data
+    run_trial(first)  # the same reference, then reused
     assert len(trial._REFERENCES) == 1
     reused = run_trial(second).record
     for k in fresh.columns:
@@ -48,7 +53,7 @@ def _metrics(s):
 
 
 def test_chunks_cover_every_item_once_strided():
-    assert chunks(3, 2) == [[0], [1], [2]]                      # few items: one task each
+    assert chunks(3, 2) == [[0], [1], [2]]  # few items: one task each
     plan = chunks(64, 2)
     assert len(plan) == 8 and plan[0] == list(range(0, 64, 8)) and plan[7][-1] == 63
     assert sorted(i for part in plan for i in part) == list(range(64))
@@ -63,18 +68,23 @@ def test_chunked_ray_tasks_give_the_serial_results_one_by_one(monkeypatch):
     """... and the workers see the driver's FESMJ_* variables as they are at each map (``--loop`` is set
     for a run after its executor exists, and reaches the workers as FESMJ_LOOP)."""
     import ray
+
     if ray.is_initialized():
         ray.shutdown()
-    specs = [spec(f"t{i}", seed=i, duration=0.8).with_values({"rise.ks": 8.0 + 2 * i}) for i in range(6)]
+    specs = [
+        spec(f"t{i}", seed=i, duration=0.8).with_values({"rise.ks": 8.0 + 2 * i}) for i in range(6)
+    ]
     serial = make_executor("serial").map(_metrics, specs)
-    monkeypatch.setattr(RayExecutor, "per_cpu", 1)               # 6 items on 2 CPUs: 2 tasks of 3 items
+    monkeypatch.setattr(RayExecutor, "per_cpu", 1)  # 6 items on 2 CPUs: 2 tasks of 3 items
     seen, progress = [], []
     executor = make_executor("ray", workers=2)
     assert chunks(len(specs), executor.cpus(), executor.per_cpu) == [[0, 2, 4], [1, 3, 5]]
     try:
-        out = executor.map(_metrics, specs, lambda i, n: progress.append((i, n)), lambda i, r: seen.append((i, r)))
+        out = executor.map(
+            _metrics, specs, lambda i, n: progress.append((i, n)), lambda i, r: seen.append((i, r))
+        )
         assert executor.map(_environment, ["FESMJ_PROBE"] * 3) == [None] * 3
-        monkeypatch.setenv("FESMJ_PROBE", "seen")                 # after the instance started
+        monkeypatch.setenv("FESMJ_PROBE", "seen")  # after the instance started
         assert executor.map(_environment, ["FESMJ_PROBE"] * 3) == ["seen"] * 3
         monkeypatch.setenv("FESMJ_PROBE", "changed")
         assert executor.map(_environment, ["FESMJ_PROBE"] * 3) == ["changed"] * 3
@@ -88,8 +98,10 @@ def test_chunked_ray_tasks_give_the_serial_results_one_by_one(monkeypatch):
 def test_loading_the_registry_imports_no_scipy():
     """Every fresh worker (a Ray worker, a spawned process) loads the registry on its first trial;
     scipy.optimize and scipy.signal (about 1 s to import here) are imported only by the fits that use them."""
-    code = ("import sys; from fesmj.experiment.registry import preload; preload(); "
-            "print(sorted(m for m in sys.modules if m in ('scipy.optimize', 'scipy.signal', 'scipy.stats')))")
+    code = (
+        "import sys; from fesmj.experiment.registry import preload; preload(); "
+        "print(sorted(m for m in sys.modules if m in ('scipy.optimize', 'scipy.signal', 'scipy.stats')))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == "[]", out.stdout + out.stderr
 
@@ -102,7 +114,9 @@ def _fails_on_three(x):
 
 def test_a_failing_job_stops_the_chunked_pool_with_its_error():
     with pytest.raises(ValueError, match="three"):
-        make_executor("process", workers=2).map(_fails_on_three, list(range(20)))   # 8 chunks of 2-3 items
+        make_executor("process", workers=2).map(
+            _fails_on_three, list(range(20))
+        )  # 8 chunks of 2-3 items
     assert make_executor("process", workers=2).map(_fails_on_three, [0, 1, 2]) == [0, 1, 2]
 
 
@@ -116,14 +130,15 @@ def test_the_pool_loads_the_first_trial_in_the_driver_quietly(monkeypatch, caplo
     def spy(s, record_to=None):
         calls.append(s.name)
         return real(s, record_to)
+
     monkeypatch.setattr(trial, "build_simulation", spy)
     monkeypatch.setattr(trial, "_PREPARED", set())
     coarse = {**spec().stimulator, "resolution": 25.0}
     specs = [spec(f"w{i}", duration=0.6, stimulator=coarse) for i in range(3)]
     with caplog.at_level("WARNING", logger="fesmj"):
         out = make_executor("process", workers=2).map(_metrics, specs)
-    assert calls == ["w0"]                        # in this process; the workers' calls are in theirs
+    assert calls == ["w0"]  # in this process; the workers' calls are in theirs
     assert not [r for r in caplog.records if r.name == "fesmj"]
     make_executor("process", workers=2).map(_metrics, specs)
-    assert calls == ["w0"]                        # once per structure and process
+    assert calls == ["w0"]  # once per structure and process
     assert out == make_executor("serial").map(_metrics, specs)

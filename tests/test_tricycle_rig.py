@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from fesmj import OpenLoop, Rig, Simulation, Stimulator, load_participant
-from fesmj.rig.closed_chain import ClosedChain, find_legs, home_keyframe
 from fesmj.models import scene_path
+from fesmj.rig.closed_chain import ClosedChain, find_legs, home_keyframe
 
 RIG = "split_crank_tricycle"
 PAIRS = (("foot_pedal_left", "pedal_left_spindle"), ("foot_pedal_right", "pedal_right_spindle"))
@@ -36,14 +36,19 @@ def residuals(m: mujoco.MjModel, qpos_rows: np.ndarray) -> np.ndarray:
 def test_legs_are_found_from_the_model(model):
     legs = {leg.crank: leg for leg in find_legs(model)}
     assert set(legs) == {"crank_left", "crank_right"}
-    assert legs["crank_left"].joints == ("hip_left", "knee_left") and legs["crank_right"].side == "right"
+    assert (
+        legs["crank_left"].joints == ("hip_left", "knee_left")
+        and legs["crank_right"].side == "right"
+    )
 
 
 def test_home_keyframe_is_the_solved_closed_chain(model):
     """The keyframe was written by ``python -m fesmj.rig.closed_chain --write`` (left crank up, right down)."""
     key = model.key("home").qpos
     assert residuals(model, [key]).max() < 1e-8
-    np.testing.assert_allclose(home_keyframe(model, {"crank_left": 0.0, "crank_right": math.pi}), key, atol=1e-8)
+    np.testing.assert_allclose(
+        home_keyframe(model, {"crank_left": 0.0, "crank_right": math.pi}), key, atol=1e-8
+    )
 
 
 def test_closed_chain_holds_under_random_stimulation_and_motor_current():
@@ -54,15 +59,21 @@ def test_closed_chain_holds_under_random_stimulation_and_motor_current():
     rng = np.random.default_rng(1)
     levels = rng.uniform(0.0, 1.0, size=(101, 8))
     muscles = list(p.muscles)
-    commands = {mu: (lambda t, i=i: float(500.0 * levels[int(t / 0.05), i])) for i, mu in enumerate(muscles)}
-    commands.update({m: (lambda t, i=i: float(30.0 * levels[int(t / 0.05), i] - 15.0))
-                     for i, m in zip((6, 7), ("motor_left", "motor_right"))})
+    commands = {
+        mu: (lambda t, i=i: float(500.0 * levels[int(t / 0.05), i])) for i, mu in enumerate(muscles)
+    }
+    commands.update(
+        {
+            m: (lambda t, i=i: float(30.0 * levels[int(t / 0.05), i] - 15.0))
+            for i, m in zip((6, 7), ("motor_left", "motor_right"))
+        }
+    )
     stim = Stimulator("pulse_width", 60.0, muscles, (20.0, 500.0), 1.0)
     sim = Simulation(RIG, p, stim, OpenLoop(commands))
-    rec = sim.run(5.0)   # raises SimulationDivergedError on a warning or a non-finite value
+    rec = sim.run(5.0)  # raises SimulationDivergedError on a warning or a non-finite value
     qpos = np.column_stack([rec[f"joint/{n}"] for n in sim.rig.qpos_names])[::20]
     assert residuals(sim.model, qpos).max() < 1e-3
-    assert np.ptp(rec["joint/crank_left/angle"]) > 1.0   # the cranks did move
+    assert np.ptp(rec["joint/crank_left/angle"]) > 1.0  # the cranks did move
 
 
 def test_coasting_loses_energy_only_to_friction_and_damping(model):
@@ -89,7 +100,9 @@ def test_coasting_loses_energy_only_to_friction_and_damping(model):
         for _ in range(2000):
             v = d.qvel.copy()
             mujoco.mj_step(m, d)
-            work += m.opt.timestep * float((d.qfrc_passive + d.qfrc_constraint) @ (0.5 * (v + d.qvel)))
+            work += m.opt.timestep * float(
+                (d.qfrc_passive + d.qfrc_constraint) @ (0.5 * (v + d.qvel))
+            )
             peak = max(peak, float(d.energy[1]))
         mujoco.mj_forward(m, d)
         change = float(d.energy.sum()) - e0
@@ -134,6 +147,11 @@ def test_power_meter_reads_the_weight_of_the_leg_on_a_held_crank():
 def test_vector_sensors_are_flattened_into_named_components():
     rig = Rig(RIG)
     names = rig.sensor_names
-    assert names[:5] == ["crank_left_angle", "crank_left_velocity", "power_meter_left/x", "power_meter_left/y",
-                         "power_meter_left/z"]
+    assert names[:5] == [
+        "crank_left_angle",
+        "crank_left_velocity",
+        "power_meter_left/x",
+        "power_meter_left/y",
+        "power_meter_left/z",
+    ]
     assert len(names) == rig.model.nsensordata

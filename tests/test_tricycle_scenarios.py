@@ -7,15 +7,15 @@ from 35-s trials (a 5-s ramp and 30 s of control), enough for the effects to sho
 
 from __future__ import annotations
 
+from concurrent.futures import ProcessPoolExecutor
+
 import mujoco
 import numpy as np
 import pytest
 
-from concurrent.futures import ProcessPoolExecutor
-
+from fesmj.experiment.trial import TrialSpec, run_trial
 from fesmj.models import scene_path
 from fesmj.scenarios.tricycle import common
-from fesmj.experiment.trial import TrialSpec, run_trial
 
 from .test_regression import run as regression_run
 
@@ -33,7 +33,9 @@ def claims(tmp_path_factory) -> dict[str, dict]:
     """Every participant's Protocol A and B metrics: P4 at 180 s, P1-P3 at 35 s."""
     metrics = dict(regression_run("tricycle-cadence", "adaptive-admittance+P4", tmp_path_factory))
     with ProcessPoolExecutor(2) as pool:
-        metrics.update(pool.map(short_trial, [(w, p) for w in ("P1", "P2", "P3") for p in ("A", "B")]))
+        metrics.update(
+            pool.map(short_trial, [(w, p) for w in ("P1", "P2", "P3") for p in ("A", "B")])
+        )
     return metrics
 
 
@@ -52,15 +54,27 @@ def test_power_balance_over_a_trial():
         d.qvel[:] = [rec[f"joint/{j}/velocity"][i] for j in JOINTS]
         mujoco.mj_forward(m, d)
         return float(d.energy.sum())
+
     i0, i1 = 4000, len(rec.time) - 1
     work = {
-        "actuators": sum(rec[f"joint/{j}/actuator_torque"] * rec[f"joint/{j}/velocity"] for j in JOINTS),
-        "passive": sum(rec[f"joint/{j}/passive_torque"] * rec[f"joint/{j}/velocity"] for j in JOINTS[:4]),
-        "friction": sum(-0.4 * w * w - 2.0 * np.abs(w) for w in (rec[f"joint/crank_{x}/velocity"] for x in ("left", "right"))),
+        "actuators": sum(
+            rec[f"joint/{j}/actuator_torque"] * rec[f"joint/{j}/velocity"] for j in JOINTS
+        ),
+        "passive": sum(
+            rec[f"joint/{j}/passive_torque"] * rec[f"joint/{j}/velocity"] for j in JOINTS[:4]
+        ),
+        "friction": sum(
+            -0.4 * w * w - 2.0 * np.abs(w)
+            for w in (rec[f"joint/crank_{x}/velocity"] for x in ("left", "right"))
+        ),
     }
     work = {k: float(np.sum(v[i0:i1]) * 0.001) for k, v in work.items()}
-    assert min(np.abs(rec["joint/crank_left/velocity"][i0:])) > 0.5     # sliding: Coulomb friction is 2 N m
-    assert energy(i1) - energy(i0) == pytest.approx(sum(work.values()), abs=0.01 * work["actuators"])
+    assert (
+        min(np.abs(rec["joint/crank_left/velocity"][i0:])) > 0.5
+    )  # sliding: Coulomb friction is 2 N m
+    assert energy(i1) - energy(i0) == pytest.approx(
+        sum(work.values()), abs=0.01 * work["actuators"]
+    )
     assert work["passive"] < 0.0 and work["friction"] < -0.5 * work["actuators"]
 
 
@@ -69,14 +83,19 @@ def test_mean_cadence_is_near_49_rpm_and_the_motors_assist(claims, who):
     for protocol in ("A", "B"):
         m = claims[f"{who}-{protocol}"]
         assert 48.0 < m["cadence_mean_rpm"] < 50.5, (who, protocol)
-        assert m["motor_current_mean_A_left"] < 0.0 < m["motor_current_mean_A_right"]   # mirror-mounted, assisting
+        assert (
+            m["motor_current_mean_A_left"] < 0.0 < m["motor_current_mean_A_right"]
+        )  # mirror-mounted, assisting
 
 
 @pytest.mark.parametrize("who", common.PARTICIPANTS)
 def test_adaptation_lowers_the_sd_of_the_admitted_cadence_error_and_of_the_cadence(claims, who):
     a, b = claims[f"{who}-A"], claims[f"{who}-B"]
     for x in common.SIDES:
-        assert a[f"admitted_cadence_error_sd_rpm_{x}"] < b[f"admitted_cadence_error_sd_rpm_{x}"], (who, x)
+        assert a[f"admitted_cadence_error_sd_rpm_{x}"] < b[f"admitted_cadence_error_sd_rpm_{x}"], (
+            who,
+            x,
+        )
         assert a[f"cadence_sd_rpm_{x}"] < b[f"cadence_sd_rpm_{x}"], (who, x)
 
 
@@ -84,7 +103,10 @@ def test_adaptation_lowers_the_sd_of_the_admitted_cadence_error_and_of_the_caden
 def test_p2_and_p3_reach_their_limits_and_the_motor_holds_cadence(claims, who):
     for protocol in ("A", "B"):
         m = claims[f"{who}-{protocol}"]
-        assert m["stimulation_saturated_fraction_left"] > 0.9 and m["stimulation_saturated_fraction_right"] > 0.9
+        assert (
+            m["stimulation_saturated_fraction_left"] > 0.9
+            and m["stimulation_saturated_fraction_right"] > 0.9
+        )
         assert m["admitted_cadence_mean_rpm"] > 48.0
 
 
@@ -95,7 +117,9 @@ def test_stimulation_rises_as_the_muscles_fatigue(claims):
     for protocol in ("A", "B"):
         m = claims[f"P4-{protocol}"]
         for x in common.SIDES:
-            assert m[f"stimulation_mean_us_last_40s_{x}"] > m[f"stimulation_mean_us_first_40s_{x}"], (protocol, x)
+            assert (
+                m[f"stimulation_mean_us_last_40s_{x}"] > m[f"stimulation_mean_us_first_40s_{x}"]
+            ), (protocol, x)
             assert m[f"stimulation_saturated_fraction_{x}"] < 0.2
         assert m["fitness_end_quadriceps_left"] < 0.999
     assert claims["P1-A"]["stimulation_saturated_fraction_left"] > 0.9
@@ -116,14 +140,20 @@ def test_a_trial_resumes_bit_for_bit_from_a_snapshot():
     """The controllers' and the pattern's state (filters, estimates, torque averages, the rider's
     effort) is in the snapshot: restoring it repeats the trial exactly."""
     from fesmj.experiment.trial import build_simulation
+
     sim = build_simulation(TrialSpec(**common.trial("test", "snap", "P4", "C", 4.0, t_on=1.0)))
     sim.run(2.0)
     snap = sim.snapshot()
     first = sim.run(1.0)
     sim.restore(snap)
     again = sim.run(1.0)
-    for column in ("controller/adaptive-admittance/theta_4_left", "controller/rider/effort", "sensor/power_meter_right/z",
-                   "stim/quadriceps_left/delivered", "controller/adaptive-admittance/tau_left"):
+    for column in (
+        "controller/adaptive-admittance/theta_4_left",
+        "controller/rider/effort",
+        "sensor/power_meter_right/z",
+        "stim/quadriceps_left/delivered",
+        "controller/adaptive-admittance/tau_left",
+    ):
         np.testing.assert_array_equal(first[column], again[column])
 
 
@@ -131,8 +161,12 @@ def test_the_rider_pedals_in_the_rerun_recording(tmp_path):
     from rerun.chunk import RrdReader
 
     from fesmj.view.rerun_sink import RerunSink
+
     path = tmp_path / "tri.rrd"
-    run_trial(TrialSpec(**common.trial("test", "rrd", "P2", "A", 3.0, t_on=1.0)), sinks=[RerunSink("save", path)])
+    run_trial(
+        TrialSpec(**common.trial("test", "rrd", "P2", "A", 3.0, t_on=1.0)),
+        sinks=[RerunSink("save", path)],
+    )
     translations = []
     for chunk in RrdReader(path).stream():
         if str(chunk.entity_path) == "/world/shank_left":
@@ -140,4 +174,4 @@ def test_the_rider_pedals_in_the_rerun_recording(tmp_path):
             column = [c for c in batch.schema.names if c.endswith("translation")][0]
             translations += [row for row in batch.column(column).to_pylist() if row]
     points = np.array([np.array(r).reshape(-1)[:3] for r in translations])
-    assert len(points) > 50 and np.ptp(points[:, 2]) > 0.05      # the knee rises and falls
+    assert len(points) > 50 and np.ptp(points[:, 2]) > 0.05  # the knee rises and falls

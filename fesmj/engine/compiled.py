@@ -36,15 +36,16 @@ from fesmj.errors import ControllerOutputError, ParameterError
 
 LOOPS = ("auto", "python", "compiled")
 _JITTED: dict[Any, Any] = {}
-_BLOCKS: dict[str, Any] = {}          # source hash -> compiled block function (this process)
-REF_CACHE = 4096                        # reference samples evaluated at once per controller
-SHORT_RUN = 4   #: steps: shorter auto calls run the Python loop (compiled set-up per call: bench_loop.py --short-calls)
+_BLOCKS: dict[str, Any] = {}  # source hash -> compiled block function (this process)
+REF_CACHE = 4096  # reference samples evaluated at once per controller
+SHORT_RUN = 4  #: steps: shorter auto calls run the Python loop (compiled set-up per call: bench_loop.py --short-calls)
 
 
 def check_loop(loop: str | None) -> str:
     """``loop`` checked; None: ``$FESMJ_LOOP`` (how ``fesmj run --loop`` reaches every trial, also in
     worker processes) or ``"auto"``."""
     import os
+
     name = "loop"
     if loop is None:
         loop, name = os.environ.get("FESMJ_LOOP") or "auto", "FESMJ_LOOP"
@@ -59,11 +60,12 @@ def choose(sim, loop: str) -> CompiledLoop | None:
     if check_loop(loop) == "python":
         return None
     from fesmj.engine.compiled_source import blocker
+
     why = blocker(sim) or (None if importlib.util.find_spec("numba") else "numba is not installed")
     if why is None:
         try:
             return CompiledLoop(sim)
-        except ValueError as exc:          # e.g. a kernel that is not a module-level function
+        except ValueError as exc:  # e.g. a kernel that is not a module-level function
             why = str(exc)
     if loop == "compiled":
         raise ParameterError("loop", loop, f"'auto' or 'python' for this trial ({why})")
@@ -86,22 +88,25 @@ def advance(sim, n: int, progress=None) -> None:
     """Advance ``sim`` by ``n`` physics steps with its loop (an ``auto`` call of fewer than
     :data:`SHORT_RUN` steps with the Python loop); ``progress(fraction)`` after each chunk."""
     compiled = sim._compiled if n >= SHORT_RUN or sim.loop != "auto" else None
-    if compiled is not None and compiled.parts != part_ids(sim):   # a part was swapped since:
-        compiled = sim._compiled = choose(sim, sim.loop)            # lay out (or fall back) anew
+    if compiled is not None and compiled.parts != part_ids(sim):  # a part was swapped since:
+        compiled = sim._compiled = choose(sim, sim.loop)  # lay out (or fall back) anew
     if compiled is not None:
         try:
             compiled.compile()
-        except Exception as exc:                  # a kernel numba cannot compile: the Python loop runs
+        except Exception as exc:  # a kernel numba cannot compile: the Python loop runs
             if sim.loop == "compiled":
                 raise
-            sim.warn(f"running the Python step loop: the compiled loop failed to build ({type(exc).__name__}: "
-                     f"{str(exc).splitlines()[0] if str(exc) else ''})")
+            sim.warn(
+                f"running the Python step loop: the compiled loop failed to build ({type(exc).__name__}: "
+                f"{str(exc).splitlines()[0] if str(exc) else ''})"
+            )
             compiled = sim._compiled = None
     if compiled is not None:
         k0 = sim._k
         compiled.run(n, None if progress is None else lambda k: progress((k - k0) / n))
         return
     from fesmj.engine.python_loop import run_steps
+
     done = 0
     while done < n:
         step = min(sim._chunk - (sim._k % sim._chunk), n - done)
@@ -118,6 +123,7 @@ def jit(fn):
     file, not its helpers' in other modules): the block's cache holds their machine code."""
     if fn not in _JITTED:
         import numba
+
         _install_fsum()
         _register_helpers(fn, set())
         _JITTED[fn] = numba.njit(fn)
@@ -126,6 +132,7 @@ def jit(fn):
 
 def _register_helpers(fn, seen: set) -> None:
     from numba.extending import register_jitable
+
     for name in fn.__code__.co_names:
         obj = fn.__globals__.get(name)
         if isinstance(obj, types.FunctionType) and obj is not fn and obj not in seen:
@@ -183,12 +190,14 @@ def _install_fsum() -> None:
         return
     from numba import types as nt
     from numba.extending import overload, register_jitable
+
     exact = register_jitable(exact_sum)
 
     @overload(math.fsum)
     def _fsum(a):
         if isinstance(a, nt.Array):
             return lambda a: exact(a)
+
     _JITTED["fsum"] = _fsum
 
 
@@ -203,10 +212,14 @@ def _mujoco_call(name: str):
     def call(typingctx, m, d):
         def codegen(context, builder, signature, args):
             ptr = ir.IntType(8).as_pointer()
-            fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.VoidType(), [ptr, ptr]), name)
+            fn = cgutils.get_or_insert_function(
+                builder.module, ir.FunctionType(ir.VoidType(), [ptr, ptr]), name
+            )
             builder.call(fn, [builder.inttoptr(args[0], ptr), builder.inttoptr(args[1], ptr)])
             return context.get_dummy_value()
+
         return nt.void(nt.int64, nt.int64), codegen
+
     return call
 
 
@@ -218,6 +231,7 @@ def mujoco_calls():
 
         import llvmlite.binding as llvm
         import mujoco
+
         folder = os.path.dirname(mujoco.__file__)
         llvm.load_library_permanently(sorted(glob.glob(os.path.join(folder, "libmujoco.so*")))[0])
         _JITTED["mj"] = tuple(_mujoco_call(n) for n in ("mj_step1", "mj_step2", "mj_step"))
@@ -230,7 +244,10 @@ def load_block(source: str, digest: str):
         return _BLOCKS[digest]
     import os
     from pathlib import Path
-    folder = Path(os.environ.get("FESMJ_COMPILED_CACHE") or Path.home() / ".cache" / "fesmj" / "compiled")
+
+    folder = Path(
+        os.environ.get("FESMJ_COMPILED_CACHE") or Path.home() / ".cache" / "fesmj" / "compiled"
+    )
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"block_{digest}.py"
     if not path.exists() or path.read_text() != source:
@@ -239,9 +256,10 @@ def load_block(source: str, digest: str):
         os.replace(tmp, path)
     mujoco_calls()
     import sys
+
     spec = importlib.util.spec_from_file_location(f"fesmj_block_{digest}", path)
     module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module       # numba's cache finds the module by name when it loads
+    sys.modules[spec.name] = module  # numba's cache finds the module by name when it loads
     spec.loader.exec_module(module)
     _BLOCKS[digest] = module.block
     return module.block
@@ -256,6 +274,7 @@ class CompiledLoop:
         import weakref
 
         from fesmj.engine.compiled_source import Layout
+
         self._sim = weakref.ref(sim)
         self.parts = part_ids(sim)
         self.layout = Layout(sim)
@@ -302,12 +321,16 @@ class CompiledLoop:
 
     def _rows(self) -> np.ndarray:
         if self._buffer is None or self._fill >= len(self._buffer):
-            self._buffer, self._fill, self._fill_start = np.empty((self.sim._chunk, self.layout.n_columns)), 0, 0
+            self._buffer, self._fill, self._fill_start = (
+                np.empty((self.sim._chunk, self.layout.n_columns)),
+                0,
+                0,
+            )
         return self._buffer
 
     def _hand_rows(self) -> None:
         if self._buffer is not None and self._fill:
-            self.sim.recorder.add_rows(self._buffer[self._fill_start:self._fill])
+            self.sim.recorder.add_rows(self._buffer[self._fill_start : self._fill])
         self._fill_start = self._fill
 
     def run(self, n: int, progress=None) -> None:
@@ -315,8 +338,10 @@ class CompiledLoop:
         self.compile()
         self._no_noise, self._no_conditions = np.zeros(1), np.zeros(2, dtype=np.int64)
         sim, lay = self.sim, self.layout
-        sim.recorder.convert_rows()          # rows the Python loop left in this chunk come first
-        self._fill_start = self._fill         # the chunk buffer carries on (a short call does not take one)
+        sim.recorder.convert_rows()  # rows the Python loop left in this chunk come first
+        self._fill_start = (
+            self._fill
+        )  # the chunk buffer carries on (a short call does not take one)
         P, S = lay.load_params(), lay.load_state()
         I = np.zeros(4, dtype=np.int64)
         m, d = sim.model._address, sim.data._address
@@ -334,11 +359,31 @@ class CompiledLoop:
                 drawn = sim.rng.bit_generator.state if lay.n_noise and lay.conditions else None
                 noise = self._noise(k, stop, bool(resume))
                 start, started = k, resume
-                self._fill = self.block(m, d, k, stop, ev, resume, P, S, I, self._refs, self._ref_base, noise, rows,
-                                        self._fill, sim.timestep, views[0], self._conditions(), *views[1:])
+                self._fill = self.block(
+                    m,
+                    d,
+                    k,
+                    stop,
+                    ev,
+                    resume,
+                    P,
+                    S,
+                    I,
+                    self._refs,
+                    self._ref_base,
+                    noise,
+                    rows,
+                    self._fill,
+                    sim.timestep,
+                    views[0],
+                    self._conditions(),
+                    *views[1:],
+                )
                 k, status = int(I[0]), int(I[2])
-                if status == 1 and k != ev and drawn is not None:     # a condition held early: give back the
-                    sim.rng.bit_generator.state = drawn                 # draws of the steps not run
+                if (
+                    status == 1 and k != ev and drawn is not None
+                ):  # a condition held early: give back the
+                    sim.rng.bit_generator.state = drawn  # draws of the steps not run
                     self._noise(start, k + 1, bool(started))
                 if status:
                     lay.store_state(S, k)
@@ -352,7 +397,7 @@ class CompiledLoop:
                 if k % chunk == 0 or self._fill >= len(rows):
                     self._hand_rows()
                     if k % chunk == 0:
-                        lay.store_state(S, k)      # sinks and progress see the trial as it is now
+                        lay.store_state(S, k)  # sinks and progress see the trial as it is now
                         sim._flush()
                         if progress is not None:
                             progress(k)
@@ -372,12 +417,16 @@ class CompiledLoop:
         out = np.empty(2 * len(lay.conditions), dtype=np.int64)
         for j, i in enumerate(lay.conditions):
             if i not in sim._pending:
-                out[2 * j:2 * j + 2] = (1 << 62, -1)
+                out[2 * j : 2 * j + 2] = (1 << 62, -1)
                 continue
             ev = sim.events[i]
             first = self._first_sample(0, lambda t: t + 1e-12 >= ev.at, ev.at)
-            after = self._first_sample(0, lambda t: t > ev.until, ev.until) if math.isfinite(ev.until) else 1 << 62
-            out[2 * j:2 * j + 2] = (first, after - 1)
+            after = (
+                self._first_sample(0, lambda t: t > ev.until, ev.until)
+                if math.isfinite(ev.until)
+                else 1 << 62
+            )
+            out[2 * j : 2 * j + 2] = (first, after - 1)
         return out
 
     def _first_sample(self, k: int, holds, near: float, stop: int = 1 << 62) -> int:
@@ -402,10 +451,14 @@ class CompiledLoop:
         best = -1
         for i in sim._pending:
             ev = sim.events[i]
-            if i in self.layout.conditions:       # checked in the block; Python only drops it after until
+            if (
+                i in self.layout.conditions
+            ):  # checked in the block; Python only drops it after until
                 lo = self._first_sample(k, lambda t: t > ev.until, ev.until, stop)
             else:
-                lo = self._first_sample(k, lambda t: t + 1e-12 >= ev.at or t > ev.until, min(ev.at, ev.until), stop)
+                lo = self._first_sample(
+                    k, lambda t: t + 1e-12 >= ev.at or t > ev.until, min(ev.at, ev.until), stop
+                )
             if lo < stop and (best < 0 or lo < best):
                 best = lo
         return best
@@ -416,5 +469,6 @@ class CompiledLoop:
             ctl = sim.stack.controllers[which]
             raise ctl._output_error(t, list(ctl._out))
         command = sim._commands[which]
-        raise ControllerOutputError(f"the command for stimulator channel '{sim.stimulator.channels[which]}' is {command}")
-
+        raise ControllerOutputError(
+            f"the command for stimulator channel '{sim.stimulator.channels[which]}' is {command}"
+        )

@@ -24,10 +24,10 @@ import numpy as np
 
 from fesmj.parts.controller import KernelController
 from fesmj.parts.muscle.pool import _KERNEL_STAGES, Muscle, Pool
-from fesmj.rig.passive import PassiveJointMoment
 from fesmj.parts.sensors import Encoder, EncoderVelocity, GaussianNoise
 from fesmj.parts.stimulator import Stimulator, stimulator_deliver, stimulator_due
 from fesmj.parts.trajectories import Trajectory
+from fesmj.rig.passive import PassiveJointMoment
 
 VERSION = 1
 MEASURES = (Encoder, EncoderVelocity, GaussianNoise)
@@ -58,7 +58,11 @@ def _called_functions(fn) -> list:
     for name in dict.fromkeys(names):
         value = fn.__globals__.get(name)
         if inspect.ismodule(value):
-            found += [getattr(value, attr) for attr in names if inspect.isfunction(getattr(value, attr, None))]
+            found += [
+                getattr(value, attr)
+                for attr in names
+                if inspect.isfunction(getattr(value, attr, None))
+            ]
             continue
         value = getattr(value, "py_func", value)
         if inspect.isfunction(value):
@@ -97,7 +101,9 @@ def has_own_kernel(part, method: str = "apply") -> bool:
     """Whether ``part``'s class gives a ``kernel`` (and ``kernel_params``) at least as specific as
     its ``method``: a subclass that overrides ``method`` without a kernel of its own runs in Python.
     Any class may provide one (a user's pattern as well as fesmj's)."""
-    if not callable(getattr(type(part), "kernel", None)) or not callable(getattr(part, "kernel_params", None)):
+    if not callable(getattr(type(part), "kernel", None)) or not callable(
+        getattr(part, "kernel_params", None)
+    ):
         return False
     return _defined_at(part, "kernel") <= _defined_at(part, method)
 
@@ -121,11 +127,16 @@ def blocker(sim) -> str | None:
         return f"the pattern {type(sim.pattern).__name__} has no kernel"
     for name, c in sim.stack.entries:
         kind = type(c)
-        if not isinstance(c, KernelController) or kind.compute is not KernelController.compute \
-                or kind.law is not KernelController.law:
+        if (
+            not isinstance(c, KernelController)
+            or kind.compute is not KernelController.compute
+            or kind.law is not KernelController.law
+        ):
             return f"controller '{name}' ({kind.__name__}) has no kernel"
         if reference_of(c) is False:
-            return f"controller '{name}' ({kind.__name__}) has a reference without a trajectory kernel"
+            return (
+                f"controller '{name}' ({kind.__name__}) has a reference without a trajectory kernel"
+            )
     for i, fn, _ in sim._measures:
         if type(fn) not in MEASURES:
             return f"the measurement model of sensor '{sim.rig.sensor_names[i]}' ({type(fn).__name__}) has no kernel"
@@ -140,7 +151,9 @@ def blocker(sim) -> str | None:
                 return f"muscle '{mu.name}' pool {i} ({type(pool).__name__}) is not a built-in Pool"
             for stage, part in pool.parts().items():
                 if type(part) not in _KERNEL_STAGES:
-                    return f"muscle '{mu.name}' pool {i} {stage} ({type(part).__name__}) has no kernel"
+                    return (
+                        f"muscle '{mu.name}' pool {i} {stage} ({type(part).__name__}) has no kernel"
+                    )
     for (_, _, fn), name in zip(sim._passive, sim._passive_names):
         if type(fn) is not PassiveJointMoment:
             return f"the passive moment of joint '{name}' ({type(fn).__name__}) has no kernel"
@@ -162,8 +175,8 @@ class Layout:
     """The flat arrays of a simulation and the source of its block function (module docstring)."""
 
     def __init__(self, sim):
-        self._sim = weakref.ref(sim)      # no cycle: a simulation is freed when its last user drops it
-        self.s_parts: list[tuple] = []     # (getter, start, stop)
+        self._sim = weakref.ref(sim)  # no cycle: a simulation is freed when its last user drops it
+        self.s_parts: list[tuple] = []  # (getter, start, stop)
         self.p_parts: list[tuple] = []
         self._ids: dict[int, tuple[int, int]] = {}
         self.n_s = self.n_p = 0
@@ -177,11 +190,16 @@ class Layout:
         self.offsets = np.array(self.O, dtype=np.int64)
         body = "\n".join(self.lines)
         kernels = source_digest() + kernel_digest(self.kernels)
-        head = [f"# fesmj compiled block v{VERSION}; kernels {hashlib.sha256(kernels.encode()).hexdigest()[:16]}",
-                "import numba", "from fesmj.engine.compiled import jit, mujoco_calls",
-                "mj_step1, mj_step2, _ = mujoco_calls()"]
-        head += [f"from {f.__module__} import {f.__name__} as _f{i}\n{k} = jit(_f{i})"
-                 for i, (f, k) in enumerate(self.kernels.items())]
+        head = [
+            f"# fesmj compiled block v{VERSION}; kernels {hashlib.sha256(kernels.encode()).hexdigest()[:16]}",
+            "import numba",
+            "from fesmj.engine.compiled import jit, mujoco_calls",
+            "mj_step1, mj_step2, _ = mujoco_calls()",
+        ]
+        head += [
+            f"from {f.__module__} import {f.__name__} as _f{i}\n{k} = jit(_f{i})"
+            for i, (f, k) in enumerate(self.kernels.items())
+        ]
         self.source = "\n".join(head) + "\n\n\n@numba.njit(cache=True)\n" + body + "\n"
         self.digest = hashlib.sha256(self.source.encode()).hexdigest()[:20]
 
@@ -235,22 +253,38 @@ class Layout:
         self.sim._k = k
 
     def views(self, d) -> tuple:
-        return (self.offsets, d.sensordata, d.ctrl, d.act, d.actuator_length, d.actuator_velocity, d.qpos, d.qvel,
-                d.qfrc_applied, d.qfrc_actuator, np.zeros(self.sim.stimulator.n_channels, dtype=np.int64))
+        return (
+            self.offsets,
+            d.sensordata,
+            d.ctrl,
+            d.act,
+            d.actuator_length,
+            d.actuator_velocity,
+            d.qpos,
+            d.qvel,
+            d.qfrc_applied,
+            d.qfrc_actuator,
+            np.zeros(self.sim.stimulator.n_channels, dtype=np.int64),
+        )
 
     # ------------------------------------------------------------ source
     def _build(self) -> None:
         """The block function, section by section in the order of one step (fesmj/engine/python_loop.py)."""
         sim, L, ws = self.sim, self.lines, self._sim
-        L.append("def block(m, d, k, stop, ev, resume, P, S, I, REF, RB, NOISE, ROW, r, dt, O, EV, sensordata, ctrl, "
-                 "act, alen, avel, qpos, qvel, qfrc_applied, qfrc_actuator, DUE):")
+        L.append(
+            "def block(m, d, k, stop, ev, resume, P, S, I, REF, RB, NOISE, ROW, r, dt, O, EV, sensordata, ctrl, "
+            "act, alen, avel, qpos, qvel, qfrc_applied, qfrc_actuator, DUE):"
+        )
         # the recorded lists first, in record order: readings, controller signals, pattern signals, commands
         R = self.view("S", self.s(lambda: ws()._readings))
         sig = [self.view("S", self.s(lambda c=c: c.signals)) for c in sim.stack.controllers]
         psig = self.view("S", self.s(lambda: ws().pattern.signals))
         C = self.view("S", self.s(lambda: ws()._commands))
         stim = sim.stimulator
-        stim_p, stim_s = self.view("P", self.p(lambda: stim.p)), self.view("S", self.s(lambda: stim.s))
+        stim_p, stim_s = (
+            self.view("P", self.p(lambda: stim.p)),
+            self.view("S", self.s(lambda: stim.s)),
+        )
         M = self.view("S", self.s(lambda: ws()._motor_values))
         V = self.view("S", self.s(lambda: ws()._values))
         outs = [self.view("S", self.s(lambda c=c: c._out)) for c in sim.stack.controllers]
@@ -261,45 +295,80 @@ class Layout:
         pulses = self._stimulator(stim_p, stim_s, C)
         muscles = self._muscles()
         passive = self._passive()
-        ncols = [len(sim.rig.sensor_names), len(sim.stack.column_names()), len(sim.pattern.signal_names)]
+        ncols = [
+            len(sim.rig.sensor_names),
+            len(sim.stack.column_names()),
+            len(sim.pattern.signal_names),
+        ]
         n_rec = sum(ncols) + len(sim._commands)
         n = stim.n_channels
         q0 = self.n_columns - len(sim._passive) - 2 * sim.model.nv - sim.model.nq
-        body += ["        if resume == 0:", "            mj_step1(m, d)", "            if smp:",
-                 f"                for i in range({self.o(len(sim.rig.sensor_names))}):",
-                 f"                    {R}[i] = sensordata[i]", *measures,
-                 "                if k == ev:", "                    I[0] = k", "                    I[2] = 1",
-                 "                    return r", "        resume = 0", "        if smp:", *controls, *pattern,
-                 f"        if k >= {stim_s}[0]:", *pulses, *muscles, *passive,
-                 "        ROW[r, 0] = t",
-                 f"        for i in range({self.o(n_rec)}):", "            ROW[r, 1 + i] = S[i]",
-                 f"        for i in range({self.o(n)}):",
-                 f"            ROW[r, {self.o(1 + n_rec)} + i] = {stim_s}[{self.o(1 + 2 * n)} + i]",
-                 f"        for i in range({self.o(len(sim._motor_values))}):",
-                 f"            ROW[r, {self.o(1 + n_rec + n)} + i] = {M}[i]",
-                 f"        for i in range({self.o(sim.model.nq)}):", f"            ROW[r, {self.o(q0)} + i] = qpos[i]",
-                 f"        for i in range({self.o(sim.model.nv)}):",
-                 f"            ROW[r, {self.o(q0 + sim.model.nq)} + i] = qvel[i]",
-                 "        mj_step2(m, d)",
-                 f"        for i in range({self.o(sim.model.nv)}):",
-                 f"            ROW[r, {self.o(q0 + sim.model.nq + sim.model.nv)} + i] = qfrc_actuator[i]",
-                 "        r += 1", "        k += 1"]
+        body += [
+            "        if resume == 0:",
+            "            mj_step1(m, d)",
+            "            if smp:",
+            f"                for i in range({self.o(len(sim.rig.sensor_names))}):",
+            f"                    {R}[i] = sensordata[i]",
+            *measures,
+            "                if k == ev:",
+            "                    I[0] = k",
+            "                    I[2] = 1",
+            "                    return r",
+            "        resume = 0",
+            "        if smp:",
+            *controls,
+            *pattern,
+            f"        if k >= {stim_s}[0]:",
+            *pulses,
+            *muscles,
+            *passive,
+            "        ROW[r, 0] = t",
+            f"        for i in range({self.o(n_rec)}):",
+            "            ROW[r, 1 + i] = S[i]",
+            f"        for i in range({self.o(n)}):",
+            f"            ROW[r, {self.o(1 + n_rec)} + i] = {stim_s}[{self.o(1 + 2 * n)} + i]",
+            f"        for i in range({self.o(len(sim._motor_values))}):",
+            f"            ROW[r, {self.o(1 + n_rec + n)} + i] = {M}[i]",
+            f"        for i in range({self.o(sim.model.nq)}):",
+            f"            ROW[r, {self.o(q0)} + i] = qpos[i]",
+            f"        for i in range({self.o(sim.model.nv)}):",
+            f"            ROW[r, {self.o(q0 + sim.model.nq)} + i] = qvel[i]",
+            "        mj_step2(m, d)",
+            f"        for i in range({self.o(sim.model.nv)}):",
+            f"            ROW[r, {self.o(q0 + sim.model.nq + sim.model.nv)} + i] = qfrc_actuator[i]",
+            "        r += 1",
+            "        k += 1",
+        ]
         assert self.s(lambda: ws()._readings)[0] == 0
-        L += ["    while k < stop:", "        t = k * dt", f"        smp = k % {self.o(sim.stack.sample_every)} == 0",
-              *body, "    I[0] = k", "    I[2] = 0", "    return r"]
+        L += [
+            "    while k < stop:",
+            "        t = k * dt",
+            f"        smp = k % {self.o(sim.stack.sample_every)} == 0",
+            *body,
+            "    I[0] = k",
+            "    I[2] = 0",
+            "    return r",
+        ]
 
     def _measures(self, R: str) -> list[str]:
         out, ind = [], " " * 16
         for i, fn, src in self.sim._measures:
             dst, srcv = f"{R}[{self.o(i)}]", f"{R}[{self.o(src)}]"
             if type(fn) is GaussianNoise:
-                out += [f"{ind}{dst} = {srcv} + {self.view('P', self.p(lambda fn=fn: [fn.std]))}[0] * NOISE[ni]",
-                        f"{ind}ni += 1"]
+                out += [
+                    f"{ind}{dst} = {srcv} + {self.view('P', self.p(lambda fn=fn: [fn.std]))}[0] * NOISE[ni]",
+                    f"{ind}ni += 1",
+                ]
                 self.n_noise += 1
             elif type(fn) is Encoder:
-                out.append(f"{ind}{dst} = {self.kernel(fn.kernel)}({self.view('P', self.p(lambda fn=fn: fn.p))}, {srcv})")
+                out.append(
+                    f"{ind}{dst} = {self.kernel(fn.kernel)}({self.view('P', self.p(lambda fn=fn: fn.p))}, {srcv})"
+                )
             else:
-                pv, sv = self.view("P", self.p(lambda fn=fn: fn.p)), self.view("S", self.s(lambda fn=fn: fn.s))
+                pv, sv = (
+                    self.view("P", self.p(lambda fn=fn: fn.p)),
+                    self.view("S", self.s(lambda fn=fn: fn.s)),
+                )
                 out.append(f"{ind}{dst} = {self.kernel(fn.kernel)}({pv}, {sv}, {srcv})")
         self.lines.append("    ni = 0")
         return out
@@ -309,18 +378,30 @@ class Layout:
         every sample from its ``at`` to its ``until`` (``EV``: those steps, filled by Python while it
         is pending); the block returns when one holds, and Python fires the events."""
         from fesmj.parts.events import Settled
+
         sim, out, ind = self.sim, [], " " * 16
         self.conditions = []
         for i, ev in enumerate(sim.events):
-            value = self._signal(getattr(ev.when, "signal", ""), R, sig, psig) if type(ev.when) is Settled else None
+            value = (
+                self._signal(getattr(ev.when, "signal", ""), R, sig, psig)
+                if type(ev.when) is Settled
+                else None
+            )
             if value is None:
                 continue
             j = len(self.conditions)
             self.conditions.append(i)
-            pv, sv = self.view("P", self.p(lambda w=ev.when: w.p)), self.view("S", self.s(lambda w=ev.when: w.s))
-            out += [f"{ind}if EV[{2 * j}] <= k <= EV[{2 * j + 1}]:",
-                    f"{ind}    if {self.kernel(Settled.kernel)}({pv}, {sv}, t, {value}):",
-                    f"{ind}        I[0] = k", f"{ind}        I[2] = 1", f"{ind}        return r"]
+            pv, sv = (
+                self.view("P", self.p(lambda w=ev.when: w.p)),
+                self.view("S", self.s(lambda w=ev.when: w.s)),
+            )
+            out += [
+                f"{ind}if EV[{2 * j}] <= k <= EV[{2 * j + 1}]:",
+                f"{ind}    if {self.kernel(Settled.kernel)}({pv}, {sv}, t, {value}):",
+                f"{ind}        I[0] = k",
+                f"{ind}        I[2] = 1",
+                f"{ind}        return r",
+            ]
         return out
 
     def _signal(self, name: str, R, sig, psig) -> str | None:
@@ -341,24 +422,38 @@ class Layout:
         sim, out, ind = self.sim, [], " " * 12
         inputs, motors = list(sim.pattern.inputs), sim.motor_names
         for j, (c, every) in enumerate(zip(sim.stack.controllers, sim.stack.every)):
-            pv, sv = self.view("P", self.p(lambda c=c: c.p)), self.view("S", self.s(lambda c=c: c.s))
+            pv, sv = (
+                self.view("P", self.p(lambda c=c: c.p)),
+                self.view("S", self.s(lambda c=c: c.s)),
+            )
             traj, e = reference_of(c), self.o(every)
             out.append(f"{ind}if k % {e} == 0:")
             if traj is not None:
                 i = len(self.refs)
                 self.refs.append((c, every, traj))
-                out += [f"{ind}    jr = k // {e} - RB[{i}]", f"{ind}    ref = (REF[{3 * i}, jr], REF[{3 * i + 1}, jr], "
-                        f"REF[{3 * i + 2}, jr])"]
+                out += [
+                    f"{ind}    jr = k // {e} - RB[{i}]",
+                    f"{ind}    ref = (REF[{3 * i}, jr], REF[{3 * i + 1}, jr], "
+                    f"REF[{3 * i + 2}, jr])",
+                ]
             else:
                 out.append(f"{ind}    ref = (0.0, 0.0, 0.0)")
             o_ = outs[j]
-            out += [f"{ind}    {self.kernel(type(c).kernel)}({pv}, {sv}, t, ref, {R}, {o_}, {sig[j]})",
-                    f"{ind}    for i in range({self.o(len(c.outputs))}):",
-                    f"{ind}        if not ({o_}[i] - {o_}[i] == 0.0):",
-                    f"{ind}            I[0] = k", f"{ind}            I[2] = 2", f"{ind}            I[3] = {self.o(j)}",
-                    f"{ind}            return r"]
+            out += [
+                f"{ind}    {self.kernel(type(c).kernel)}({pv}, {sv}, t, ref, {R}, {o_}, {sig[j]})",
+                f"{ind}    for i in range({self.o(len(c.outputs))}):",
+                f"{ind}        if not ({o_}[i] - {o_}[i] == 0.0):",
+                f"{ind}            I[0] = k",
+                f"{ind}            I[2] = 2",
+                f"{ind}            I[3] = {self.o(j)}",
+                f"{ind}            return r",
+            ]
             for i, name in enumerate(c.outputs):
-                target = f"{V}[{self.o(inputs.index(name))}]" if name in inputs else f"{M}[{self.o(motors.index(name))}]"
+                target = (
+                    f"{V}[{self.o(inputs.index(name))}]"
+                    if name in inputs
+                    else f"{M}[{self.o(motors.index(name))}]"
+                )
                 out.append(f"{ind}    {target} = {o_}[{i}]")
         for i, a in enumerate(motors):
             out.append(f"{ind}ctrl[{self.o(sim.model.actuator(a).id)}] = {M}[{self.o(i)}]")
@@ -374,10 +469,18 @@ class Layout:
     def _stimulator(self, stim_p, stim_s, C) -> list[str]:
         sim, ind = self.sim, " " * 16
         n = self.o(sim.stimulator.n_channels)
-        out = [f"            cnt = {self.kernel(stimulator_due)}({stim_p}, {stim_s}, k, {n}, DUE)",
-               "            for ii in range(cnt):", f"{ind}c = DUE[ii]", f"{ind}cmd = {C}[c]",
-               f"{ind}if not (cmd - cmd == 0.0):", f"{ind}    I[0] = k", f"{ind}    I[2] = 3", f"{ind}    I[3] = c",
-               f"{ind}    return r", f"{ind}v = {self.kernel(stimulator_deliver)}({stim_p}, {stim_s}, c, {n}, cmd)"]
+        out = [
+            f"            cnt = {self.kernel(stimulator_due)}({stim_p}, {stim_s}, k, {n}, DUE)",
+            "            for ii in range(cnt):",
+            f"{ind}c = DUE[ii]",
+            f"{ind}cmd = {C}[c]",
+            f"{ind}if not (cmd - cmd == 0.0):",
+            f"{ind}    I[0] = k",
+            f"{ind}    I[2] = 3",
+            f"{ind}    I[3] = c",
+            f"{ind}    return r",
+            f"{ind}v = {self.kernel(stimulator_deliver)}({stim_p}, {stim_s}, c, {n}, cmd)",
+        ]
         for c, targets in enumerate(sim._targets):
             out.append(f"{ind}{'if' if c == 0 else 'elif'} c == {self.o(c)}:")
             for mu, i, slot in targets:
@@ -390,46 +493,72 @@ class Layout:
         pool = mu.pools[i]
         ps, rp = self._pool_views(mu, i)
         n = len(pool.s) - 1
-        out = [f"{ind}{ps}[{self.o(slot + 1)}] = {self.kernel(type(pool.recruitment).kernel)}({rp}, v)"]
+        out = [
+            f"{ind}{ps}[{self.o(slot + 1)}] = {self.kernel(type(pool.recruitment).kernel)}({rp}, v)"
+        ]
         if n > 1:
-            out += [f"{ind}u = {ps}[1]", f"{ind}for jj in range(2, {self.o(n + 1)}):",
-                    f"{ind}    if {ps}[jj] > u:", f"{ind}        u = {ps}[jj]"]
+            out += [
+                f"{ind}u = {ps}[1]",
+                f"{ind}for jj in range(2, {self.o(n + 1)}):",
+                f"{ind}    if {ps}[jj] > u:",
+                f"{ind}        u = {ps}[jj]",
+            ]
         else:
             out.append(f"{ind}u = {ps}[1]")
         out.append(f"{ind}{ps}[0] = u")
         for stage in (pool.activation, pool.fatigue):
             if getattr(stage, "pulse_driven", False):
                 pv, sv = self._stage_views(stage)
-                out.append(f"{ind}{self.kernel(type(stage).pulse_kernel)}({pv}, {sv}, {ps}[{self.o(slot + 1)}], u)")
+                out.append(
+                    f"{ind}{self.kernel(type(stage).pulse_kernel)}({pv}, {sv}, {ps}[{self.o(slot + 1)}], u)"
+                )
         if pool.native:
-            out.append(f"{ind}ctrl[{self.o(self.sim.model.actuator(mu.native_actuator(i)).id)}] = u")
+            out.append(
+                f"{ind}ctrl[{self.o(self.sim.model.actuator(mu.native_actuator(i)).id)}] = u"
+            )
         return out
 
     def _pool_views(self, mu, i) -> tuple[str, str]:
         key = ("pool", id(mu.pools[i]))
         if key not in self._ids:
             pool = mu.pools[i]
-            self._ids[key] = (self.view("S", self.s(lambda pool=pool: pool.s)),
-                              self.view("P", self.p(lambda pool=pool: pool.recruitment.p)))
+            self._ids[key] = (
+                self.view("S", self.s(lambda pool=pool: pool.s)),
+                self.view("P", self.p(lambda pool=pool: pool.recruitment.p)),
+            )
         return self._ids[key]
 
     def _stage_views(self, stage) -> tuple[str, str]:
         key = ("stage", id(stage))
         if key not in self._ids:
-            self._ids[key] = (self.view("P", self.p(lambda st=stage: st.p)), self.view("S", self.s(lambda st=stage: st.s)))
+            self._ids[key] = (
+                self.view("P", self.p(lambda st=stage: st.p)),
+                self.view("S", self.s(lambda st=stage: st.s)),
+            )
         return self._ids[key]
 
     def _muscles(self) -> list[str]:
         sim, out, ind = self.sim, [], " " * 8
-        col = 1 + len(sim.rig.sensor_names) + len(sim.stack.column_names()) + len(sim.pattern.signal_names) + \
-            2 * sim.stimulator.n_channels + len(sim.motor_names)
+        col = (
+            1
+            + len(sim.rig.sensor_names)
+            + len(sim.stack.column_names())
+            + len(sim.pattern.signal_names)
+            + 2 * sim.stimulator.n_channels
+            + len(sim.motor_names)
+        )
         for mu in sim.muscles:
             aid = self.o(sim.model.actuator(mu.name).id)
-            adr = {i: int(sim.model.actuator_actadr[sim.model.actuator(mu.native_actuator(i)).id])
-                   for i, p in enumerate(mu.pools) if p.native}
+            adr = {
+                i: int(sim.model.actuator_actadr[sim.model.actuator(mu.native_actuator(i)).id])
+                for i, p in enumerate(mu.pools)
+                if p.native
+            }
             lp, vp = self._stage_views(mu.force_length)[0], self._stage_views(mu.force_velocity)[0]
-            fl = [f"{ind}fl = {self.kernel(type(mu.force_length).kernel)}({lp}, alen[{aid}])",
-                  f"{ind}fv = {self.kernel(type(mu.force_velocity).kernel)}({vp}, avel[{aid}])"]
+            fl = [
+                f"{ind}fl = {self.kernel(type(mu.force_length).kernel)}({lp}, alen[{aid}])",
+                f"{ind}fv = {self.kernel(type(mu.force_velocity).kernel)}({vp}, avel[{aid}])",
+            ]
             single = len(mu.pools) == 1 and not mu.pools[0].name
             if not single:
                 out += fl + [f"{ind}total = 0.0"]
@@ -440,23 +569,39 @@ class Layout:
                 if i in adr:
                     out.append(f"{ind}x = act[{self.o(adr[i])}]")
                 else:
-                    (dp, ds), (ap, as_) = self._stage_views(pool.delay), self._stage_views(pool.activation)
-                    out.append(f"{ind}x = {self.kernel(type(pool.activation).kernel)}({ap}, {as_}, "
-                               f"{self.kernel(type(pool.delay).kernel)}({dp}, {ds}, u))")
+                    (dp, ds), (ap, as_) = (
+                        self._stage_views(pool.delay),
+                        self._stage_views(pool.activation),
+                    )
+                    out.append(
+                        f"{ind}x = {self.kernel(type(pool.activation).kernel)}({ap}, {as_}, "
+                        f"{self.kernel(type(pool.delay).kernel)}({dp}, {ds}, u))"
+                    )
                 fp, fs = self._stage_views(pool.fatigue)
                 out.append(f"{ind}phi = {self.kernel(type(pool.fatigue).kernel)}({fp}, {fs}, x)")
                 if single:
-                    out += fl + [f"{ind}force = {fm}[0] * phi * fl * fv * x", f"{ind}ctrl[{aid}] = force"]
-                    out += [f"{ind}ROW[r, {self.o(col + j)}] = {v}"
-                            for j, v in enumerate(("u", "x", "phi", "fl", "fv", "force"))]
+                    out += fl + [
+                        f"{ind}force = {fm}[0] * phi * fl * fv * x",
+                        f"{ind}ctrl[{aid}] = force",
+                    ]
+                    out += [
+                        f"{ind}ROW[r, {self.o(col + j)}] = {v}"
+                        for j, v in enumerate(("u", "x", "phi", "fl", "fv", "force"))
+                    ]
                     col += 6
                 else:
                     out += [f"{ind}force = {fm}[0] * phi * fl * fv * x", f"{ind}total += force"]
-                    out += [f"{ind}ROW[r, {self.o(col + j)}] = {v}" for j, v in enumerate(("u", "x", "phi", "force"))]
+                    out += [
+                        f"{ind}ROW[r, {self.o(col + j)}] = {v}"
+                        for j, v in enumerate(("u", "x", "phi", "force"))
+                    ]
                     col += 4
             if not single:
                 out.append(f"{ind}ctrl[{aid}] = total")
-                out += [f"{ind}ROW[r, {self.o(col + j)}] = {v}" for j, v in enumerate(("fl", "fv", "total"))]
+                out += [
+                    f"{ind}ROW[r, {self.o(col + j)}] = {v}"
+                    for j, v in enumerate(("fl", "fv", "total"))
+                ]
                 col += 3
         return out
 
@@ -465,6 +610,9 @@ class Layout:
         col = self.n_columns - len(sim._passive)
         for j, (dof, qa, fn) in enumerate(sim._passive):
             pv = self.view("P", self.p(lambda fn=fn: fn.p))
-            out += [f"{ind}tau = {self.kernel(type(fn).kernel)}({pv}, qpos[{self.o(qa)}], qvel[{self.o(dof)}])",
-                    f"{ind}qfrc_applied[{self.o(dof)}] = tau", f"{ind}ROW[r, {self.o(col + j)}] = tau"]
+            out += [
+                f"{ind}tau = {self.kernel(type(fn).kernel)}({pv}, qpos[{self.o(qa)}], qvel[{self.o(dof)}])",
+                f"{ind}qfrc_applied[{self.o(dof)}] = tau",
+                f"{ind}ROW[r, {self.o(col + j)}] = tau",
+            ]
         return out

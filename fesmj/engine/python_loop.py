@@ -37,13 +37,15 @@ def run_steps(sim: Simulation, n: int) -> None:
     stim = sim.stimulator
     stim_s = stim.s
     due, deliver, targets = stim.due, stim.deliver, sim._targets
-    delivered = stim.delivered                    # kept here, updated at pulses (a slice per step costs more)
+    delivered = stim.delivered  # kept here, updated at pulses (a slice per step costs more)
     stack, pattern = sim.stack, sim.pattern
     ctls = [(c, every, _writer(sim, c)) for c, every in zip(stack.controllers, stack.every)]
     single = ctls[0][0] if len(ctls) == 1 else None
     sample_every = stack.sample_every
     # the common case: one controller every physics step, its outputs the pattern's inputs in order
-    every_step = single.compute if single is not None and stack.every == [1] and ctls[0][2] is None else None
+    every_step = (
+        single.compute if single is not None and stack.every == [1] and ctls[0][2] is None else None
+    )
     values, commands, motor_values = sim._values, sim._commands, sim._motor_values
     motors = [(m.actuator(a).id, i) for i, a in enumerate(sim.motor_names)]
     direct = pattern.direct
@@ -51,13 +53,18 @@ def run_steps(sim: Simulation, n: int) -> None:
     updates = [mu.update for mu in sim.muscles]
     one_muscle = updates[0] if len(updates) == 1 else None
     native = any(p.native for mu in sim.muscles for p in mu.pools)
-    passive = [(dof, qa, fn.p if type(fn) is PassiveJointMoment else None, fn) for dof, qa, fn in sim._passive]
+    passive = [
+        (dof, qa, fn.p if type(fn) is PassiveJointMoment else None, fn)
+        for dof, qa, fn in sim._passive
+    ]
     sensordata, qpos, qvel, act = d.sensordata, d.qpos, d.qvel, d.act
     length, velocity = d.actuator_length, d.actuator_velocity
     qfrc_applied, qfrc_actuator, ctrl = d.qfrc_applied, d.qfrc_actuator, d.ctrl
     record, chunk = sim.recorder.rows.append, sim._chunk
     readings, pending = sim._readings, sim._pending
-    signals = single.signals if single is not None else [x for c in stack.controllers for x in c.signals]
+    signals = (
+        single.signals if single is not None else [x for c in stack.controllers for x in c.signals]
+    )
     psignals = pattern.signals
     k, stop = sim._k, sim._k + n
     try:
@@ -111,13 +118,27 @@ def run_steps(sim: Simulation, n: int) -> None:
                 qfrc_applied[dof] = tau
                 ptau.append(tau)
             step2(m, d)
-            record((t, *readings, *signals, *psignals, *commands, *delivered, *motor_values, *mvals, *q, *qd,
-                    *qfrc_actuator.tolist(), *ptau))
+            record(
+                (
+                    t,
+                    *readings,
+                    *signals,
+                    *psignals,
+                    *commands,
+                    *delivered,
+                    *motor_values,
+                    *mvals,
+                    *q,
+                    *qd,
+                    *qfrc_actuator.tolist(),
+                    *ptau,
+                )
+            )
             k += 1
             if k % chunk == 0:
                 sim._k, sim._readings = k, readings
                 sim._flush()
-    finally:            # also when a part raises: the time is that of the step it raised in
+    finally:  # also when a part raises: the time is that of the step it raised in
         sim._k, sim._readings = k, readings
 
 
@@ -126,11 +147,17 @@ def _writer(sim: Simulation, controller):
     None when they are the stimulation signals in order."""
     values, motor_values = sim._values, sim._motor_values
     inputs, motors = list(sim.pattern.inputs), sim.motor_names
-    slots = [(values, inputs.index(o)) if o in inputs else (motor_values, motors.index(o)) for o in controller.outputs]
-    if len(slots) == len(values) and all(target is values and i == j for j, (target, i) in enumerate(slots)):
-        return None   # the outputs are the signals, in order: the loop copies them in one slice
+    slots = [
+        (values, inputs.index(o)) if o in inputs else (motor_values, motors.index(o))
+        for o in controller.outputs
+    ]
+    if len(slots) == len(values) and all(
+        target is values and i == j for j, (target, i) in enumerate(slots)
+    ):
+        return None  # the outputs are the signals, in order: the loop copies them in one slice
 
     def write(out) -> None:
         for (target, i), v in zip(slots, out):
             target[i] = v
+
     return write

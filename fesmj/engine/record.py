@@ -23,8 +23,10 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-ROW_GROUP = 8192          #: rows per Parquet row group (the streamed write buffer)
-CSV_MAX_ROWS = 60_000     #: a record.csv is written by default only up to this many rows (60 s at 1 kHz)
+ROW_GROUP = 8192  #: rows per Parquet row group (the streamed write buffer)
+CSV_MAX_ROWS = (
+    60_000  #: a record.csv is written by default only up to this many rows (60 s at 1 kHz)
+)
 COMPRESSION = "zstd"
 
 
@@ -40,12 +42,15 @@ class ParquetColumns(Mapping):
         if name not in self._cache:
             if name not in self.names:
                 raise KeyError(name)
-            out, i = np.empty(self.n_rows()), 0     # filled row group by row group: no whole-column buffers
+            out, i = (
+                np.empty(self.n_rows()),
+                0,
+            )  # filled row group by row group: no whole-column buffers
             for f in self.files:
                 pf = pq.ParquetFile(f)
                 for g in range(pf.num_row_groups):
                     values = pf.read_row_group(g, columns=[name]).column(0).to_numpy()
-                    out[i:i + len(values)] = values
+                    out[i : i + len(values)] = values
                     i += len(values)
             self._cache[name] = out
         return self._cache[name]
@@ -63,7 +68,9 @@ class ParquetColumns(Mapping):
         """The rows as (rows, columns) arrays, one row group at a time."""
         for f in self.files:
             for batch in pq.ParquetFile(f).iter_batches(batch_size=ROW_GROUP):
-                yield np.column_stack([batch.column(i).to_numpy() for i in range(batch.num_columns)])
+                yield np.column_stack(
+                    [batch.column(i).to_numpy() for i in range(batch.num_columns)]
+                )
 
 
 @dataclass
@@ -85,7 +92,11 @@ class TrialRecord:
         return self.columns["time"]
 
     def n_rows(self) -> int:
-        return self.columns.n_rows() if isinstance(self.columns, ParquetColumns) else len(self.columns.get("time", ()))
+        return (
+            self.columns.n_rows()
+            if isinstance(self.columns, ParquetColumns)
+            else len(self.columns.get("time", ()))
+        )
 
     def batches(self) -> Iterator[np.ndarray]:
         if isinstance(self.columns, ParquetColumns):
@@ -93,9 +104,11 @@ class TrialRecord:
         elif self.columns:
             data = np.column_stack([self.columns[n] for n in self.columns])
             for i in range(0, len(data), ROW_GROUP):
-                yield data[i:i + ROW_GROUP]
+                yield data[i : i + ROW_GROUP]
 
-    def save(self, directory: str | Path, stem: str = "record", csv: bool | None = None) -> dict[str, Path]:
+    def save(
+        self, directory: str | Path, stem: str = "record", csv: bool | None = None
+    ) -> dict[str, Path]:
         """Write ``<stem>.parquet``, ``<stem>.csv`` (with ``csv=True``, or by default when the record
         has at most :data:`CSV_MAX_ROWS` rows) and, last, ``<stem>.json`` (meta, events, metrics)
         into ``directory``, each atomically (a temporary name, then a rename), streaming row groups
@@ -106,20 +119,25 @@ class TrialRecord:
         names = list(self.columns)
         paths = {"parquet": directory / f"{stem}.parquet", "json": directory / f"{stem}.json"}
         write_csv = bool(csv or (csv is None and self.n_rows() <= CSV_MAX_ROWS))
-        stale = [paths["json"], directory / f"{stem}.npz"] + ([] if write_csv else [directory / f"{stem}.csv"])
-        for old in stale:                 # an earlier run's files must not pass for this record's
+        stale = [paths["json"], directory / f"{stem}.npz"] + (
+            [] if write_csv else [directory / f"{stem}.csv"]
+        )
+        for old in stale:  # an earlier run's files must not pass for this record's
             old.unlink(missing_ok=True)
         src = self.columns.files if isinstance(self.columns, ParquetColumns) else []
         if len(src) == 1 and src[0].parent == directory and src[0] != paths["parquet"]:
-            os.replace(src[0], paths["parquet"])             # a streamed record of one part: rename it
+            os.replace(src[0], paths["parquet"])  # a streamed record of one part: rename it
             self.columns = ParquetColumns([paths["parquet"]], names)
         elif src != [paths["parquet"]]:
-            with atomic(paths["parquet"]) as f, pq.ParquetWriter(f, _schema(names), compression=COMPRESSION) as writer:
+            with (
+                atomic(paths["parquet"]) as f,
+                pq.ParquetWriter(f, _schema(names), compression=COMPRESSION) as writer,
+            ):
                 for block in self.batches():
                     writer.write_table(_table(block, names))
             for part in src:
                 if part.parent == directory and part.name.startswith(".") and part.exists():
-                    part.unlink()                            # the streamed parts, now merged
+                    part.unlink()  # the streamed parts, now merged
             self.columns = ParquetColumns([paths["parquet"]], names)
         if write_csv:
             paths["csv"] = directory / f"{stem}.csv"
@@ -128,7 +146,10 @@ class TrialRecord:
                 for block in self.batches():
                     np.savetxt(f, block, delimiter=",", fmt="%.9g")
         meta = {"partial": False, **self.meta}
-        write_atomic(paths["json"], strict_json({"meta": meta, "events": self.events, "metrics": self.metrics}))
+        write_atomic(
+            paths["json"],
+            strict_json({"meta": meta, "events": self.events, "metrics": self.metrics}),
+        )
         return paths
 
     @classmethod
@@ -138,7 +159,12 @@ class TrialRecord:
         info = json.loads((directory / f"{stem}.json").read_text())
         path = directory / f"{stem}.parquet"
         names = pq.read_schema(path).names
-        return cls(ParquetColumns([path], names), [tuple(e) for e in info["events"]], info["meta"], info["metrics"])
+        return cls(
+            ParquetColumns([path], names),
+            [tuple(e) for e in info["events"]],
+            info["meta"],
+            info["metrics"],
+        )
 
 
 def _schema(names: Sequence[str]) -> pa.Schema:
@@ -146,7 +172,9 @@ def _schema(names: Sequence[str]) -> pa.Schema:
 
 
 def _table(block: np.ndarray, names: Sequence[str]) -> pa.Table:
-    return pa.Table.from_arrays([pa.array(block[:, i]) for i in range(len(names))], names=list(names))
+    return pa.Table.from_arrays(
+        [pa.array(block[:, i]) for i in range(len(names))], names=list(names)
+    )
 
 
 @contextmanager
@@ -208,9 +236,11 @@ class Recorder:
             dupes = sorted({n for n in self.names if self.names.count(n) > 1})
             raise ValueError(f"duplicate record column names: {dupes}")
         self.chunk = chunk
-        self.rows: list[tuple[float, ...]] = []       # rows of the Python loop
-        self.pending: list[np.ndarray] = []            # row arrays of the compiled loop (and rows converted)
-        self.blocks: list[np.ndarray] = []          # in memory: the record; streaming: the row group being filled
+        self.rows: list[tuple[float, ...]] = []  # rows of the Python loop
+        self.pending: list[np.ndarray] = []  # row arrays of the compiled loop (and rows converted)
+        self.blocks: list[
+            np.ndarray
+        ] = []  # in memory: the record; streaming: the row group being filled
         self.n_flushed = 0
         self.stream = None if stream is None else Path(stream)
         self.parts: list[Path] = []
@@ -249,9 +279,13 @@ class Recorder:
         if not self.blocks:
             return
         if self._writer is None:
-            self.parts.append(self.stream.with_name(f"{self.stream.name}.{len(self.parts)}.parquet"))
+            self.parts.append(
+                self.stream.with_name(f"{self.stream.name}.{len(self.parts)}.parquet")
+            )
             self.parts[-1].parent.mkdir(parents=True, exist_ok=True)
-            self._writer = pq.ParquetWriter(self.parts[-1], _schema(self.names), compression=COMPRESSION)
+            self._writer = pq.ParquetWriter(
+                self.parts[-1], _schema(self.names), compression=COMPRESSION
+            )
         self._writer.write_table(_table(np.concatenate(self.blocks), self.names))
         self.blocks = []
 
@@ -293,7 +327,9 @@ class Recorder:
             self.close()
             return ParquetColumns(list(self.parts), self.names)
         self.take_block()
-        if len(self.blocks) > 1:     # one transposing copy of all blocks; each column a contiguous row of it
+        if (
+            len(self.blocks) > 1
+        ):  # one transposing copy of all blocks; each column a contiguous row of it
             data = np.concatenate([b.T for b in self.blocks], axis=1)
         else:
             data = self.blocks[0].T.copy() if self.blocks else np.empty((len(self.names), 0))

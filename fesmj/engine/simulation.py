@@ -23,21 +23,29 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from fesmj.parts.controller import Controller, ControlStack
-from fesmj.errors import (ComponentError, FesmjError, ParameterError, SimulationDivergedError, UnknownNameError, culprit,
-                     positive, whole_multiple)
 from fesmj.engine.compiled import advance, check_loop, choose
+from fesmj.engine.record import Recorder, TrialRecord
+from fesmj.errors import (
+    ComponentError,
+    FesmjError,
+    ParameterError,
+    SimulationDivergedError,
+    UnknownNameError,
+    culprit,
+    positive,
+    whole_multiple,
+)
+from fesmj.interrupts import check as check_signals
+from fesmj.kernel import part_state, restore_part
+from fesmj.participant import Participant
+from fesmj.parts.controller import Controller, ControlStack
 from fesmj.parts.events import Event
 from fesmj.parts.muscle import Muscle, optimal_path_length
 from fesmj.parts.muscle.pool import NATIVE_BY_DEFAULT, check_stages
 from fesmj.parts.muscle.routing import route
-from fesmj.participant import Participant
 from fesmj.parts.pattern import Direct, Pattern, check_pattern
-from fesmj.engine.record import Recorder, TrialRecord
-from fesmj.rig.rig import Initializer, Rig, RigSnapshot
-from fesmj.interrupts import check as check_signals
-from fesmj.kernel import part_state, restore_part
 from fesmj.parts.stimulator import Stimulator
+from fesmj.rig.rig import Initializer, Rig, RigSnapshot
 
 log = logging.getLogger("fesmj")
 
@@ -86,19 +94,37 @@ class Simulation:
         ``"compiled"``; None: the environment variable ``FESMJ_LOOP`` (``fesmj run --loop``) or "auto".
     """
 
-    def __init__(self, model: str | Path | mujoco.MjSpec, participant: Participant, stimulator: Stimulator,
-                 controllers: Controller | Sequence[Controller] | Mapping[str, Controller] | None = None, *,
-                 pattern: Pattern | None = None, routing: Mapping[str, str | Sequence[str]] | None = None,
-                 timestep: float = 0.001, control_period: float | None = None,
-                 measurements: Mapping[str, Callable[[float, np.random.Generator], float]] | None = None,
-                 events: Sequence[Event] = (), muscles: Iterable[Muscle] = (), fatigue: bool = True,
-                 seed: int = 0, initialize: Initializer = None, spec_edits: Iterable[Any] = (),
-                 native: bool | None = None, chunk: int = 250, record_to: str | Path | None = None,
-                 loop: str | None = None):
+    def __init__(
+        self,
+        model: str | Path | mujoco.MjSpec,
+        participant: Participant,
+        stimulator: Stimulator,
+        controllers: Controller | Sequence[Controller] | Mapping[str, Controller] | None = None,
+        *,
+        pattern: Pattern | None = None,
+        routing: Mapping[str, str | Sequence[str]] | None = None,
+        timestep: float = 0.001,
+        control_period: float | None = None,
+        measurements: Mapping[str, Callable[[float, np.random.Generator], float]] | None = None,
+        events: Sequence[Event] = (),
+        muscles: Iterable[Muscle] = (),
+        fatigue: bool = True,
+        seed: int = 0,
+        initialize: Initializer = None,
+        spec_edits: Iterable[Any] = (),
+        native: bool | None = None,
+        chunk: int = 250,
+        record_to: str | Path | None = None,
+        loop: str | None = None,
+    ):
         self.participant, self.stimulator = participant, stimulator
         self.timestep = positive("timestep", timestep)
-        self.control_period = self.timestep if control_period is None else \
-            whole_multiple("control_period", control_period, self.timestep, "physics timestep") * self.timestep
+        self.control_period = (
+            self.timestep
+            if control_period is None
+            else whole_multiple("control_period", control_period, self.timestep, "physics timestep")
+            * self.timestep
+        )
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ParameterError("seed", seed, "an integer >= 0")
         self.seed, self.loop = int(seed), check_loop(loop)
@@ -110,17 +136,27 @@ class Simulation:
         self.pattern = check_pattern(pattern if pattern is not None else Direct())
         self.muscles = self._muscles(participant, muscles, fatigue)
         native = NATIVE_BY_DEFAULT if native is None else bool(native)
-        for what, part in [("stimulator", stimulator), ("pattern", self.pattern)] + \
-                [("controller", c) for c in self.stack.controllers] + [("muscle", mu) for mu in self.muscles]:
+        for what, part in (
+            [("stimulator", stimulator), ("pattern", self.pattern)]
+            + [("controller", c) for c in self.stack.controllers]
+            + [("muscle", mu) for mu in self.muscles]
+        ):
             self._claim(what, part)
 
-        self.rig = Rig(model, timestep=self.timestep, spec_edits=spec_edits, initialize=initialize,
-                       configure=lambda spec: self._configure(spec, native))
+        self.rig = Rig(
+            model,
+            timestep=self.timestep,
+            spec_edits=spec_edits,
+            initialize=initialize,
+            configure=lambda spec: self._configure(spec, native),
+        )
         self.model_name, self.model, self.data = self.rig.name, self.rig.model, self.rig.data
         for mu in self.muscles:
             aid = self.model.actuator(mu.name).id
             mu.bind(self.model, self.data, optimal_path_length(self.model, aid, mu.optimal_pose))
-        self._passive = [(*self.rig.one_dof_joint(j), fm) for j, fm in participant.passive_moments().items()]
+        self._passive = [
+            (*self.rig.one_dof_joint(j), fm) for j, fm in participant.passive_moments().items()
+        ]
         self._passive_names = list(participant.passive_moments())
         self._targets = route(self.muscles, stimulator.channels, dict(routing or {}))
         self.warnings: list[str] = []
@@ -128,11 +164,20 @@ class Simulation:
             self.warn(message)
         stimulator.bind(self.timestep)
         self.pattern.bind(self.rig, stimulator.channels)
-        helpers = {mu.native_actuator(i) for mu in self.muscles for i, p in enumerate(mu.pools) if p.native}
+        helpers = {
+            mu.native_actuator(i) for mu in self.muscles for i, p in enumerate(mu.pools) if p.native
+        }
         names = {mu.name for mu in self.muscles}
-        self.motor_names = [a for a in self.rig.actuator_names if a not in names and a not in helpers]
-        self.stack.bind(self.rig, self.timestep, self.control_period, stimulator.units,
-                        list(self.pattern.inputs) + self.motor_names)
+        self.motor_names = [
+            a for a in self.rig.actuator_names if a not in names and a not in helpers
+        ]
+        self.stack.bind(
+            self.rig,
+            self.timestep,
+            self.control_period,
+            stimulator.units,
+            list(self.pattern.inputs) + self.motor_names,
+        )
         self._measures = self._measurements(dict(measurements or {}))
         self._event_initial = [part_state(ev.when) for ev in self.events]
         self.column_names = self._columns()
@@ -160,8 +205,11 @@ class Simulation:
     def _claim(self, what: str, part: Any) -> None:
         owner = getattr(part, "_fesmj_owner", None)
         if owner is not None and owner() is not None and owner() is not self:
-            raise ParameterError(what, type(part).__name__, "an object not used by another live Simulation "
-                                 "(build a new one per simulation)")
+            raise ParameterError(
+                what,
+                type(part).__name__,
+                "an object not used by another live Simulation (build a new one per simulation)",
+            )
         part._fesmj_owner = weakref.ref(self)
 
     def _measurements(self, measurements: dict[str, Any]) -> list[tuple[int, Any, int]]:
@@ -171,8 +219,11 @@ class Simulation:
             source = getattr(fn, "source", None)
             src = i if source is None else self.rig.sensor_index(source)
             if source is not None and source in measurements and source not in seen:
-                raise ParameterError(f"measurements['{name}'].source", source,
-                                     "a sensor whose own measurement model is listed before this one")
+                raise ParameterError(
+                    f"measurements['{name}'].source",
+                    source,
+                    "a sensor whose own measurement model is listed before this one",
+                )
             bind = getattr(fn, "bind", None)
             if bind is not None:
                 bind(self.stack.sample_every * self.timestep)
@@ -187,7 +238,9 @@ class Simulation:
         cols += [f"stim/{c}/delivered" for c in self.stimulator.channels]
         cols += [f"motor/{a}/command" for a in self.motor_names]
         cols += [c for mu in self.muscles for c in mu.signal_names()]
-        cols += [f"joint/{n}" for n in self.rig.qpos_names] + [f"joint/{n}/velocity" for n in self.rig.dof_names]
+        cols += [f"joint/{n}" for n in self.rig.qpos_names] + [
+            f"joint/{n}/velocity" for n in self.rig.dof_names
+        ]
         cols += [f"joint/{n}/actuator_torque" for n in self.rig.dof_names]
         cols += [f"joint/{j}/passive_torque" for j in self._passive_names]
         return cols
@@ -199,9 +252,27 @@ class Simulation:
         force factors are fractions, "1"), passive torques (N m)."""
         units = {"time": "s", **self.rig.units()}
         for n, c in self.stack.entries:
-            units.update({f"controller/{n}/{s}": u for s, u in (c.signal_units or {}).items() if s in c.signal_names})
-        units.update({f"stim/{c}/{k}": self.stimulator.units for c in self.stimulator.channels for k in ("command", "delivered")})
-        units.update({col: "N" if col.endswith("/force") else "1" for mu in self.muscles for col in mu.signal_names()})
+            units.update(
+                {
+                    f"controller/{n}/{s}": u
+                    for s, u in (c.signal_units or {}).items()
+                    if s in c.signal_names
+                }
+            )
+        units.update(
+            {
+                f"stim/{c}/{k}": self.stimulator.units
+                for c in self.stimulator.channels
+                for k in ("command", "delivered")
+            }
+        )
+        units.update(
+            {
+                col: "N" if col.endswith("/force") else "1"
+                for mu in self.muscles
+                for col in mu.signal_names()
+            }
+        )
         units.update({f"joint/{j}/passive_torque": "N m" for j in self._passive_names})
         units.update({f"pattern/{s}": u for s, u in self.pattern.signal_units.items()})
         return {k: v for k, v in units.items() if k in self.column_names}
@@ -213,7 +284,9 @@ class Simulation:
         for mu in self.muscles:
             out.update({f"muscle/{mu.name}/{k}": v for k, v in mu.parts().items()})
         out.update({f"measurement/{self.rig.sensor_names[i]}": fn for i, fn, _ in self._measures})
-        out.update({f"event/{i}": ev.when for i, ev in enumerate(self.events) if ev.when is not None})
+        out.update(
+            {f"event/{i}": ev.when for i, ev in enumerate(self.events) if ev.when is not None}
+        )
         return out
 
     # ---------------------------------------------------------------- lookups
@@ -233,8 +306,11 @@ class Simulation:
                     return c.signals[c.signal_names.index(signal)]
         if kind == "pattern" and key in self.pattern.signal_names:
             return self.pattern.signals[self.pattern.signal_names.index(key)]
-        choices = [f"sensor/{n}" for n in self.rig.sensor_names] + self.stack.column_names() + \
-            [f"pattern/{s}" for s in self.pattern.signal_names]
+        choices = (
+            [f"sensor/{n}" for n in self.rig.sensor_names]
+            + self.stack.column_names()
+            + [f"pattern/{s}" for s in self.pattern.signal_names]
+        )
         raise UnknownNameError("signal", name, choices)
 
     @property
@@ -334,16 +410,23 @@ class Simulation:
         and their periods, pattern, stimulator settings and limit counts, native pools, MuJoCo
         version, warnings, column units and plot groups."""
         return {
-            "model": self.model_name, "participant": self.participant.name, "seed": self.seed,
+            "model": self.model_name,
+            "participant": self.participant.name,
+            "seed": self.seed,
             "timestep": self.timestep,
-            "controllers": {n: {"type": type(c).__name__, "control_period": e * self.timestep}
-                            for (n, c), e in zip(self.stack.entries, self.stack.every)},
+            "controllers": {
+                n: {"type": type(c).__name__, "control_period": e * self.timestep}
+                for (n, c), e in zip(self.stack.entries, self.stack.every)
+            },
             "pattern": type(self.pattern).__name__,
             "stimulator": {**self.stimulator.settings(), "counts": self.stimulator.counts},
-            "native_pools": [f"{mu.name}/{p.name}" for mu in self.muscles for p in mu.pools if p.native],
+            "native_pools": [
+                f"{mu.name}/{p.name}" for mu in self.muscles for p in mu.pools if p.native
+            ],
             "mujoco": mujoco.__version__,
             "warnings": list(self.warnings),
-            "units": self.column_units(), "plot_groups": self.stack.plot_groups(),
+            "units": self.column_units(),
+            "plot_groups": self.stack.plot_groups(),
         }
 
     def fire_events(self, t: float) -> None:
@@ -361,7 +444,7 @@ class Simulation:
         return self.data.warning.number.tolist()
 
     def _flush(self) -> None:
-        check_signals()   # a signal whose exception Python dropped stops the trial here
+        check_signals()  # a signal whose exception Python dropped stops the trial here
         block = self.recorder.take_block()
         if block is None:
             return
@@ -370,11 +453,18 @@ class Simulation:
             raise SimulationDivergedError.non_finite(block, names)
         counts = self._warning_counts()
         if counts != self._warnings:
-            which = [mujoco.mjtWarning(i).name for i, (a, b) in enumerate(zip(counts, self._warnings)) if a != b]
+            which = [
+                mujoco.mjtWarning(i).name
+                for i, (a, b) in enumerate(zip(counts, self._warnings))
+                if a != b
+            ]
             t0, t1 = float(block[0, 0]), float(block[-1, 0])
             self._warnings = counts
-            raise SimulationDivergedError(f"MuJoCo warning {', '.join(which)} between t = {t0:.3f} and {t1:.3f} s",
-                                          t1, dict(zip(names, block[-1])))
+            raise SimulationDivergedError(
+                f"MuJoCo warning {', '.join(which)} between t = {t0:.3f} and {t1:.3f} s",
+                t1,
+                dict(zip(names, block[-1])),
+            )
         for sink in list(self.sinks):
             self._guard(sink, "write", block)
 
@@ -383,8 +473,13 @@ class Simulation:
         try:
             getattr(sink, method)(*args)
         except Exception as exc:  # a viewer dying must never lose the trial
-            log.warning("sink %s failed in %s (%s: %s); continuing without it", type(sink).__name__, method,
-                        type(exc).__name__, exc)
+            log.warning(
+                "sink %s failed in %s (%s: %s); continuing without it",
+                type(sink).__name__,
+                method,
+                type(exc).__name__,
+                exc,
+            )
             if sink in self.sinks:
                 self.sinks.remove(sink)
 
@@ -392,17 +487,33 @@ class Simulation:
     def snapshot(self) -> Snapshot:
         """Capture the full trial state: physics (incl. actuator delay history) and model edits, every
         part's state (kernel arrays or attribute copies), events, random generator and record length."""
-        loop = {"readings": list(self._readings), "values": list(self._values), "commands": list(self._commands),
-                "motor_values": list(self._motor_values), "signals": [list(c.signals) for c in self.stack.controllers],
-                "pattern_signals": list(self.pattern.signals), "pending": list(self._pending),
-                "fired": list(self.fired), "warnings": list(self._warnings)}
+        loop = {
+            "readings": list(self._readings),
+            "values": list(self._values),
+            "commands": list(self._commands),
+            "motor_values": list(self._motor_values),
+            "signals": [list(c.signals) for c in self.stack.controllers],
+            "pattern_signals": list(self.pattern.signals),
+            "pending": list(self._pending),
+            "fired": list(self.fired),
+            "warnings": list(self._warnings),
+        }
         parts = {name: part_state(part) for name, part in self.parts().items()}
-        return Snapshot(self._k, self.rig.snapshot(), parts, self.rng.bit_generator.state, self.recorder.n_rows, loop)
+        return Snapshot(
+            self._k,
+            self.rig.snapshot(),
+            parts,
+            self.rng.bit_generator.state,
+            self.recorder.n_rows,
+            loop,
+        )
 
     def restore(self, snap: Snapshot) -> None:
         """Return to a :meth:`snapshot`; the record is truncated to that point."""
         if not isinstance(snap, Snapshot) or set(snap.parts) != set(self.parts()):
-            raise ParameterError("snapshot", type(snap).__name__, "a Snapshot taken from this simulation")
+            raise ParameterError(
+                "snapshot", type(snap).__name__, "a Snapshot taken from this simulation"
+            )
         self.rig.restore(snap.rig)
         for name, part in self.parts().items():
             restore_part(part, snap.parts[name])
@@ -417,4 +528,8 @@ class Simulation:
         for c, signals in zip(self.stack.controllers, loop["signals"]):
             c.signals = list(signals)
         self.pattern.signals = list(loop["pattern_signals"])
-        self._pending, self.fired, self._warnings = list(loop["pending"]), list(loop["fired"]), list(loop["warnings"])
+        self._pending, self.fired, self._warnings = (
+            list(loop["pending"]),
+            list(loop["fired"]),
+            list(loop["warnings"]),
+        )

@@ -40,12 +40,15 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 from fesmj import interrupts
+
 log = logging.getLogger("fesmj")
 from fesmj.errors import ParameterError
 
 BACKENDS = ("serial", "process", "ray")
-GRACE = 5.0   #: s a stopped worker gets to save its partial record before it is killed
-WAIT = 0.25   #: s between the driver's checks for a signal or a failed job while it waits for results
+GRACE = 5.0  #: s a stopped worker gets to save its partial record before it is killed
+WAIT = (
+    0.25  #: s between the driver's checks for a signal or a failed job while it waits for results
+)
 
 Progress = Callable[[int, int], None] | None
 OnResult = Callable[[int, Any], None] | None
@@ -55,8 +58,13 @@ class SerialExecutor:
     name = "serial"
     workers = 1
 
-    def map(self, fn: Callable[[Any], Any], items: Sequence[Any], progress: Progress = None,
-            on_result: OnResult = None) -> list[Any]:
+    def map(
+        self,
+        fn: Callable[[Any], Any],
+        items: Sequence[Any],
+        progress: Progress = None,
+        on_result: OnResult = None,
+    ) -> list[Any]:
         out = []
         for i, item in enumerate(items):
             interrupts.check()
@@ -86,23 +94,28 @@ class ProcessExecutor:
             return SerialExecutor().map(fn, items, progress, on_result)
         from fesmj.experiment.registry import preload
         from fesmj.experiment.trial import prepare
-        preload()         # the registry's modules, imported once here, are inherited by every forked worker,
-        prepare(items)    # and so is the compiled loop of the first trial's structure
+
+        preload()  # the registry's modules, imported once here, are inherited by every forked worker,
+        prepare(items)  # and so is the compiled loop of the first trial's structure
         context = multiprocessing.get_context("fork")
         reader, writer = context.Pipe(duplex=False)
         lock = context.Lock()
         workers = min(self.workers, len(items))
         out: list[Any] = [None] * len(items)
-        pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_pool_init, initargs=(writer, lock))
-        futures = [pool.submit(_pool_chunk, fn, [(i, items[i]) for i in part])
-                   for part in chunks(len(items), workers, self.per_worker)]
-        pids = list(pool._processes)   # the pool's processes (no public accessor)
+        pool = ProcessPoolExecutor(
+            workers, mp_context=context, initializer=_pool_init, initargs=(writer, lock)
+        )
+        futures = [
+            pool.submit(_pool_chunk, fn, [(i, items[i]) for i in part])
+            for part in chunks(len(items), workers, self.per_worker)
+        ]
+        pids = list(pool._processes)  # the pool's processes (no public accessor)
         interrupts.track(pids)
         try:
             done = 0
             while done < len(items):
                 interrupts.check()
-                for future in futures:    # a job that raised (or a worker that died) stops the map
+                for future in futures:  # a job that raised (or a worker that died) stops the map
                     if future.done() and not future.cancelled() and future.exception() is not None:
                         raise future.exception()
                 if not reader.poll(WAIT):
@@ -115,8 +128,8 @@ class ProcessExecutor:
                     progress(done, len(items))
             for future in futures:
                 future.result()
-            pool.shutdown(wait=True)    # (10-20 ms; not waiting would leave the pool's thread running
-        except BaseException:           # while a later map forks its workers)
+            pool.shutdown(wait=True)  # (10-20 ms; not waiting would leave the pool's thread running
+        except BaseException:  # while a later map forks its workers)
             _stop_pool(pool)
             raise
         finally:
@@ -126,7 +139,7 @@ class ProcessExecutor:
         return out
 
 
-_RESULTS: tuple[Any, Any] | None = None   #: in a pool worker: the pipe's sending end and its lock
+_RESULTS: tuple[Any, Any] | None = None  #: in a pool worker: the pipe's sending end and its lock
 
 
 def _pool_init(writer, lock) -> None:
@@ -146,6 +159,7 @@ def _pool_chunk(fn, part: Sequence[tuple[int, Any]]) -> None:
             result = fn(item)
             with lock:
                 writer.send((i, result))
+
     interrupts.Guarded(lambda _: run())(None)
 
 
@@ -185,7 +199,7 @@ def _ray_chunk(fn, folder: str, c: int, items: Sequence[Any], env: dict[str, str
     try:
         previous = {s: signal.getsignal(s) for s in interrupts.SIGNALS}
         interrupts.worker_init()
-    except ValueError:   # not the main thread: no handlers, the driver's shutdown stops it
+    except ValueError:  # not the main thread: no handlers, the driver's shutdown stops it
         previous = {}
     before = fesmj_environment()
     for k in before:
@@ -214,13 +228,15 @@ def chunks(n: int, cpus: int, per_cpu: int = 4) -> list[list[int]]:
 
 class RayExecutor:
     name = "ray"
-    per_cpu = 4   #: tasks per CPU of the cluster when there are more items (see :func:`chunks`)
+    per_cpu = 4  #: tasks per CPU of the cluster when there are more items (see :func:`chunks`)
 
     def __init__(self, workers: int | None = None, address: str | None = None):
         try:
             import ray
         except ImportError:
-            raise ParameterError("executor", "ray", "installed Ray: pip install 'fesmj[ray]'") from None
+            raise ParameterError(
+                "executor", "ray", "installed Ray: pip install 'fesmj[ray]'"
+            ) from None
         self.ray, self.address = ray, address
         self.workers = _workers(workers)
         self.started = not ray.is_initialized()
@@ -233,7 +249,7 @@ class RayExecutor:
         """CPUs of the instance or cluster (``workers`` for a local instance this executor started)."""
         try:
             return max(1, int(self.ray.cluster_resources().get("CPU", self.workers)))
-        except Exception:   # an old or partial Ray: fall back on the requested workers
+        except Exception:  # an old or partial Ray: fall back on the requested workers
             return self.workers
 
     def map(self, fn, items, progress=None, on_result=None):
@@ -243,17 +259,26 @@ class RayExecutor:
         with tempfile.TemporaryDirectory(prefix="fesmj-ray-") as folder:
             task = ray.remote(num_cpus=1, max_retries=0, num_returns="streaming")(_ray_chunk)
             plan = chunks(len(items), self.cpus(), self.per_cpu)
-            env = fesmj_environment()     # e.g. FESMJ_LOOP (--loop), as it is now, on every node's workers
-            gens = [task.remote(fn, folder, c, [items[i] for i in part], env) for c, part in enumerate(plan)]
+            env = (
+                fesmj_environment()
+            )  # e.g. FESMJ_LOOP (--loop), as it is now, on every node's workers
+            gens = [
+                task.remote(fn, folder, c, [items[i] for i in part], env)
+                for c, part in enumerate(plan)
+            ]
             chunk_of = {g: c for c, g in enumerate(gens)}
-            given = [0] * len(plan)   # results received per chunk
+            given = [0] * len(plan)  # results received per chunk
             out: list[Any] = [None] * len(items)
             pending, done = list(gens), 0
             try:
                 while pending:
                     interrupts.check()
-                    with interrupts.deferred():      # a signal inside Ray's C++ wait came out as SystemExit(1):
-                        ready, pending = ray.wait(pending, num_returns=1, timeout=WAIT)   # raise it here
+                    with (
+                        interrupts.deferred()
+                    ):  # a signal inside Ray's C++ wait came out as SystemExit(1):
+                        ready, pending = ray.wait(
+                            pending, num_returns=1, timeout=WAIT
+                        )  # raise it here
                     for gen in ready:
                         c = chunk_of[gen]
                         try:
@@ -301,7 +326,7 @@ class RayExecutor:
         if self.started:
             try:
                 self.ray.shutdown()
-            except Exception as exc:   # e.g. a group signal already stopped Ray's own processes
+            except Exception as exc:  # e.g. a group signal already stopped Ray's own processes
                 log.warning("ray.shutdown failed (%s: %s)", type(exc).__name__, exc)
 
 
@@ -315,7 +340,9 @@ def _alive(pid: int) -> bool:
 
 def _workers(workers: int | None) -> int:
     if workers is None:
-        return max(1, min(os.cpu_count() or 1, int(os.environ.get("FESMJ_WORKERS", os.cpu_count() or 1))))
+        return max(
+            1, min(os.cpu_count() or 1, int(os.environ.get("FESMJ_WORKERS", os.cpu_count() or 1)))
+        )
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ParameterError("workers", workers, "an integer >= 1")
     return workers
@@ -330,6 +357,7 @@ def loop_environment(loop: str | None):
         yield
         return
     from fesmj.engine.compiled import check_loop
+
     before = os.environ.get("FESMJ_LOOP")
     os.environ["FESMJ_LOOP"] = check_loop(loop)
     try:

@@ -26,8 +26,14 @@ def mean_sd(values) -> tuple[float, float]:
     return float(a.mean()), (float(a.std(ddof=1)) if len(a) > 1 else math.nan)
 
 
-def tracking_metrics(record: TrialRecord, error: str, steady_after: float = 4.0, stimulation: str | None = None,
-                     units: str = "mA", first: float | None = None) -> dict[str, float]:
+def tracking_metrics(
+    record: TrialRecord,
+    error: str,
+    steady_after: float = 4.0,
+    stimulation: str | None = None,
+    units: str = "mA",
+    first: float | None = None,
+) -> dict[str, float]:
     """Tracking metrics of papers 002 (Tables II, III), 001 (Tables 2, 3, 5) and 000 (Table II),
     from the error column ``error`` (rad):
 
@@ -43,7 +49,9 @@ def tracking_metrics(record: TrialRecord, error: str, steady_after: float = 4.0,
     steady = t >= steady_after - 1e-9
     out = {
         "rms_error_deg": math.degrees(rms(e)),
-        "max_steady_state_error_deg": math.degrees(float(np.max(np.abs(e[steady])))) if steady.any() else math.nan,
+        "max_steady_state_error_deg": math.degrees(float(np.max(np.abs(e[steady]))))
+        if steady.any()
+        else math.nan,
         "steady_state_rms_error_deg": math.degrees(rms(e[steady])),
     }
     if stimulation is not None:
@@ -62,8 +70,11 @@ def tracking_metric(record: TrialRecord, sim, **params) -> dict[str, float]:
 def stimulator_counts(record: TrialRecord, sim) -> dict[str, float]:
     """How often each limit of the stimulator acted, per channel: ``<channel>_pulses``,
     ``_comfort_limited``, ``_device_limited``, ``_below_minimum`` (counts of pulses)."""
-    return {f"{c}_{k}": float(v) for c, counts in zip(sim.stimulator.channels, sim.stimulator.counts)
-            for k, v in counts.items()}
+    return {
+        f"{c}_{k}": float(v)
+        for c, counts in zip(sim.stimulator.channels, sim.stimulator.counts)
+        for k, v in counts.items()
+    }
 
 
 def steady_value(t: np.ndarray, x: np.ndarray, end: float, window: float) -> float:
@@ -72,8 +83,15 @@ def steady_value(t: np.ndarray, x: np.ndarray, end: float, window: float) -> flo
     return float(np.mean(x[w])) if w.any() else math.nan
 
 
-def settling_time(t: np.ndarray, x: np.ndarray, start: float, band: float, end: float | None = None,
-                  target: float | None = 0.0, window: float = 2.0) -> float:
+def settling_time(
+    t: np.ndarray,
+    x: np.ndarray,
+    start: float,
+    band: float,
+    end: float | None = None,
+    target: float | None = 0.0,
+    window: float = 2.0,
+) -> float:
     """Time after ``start`` from which ``x`` stays within ``band`` of ``target`` up to ``end`` (the
     last sample when None); ``target=None``: of its own steady value, the mean over the last
     ``window`` seconds before ``end`` (the settling time relative to the final value). 0 if it never
@@ -107,4 +125,6 @@ def oscillation_deg(record, controller: str, above_hz: float = 1.0) -> float:
 def overshoot_deg(record, controller: str, angle: str = "sensor/elbow_angle") -> float:
     """How far (deg) the measured angle goes beyond the reference's range [min q_d, max q_d]."""
     q, qd = record[angle], record[f"controller/{controller}/q_d"]
-    return math.degrees(max(float(np.max(q)) - float(np.max(qd)), float(np.min(qd)) - float(np.min(q)), 0.0))
+    return math.degrees(
+        max(float(np.max(q)) - float(np.max(qd)), float(np.min(qd)) - float(np.min(q)), 0.0)
+    )

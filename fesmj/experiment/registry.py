@@ -31,7 +31,16 @@ from typing import Any
 
 from fesmj.errors import ParameterError, UnknownNameError
 
-KINDS = ("controller", "trajectory", "schedule", "measurement", "pattern", "metric", "carry", "scenario")
+KINDS = (
+    "controller",
+    "trajectory",
+    "schedule",
+    "measurement",
+    "pattern",
+    "metric",
+    "carry",
+    "scenario",
+)
 _CLASS_KINDS = KINDS[:5]  # the kinds a {"type": ...} mapping builds
 
 #: Names added at run time by :func:`register`: kind -> name -> object or "module:attr".
@@ -63,7 +72,9 @@ def register(name: str, factory: Any, kind: str) -> Any:
         raise ParameterError("component name", name, "a non-empty string")
     taken = _references(kind).get(name)
     if taken is not None and taken is not factory and resolve(kind, name) is not _load(factory):
-        raise ParameterError(f"{kind} name", name, f"a name not already registered (it is {taken!r})")
+        raise ParameterError(
+            f"{kind} name", name, f"a name not already registered (it is {taken!r})"
+        )
     _added[kind][name] = factory
     _resolved.pop((kind, name), None)
     return factory
@@ -79,7 +90,9 @@ def _load(reference: Any) -> Any:
         for part in attr.split(".") if attr else ():
             obj = getattr(obj, part)
     except (ImportError, AttributeError) as exc:
-        raise UnknownNameError("component reference", reference, [f"an importable module:attr ({exc})"]) from exc
+        raise UnknownNameError(
+            "component reference", reference, [f"an importable module:attr ({exc})"]
+        ) from exc
     return obj
 
 
@@ -119,7 +132,9 @@ def factory(name: str) -> Callable[..., Any]:
                 constructors = [m for m in vars(made) if isinstance(vars(made)[m], classmethod)]
                 raise UnknownNameError(f"constructor of '{base}'", method, constructors)
             return getattr(made, method)
-    raise UnknownNameError("component type", name, sorted(n for k in _CLASS_KINDS for n in _references(k)))
+    raise UnknownNameError(
+        "component type", name, sorted(n for k in _CLASS_KINDS for n in _references(k))
+    )
 
 
 def build(value: Any) -> Any:

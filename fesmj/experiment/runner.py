@@ -9,12 +9,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from fesmj.interrupts import deferred
 from fesmj.experiment.trial import Chain, TrialResult, TrialSpec, run_chain, run_trial
+from fesmj.interrupts import deferred
 from fesmj.view.viewer import display_problem
 
 
-def resolve_rerun(mode: str, path: Path | None, folder: Path, scenario: str) -> tuple[str, Path | None, str | None]:
+def resolve_rerun(
+    mode: str, path: Path | None, folder: Path, scenario: str
+) -> tuple[str, Path | None, str | None]:
     """``(mode, path, why)``: ``auto`` spawns a viewer when a display is usable, else saves an
     ``.rrd`` into ``folder`` (``why`` says why it did not spawn); ``save`` without a path saves
     to ``folder/<scenario>.rrd``."""
@@ -54,27 +56,49 @@ class Runner:
         if self.rerun == "none":
             return []
         from fesmj.view.rerun_sink import RerunSink
+
         path = self.rrd_path(trial)
-        return [RerunSink(self.rerun, path if self.rerun == "save" else None, app_id=f"fesmj-{self.scenario}",
-                          title=title, recording_id=f"{self.scenario}-{trial}", fallback=path, bind=self.bind)]
+        return [
+            RerunSink(
+                self.rerun,
+                path if self.rerun == "save" else None,
+                app_id=f"fesmj-{self.scenario}",
+                title=title,
+                recording_id=f"{self.scenario}-{trial}",
+                fallback=path,
+                bind=self.bind,
+            )
+        ]
 
     def __call__(self, spec: TrialSpec) -> TrialResult:
         title = spec.tags.get("title", spec.rig.replace("_", " "))
         sinks = self.sinks(spec.name, title)
-        bar = ProgressBar(f"{self.scenario}/{spec.name}", spec.duration) if self.progress and spec.duration > 2.0 else None
+        bar = (
+            ProgressBar(f"{self.scenario}/{spec.name}", spec.duration)
+            if self.progress and spec.duration > 2.0
+            else None
+        )
         folder = self.folder / spec.name
         try:
-            result = run_trial(spec, sinks=sinks, progress=bar, persist=lambda record: self.save(record, folder),
-                               record_to=folder / ".record")
+            result = run_trial(
+                spec,
+                sinks=sinks,
+                progress=bar,
+                persist=lambda record: self.save(record, folder),
+                record_to=folder / ".record",
+            )
         finally:
             if bar:
                 bar.done()
         result.rrd_paths = [s.saved for s in sinks if s.saved]
         if self.figures:
             from fesmj.view.figures import default_plots, trial_figure
+
             plots = spec.tags.get("plots") or default_plots(result.record)
             if plots:
-                trial_figure(result.record, plots, folder / "figure.png", f"{self.scenario}: {spec.name}")
+                trial_figure(
+                    result.record, plots, folder / "figure.png", f"{self.scenario}: {spec.name}"
+                )
         return result
 
     def save(self, record, folder: Path) -> None:
@@ -112,7 +136,12 @@ class ProgressBar:
         self._last = pct
         filled = int(self.width * fraction)
         line = f"{self.label:28s} [{'#' * filled}{'.' * (self.width - filled)}] {pct:3d}% of {self.seconds:g} s"
-        print(("\r" if self.tty else "") + line, end="" if self.tty else "\n", file=sys.stderr, flush=True)
+        print(
+            ("\r" if self.tty else "") + line,
+            end="" if self.tty else "\n",
+            file=sys.stderr,
+            flush=True,
+        )
 
     def done(self) -> None:
         if self.tty:

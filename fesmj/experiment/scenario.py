@@ -21,12 +21,13 @@ from pathlib import Path
 from typing import Any, Union
 
 from fesmj.engine.compiled import LOOPS
+from fesmj.engine.record import strict_json, write_atomic
 from fesmj.errors import ParameterError, UnknownNameError
 from fesmj.experiment.executors import BACKENDS, loop_environment, make_executor
-from fesmj.engine.record import strict_json, write_atomic
 from fesmj.experiment.runner import Runner, execute, resolve_rerun
-from fesmj.interrupts import check as check_signals, interrupt_of
 from fesmj.experiment.trial import MAX_DURATION, Chain, TrialResult, TrialSpec, seed_matters
+from fesmj.interrupts import check as check_signals
+from fesmj.interrupts import interrupt_of
 
 RERUN_MODES = ("spawn", "save", "web", "none", "auto")
 
@@ -40,29 +41,43 @@ class RunOptions:
     participants: tuple[str, ...] | None = None  # None: the scenario's own list
     seed: int = 0
     out: Path = Path("out")
-    rerun: str = "none"          # spawn | save | web | none | auto
+    rerun: str = "none"  # spawn | save | web | none | auto
     rerun_path: Path | None = None
     progress: bool = True
-    executor: str = "process"    # serial | process | ray
+    executor: str = "process"  # serial | process | ray
     workers: int | None = None
     address: str | None = None
-    values: tuple[tuple[str, Any], ...] = ()   # (address, value) applied to every trial (sweeps)
-    csv: bool | None = None      # record.csv: True always, False never, None for short trials only
-    figures: bool = True         # PNG figures of the trials and of the tables beside the paper's
-    bind: str = "127.0.0.1"      # address the Rerun web viewer's servers listen on
-    loop: str | None = None      # auto | python | compiled: the step loop of every trial (None: $FESMJ_LOOP or auto)
+    values: tuple[tuple[str, Any], ...] = ()  # (address, value) applied to every trial (sweeps)
+    csv: bool | None = None  # record.csv: True always, False never, None for short trials only
+    figures: bool = True  # PNG figures of the trials and of the tables beside the paper's
+    bind: str = "127.0.0.1"  # address the Rerun web viewer's servers listen on
+    loop: str | None = (
+        None  # auto | python | compiled: the step loop of every trial (None: $FESMJ_LOOP or auto)
+    )
 
     def __post_init__(self) -> None:
         """Check every field (a typed :class:`~fesmj.errors.ParameterError` naming it and its range)."""
-        if self.controller is not None and not (isinstance(self.controller, str) and self.controller):
-            raise ParameterError("controller", self.controller, "a controller name (fesmj list), or None for the default")
+        if self.controller is not None and not (
+            isinstance(self.controller, str) and self.controller
+        ):
+            raise ParameterError(
+                "controller",
+                self.controller,
+                "a controller name (fesmj list), or None for the default",
+            )
         if self.duration is not None:
             d = self.duration
             if isinstance(d, bool) or not isinstance(d, (int, float)) or not 0 < d <= MAX_DURATION:
-                raise ParameterError("duration", d, f"seconds in (0, {MAX_DURATION:g}], or None for the paper's")
+                raise ParameterError(
+                    "duration", d, f"seconds in (0, {MAX_DURATION:g}], or None for the paper's"
+                )
         if self.participants is not None:
-            if isinstance(self.participants, str) or not all(isinstance(p, str) and p for p in self.participants):
-                raise ParameterError("participants", self.participants, "a sequence of participant names")
+            if isinstance(self.participants, str) or not all(
+                isinstance(p, str) and p for p in self.participants
+            ):
+                raise ParameterError(
+                    "participants", self.participants, "a sequence of participant names"
+                )
             object.__setattr__(self, "participants", tuple(self.participants))
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ParameterError("seed", self.seed, "an integer >= 0")
@@ -74,16 +89,27 @@ class RunOptions:
         if self.rerun_path is not None:
             object.__setattr__(self, "rerun_path", Path(self.rerun_path))
             if self.rerun != "save" or self.rerun_path.suffix != ".rrd":
-                raise ParameterError("rerun_path", str(self.rerun_path), "a file path ending in .rrd, with rerun='save'")
+                raise ParameterError(
+                    "rerun_path",
+                    str(self.rerun_path),
+                    "a file path ending in .rrd, with rerun='save'",
+                )
         if self.executor not in BACKENDS:
             raise ParameterError("executor", self.executor, " | ".join(BACKENDS))
-        if self.workers is not None and (isinstance(self.workers, bool) or not isinstance(self.workers, int)
-                                         or self.workers < 1):
-            raise ParameterError("workers", self.workers, "an integer >= 1, or None for the machine's cores")
+        if self.workers is not None and (
+            isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1
+        ):
+            raise ParameterError(
+                "workers", self.workers, "an integer >= 1, or None for the machine's cores"
+            )
         if self.csv not in (None, True, False):
-            raise ParameterError("csv", self.csv, "True (always), False (never) or None (short trials only)")
+            raise ParameterError(
+                "csv", self.csv, "True (always), False (never) or None (short trials only)"
+            )
         if not isinstance(self.bind, str) or not self.bind:
-            raise ParameterError("bind", self.bind, "an address to listen on, e.g. 127.0.0.1 or 0.0.0.0")
+            raise ParameterError(
+                "bind", self.bind, "an address to listen on, e.g. 127.0.0.1 or 0.0.0.0"
+            )
         if self.loop is not None and self.loop not in LOOPS:
             raise ParameterError("loop", self.loop, " | ".join(LOOPS))
 
@@ -157,10 +183,20 @@ class Scenario:
         if options.controller is None:
             return self.controllers if self.compare else (self.default_controller,)
         from fesmj.experiment import registry
-        allowed = list(self.controllers) + ([c for c, f in registry.table("controller").items() if c not in self.controllers
-                                             and _takes_reference(f)] if self.open_to_registered else [])
+
+        allowed = list(self.controllers) + (
+            [
+                c
+                for c, f in registry.table("controller").items()
+                if c not in self.controllers and _takes_reference(f)
+            ]
+            if self.open_to_registered
+            else []
+        )
         if options.controller not in allowed:
-            raise UnknownNameError(f"controller for scenario '{self.name}'", options.controller, allowed)
+            raise UnknownNameError(
+                f"controller for scenario '{self.name}'", options.controller, allowed
+            )
         return (options.controller,)
 
     def controller_name(self, options: RunOptions) -> str:
@@ -169,29 +205,51 @@ class Scenario:
 
     def participant_names(self, options: RunOptions) -> tuple[str, ...]:
         if options.participants is None:
-            return self.default_participants if self.default_participants is not None else self.participants
+            return (
+                self.default_participants
+                if self.default_participants is not None
+                else self.participants
+            )
         unknown = [p for p in options.participants if p not in self.participants]
         if unknown:
-            raise UnknownNameError(f"participant for scenario '{self.name}'", unknown[0], self.participants)
+            raise UnknownNameError(
+                f"participant for scenario '{self.name}'", unknown[0], self.participants
+            )
         if len(set(options.participants)) != len(options.participants):
-            raise ParameterError("--participant", list(options.participants), "each participant once")
+            raise ParameterError(
+                "--participant", list(options.participants), "each participant once"
+            )
         return tuple(options.participants)
 
     def duration(self, options: RunOptions) -> float:
         if options.duration is None:
             if self.default_duration is None:
-                raise ParameterError("duration", None, f"a duration in seconds (scenario '{self.name}' has no default)")
+                raise ParameterError(
+                    "duration",
+                    None,
+                    f"a duration in seconds (scenario '{self.name}' has no default)",
+                )
             return self.default_duration
         if self.default_duration is None:
-            raise ParameterError("duration", options.duration, f"not given: scenario '{self.name}' has fixed durations")
+            raise ParameterError(
+                "duration",
+                options.duration,
+                f"not given: scenario '{self.name}' has fixed durations",
+            )
         if not options.duration > 0 or math.isinf(options.duration):
             raise ParameterError("duration", options.duration, "> 0 seconds")
         return float(options.duration)
 
     def regression_cases(self) -> list[tuple[str, dict[str, Any]]]:
         """(case name, RunOptions fields) pinned by ``tests/golden/scenarios.json``."""
-        cases = self.regression if self.regression is not None else tuple({"controller": c} for c in self.controllers)
-        return [("+".join([case["controller"], *case.get("participants", ())]), case) for case in cases]
+        cases = (
+            self.regression
+            if self.regression is not None
+            else tuple({"controller": c} for c in self.controllers)
+        )
+        return [
+            ("+".join([case["controller"], *case.get("participants", ())]), case) for case in cases
+        ]
 
     def jobs(self, options: RunOptions) -> list[Job]:
         """The plan with the options' ``values`` applied to every trial."""
@@ -199,8 +257,12 @@ class Scenario:
         if options.values:
             values = dict(options.values)
             if any(isinstance(j, Task) for j in jobs):
-                raise ParameterError("--set", values, f"a scenario whose trials are data (scenario '{self.name}' "
-                                     "fits later trials from earlier ones)")
+                raise ParameterError(
+                    "--set",
+                    values,
+                    f"a scenario whose trials are data (scenario '{self.name}' "
+                    "fits later trials from earlier ones)",
+                )
             jobs = [j.with_values(values) for j in jobs]
         return jobs
 
@@ -210,34 +272,73 @@ class Scenario:
         (:func:`write_interrupted`), says so in one line and re-raises."""
         jobs = self.jobs(options)
         folder = writable_folder(options.out / self.name)
-        specs = [s for j in jobs for s in (j.specs if isinstance(j, Chain) else [j] if isinstance(j, TrialSpec) else [])]
-        if options.seed and len(specs) == sum(_count(j) for j in jobs) and not any(map(seed_matters, specs)):
-            print(f"{self.name}: --seed {options.seed} changes nothing here (no measurement noise, no random initial "
-                  "weights: the trials are deterministic)", file=sys.stderr, flush=True)
+        specs = [
+            s
+            for j in jobs
+            for s in (j.specs if isinstance(j, Chain) else [j] if isinstance(j, TrialSpec) else [])
+        ]
+        if (
+            options.seed
+            and len(specs) == sum(_count(j) for j in jobs)
+            and not any(map(seed_matters, specs))
+        ):
+            print(
+                f"{self.name}: --seed {options.seed} changes nothing here (no measurement noise, no random initial "
+                "weights: the trials are deterministic)",
+                file=sys.stderr,
+                flush=True,
+            )
         mode, path, why = resolve_rerun(options.rerun, options.rerun_path, folder, self.name)
         if why:
-            print(f"{self.name}: {why}: saving the Rerun recording to {folder}/ instead of spawning a viewer",
-                  file=sys.stderr, flush=True)
+            print(
+                f"{self.name}: {why}: saving the Rerun recording to {folder}/ instead of spawning a viewer",
+                file=sys.stderr,
+                flush=True,
+            )
         n_trials = sum(_count(j) for j in jobs)
-        runner = Runner(folder, self.name, mode, path, n_trials, options.progress, uuid.uuid4().hex, options.csv,
-                        options.figures, options.bind)
+        runner = Runner(
+            folder,
+            self.name,
+            mode,
+            path,
+            n_trials,
+            options.progress,
+            uuid.uuid4().hex,
+            options.csv,
+            options.figures,
+            options.bind,
+        )
         kind = options.executor if mode not in ("spawn", "web") else "serial"
         executor = make_executor(kind, options.workers, options.address)
 
         def done(i: int, n: int) -> None:
-            print(f"{self.name}: {i}/{n} jobs done ({executor.workers} {executor.name} worker"
-                  f"{'s' if executor.workers > 1 else ''})", file=sys.stderr, flush=True)
+            print(
+                f"{self.name}: {i}/{n} jobs done ({executor.workers} {executor.name} worker"
+                f"{'s' if executor.workers > 1 else ''})",
+                file=sys.stderr,
+                flush=True,
+            )
+
         verbose = options.progress and len(jobs) > 1
         finished: dict[int, list] = {}
         try:
-            with loop_environment(options.loop):     # every trial's step loop, also in worker processes
-                executor.map(execute, [(job, runner) for job in jobs], done if verbose else None, finished.__setitem__)
+            with loop_environment(
+                options.loop
+            ):  # every trial's step loop, also in worker processes
+                executor.map(
+                    execute,
+                    [(job, runner) for job in jobs],
+                    done if verbose else None,
+                    finished.__setitem__,
+                )
                 check_signals()
         except BaseException as exc:
             stop = interrupt_of(exc)
             if stop is None:
                 raise
-            write_interrupted(self, options, runner, jobs, [finished[i] for i in sorted(finished)], stop.name)
+            write_interrupted(
+                self, options, runner, jobs, [finished[i] for i in sorted(finished)], stop.name
+            )
             raise
         result = _collect(finished[i] for i in range(len(jobs)))
         report = self.report(result.metrics, options)
@@ -245,7 +346,12 @@ class Scenario:
         write_outputs(folder, self.name, result.summary, result.metrics, report.tables)
         if options.figures and report.comparisons:
             from fesmj.view.figures import comparison_figure
-            comparison_figure(report.comparisons, folder / "comparison.png", f"{self.name}: simulated beside {self.paper}")
+
+            comparison_figure(
+                report.comparisons,
+                folder / "comparison.png",
+                f"{self.name}: simulated beside {self.paper}",
+            )
         return result
 
 
@@ -257,8 +363,12 @@ def writable_folder(folder: Path) -> Path:
         probe.write_bytes(b"")
         probe.unlink()
     except OSError as exc:
-        raise ParameterError("out", str(folder.parent), f"a folder fesmj can create and write "
-                             f"({exc.strerror or exc}: {exc.filename or folder})") from None
+        raise ParameterError(
+            "out",
+            str(folder.parent),
+            f"a folder fesmj can create and write "
+            f"({exc.strerror or exc}: {exc.filename or folder})",
+        ) from None
     return folder
 
 
@@ -274,12 +384,22 @@ def _collect(outputs) -> ScenarioResult:
 def _planned_trials(jobs: Sequence[Job]) -> list[str]:
     names: list[str] = []
     for j in jobs:
-        names += [s.name for s in j.specs] if isinstance(j, Chain) else ([j.name] if isinstance(j, TrialSpec) else [])
+        names += (
+            [s.name for s in j.specs]
+            if isinstance(j, Chain)
+            else ([j.name] if isinstance(j, TrialSpec) else [])
+        )
     return names
 
 
-def write_interrupted(scenario: Scenario, options: RunOptions, runner: Runner, jobs: Sequence[Job],
-                      outputs: Sequence[list], signal_name: str) -> None:
+def write_interrupted(
+    scenario: Scenario,
+    options: RunOptions,
+    runner: Runner,
+    jobs: Sequence[Job],
+    outputs: Sequence[list],
+    signal_name: str,
+) -> None:
     """After an interruption: ``metrics.json`` marked ``partial`` with every trial that finished
     (those of finished jobs, and the complete records this run saved inside unfinished chains and
     tasks), the trials that stopped half-way (their records are marked partial) and those never
@@ -300,21 +420,37 @@ def write_interrupted(scenario: Scenario, options: RunOptions, runner: Runner, j
             result.metrics.setdefault(path.parent.name, info.get("metrics", {}))
     try:
         report = scenario.report(result.metrics, options)
-    except Exception:   # a report needs trials that did not finish: keep the trials' metrics alone
+    except Exception:  # a report needs trials that did not finish: keep the trials' metrics alone
         report = Report()
     planned = _planned_trials(jobs)
     not_started = [t for t in planned if t not in result.metrics and t not in unfinished]
-    write_outputs(runner.folder, scenario.name, report.summary, result.metrics, report.tables,
-                  {"partial": True, "interrupted_by": signal_name, "unfinished": unfinished, "not_started": not_started})
+    write_outputs(
+        runner.folder,
+        scenario.name,
+        report.summary,
+        result.metrics,
+        report.tables,
+        {
+            "partial": True,
+            "interrupted_by": signal_name,
+            "unfinished": unfinished,
+            "not_started": not_started,
+        },
+    )
     total = max(runner.n_trials, len(result.metrics) + len(unfinished))
-    print(f"{scenario.name}: interrupted by {signal_name}: {len(result.metrics)} of {total} trials finished"
-          f"{f', {len(unfinished)} stopped part-way (records marked partial)' if unfinished else ''}; "
-          f"records and metrics.json in {runner.folder}/", file=sys.stderr, flush=True)
+    print(
+        f"{scenario.name}: interrupted by {signal_name}: {len(result.metrics)} of {total} trials finished"
+        f"{f', {len(unfinished)} stopped part-way (records marked partial)' if unfinished else ''}; "
+        f"records and metrics.json in {runner.folder}/",
+        file=sys.stderr,
+        flush=True,
+    )
 
 
 def _takes_reference(factory: Callable[..., Any]) -> bool:
     """Whether a registered controller is built as ``factory(reference, **gains)`` (a tracker)."""
     import inspect
+
     try:
         params = list(inspect.signature(factory).parameters)
     except (TypeError, ValueError):
@@ -323,33 +459,59 @@ def _takes_reference(factory: Callable[..., Any]) -> bool:
 
 
 def _count(job: Job) -> int:
-    return len(job.specs) if isinstance(job, Chain) else (job.n_trials if isinstance(job, Task) else 1)
+    return (
+        len(job.specs) if isinstance(job, Chain) else (job.n_trials if isinstance(job, Task) else 1)
+    )
 
 
 # ---------------------------------------------------------------- reporting
 
+
 def print_table(title: str, header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
     """Print (and return) a plain-text table; floats with 2 decimals, missing values as '-'."""
+
     def fmt(v: Any) -> str:
         if v is None or (isinstance(v, float) and math.isnan(v)):
             return "-"
         return f"{v:.2f}" if isinstance(v, float) else str(v)
+
     cells = [[fmt(v) for v in row] for row in rows]
-    widths = [max(len(h), *(len(r[i]) for r in cells)) if cells else len(h) for i, h in enumerate(header)]
-    lines = [title, "  ".join(h.ljust(w) for h, w in zip(header, widths)), "  ".join("-" * w for w in widths)]
-    lines += ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths))) for r in cells]
+    widths = [
+        max(len(h), *(len(r[i]) for r in cells)) if cells else len(h) for i, h in enumerate(header)
+    ]
+    lines = [
+        title,
+        "  ".join(h.ljust(w) for h, w in zip(header, widths)),
+        "  ".join("-" * w for w in widths),
+    ]
+    lines += [
+        "  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
+        for r in cells
+    ]
     text = "\n".join(lines)
     print(text)
     return text
 
 
-def write_outputs(folder: Path, scenario: str, summary: dict[str, dict[str, Any]], trials: dict[str, dict[str, Any]],
-                  tables: Sequence[str] = (), extra: dict[str, Any] | None = None) -> Path:
+def write_outputs(
+    folder: Path,
+    scenario: str,
+    summary: dict[str, dict[str, Any]],
+    trials: dict[str, dict[str, Any]],
+    tables: Sequence[str] = (),
+    extra: dict[str, Any] | None = None,
+) -> Path:
     """Write ``folder/metrics.json`` (strict JSON: the scenario, its ``summary``, every trial's
     metrics and ``extra``; ``partial`` is false unless ``extra`` says otherwise) and
     ``folder/tables.txt`` (the printed tables), each atomically; return the folder."""
     folder.mkdir(parents=True, exist_ok=True)
-    content = {"scenario": scenario, "partial": False, **(extra or {}), "summary": summary, "trials": trials}
+    content = {
+        "scenario": scenario,
+        "partial": False,
+        **(extra or {}),
+        "summary": summary,
+        "trials": trials,
+    }
     write_atomic(folder / "metrics.json", strict_json(content))
     write_atomic(folder / "tables.txt", "\n".join(tables) + "\n")
     return folder

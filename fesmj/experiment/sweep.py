@@ -19,12 +19,12 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from fesmj.engine.record import atomic, write_atomic
 from fesmj.errors import ParameterError
 from fesmj.experiment.executors import loop_environment, make_executor
-from fesmj.engine.record import atomic, write_atomic
 from fesmj.experiment.scenario import RunOptions, Scenario, print_table
-from fesmj.interrupts import interrupt_of
 from fesmj.experiment.trial import Chain, TrialSpec, run_chain, run_trial
+from fesmj.interrupts import interrupt_of
 
 
 def parse_setting(text: str) -> tuple[str, list[Any]]:
@@ -53,22 +53,32 @@ def _run_job(job: TrialSpec | Chain) -> list[dict[str, Any]]:
     return [{"trial": r.spec.name, **r.metrics} for r in results]
 
 
-def sweep_jobs(scenario: Scenario, options: RunOptions, settings: Mapping[str, Sequence[Any]]
-               ) -> tuple[list[dict[str, Any]], list[TrialSpec | Chain]]:
+def sweep_jobs(
+    scenario: Scenario, options: RunOptions, settings: Mapping[str, Sequence[Any]]
+) -> tuple[list[dict[str, Any]], list[TrialSpec | Chain]]:
     """The sweep's jobs in grid order (participants outermost, then the ``--set`` combinations, then
     the scenario's trials) and each job's labels (participant and values)."""
     labels, jobs = [], []
     for who in scenario.participant_names(options) or (None,):
         for values in grid(settings):
-            opts = replace(options, participants=(who,) if who else None, values=tuple(values.items()), rerun="none")
+            opts = replace(
+                options,
+                participants=(who,) if who else None,
+                values=tuple(values.items()),
+                rerun="none",
+            )
             for job in scenario.jobs(opts):
                 labels.append({"participant": who or "", **values})
                 jobs.append(job)
     return labels, jobs
 
 
-def run_sweep(scenario: Scenario, options: RunOptions, settings: Mapping[str, Sequence[Any]],
-              out: Path | None = None) -> list[dict[str, Any]]:
+def run_sweep(
+    scenario: Scenario,
+    options: RunOptions,
+    settings: Mapping[str, Sequence[Any]],
+    out: Path | None = None,
+) -> list[dict[str, Any]]:
     """The rows of a sweep (see the module docstring), in grid order. Interrupted (SIGINT, SIGTERM:
     :mod:`fesmj.interrupts`), it writes the rows of the trials that finished to ``out`` (when given),
     says so in one line and re-raises."""
@@ -77,18 +87,28 @@ def run_sweep(scenario: Scenario, options: RunOptions, settings: Mapping[str, Se
     finished: dict[int, list[dict[str, Any]]] = {}
 
     def rows() -> list[dict[str, Any]]:
-        return [{"scenario": scenario.name, **labels[i], **trial} for i in sorted(finished) for trial in finished[i]]
+        return [
+            {"scenario": scenario.name, **labels[i], **trial}
+            for i in sorted(finished)
+            for trial in finished[i]
+        ]
+
     def done(i: int, n: int) -> None:
         print(f"sweep {scenario.name}: {i}/{n} jobs done", file=sys.stderr, flush=True)
+
     try:
-        with loop_environment(options.loop):         # every trial's step loop, also in worker processes
+        with loop_environment(options.loop):  # every trial's step loop, also in worker processes
             executor.map(_run_job, jobs, done if options.progress else None, finished.__setitem__)
     except BaseException as exc:
         stop = interrupt_of(exc)
         if stop is not None and out is not None:
             paths = write_rows(rows(), out)
-            print(f"sweep {scenario.name}: interrupted by {stop.name}: {len(finished)} of {len(jobs)} jobs finished; "
-                  f"their rows in {paths[0]}", file=sys.stderr, flush=True)
+            print(
+                f"sweep {scenario.name}: interrupted by {stop.name}: {len(finished)} of {len(jobs)} jobs finished; "
+                f"their rows in {paths[0]}",
+                file=sys.stderr,
+                flush=True,
+            )
         raise
     return rows()
 
@@ -102,8 +122,16 @@ def write_rows(rows: list[dict[str, Any]], folder: Path) -> list[Path]:
     writer = csv.DictWriter(text, fieldnames=columns)
     writer.writeheader()
     for r in rows:
-        writer.writerow({k: ("" if r.get(k) is None or (isinstance(r.get(k), float) and math.isnan(r[k]))
-                             else r.get(k)) for k in columns})
+        writer.writerow(
+            {
+                k: (
+                    ""
+                    if r.get(k) is None or (isinstance(r.get(k), float) and math.isnan(r[k]))
+                    else r.get(k)
+                )
+                for k in columns
+            }
+        )
     write_atomic(paths[0], text.getvalue())
     try:
         import pyarrow as pa
@@ -116,8 +144,16 @@ def write_rows(rows: list[dict[str, Any]], folder: Path) -> list[Path]:
     return paths + [folder / "sweep.parquet"]
 
 
-def print_rows(rows: list[dict[str, Any]], settings: Mapping[str, Sequence[Any]], metrics: int = 4) -> str:
+def print_rows(
+    rows: list[dict[str, Any]], settings: Mapping[str, Sequence[Any]], metrics: int = 4
+) -> str:
     """Print the sweep table: labels, parameters and the first ``metrics`` metrics of each row."""
     fixed = ["participant", "trial", *settings]
-    shown = [k for k in dict.fromkeys(k for r in rows for k in r) if k not in fixed and k != "scenario"][:metrics]
-    return print_table(f"\nsweep: {len(rows)} trials", fixed + shown, [[r.get(k) for k in fixed + shown] for r in rows])
+    shown = [
+        k for k in dict.fromkeys(k for r in rows for k in r) if k not in fixed and k != "scenario"
+    ][:metrics]
+    return print_table(
+        f"\nsweep: {len(rows)} trials",
+        fixed + shown,
+        [[r.get(k) for k in fixed + shown] for r in rows],
+    )

@@ -17,19 +17,20 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from fesmj.errors import ParameterError, UnknownNameError
-from fesmj.parts.events import Event
-from fesmj.participant import load_participant
 from fesmj.engine.record import TrialRecord, plain
+from fesmj.engine.simulation import Simulation
+from fesmj.errors import ParameterError, UnknownNameError
 from fesmj.experiment import registry
 from fesmj.experiment.registry import build
 from fesmj.interrupts import interrupt_of
-from fesmj.engine.simulation import Simulation
+from fesmj.participant import load_participant
+from fesmj.parts.events import Event
 from fesmj.parts.stimulator import Stimulator
 
 #: Longest trial accepted (s): six hours, far beyond any published FES protocol (their longest
 #: sessions are tens of minutes); a typo such as ``--duration 1e12`` fails instead of running for ever.
 MAX_DURATION = 6 * 3600.0
+
 
 @dataclass(frozen=True)
 class TrialSpec:
@@ -75,15 +76,24 @@ class TrialSpec:
             try:
                 normal = json.loads(json.dumps(value, allow_nan=False))
             except (TypeError, ValueError) as exc:
-                raise ParameterError(f"TrialSpec.{f.name}", value, f"plain JSON data ({exc})") from None
-            if isinstance(value, tuple) or f.name in ("controllers", "events", "spec_edits", "metrics"):
+                raise ParameterError(
+                    f"TrialSpec.{f.name}", value, f"plain JSON data ({exc})"
+                ) from None
+            if isinstance(value, tuple) or f.name in (
+                "controllers",
+                "events",
+                "spec_edits",
+                "metrics",
+            ):
                 normal = tuple(normal) if normal is not None else ()
             object.__setattr__(self, f.name, normal)
         if not self.duration > 0 or not self.duration <= MAX_DURATION:
             raise ParameterError("duration", self.duration, f"seconds in (0, {MAX_DURATION:g}]")
         names = [c.get("name") for c in self.controllers]
         if len(set(names)) != len(names) or not all(isinstance(n, str) and n for n in names):
-            raise ParameterError("TrialSpec.controllers", names, "one distinct 'name' per controller")
+            raise ParameterError(
+                "TrialSpec.controllers", names, "one distinct 'name' per controller"
+            )
 
     def to_dict(self) -> dict[str, Any]:
         return plain(asdict(self))
@@ -96,7 +106,9 @@ class TrialSpec:
         for c in self.controllers:
             if c["name"] == name:
                 return copy.deepcopy(dict(c))
-        raise UnknownNameError("controller of the trial", name, [c["name"] for c in self.controllers])
+        raise UnknownNameError(
+            "controller of the trial", name, [c["name"] for c in self.controllers]
+        )
 
     def with_values(self, values: Mapping[str, Any]) -> TrialSpec:
         """A copy with values set by address: ``<controller>.<param>`` (a controller's keyword
@@ -110,15 +122,23 @@ class TrialSpec:
             elif rest:
                 ctl = spec.controller(head)
                 if rest not in ctl:
-                    raise UnknownNameError(f"parameter of controller '{head}'", rest,
-                                           [k for k in ctl if k not in ("name", "type")])
+                    raise UnknownNameError(
+                        f"parameter of controller '{head}'",
+                        rest,
+                        [k for k in ctl if k not in ("name", "type")],
+                    )
                 ctl[rest] = value
-                spec = replace(spec, controllers=[ctl if c["name"] == head else c for c in spec.controllers])
+                spec = replace(
+                    spec, controllers=[ctl if c["name"] == head else c for c in spec.controllers]
+                )
             elif head in {f.name for f in fields(self)}:
                 spec = replace(spec, **{head: value})
             else:
-                raise UnknownNameError("trial value", str(address),
-                                       [f"{c['name']}.<param>" for c in spec.controllers] + ["participant.<path>"])
+                raise UnknownNameError(
+                    "trial value",
+                    str(address),
+                    [f"{c['name']}.<param>" for c in spec.controllers] + ["participant.<path>"],
+                )
         return spec
 
 
@@ -136,6 +156,7 @@ class TrialResult:
 def seed_matters(spec: TrialSpec) -> bool:
     """Whether the spec's outcome depends on a seed: a component anywhere in its controllers takes
     a ``seed`` (NN initial weights) or a measurement draws noise (``gaussian_noise`` with ``std > 0``)."""
+
     def draws(data: Any) -> bool:
         if isinstance(data, Mapping):
             if "seed" in data or (data.get("type") == "gaussian_noise" and data.get("std", 0) > 0):
@@ -144,7 +165,10 @@ def seed_matters(spec: TrialSpec) -> bool:
         if isinstance(data, (list, tuple)):
             return any(draws(v) for v in data)
         return False
-    return draws(list(spec.controllers)) or draws(dict(spec.measurements)) or draws(list(spec.events))
+
+    return (
+        draws(list(spec.controllers)) or draws(dict(spec.measurements)) or draws(list(spec.events))
+    )
 
 
 #: Built references (trajectories) by their data, in this process, at most :data:`REFERENCE_CACHE`:
@@ -166,7 +190,7 @@ def _reference(data: Mapping[str, Any]) -> Any:
         _REFERENCES[key] = made
     try:
         return copy.deepcopy(made)
-    except Exception:   # a registered reference that cannot be copied: build it each time
+    except Exception:  # a registered reference that cannot be copied: build it each time
         _REFERENCES.pop(key, None)
         return build(data)
 
@@ -184,16 +208,28 @@ def build_simulation(spec: TrialSpec, record_to: str | Path | None = None) -> Si
             data["reference"] = _reference(data["reference"])
         controllers[c["name"]] = build(data)
     return Simulation(
-        spec.rig, participant, Stimulator(**spec.stimulator), controllers,
-        pattern=build(spec.pattern) if spec.pattern else None, routing=spec.routing or None,
-        timestep=spec.timestep, control_period=spec.control_period,
+        spec.rig,
+        participant,
+        Stimulator(**spec.stimulator),
+        controllers,
+        pattern=build(spec.pattern) if spec.pattern else None,
+        routing=spec.routing or None,
+        timestep=spec.timestep,
+        control_period=spec.control_period,
         measurements={k: build(v) for k, v in spec.measurements.items()},
-        events=[Event.from_data(e) for e in spec.events], fatigue=spec.fatigue, seed=spec.seed,
-        initialize=spec.initialize, spec_edits=[(e[0], e[1]) for e in spec.spec_edits], native=spec.native,
-        record_to=record_to)
+        events=[Event.from_data(e) for e in spec.events],
+        fatigue=spec.fatigue,
+        seed=spec.seed,
+        initialize=spec.initialize,
+        spec_edits=[(e[0], e[1]) for e in spec.spec_edits],
+        native=spec.native,
+        record_to=record_to,
+    )
 
 
-_PREPARED: set[str] = set()   #: trial structures (roughly: rig, participant, component types) prepared here
+_PREPARED: set[str] = (
+    set()
+)  #: trial structures (roughly: rig, participant, component types) prepared here
 
 
 def prepare(items: Sequence[Any]) -> None:
@@ -209,14 +245,27 @@ def prepare(items: Sequence[Any]) -> None:
         spec = job.specs[0] if isinstance(job, Chain) else job
         if not isinstance(spec, TrialSpec):
             continue
-        key = json.dumps([spec.rig, spec.participant, spec.native, spec.fatigue, spec.timestep,
-                          [c.get("type") for c in spec.controllers], spec.pattern, spec.routing,
-                          sorted(spec.measurements), [e.get("type") for e in spec.events]], sort_keys=True, default=str)
-        if key in _PREPARED:      # done in this process already (a later map of a calibration, a sweep)
+        key = json.dumps(
+            [
+                spec.rig,
+                spec.participant,
+                spec.native,
+                spec.fatigue,
+                spec.timestep,
+                [c.get("type") for c in spec.controllers],
+                spec.pattern,
+                spec.routing,
+                sorted(spec.measurements),
+                [e.get("type") for e in spec.events],
+            ],
+            sort_keys=True,
+            default=str,
+        )
+        if key in _PREPARED:  # done in this process already (a later map of a calibration, a sweep)
             continue
         _PREPARED.add(key)
         logger = logging.getLogger("fesmj")
-        disabled, logger.disabled = logger.disabled, True    # its warnings are the worker's to give
+        disabled, logger.disabled = logger.disabled, True  # its warnings are the worker's to give
         try:
             build_simulation(spec).run(min(spec.duration, 0.1))
         except Exception:
@@ -233,8 +282,14 @@ def compute_metrics(spec: TrialSpec, record: TrialRecord, sim: Simulation) -> di
     return out
 
 
-def run_trial(spec: TrialSpec, *, sinks: Sequence[Any] = (), progress: Callable[[float], None] | None = None,
-              persist: Callable[[TrialRecord], None] | None = None, record_to: str | Path | None = None) -> TrialResult:
+def run_trial(
+    spec: TrialSpec,
+    *,
+    sinks: Sequence[Any] = (),
+    progress: Callable[[float], None] | None = None,
+    persist: Callable[[TrialRecord], None] | None = None,
+    record_to: str | Path | None = None,
+) -> TrialResult:
     """Run ``spec``: build, attach ``sinks``, run its duration, compute its metrics. ``persist`` (if
     given) gets the record with its metrics before any sink is closed (so a viewer that hangs cannot
     cost the record), or, if the trial fails (a diverging simulation, Ctrl-C, SIGTERM), what was
@@ -248,12 +303,25 @@ def run_trial(spec: TrialSpec, *, sinks: Sequence[Any] = (), progress: Callable[
             record = sim.run(spec.duration, progress=progress)
         except BaseException as exc:
             if persist is not None:
-                persist(TrialRecord(sim.recorder.columns(), list(sim.fired),
-                                    {**sim.metadata(), "trial": spec.name, "scenario": spec.scenario, "partial": True,
-                                     "error": _reason(exc), "time_s": sim.time,
-                                     "spec": spec.to_dict()}))
+                persist(
+                    TrialRecord(
+                        sim.recorder.columns(),
+                        list(sim.fired),
+                        {
+                            **sim.metadata(),
+                            "trial": spec.name,
+                            "scenario": spec.scenario,
+                            "partial": True,
+                            "error": _reason(exc),
+                            "time_s": sim.time,
+                            "spec": spec.to_dict(),
+                        },
+                    )
+                )
             raise
-        record.meta.update(trial=spec.name, scenario=spec.scenario, partial=False, spec=spec.to_dict())
+        record.meta.update(
+            trial=spec.name, scenario=spec.scenario, partial=False, spec=spec.to_dict()
+        )
         metrics = compute_metrics(spec, record, sim)
         record.metrics.update(metrics)
         if persist is not None:
@@ -269,7 +337,6 @@ def _reason(exc: BaseException) -> str:
 
 
 # ---------------------------------------------------------------- chains of trials
-
 
 
 @dataclass(frozen=True)
@@ -290,7 +357,9 @@ class Chain:
         return replace(self, specs=tuple(s.with_values(values) for s in self.specs))
 
 
-def run_chain(chain: Chain, run: Callable[[TrialSpec], TrialResult] = run_trial) -> list[TrialResult]:
+def run_chain(
+    chain: Chain, run: Callable[[TrialSpec], TrialResult] = run_trial
+) -> list[TrialResult]:
     carry = registry.resolve("carry", chain.carry)
     results: list[TrialResult] = []
     for spec in chain.specs:

@@ -7,7 +7,13 @@ what (:class:`MetricTarget`, :class:`RecordTarget`), the fit (:func:`calibrate`,
 :func:`calibrate_scenario`, :func:`uncertainty`), its result and its files."""
 
 from fesmj.errors import CalibrationError
-from fesmj.fit.calibrate import calibrate, calibrate_scenario, scenario_jobs, start_values, uncertainty
+from fesmj.fit.calibrate import (
+    calibrate,
+    calibrate_scenario,
+    scenario_jobs,
+    start_values,
+    uncertainty,
+)
 from fesmj.fit.files import (
     derived_provenance,
     participant_file,

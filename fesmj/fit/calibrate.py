@@ -72,29 +72,37 @@ from typing import Any
 
 import numpy as np
 
-from fesmj.errors import CalibrationError
-from fesmj.fit.problems import (MetricProblem, MetricTarget, RecordProblem, is_number, load_record, quiet_repeats,
-                                stimulator_channels)
-from fesmj.fit.result import CalibrationResult, FitParameter
-from fesmj.errors import ParameterError
+from fesmj.errors import CalibrationError, ParameterError
 from fesmj.experiment.executors import loop_environment
-from fesmj.participant import load_participant
 from fesmj.experiment.trial import Chain, TrialSpec
-
+from fesmj.fit.problems import (
+    MetricProblem,
+    MetricTarget,
+    RecordProblem,
+    is_number,
+    load_record,
+    quiet_repeats,
+    stimulator_channels,
+)
+from fesmj.fit.result import CalibrationResult, FitParameter
+from fesmj.participant import load_participant
 
 METHODS = ("lsq", "global")
 #: Condition number of the normalised Jacobian above which the SEs are called unreliable.
 ILL_CONDITIONED = 1e6
 #: Relative singular value below which the Jacobian counts as rank-deficient.
 RANK_TOL = 1e-10
-DIFF_STEP = 0.01       #: default finite-difference step, a fraction of each parameter's bound width
-MAX_EVALUATIONS = 40   #: default limit of least-squares steps: each is 1 + n protocol runs (n fitted values)
-PENALTY = 1e3          #: residual put in place of a non-finite simulated value during a fit
+DIFF_STEP = 0.01  #: default finite-difference step, a fraction of each parameter's bound width
+MAX_EVALUATIONS = (
+    40  #: default limit of least-squares steps: each is 1 + n protocol runs (n fitted values)
+)
+PENALTY = 1e3  #: residual put in place of a non-finite simulated value during a fit
 
 
 # ---------------------------------------------------------------- what is fitted, to what
 
 # ---------------------------------------------------------------- the fit
+
 
 class _Evaluator:
     """Residual vectors at normalised points ``z``, many points in one executor call, cached."""
@@ -116,7 +124,9 @@ class _Evaluator:
     def batch(self, zs: Sequence[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray]]:
         """(simulated, residuals) at each point; new points are run in one executor call."""
         zs = [np.asarray(z, float) for z in zs]
-        todo = [z for z in dict((z.tobytes(), z) for z in zs).values() if z.tobytes() not in self.cache]
+        todo = [
+            z for z in dict((z.tobytes(), z) for z in zs).values() if z.tobytes() not in self.cache
+        ]
         if todo:
             items, owner = [], []
             for k, z in enumerate(todo):
@@ -157,8 +167,9 @@ class _Evaluator:
         return np.where(np.isfinite(r), r, PENALTY)
 
 
-def uncertainty(jacobian: np.ndarray, residuals: np.ndarray, width: np.ndarray | None = None
-                ) -> tuple[np.ndarray | None, str]:
+def uncertainty(
+    jacobian: np.ndarray, residuals: np.ndarray, width: np.ndarray | None = None
+) -> tuple[np.ndarray | None, str]:
     """``(cov, status)`` of the parameters from the Jacobian of the residuals with respect to them
     (their units) at the solution: ``cov = s^2 (J^T J)^-1``, ``s^2 = RSS / (m - n)``. ``cov`` is None
     when undefined (``m <= n``, or ``J`` rank-deficient); ``status`` says why, or that ``J`` is
@@ -167,42 +178,73 @@ def uncertainty(jacobian: np.ndarray, residuals: np.ndarray, width: np.ndarray |
     J = np.asarray(jacobian, float)
     m, n = J.shape
     if m <= n:
-        return None, f"undefined: m = {m} residuals <= n = {n} parameters (no residual degrees of freedom)"
+        return (
+            None,
+            f"undefined: m = {m} residuals <= n = {n} parameters (no residual degrees of freedom)",
+        )
     scaled = J * (np.asarray(width, float) if width is not None else 1.0)
     sv = np.linalg.svd(scaled, compute_uv=False)
     if sv[0] == 0.0 or sv[-1] <= RANK_TOL * sv[0]:
         flat = [j for j in range(n) if not np.any(scaled[:, j])]
-        which = f" (no residual changes with parameter {', '.join(str(j) for j in flat)})" if flat else ""
-        return None, ("undefined: the Jacobian is rank-deficient at the solution" + which +
-                      ": a flat or quantised cost there; try a larger --diff-step or --method global")
+        which = (
+            f" (no residual changes with parameter {', '.join(str(j) for j in flat)})"
+            if flat
+            else ""
+        )
+        return None, (
+            "undefined: the Jacobian is rank-deficient at the solution"
+            + which
+            + ": a flat or quantised cost there; try a larger --diff-step or --method global"
+        )
     rss = float(np.sum(np.asarray(residuals, float) ** 2))
     s2 = rss / (m - n)
     _, S, Vt = np.linalg.svd(J, full_matrices=False)
-    cov = s2 * (Vt.T / S ** 2) @ Vt
+    cov = s2 * (Vt.T / S**2) @ Vt
     cond = float(sv[0] / sv[-1])
     if cond > ILL_CONDITIONED:
-        return cov, f"ill-conditioned: cond(J) = {cond:.3g} > {ILL_CONDITIONED:g}; SEs unreliable (strongly correlated parameters)"
+        return (
+            cov,
+            f"ill-conditioned: cond(J) = {cond:.3g} > {ILL_CONDITIONED:g}; SEs unreliable (strongly correlated parameters)",
+        )
     return cov, "ok"
 
 
-def calibrate(problem, parameters: Sequence[FitParameter], start: Sequence[float], executor=None, method: str = "lsq",
-              diff_step: float = DIFF_STEP, max_evaluations: int = MAX_EVALUATIONS, seed: int = 0,
-              popsize: int = 6, generations: int = 10) -> CalibrationResult:
+def calibrate(
+    problem,
+    parameters: Sequence[FitParameter],
+    start: Sequence[float],
+    executor=None,
+    method: str = "lsq",
+    diff_step: float = DIFF_STEP,
+    max_evaluations: int = MAX_EVALUATIONS,
+    seed: int = 0,
+    popsize: int = 6,
+    generations: int = 10,
+) -> CalibrationResult:
     """Fit ``parameters`` (starting at ``start``, their units) so that ``problem``'s residuals
     (:class:`MetricProblem`, :class:`RecordProblem`) are least squares; see the module docstring for
     the methods and the uncertainty. ``executor``: :func:`fesmj.experiment.executors.make_executor` (default
     serial). ``global``: ``popsize`` and ``generations`` of differential evolution first."""
     from fesmj.experiment.executors import SerialExecutor
+
     parameters = _checked(parameters, start, method, diff_step, max_evaluations)
     ev = _Evaluator(problem, parameters, executor or SerialExecutor())
     z0 = (np.array(start, float) - ev.lower) / ev.width
     sim0, r0 = ev.batch([z0])[0]
     rows0 = problem.rows(sim0)
-    bad = [row["target"] for row, v in zip(rows0, np.array_split(sim0, len(rows0))) if not np.all(np.isfinite(v))]
+    bad = [
+        row["target"]
+        for row, v in zip(rows0, np.array_split(sim0, len(rows0)))
+        if not np.all(np.isfinite(v))
+    ]
     if bad:
-        raise CalibrationError(f"the simulated value of {', '.join(bad)} is not a number at the start "
-                               f"{ev.values(z0)}: the protocol did not produce it (choose another start or target)")
-    z, message, success = _search(ev, z0, method, diff_step, max_evaluations, seed, popsize, generations)
+        raise CalibrationError(
+            f"the simulated value of {', '.join(bad)} is not a number at the start "
+            f"{ev.values(z0)}: the protocol did not produce it (choose another start or target)"
+        )
+    z, message, success = _search(
+        ev, z0, method, diff_step, max_evaluations, seed, popsize, generations
+    )
     sim, r = ev.batch([z])[0]
     cov, status = uncertainty(ev.jacobian(z, diff_step) / ev.width, r, ev.width)
     se: list[float | None] = [None] * len(parameters)
@@ -211,20 +253,42 @@ def calibrate(problem, parameters: Sequence[FitParameter], start: Sequence[float
         d = np.sqrt(np.maximum(np.diag(cov), 0.0))
         se = [float(v) for v in d]
         with np.errstate(divide="ignore", invalid="ignore"):
-            corr = [[float(v) if np.isfinite(v) else None for v in row] for row in cov / np.outer(d, d)]
+            corr = [
+                [float(v) if np.isfinite(v) else None for v in row] for row in cov / np.outer(d, d)
+            ]
     bound_hit = ["lower" if zi <= 1e-6 else "upper" if zi >= 1.0 - 1e-6 else "" for zi in z]
-    warnings = [f"{p.address} ended at its {b} bound: the target may need a value outside [{p.lower:g}, {p.upper:g}]; "
-                "its SE is not meaningful" for p, b in zip(parameters, bound_hit) if b]
+    warnings = [
+        f"{p.address} ended at its {b} bound: the target may need a value outside [{p.lower:g}, {p.upper:g}]; "
+        "its SE is not meaningful"
+        for p, b in zip(parameters, bound_hit)
+        if b
+    ]
     if ev.penalised:
-        warnings.append(f"{ev.penalised} residual evaluations had non-finite values (replaced by {PENALTY:g})")
+        warnings.append(
+            f"{ev.penalised} residual evaluations had non-finite values (replaced by {PENALTY:g})"
+        )
     if status != "ok":
         warnings.append(f"uncertainty {status}")
     return CalibrationResult(
-        parameters=parameters, start=[float(v) for v in start], values=[float(v) for v in ev.x(z)], se=se,
-        covariance=cov.tolist() if cov is not None else None, correlation=corr, uncertainty=status,
-        cost=0.5 * float(np.sum(r ** 2)), start_cost=0.5 * float(np.sum(r0 ** 2)), residuals=problem.rows(sim),
-        m=len(r), evaluations=ev.evaluations, trials=ev.trials, method=method, message=message, success=success,
-        bound_hit=bound_hit, warnings=warnings)
+        parameters=parameters,
+        start=[float(v) for v in start],
+        values=[float(v) for v in ev.x(z)],
+        se=se,
+        covariance=cov.tolist() if cov is not None else None,
+        correlation=corr,
+        uncertainty=status,
+        cost=0.5 * float(np.sum(r**2)),
+        start_cost=0.5 * float(np.sum(r0**2)),
+        residuals=problem.rows(sim),
+        m=len(r),
+        evaluations=ev.evaluations,
+        trials=ev.trials,
+        method=method,
+        message=message,
+        success=success,
+        bound_hit=bound_hit,
+        warnings=warnings,
+    )
 
 
 def _checked(parameters, start, method, diff_step, max_evaluations) -> list[FitParameter]:
@@ -232,7 +296,11 @@ def _checked(parameters, start, method, diff_step, max_evaluations) -> list[FitP
         raise ParameterError("--method", method, " | ".join(METHODS))
     if not 0.0 < diff_step <= 0.5:
         raise ParameterError("--diff-step", diff_step, "a fraction of each bound width in (0, 0.5]")
-    if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, int) or max_evaluations < 1:
+    if (
+        isinstance(max_evaluations, bool)
+        or not isinstance(max_evaluations, int)
+        or max_evaluations < 1
+    ):
         raise ParameterError("--max-evaluations", max_evaluations, "an integer >= 1")
     parameters = list(parameters)
     if not parameters:
@@ -243,26 +311,64 @@ def _checked(parameters, start, method, diff_step, max_evaluations) -> list[FitP
         raise ParameterError("start", list(start), f"{len(parameters)} values, one per parameter")
     for p, v in zip(parameters, start):
         if not p.lower <= v <= p.upper:
-            raise ParameterError(f"--fit {p.address} start", v, f"inside its bounds [{p.lower:g}, {p.upper:g}]")
+            raise ParameterError(
+                f"--fit {p.address} start", v, f"inside its bounds [{p.lower:g}, {p.upper:g}]"
+            )
     return parameters
 
 
-def _search(ev: _Evaluator, z0: np.ndarray, method: str, diff_step: float, max_evaluations: int, seed: int,
-            popsize: int, generations: int) -> tuple[np.ndarray, str, bool]:
+def _search(
+    ev: _Evaluator,
+    z0: np.ndarray,
+    method: str,
+    diff_step: float,
+    max_evaluations: int,
+    seed: int,
+    popsize: int,
+    generations: int,
+) -> tuple[np.ndarray, str, bool]:
     """The optimisers on the normalised parameters: ``(z, message, success)``."""
     from scipy.optimize import differential_evolution, least_squares
+
     z, message = z0, ""
     if method == "global":
-        def population(_func, points):   # one executor call per generation (scipy's ``workers`` map)
-            return [0.5 * float(np.sum(np.where(np.isfinite(r), r, PENALTY) ** 2)) for _, r in ev.batch(list(points))]
-        de = differential_evolution(_never, [(0.0, 1.0)] * len(z0), x0=z0, workers=population, updating="deferred",
-                                    polish=False, maxiter=generations, popsize=popsize, seed=seed, tol=1e-6)
+
+        def population(_func, points):  # one executor call per generation (scipy's ``workers`` map)
+            return [
+                0.5 * float(np.sum(np.where(np.isfinite(r), r, PENALTY) ** 2))
+                for _, r in ev.batch(list(points))
+            ]
+
+        de = differential_evolution(
+            _never,
+            [(0.0, 1.0)] * len(z0),
+            x0=z0,
+            workers=population,
+            updating="deferred",
+            polish=False,
+            maxiter=generations,
+            popsize=popsize,
+            seed=seed,
+            tol=1e-6,
+        )
         z = np.clip(de.x, 0.0, 1.0)
         message = f"differential evolution: {de.message} ({de.nfev} points); then "
     before = ev.evaluations
-    res = least_squares(ev.residuals, z, jac=lambda zz: ev.jacobian(zz, diff_step), bounds=(0.0, 1.0), method="trf",
-                        x_scale=1.0, max_nfev=max_evaluations, xtol=1e-8, ftol=1e-10, gtol=1e-10)
-    message += f"least squares (trust-region reflective): {res.message} ({ev.evaluations - before} points)"
+    res = least_squares(
+        ev.residuals,
+        z,
+        jac=lambda zz: ev.jacobian(zz, diff_step),
+        bounds=(0.0, 1.0),
+        method="trf",
+        x_scale=1.0,
+        max_nfev=max_evaluations,
+        xtol=1e-8,
+        ftol=1e-10,
+        gtol=1e-10,
+    )
+    message += (
+        f"least squares (trust-region reflective): {res.message} ({ev.evaluations - before} points)"
+    )
     return np.clip(res.x, 0.0, 1.0), message, bool(res.success)
 
 
@@ -273,6 +379,7 @@ def _never(z: np.ndarray) -> float:
 
 # ---------------------------------------------------------------- from a scenario
 
+
 def start_values(template: TrialSpec, parameters: Sequence[FitParameter]) -> list[float]:
     """Each parameter's start: its own ``start``, else the participant's value (with the trial's
     overrides). An address that names no number of the participant fails with its name."""
@@ -282,16 +389,26 @@ def start_values(template: TrialSpec, parameters: Sequence[FitParameter]) -> lis
     out = []
     for p in parameters:
         if p.path.split(".")[0] not in ("muscles", "joints"):
-            raise ParameterError("--fit", p.address, "participant.muscles.<...> or participant.joints.<...> (the "
-                                 "participant's physical values; papers' tables, gains and estimates are not fitted)")
+            raise ParameterError(
+                "--fit",
+                p.address,
+                "participant.muscles.<...> or participant.joints.<...> (the "
+                "participant's physical values; papers' tables, gains and estimates are not fitted)",
+            )
         value = participant.value(p.path)
         if not is_number(value):
-            raise ParameterError(f"--fit {p.address}", value, "the path of a number in the participant file")
-        participant.with_overrides({p.path: float(value)})   # the path is one an override can set
+            raise ParameterError(
+                f"--fit {p.address}", value, "the path of a number in the participant file"
+            )
+        participant.with_overrides({p.path: float(value)})  # the path is one an override can set
         out.append(float(p.start if p.start is not None else value))
         if not p.lower <= out[-1] <= p.upper:
-            raise ParameterError(f"--fit {p.address} start", out[-1], f"inside its bounds [{p.lower:g}, {p.upper:g}] "
-                                 "(the participant's value unless @START is given)")
+            raise ParameterError(
+                f"--fit {p.address} start",
+                out[-1],
+                f"inside its bounds [{p.lower:g}, {p.upper:g}] "
+                "(the participant's value unless @START is given)",
+            )
     return out
 
 
@@ -303,30 +420,56 @@ def scenario_jobs(scenario, options) -> tuple[list[Any], TrialSpec]:
             return jobs, j
         if isinstance(j, Chain):
             return jobs, j.specs[0]
-    raise ParameterError("scenario", scenario.name, "a scenario whose plan has trial specs (this one only has tasks)")
+    raise ParameterError(
+        "scenario", scenario.name, "a scenario whose plan has trial specs (this one only has tasks)"
+    )
 
 
-def calibrate_scenario(scenario, options, parameters: Sequence[FitParameter], targets: Sequence[MetricTarget] = (),
-                       record: str | Path | None = None, signals: Sequence[str] = (), record_sd: float = 1.0,
-                       executor=None, **fit) -> tuple[CalibrationResult, TrialSpec]:
+def calibrate_scenario(
+    scenario,
+    options,
+    parameters: Sequence[FitParameter],
+    targets: Sequence[MetricTarget] = (),
+    record: str | Path | None = None,
+    signals: Sequence[str] = (),
+    record_sd: float = 1.0,
+    executor=None,
+    **fit,
+) -> tuple[CalibrationResult, TrialSpec]:
     """Calibrate ``parameters`` of the participant of ``scenario`` run with ``options`` (one
     participant) to metric ``targets`` or to a ``record`` file's ``signals`` (see the module
     docstring); returns the result and the template trial (its rig and participant)."""
     if bool(targets) == bool(record):
-        raise ParameterError("--target / --record", "both" if targets else "neither",
-                             "either metric targets (--target) or a record file (--record with --signal)")
+        raise ParameterError(
+            "--target / --record",
+            "both" if targets else "neither",
+            "either metric targets (--target) or a record file (--record with --signal)",
+        )
     who = scenario.participant_names(options)
     if len(who) > 1:
-        raise ParameterError("--participant", None, f"one of {', '.join(who)} (the participant calibrated)")
+        raise ParameterError(
+            "--participant", None, f"one of {', '.join(who)} (the participant calibrated)"
+        )
     jobs, template = scenario_jobs(scenario, options)
     start = start_values(template, parameters)
     if record:
         if not signals:
-            raise ParameterError("--signal", [], "one or more record columns to compare, e.g. joint/knee_joint/angle")
-        problem = RecordProblem(template, load_record(record, stimulator_channels(template), signals, record_sd))
+            raise ParameterError(
+                "--signal", [], "one or more record columns to compare, e.g. joint/knee_joint/angle"
+            )
+        problem = RecordProblem(
+            template, load_record(record, stimulator_channels(template), signals, record_sd)
+        )
     else:
         problem = MetricProblem(jobs, targets, scenario.report, options)
-    with loop_environment(options.loop), quiet_repeats():   # --loop reaches every evaluation, warnings once
+    with (
+        loop_environment(options.loop),
+        quiet_repeats(),
+    ):  # --loop reaches every evaluation, warnings once
         result = calibrate(problem, parameters, start, executor, **fit)
-    result.scenario, result.rig, result.participant = scenario.name, template.rig, template.participant
+    result.scenario, result.rig, result.participant = (
+        scenario.name,
+        template.rig,
+        template.participant,
+    )
     return result, template

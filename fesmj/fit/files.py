@@ -12,12 +12,11 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from fesmj.errors import CalibrationError
-from fesmj.fit.problems import is_number
-from fesmj.errors import ParameterError
-from fesmj.participant import PROVENANCE_KINDS, load_participant
 from fesmj.engine.record import strict_json, write_atomic
+from fesmj.errors import CalibrationError, ParameterError
 from fesmj.experiment.scenario import print_table
+from fesmj.fit.problems import is_number
+from fesmj.participant import PROVENANCE_KINDS, load_participant
 
 if TYPE_CHECKING:
     from fesmj.fit.result import CalibrationResult
@@ -25,26 +24,75 @@ if TYPE_CHECKING:
 
 def print_result(result: CalibrationResult) -> list[str]:
     """Print the fit table (parameter, start, fitted, SE, bound hit) and the residual table."""
-    rows = [(p.address.partition(".")[2], f"{p.lower:.6g}:{p.upper:.6g}", f"{s:.6g}", f"{v:.6g}",
-             f"{se:.3g}" if se is not None else "-", b or "no")
-            for p, s, v, se, b in zip(result.parameters, result.start, result.values, result.se, result.bound_hit)]
-    tables = [print_table(f"\ncalibration ({result.method}): cost {result.start_cost:.6g} -> {result.cost:.6g} over "
-                          f"{result.m} residuals, {result.evaluations} points, {result.trials} trials; "
-                          f"uncertainty: {result.uncertainty}",
-                          ("parameter", "bounds", "start", "fitted", "SE", "bound hit"), rows)]
+    rows = [
+        (
+            p.address.partition(".")[2],
+            f"{p.lower:.6g}:{p.upper:.6g}",
+            f"{s:.6g}",
+            f"{v:.6g}",
+            f"{se:.3g}" if se is not None else "-",
+            b or "no",
+        )
+        for p, s, v, se, b in zip(
+            result.parameters, result.start, result.values, result.se, result.bound_hit
+        )
+    ]
+    tables = [
+        print_table(
+            f"\ncalibration ({result.method}): cost {result.start_cost:.6g} -> {result.cost:.6g} over "
+            f"{result.m} residuals, {result.evaluations} points, {result.trials} trials; "
+            f"uncertainty: {result.uncertainty}",
+            ("parameter", "bounds", "start", "fitted", "SE", "bound hit"),
+            rows,
+        )
+    ]
     if result.residuals and "samples" in result.residuals[0]:
-        tables.append(print_table("\nresiduals (simulated - recorded)", ("signal", "samples", "RMS", "max |error|", "mean", "unit"),
-                                  [(r["target"], r["samples"], f"{r['rms_error']:.4g}", f"{r['max_abs_error']:.4g}",
-                                    f"{r['mean_error']:.3g}", r["unit"]) for r in result.residuals]))
+        tables.append(
+            print_table(
+                "\nresiduals (simulated - recorded)",
+                ("signal", "samples", "RMS", "max |error|", "mean", "unit"),
+                [
+                    (
+                        r["target"],
+                        r["samples"],
+                        f"{r['rms_error']:.4g}",
+                        f"{r['max_abs_error']:.4g}",
+                        f"{r['mean_error']:.3g}",
+                        r["unit"],
+                    )
+                    for r in result.residuals
+                ],
+            )
+        )
     else:
-        tables.append(print_table("\nresiduals (simulated - target)", ("target", "simulated", "target", "residual", "unit"),
-                                  [(r["target"], f"{r['simulated']:.6g}", f"{r['target_value']:.6g}",
-                                    f"{r['residual']:+.4g}", r["unit"]) for r in result.residuals]))
+        tables.append(
+            print_table(
+                "\nresiduals (simulated - target)",
+                ("target", "simulated", "target", "residual", "unit"),
+                [
+                    (
+                        r["target"],
+                        f"{r['simulated']:.6g}",
+                        f"{r['target_value']:.6g}",
+                        f"{r['residual']:+.4g}",
+                        r["unit"],
+                    )
+                    for r in result.residuals
+                ],
+            )
+        )
     if result.correlation is not None and len(result.parameters) > 1:
         names = [p.address.rsplit(".", 1)[-1] for p in result.parameters]
-        tables.append(print_table("\ncorrelations of the fitted parameters", ("", *names),
-                                  [(n, *[f"{c:+.3f}" if c is not None else "-" for c in row])
-                                   for n, row in zip(names, result.correlation)]))
+        tables.append(
+            print_table(
+                "\ncorrelations of the fitted parameters",
+                ("", *names),
+                [
+                    (n, *[f"{c:+.3f}" if c is not None else "-" for c in row])
+                    for n, row in zip(names, result.correlation)
+                ],
+            )
+        )
     for w in result.warnings:
         print(f"warning: {w}")
     return tables
@@ -74,7 +122,7 @@ def _split_comment(text: str) -> tuple[str, str]:
         elif c in "\"'":
             quote = c
         elif c == "#":
-            return text[:i].rstrip(), text[i + 1:].strip()
+            return text[:i].rstrip(), text[i + 1 :].strip()
         i += 1
     return text.rstrip(), ""
 
@@ -89,7 +137,9 @@ def value_comments(text: str) -> dict[str, str]:
     while i < len(lines):
         line = lines[i]
         i += 1
-        if line[:1].isspace() and line.lstrip().startswith("#") and last is not None:   # a comment continued
+        if (
+            line[:1].isspace() and line.lstrip().startswith("#") and last is not None
+        ):  # a comment continued
             for path in last:
                 out[path] = f"{out[path]} {line.strip().lstrip('#').strip()}".strip()
             continue
@@ -104,14 +154,19 @@ def value_comments(text: str) -> dict[str, str]:
         if not k or table is None:
             continue
         value, comment = _split_comment(k.group(3))
-        if value.startswith('"""') and value.count('"""') == 1:   # a multi-line string: skip to its end
+        if (
+            value.startswith('"""') and value.count('"""') == 1
+        ):  # a multi-line string: skip to its end
             while i < len(lines) and '"""' not in lines[i]:
                 i += 1
             i += 1
             continue
         path = ".".join(p for p in (table, k.group(2).strip('"')) if p)
-        last = [path] + [f"{path}.{sub}" for sub in re.findall(r"([A-Za-z0-9_\-]+)\s*=", value[1:])
-                         if value.startswith("{")]
+        last = [path] + [
+            f"{path}.{sub}"
+            for sub in re.findall(r"([A-Za-z0-9_\-]+)\s*=", value[1:])
+            if value.startswith("{")
+        ]
         for leaf in last:
             out[leaf] = comment
     return out
@@ -119,7 +174,9 @@ def value_comments(text: str) -> dict[str, str]:
 
 def _leaves(data: Any, prefix: str = "") -> list[str]:
     if isinstance(data, Mapping):
-        return [p for k, v in data.items() for p in _leaves(v, f"{prefix}.{k}" if prefix else str(k))]
+        return [
+            p for k, v in data.items() for p in _leaves(v, f"{prefix}.{k}" if prefix else str(k))
+        ]
     return [prefix] if is_number(data) else []
 
 
@@ -138,15 +195,24 @@ def derived_provenance(text: str, data: Mapping[str, Any], file: str) -> dict[st
             continue
         comment = comments.get(path, "")
         if not comment or re.search(r"PLACEHOLDER|\bTODO\b", comment):
-            out[path] = {"kind": "unstated", "source": f"no source stated for this value in {file}" +
-                         (f" (its comment: {comment})" if comment else "")}
+            out[path] = {
+                "kind": "unstated",
+                "source": f"no source stated for this value in {file}"
+                + (f" (its comment: {comment})" if comment else ""),
+            }
         elif re.search(r"\bcalibrated\b", comment, re.I):
-            out[path] = {"kind": "calibrated", "source": f"read from the comment in {file}: {comment}"}
+            out[path] = {
+                "kind": "calibrated",
+                "source": f"read from the comment in {file}: {comment}",
+            }
         elif re.search(r"\bTable\b|\bFig\.?\s|\bTab\.", comment):
             out[path] = {"kind": "paper", "source": f"read from the comment in {file}: {comment}"}
         else:
-            out[path] = {"kind": "literature", "source": f"read from the comment in {file}: {comment}"}
-    for path, entry in given.items():   # entries on other values (e.g. [paper] tables) are kept
+            out[path] = {
+                "kind": "literature",
+                "source": f"read from the comment in {file}: {comment}",
+            }
+    for path, entry in given.items():  # entries on other values (e.g. [paper] tables) are kept
         out.setdefault(path, dict(entry))
     return out
 
@@ -179,7 +245,7 @@ def _set_line_value(lines: list[str], path: str, value: float, note: str, file: 
     current: str | None = ""
     header_at = None
     candidates = [(".".join(keys[:-1]), keys[-1], None)]
-    if len(keys) >= 2:   # an inline table: table.key = { sub = ... }
+    if len(keys) >= 2:  # an inline table: table.key = { sub = ... }
         candidates.append((".".join(keys[:-2]), keys[-2], keys[-1]))
     for i, line in enumerate(lines):
         h = _HEADER.match(line)
@@ -198,7 +264,11 @@ def _set_line_value(lines: list[str], path: str, value: float, note: str, file: 
             if sub is None and not val.startswith("{"):
                 lines[i] = f"{k.group(1)}{k.group(2)} = {_toml_value(value)}"
             elif sub is not None and val.startswith("{"):
-                new, count = re.subn(rf"(\b{re.escape(sub)}\s*=\s*)[-+0-9.eE_]+", lambda m: m.group(1) + _toml_value(value), val)
+                new, count = re.subn(
+                    rf"(\b{re.escape(sub)}\s*=\s*)[-+0-9.eE_]+",
+                    lambda m: m.group(1) + _toml_value(value),
+                    val,
+                )
                 if not count:
                     continue
                 lines[i] = f"{k.group(1)}{k.group(2)} = {new}"
@@ -209,12 +279,16 @@ def _set_line_value(lines: list[str], path: str, value: float, note: str, file: 
     if header_at is not None:
         lines.insert(header_at + 1, f"{_toml_key(key)} = {_toml_value(value):<16s} # {note}")
         return
-    raise ParameterError(f"--fit participant.{path}", value, f"a value on a line of its own table in {file} "
-                         "(this one cannot be written in place)")
+    raise ParameterError(
+        f"--fit participant.{path}",
+        value,
+        f"a value on a line of its own table in {file} (this one cannot be written in place)",
+    )
 
 
-def write_participant(result: CalibrationResult, base: str | Path, out: str | Path,
-                      rig: str | None = None) -> Path:
+def write_participant(
+    result: CalibrationResult, base: str | Path, out: str | Path, rig: str | None = None
+) -> Path:
     """Write the participant file ``out``: ``base``'s text (a participant TOML) with the fitted values
     written in place (their comments kept, a note added), a header comment naming the command, and a
     ``[provenance]`` table (:func:`derived_provenance` for the values not fitted, ``calibrated`` for
@@ -225,9 +299,18 @@ def write_participant(result: CalibrationResult, base: str | Path, out: str | Pa
     data = tomllib.loads(text)
     provenance = derived_provenance(text, data, base.name)
     lines = text.splitlines()
-    start = next((i for i, line in enumerate(lines) if re.match(r"^\s*\[\s*provenance\s*\]", line)), None)
-    if start is not None:   # drop the old [provenance] table (up to the next table header)
-        end = next((j for j in range(start + 1, len(lines)) if _HEADER.match(lines[j]) and not _KEY.match(lines[j])), len(lines))
+    start = next(
+        (i for i, line in enumerate(lines) if re.match(r"^\s*\[\s*provenance\s*\]", line)), None
+    )
+    if start is not None:  # drop the old [provenance] table (up to the next table header)
+        end = next(
+            (
+                j
+                for j in range(start + 1, len(lines))
+                if _HEADER.match(lines[j]) and not _KEY.match(lines[j])
+            ),
+            len(lines),
+        )
         del lines[start:end]
     targets = [r["target"] for r in result.residuals]
     summary = "; ".join(_residual_text(r) for r in result.residuals)
@@ -238,22 +321,34 @@ def write_participant(result: CalibrationResult, base: str | Path, out: str | Pa
         _set_line_value(lines, p.path, v, note, base.name)
         entry: dict[str, Any] = {
             "kind": "calibrated",
-            "source": (f"fesmj calibrate ({result.method})" + (f" on scenario {result.scenario}" if result.scenario else "") +
-                       f" to {', '.join(targets)}: "
-                       f"{summary}" + (f"; ended at its {b} bound" if b else "") +
-                       (f"; before: {old.get('kind')}: {old.get('source')}" if old else "")),
-            "targets": targets, "residual": _residual_number(result), "residual_unit": _residual_unit(result),
-            "bounds": [p.lower, p.upper], "start": result.start[result.parameters.index(p)],
-            "command": result.command or "fesmj.fit.calibrate.calibrate (Python)"}
+            "source": (
+                f"fesmj calibrate ({result.method})"
+                + (f" on scenario {result.scenario}" if result.scenario else "")
+                + f" to {', '.join(targets)}: "
+                f"{summary}"
+                + (f"; ended at its {b} bound" if b else "")
+                + (f"; before: {old.get('kind')}: {old.get('source')}" if old else "")
+            ),
+            "targets": targets,
+            "residual": _residual_number(result),
+            "residual_unit": _residual_unit(result),
+            "bounds": [p.lower, p.upper],
+            "start": result.start[result.parameters.index(p)],
+            "command": result.command or "fesmj.fit.calibrate.calibrate (Python)",
+        }
         if se is not None:
             entry["se"] = se
         provenance[p.path] = entry
-    header = [f"# Calibrated by fesmj calibrate from {base.name}: {result.command or '(Python API)'}",
-              f"# cost {result.start_cost:.6g} -> {result.cost:.6g}; uncertainty {result.uncertainty}; "
-              "every value's provenance is in the [provenance] table at the end."]
+    header = [
+        f"# Calibrated by fesmj calibrate from {base.name}: {result.command or '(Python API)'}",
+        f"# cost {result.start_cost:.6g} -> {result.cost:.6g}; uncertainty {result.uncertainty}; "
+        "every value's provenance is in the [provenance] table at the end.",
+    ]
     body = "\n".join(header + lines).rstrip() + "\n\n"
-    body += ("[provenance]   # dotted path -> {kind = paper | calibrated | literature | unstated, source, ...}: "
-             "fesmj.participant\n")
+    body += (
+        "[provenance]   # dotted path -> {kind = paper | calibrated | literature | unstated, source, ...}: "
+        "fesmj.participant\n"
+    )
     body += "".join(f"{_toml_key(k)} = {_toml_value(v)}\n" for k, v in provenance.items())
     out.parent.mkdir(parents=True, exist_ok=True)
     write_atomic(out, body)
@@ -296,5 +391,6 @@ def _residual_unit(result: CalibrationResult) -> str:
 def participant_file(rig: str, participant: str) -> Path:
     """The file of ``participant`` of ``rig`` (or the path it names)."""
     from fesmj.models import participants_dir
+
     path = Path(participant)
     return path if path.suffix == ".toml" else participants_dir(rig) / f"{participant}.toml"

@@ -46,8 +46,6 @@ def _positive(name: str, value: Any) -> float:
     return v
 
 
-
-
 @dataclass(frozen=True)
 class MetricTarget:
     """A metric the protocol should reproduce: ``row`` (a summary row or a trial name), ``metric``,
@@ -63,7 +61,9 @@ class MetricTarget:
         object.__setattr__(self, "value", finite_number(f"--target {self.key}", self.value))
         sd = finite_number(f"--target {self.key} SD", self.sd)
         if not sd > 0:
-            raise ParameterError(f"--target {self.key} SD", sd, "> 0 (the residual's scale, in the metric's units)")
+            raise ParameterError(
+                f"--target {self.key} SD", sd, "> 0 (the residual's scale, in the metric's units)"
+            )
         object.__setattr__(self, "sd", sd)
 
     @property
@@ -81,10 +81,18 @@ class MetricTarget:
         key, sep, value = str(text).partition("=")
         row, slash, metric = key.rpartition("/")
         if not sep or not slash or not row or not metric or not value:
-            raise ParameterError("--target", text, "ROW/METRIC=VALUE[+-SD], e.g. S1/biceps/single/measured_emd_ms=118")
+            raise ParameterError(
+                "--target",
+                text,
+                "ROW/METRIC=VALUE[+-SD], e.g. S1/biceps/single/measured_emd_ms=118",
+            )
         mean, pm, sd = value.partition("+-")
-        return cls(row.strip(), metric.strip(), parse_number(f"--target {key}", mean),
-                   parse_number(f"--target {key} SD", sd) if pm else 1.0)
+        return cls(
+            row.strip(),
+            metric.strip(),
+            parse_number(f"--target {key}", mean),
+            parse_number(f"--target {key} SD", sd) if pm else 1.0,
+        )
 
 
 @dataclass(frozen=True)
@@ -102,14 +110,27 @@ class RecordTarget:
 
 def metric_unit(name: str) -> str:
     """The unit a metric's name ends with (``rmse_deg`` -> ``deg``), else ``""``."""
-    for suffix, unit in (("_ms", "ms"), ("_deg", "deg"), ("_rad", "rad"), ("_s", "s"), ("_nm", "N m"), ("_Nm", "N m"),
-                         ("_mA", "mA"), ("_us", "us"), ("_per_s", "1/s"), ("_n", "N"), ("_N", "N")):
+    for suffix, unit in (
+        ("_ms", "ms"),
+        ("_deg", "deg"),
+        ("_rad", "rad"),
+        ("_s", "s"),
+        ("_nm", "N m"),
+        ("_Nm", "N m"),
+        ("_mA", "mA"),
+        ("_us", "us"),
+        ("_per_s", "1/s"),
+        ("_n", "N"),
+        ("_N", "N"),
+    ):
         if name.endswith(suffix):
             return "1/s" if name.endswith("_per_s") else unit
     return ""
 
 
-def load_record(path: str | Path, channels: Sequence[str], signals: Sequence[str], sd: float = 1.0) -> RecordTarget:
+def load_record(
+    path: str | Path, channels: Sequence[str], signals: Sequence[str], sd: float = 1.0
+) -> RecordTarget:
     """Read a recorded trial (CSV or Parquet; see the module docstring): the ``time`` column, one
     stimulation column per channel and the ``signals``. A missing file or column fails with the
     name of what is missing; times must increase strictly."""
@@ -118,25 +139,32 @@ def load_record(path: str | Path, channels: Sequence[str], signals: Sequence[str
         raise ParameterError("--record", str(path), "an existing CSV or Parquet file")
     if path.suffix.lower() == ".parquet":
         import pyarrow.parquet as pq
+
         table = pq.read_table(path)
         raw = {n: table.column(n).to_numpy() for n in table.column_names}
     elif path.suffix.lower() == ".csv":
         with path.open(newline="") as f:
-            rows = [r for r in csv.reader(f) if r]            # blank lines (e.g. a last newline) skipped
+            rows = [r for r in csv.reader(f) if r]  # blank lines (e.g. a last newline) skipped
         if not rows:
             raise ParameterError("--record", str(path), "a CSV file with a header row")
         header, body = rows[0], rows[1:]
         if any(len(r) != len(header) for r in body):
-            raise ParameterError("--record", str(path), f"a CSV with {len(header)} values in every row, as its header")
+            raise ParameterError(
+                "--record",
+                str(path),
+                f"a CSV with {len(header)} values in every row, as its header",
+            )
         raw = {n: [r[i] for r in body] for i, n in enumerate(header)}
     else:
         raise ParameterError("--record", str(path), "a file ending in .csv or .parquet")
 
-    def numbers(name: str) -> np.ndarray:    # only the columns used are converted
+    def numbers(name: str) -> np.ndarray:  # only the columns used are converted
         try:
             return np.array([math.nan if v in ("", None) else float(v) for v in raw[name]], float)
         except (TypeError, ValueError):
-            raise ParameterError(f"record {path.name}: column {name}", "non-numeric values", "numbers") from None
+            raise ParameterError(
+                f"record {path.name}: column {name}", "non-numeric values", "numbers"
+            ) from None
 
     columns = raw
     where = f"column of record file {path.name}"
@@ -147,17 +175,30 @@ def load_record(path: str | Path, channels: Sequence[str], signals: Sequence[str
     for ch in channels:
         found = next((c for c in (f"stim/{ch}/command", f"stim/{ch}", ch) if c in columns), None)
         if found is None:
-            raise UnknownNameError(f"{where} (stimulation of channel '{ch}': stim/{ch}/command, stim/{ch} or {ch})",
-                                   f"stim/{ch}/command", columns)
+            raise UnknownNameError(
+                f"{where} (stimulation of channel '{ch}': stim/{ch}/command, stim/{ch} or {ch})",
+                f"stim/{ch}/command",
+                columns,
+            )
         stimulation[ch] = numbers(found)
     time = numbers("time")
     if len(time) < 2 or not np.all(np.diff(time) > 0) or not np.all(np.isfinite(time)):
-        raise ParameterError(f"record {path.name}: time", f"{len(time)} samples", "two or more finite, strictly increasing times (s)")
+        raise ParameterError(
+            f"record {path.name}: time",
+            f"{len(time)} samples",
+            "two or more finite, strictly increasing times (s)",
+        )
     measured = {s: numbers(s) for s in signals}
     for name, values in [*stimulation.items(), *measured.items()]:
         if not np.all(np.isfinite(values)):
-            raise ParameterError(f"record {path.name}: column {name}", "non-finite values", "finite numbers in every row")
-    return RecordTarget(time, stimulation, measured, sd=_positive("--record-sd", sd), path=str(path))
+            raise ParameterError(
+                f"record {path.name}: column {name}",
+                "non-finite values",
+                "finite numbers in every row",
+            )
+    return RecordTarget(
+        time, stimulation, measured, sd=_positive("--record-sd", sd), path=str(path)
+    )
 
 
 def replay_trains(time: np.ndarray, values: np.ndarray, end: float) -> list[list[float]]:
@@ -184,17 +225,27 @@ def replay_spec(template: TrialSpec, record: RecordTarget) -> TrialSpec:
     commands = {}
     for ch, values in record.stimulation.items():
         rows = replay_trains(record.time, values, end)
-        commands[ch] = {"type": "trains", "trains": rows} if rows else {"type": "constant", "value": 0.0}
-    return replace(template, name=f"{template.name}-replay", duration=end, pattern=None, metrics=(),
-                   controllers=[{"name": "replay", "type": "open-loop", "commands": commands}])
+        commands[ch] = (
+            {"type": "trains", "trains": rows} if rows else {"type": "constant", "value": 0.0}
+        )
+    return replace(
+        template,
+        name=f"{template.name}-replay",
+        duration=end,
+        pattern=None,
+        metrics=(),
+        controllers=[{"name": "replay", "type": "open-loop", "commands": commands}],
+    )
 
 
 def stimulator_channels(spec: TrialSpec) -> list[str]:
     from fesmj.parts.stimulator import Stimulator
+
     return list(Stimulator(**spec.stimulator).channels)
 
 
 # ---------------------------------------------------------------- evaluating (in the executor's workers)
+
 
 class _Once(logging.Filter):
     """Lets each distinct log message through once: a fit runs the same trial many times, and its
@@ -237,13 +288,16 @@ def _evaluate_job(item: tuple[Any, dict[str, Any]]) -> list[tuple[str, dict[str,
         results = run_chain(job.with_values(values))
     elif isinstance(job, Task):
         from functools import partial
+
         results = job.fn(job.item, partial(_run_values, values))
     else:
         raise ParameterError("job", type(job).__name__, "a TrialSpec, Chain or Task")
     return [(r.spec.name, r.metrics) for r in results]
 
 
-def _evaluate_replay(item: tuple[TrialSpec, dict[str, Any], tuple[str, ...], np.ndarray]) -> dict[str, np.ndarray]:
+def _evaluate_replay(
+    item: tuple[TrialSpec, dict[str, Any], tuple[str, ...], np.ndarray],
+) -> dict[str, np.ndarray]:
     """Worker: the replay with ``values``; each signal interpolated at the record's times."""
     spec, values, signals, times = item
     record = run_trial(spec.with_values(values)).record
@@ -260,7 +314,9 @@ class MetricProblem:
     target names a trial) with the values, read each target from the report's summary (``report``,
     called with the trials' metrics) or from a trial's metrics."""
 
-    def __init__(self, jobs: Sequence[Any], targets: Sequence[MetricTarget], report=None, options=None):
+    def __init__(
+        self, jobs: Sequence[Any], targets: Sequence[MetricTarget], report=None, options=None
+    ):
         if not targets:
             raise ParameterError("--target", [], "one or more ROW/METRIC=VALUE targets")
         self.targets, self.report, self.options = list(targets), report, options
@@ -287,9 +343,15 @@ class MetricProblem:
         for t in self.targets:
             row = summary.get(t.row, metrics.get(t.row))
             if row is None:
-                raise UnknownNameError("target row (a summary row or a trial)", t.row, [*summary, *metrics])
+                raise UnknownNameError(
+                    "target row (a summary row or a trial)", t.row, [*summary, *metrics]
+                )
             if t.metric not in row:
-                raise UnknownNameError(f"metric of row '{t.row}'", t.metric, [k for k, v in row.items() if is_number(v)])
+                raise UnknownNameError(
+                    f"metric of row '{t.row}'",
+                    t.metric,
+                    [k for k, v in row.items() if is_number(v)],
+                )
             v = row[t.metric]
             values.append(float(v) if is_number(v) else math.nan)
         return np.array(values, float)
@@ -298,9 +360,18 @@ class MetricProblem:
         return np.array([(s - t.value) / t.sd for s, t in zip(simulated, self.targets)])
 
     def rows(self, simulated: np.ndarray) -> list[dict[str, Any]]:
-        return [{"target": t.key, "simulated": float(s), "target_value": t.value, "residual": float(s - t.value),
-                 "unit": t.unit, "sd": t.sd, "weighted_residual": float((s - t.value) / t.sd)}
-                for s, t in zip(simulated, self.targets)]
+        return [
+            {
+                "target": t.key,
+                "simulated": float(s),
+                "target_value": t.value,
+                "residual": float(s - t.value),
+                "unit": t.unit,
+                "sd": t.sd,
+                "weighted_residual": float((s - t.value) / t.sd),
+            }
+            for s, t in zip(simulated, self.targets)
+        ]
 
 
 class RecordProblem:
@@ -328,17 +399,32 @@ class RecordProblem:
     def rows(self, simulated: np.ndarray) -> list[dict[str, Any]]:
         out, m = [], len(self.record.time)
         for i, s in enumerate(self.signals):
-            err = simulated[i * m:(i + 1) * m] - self.record.signals[s]
-            out.append({"target": f"{Path(self.record.path).name or 'record'}:{s}", "samples": m,
-                        "rms_error": float(np.sqrt(np.mean(err ** 2))), "max_abs_error": float(np.max(np.abs(err))),
-                        "mean_error": float(np.mean(err)), "unit": _column_unit(s), "sd": self.record.sd})
+            err = simulated[i * m : (i + 1) * m] - self.record.signals[s]
+            out.append(
+                {
+                    "target": f"{Path(self.record.path).name or 'record'}:{s}",
+                    "samples": m,
+                    "rms_error": float(np.sqrt(np.mean(err**2))),
+                    "max_abs_error": float(np.max(np.abs(err))),
+                    "mean_error": float(np.mean(err)),
+                    "unit": _column_unit(s),
+                    "sd": self.record.sd,
+                }
+            )
         return out
 
 
 def _column_unit(column: str) -> str:
     last = column.rsplit("/", 1)[-1]
-    return {"angle": "rad", "velocity": "rad/s", "actuator_torque": "N m", "passive_torque": "N m", "force": "N",
-            "delivered": "", "command": ""}.get(last, "")
+    return {
+        "angle": "rad",
+        "velocity": "rad/s",
+        "actuator_torque": "N m",
+        "passive_torque": "N m",
+        "force": "N",
+        "delivered": "",
+        "command": "",
+    }.get(last, "")
 
 
 def _trial_names(job: Any) -> list[str]:
@@ -351,5 +437,3 @@ def _trial_names(job: Any) -> list[str]:
 
 def is_number(v: Any) -> bool:
     return isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool)
-
-

@@ -24,15 +24,26 @@ class FitParameter:
     def __post_init__(self) -> None:
         head, _, path = self.address.partition(".")
         if head != "participant" or not path:
-            raise ParameterError("--fit", self.address, "participant.<dotted path> (a value of the participant file, "
-                                 "e.g. participant.muscles.biceps.emd)")
-        lo, hi = finite_number(f"--fit {self.address} lower bound", self.lower), finite_number(f"--fit {self.address} upper bound", self.upper)
+            raise ParameterError(
+                "--fit",
+                self.address,
+                "participant.<dotted path> (a value of the participant file, "
+                "e.g. participant.muscles.biceps.emd)",
+            )
+        lo, hi = (
+            finite_number(f"--fit {self.address} lower bound", self.lower),
+            finite_number(f"--fit {self.address} upper bound", self.upper),
+        )
         if not lo < hi:
-            raise ParameterError(f"--fit {self.address}", f"{lo:g}:{hi:g}", "LOWER:UPPER with lower < upper")
+            raise ParameterError(
+                f"--fit {self.address}", f"{lo:g}:{hi:g}", "LOWER:UPPER with lower < upper"
+            )
         object.__setattr__(self, "lower", lo)
         object.__setattr__(self, "upper", hi)
         if self.start is not None:
-            object.__setattr__(self, "start", finite_number(f"--fit {self.address} start", self.start))
+            object.__setattr__(
+                self, "start", finite_number(f"--fit {self.address} start", self.start)
+            )
 
     @property
     def path(self) -> str:
@@ -46,9 +57,17 @@ class FitParameter:
         bounds, _, start = rest.partition("@")
         lo, colon, hi = bounds.partition(":")
         if not sep or not address or not colon:
-            raise ParameterError("--fit", text, "ADDRESS=LOWER:UPPER[@START], e.g. participant.muscles.biceps.emd=0.05:0.15")
-        return cls(address.strip(), parse_number("--fit " + address, lo), parse_number("--fit " + address, hi),
-                   parse_number("--fit " + address, start) if start else None)
+            raise ParameterError(
+                "--fit",
+                text,
+                "ADDRESS=LOWER:UPPER[@START], e.g. participant.muscles.biceps.emd=0.05:0.15",
+            )
+        return cls(
+            address.strip(),
+            parse_number("--fit " + address, lo),
+            parse_number("--fit " + address, hi),
+            parse_number("--fit " + address, start) if start else None,
+        )
 
 
 @dataclass
@@ -82,12 +101,38 @@ class CalibrationResult:
         return {p.address: v for p, v in zip(self.parameters, self.values)}
 
     def to_dict(self) -> dict[str, Any]:
-        return {"scenario": self.scenario, "rig": self.rig, "participant": self.participant, "method": self.method,
-                "command": self.command, "success": self.success, "message": self.message,
-                "parameters": [{"address": p.address, "lower": p.lower, "upper": p.upper, "start": s, "value": v,
-                                "se": se, "bound_hit": b}
-                               for p, s, v, se, b in zip(self.parameters, self.start, self.values, self.se, self.bound_hit)],
-                "values": self.fitted(), "cost": self.cost, "start_cost": self.start_cost, "residuals": self.residuals,
-                "m": self.m, "n": len(self.parameters), "uncertainty": self.uncertainty,
-                "covariance": self.covariance, "correlation": self.correlation,
-                "evaluations": self.evaluations, "trials": self.trials, "warnings": self.warnings}
+        return {
+            "scenario": self.scenario,
+            "rig": self.rig,
+            "participant": self.participant,
+            "method": self.method,
+            "command": self.command,
+            "success": self.success,
+            "message": self.message,
+            "parameters": [
+                {
+                    "address": p.address,
+                    "lower": p.lower,
+                    "upper": p.upper,
+                    "start": s,
+                    "value": v,
+                    "se": se,
+                    "bound_hit": b,
+                }
+                for p, s, v, se, b in zip(
+                    self.parameters, self.start, self.values, self.se, self.bound_hit
+                )
+            ],
+            "values": self.fitted(),
+            "cost": self.cost,
+            "start_cost": self.start_cost,
+            "residuals": self.residuals,
+            "m": self.m,
+            "n": len(self.parameters),
+            "uncertainty": self.uncertainty,
+            "covariance": self.covariance,
+            "correlation": self.correlation,
+            "evaluations": self.evaluations,
+            "trials": self.trials,
+            "warnings": self.warnings,
+        }

@@ -19,9 +19,11 @@ import numpy as np
 
 # ================================================================ any scenario: Nelder-Mead on one trial
 
+
 def parse_constraint(text: str) -> tuple[str, str, float]:
     """``SCENARIO:METRIC<=LIMIT`` -> (scenario, metric, limit); :class:`~fesmj.errors.ParameterError` otherwise."""
     from fesmj.errors import ParameterError
+
     head, sep, limit = str(text).partition("<=")
     scenario, colon, metric = head.partition(":")
     try:
@@ -29,15 +31,27 @@ def parse_constraint(text: str) -> tuple[str, str, float]:
     except ValueError:
         value = math.nan
     if not (sep and colon and scenario and metric and math.isfinite(value)):
-        raise ParameterError("constraint", text,
-                             "SCENARIO:METRIC<=LIMIT, e.g. leg-step-load:steady_state_error_low_deg<=1")
+        raise ParameterError(
+            "constraint",
+            text,
+            "SCENARIO:METRIC<=LIMIT, e.g. leg-step-load:steady_state_error_low_deg<=1",
+        )
     return scenario.strip(), metric.strip(), value
 
 
-def tune_gains(scenario: str, controller: str, *, participant: str | None = None, duration: float | None = None,
-               metric: str = "rms_error_deg", evaluations: int = 80, fixed: Sequence[str] = (),
-               constraints: Sequence[tuple[str, str, float]] = (), penalty: float = 10.0,
-               log: Callable[[str], None] = lambda s: None) -> tuple[dict[str, float], float]:
+def tune_gains(
+    scenario: str,
+    controller: str,
+    *,
+    participant: str | None = None,
+    duration: float | None = None,
+    metric: str = "rms_error_deg",
+    evaluations: int = 80,
+    fixed: Sequence[str] = (),
+    constraints: Sequence[tuple[str, str, float]] = (),
+    penalty: float = 10.0,
+    log: Callable[[str], None] = lambda s: None,
+) -> tuple[dict[str, float], float]:
     """Tune ``controller``'s gains on the first trial of ``scenario`` (for ``participant``): Nelder-Mead
     on the logarithm of the positive numeric gains (so they stay positive; those in ``fixed`` stay
     put), minimising the trial's ``metric``, from the gains the scenario uses now. Paper 002 tunes
@@ -53,14 +67,22 @@ def tune_gains(scenario: str, controller: str, *, participant: str | None = None
     from scipy.optimize import minimize
 
     from fesmj.errors import FesmjError, ParameterError, UnknownNameError
-    from fesmj.experiment.scenario import RunOptions
     from fesmj.experiment.registry import table
+    from fesmj.experiment.scenario import RunOptions
     from fesmj.experiment.trial import TrialSpec, run_trial
-    options = RunOptions(controller=controller, duration=duration, participants=(participant,) if participant else None)
+
+    options = RunOptions(
+        controller=controller,
+        duration=duration,
+        participants=(participant,) if participant else None,
+    )
     SCENARIOS = table("scenario")
     base = next(j for j in SCENARIOS[scenario].plan(options) if isinstance(j, TrialSpec))
-    gains = {k: v for k, v in base.controller(controller).items()
-             if isinstance(v, (int, float)) and not isinstance(v, bool)}
+    gains = {
+        k: v
+        for k, v in base.controller(controller).items()
+        if isinstance(v, (int, float)) and not isinstance(v, bool)
+    }
     names = [k for k, v in gains.items() if v > 0 and k not in fixed]
     checks = []
     opts = RunOptions(controller=controller, participants=(participant,) if participant else None)
@@ -69,7 +91,11 @@ def tune_gains(scenario: str, controller: str, *, participant: str | None = None
             raise UnknownNameError("constraint scenario", name, SCENARIOS)
         spec = next((j for j in SCENARIOS[name].plan(opts) if isinstance(j, TrialSpec)), None)
         if spec is None:
-            raise ParameterError("constraint", name, "a scenario whose plan has a plain trial (not only chains or tasks)")
+            raise ParameterError(
+                "constraint",
+                name,
+                "a scenario whose plan has a plain trial (not only chains or tasks)",
+            )
         checks.append((spec, name, key, limit))
 
     def cost(z) -> float:
@@ -86,15 +112,24 @@ def tune_gains(scenario: str, controller: str, *, participant: str | None = None
                     done[name] = run_trial(spec.with_values(values)).metrics
                 except FesmjError:
                     done[name] = {}
-            if done[name] and key not in done[name]:   # a mistyped metric would add the same penalty everywhere
+            if (
+                done[name] and key not in done[name]
+            ):  # a mistyped metric would add the same penalty everywhere
                 raise UnknownNameError(f"metric of {name}", key, done[name])
             got = float(done[name].get(key, math.nan))
             excess += max(0.0, got - limit) if math.isfinite(got) else 10.0
-        log(f"  {values}: {metric} {value:.3f}" + (f", constraint excess {excess:.3f}" if checks else ""))
+        log(
+            f"  {values}: {metric} {value:.3f}"
+            + (f", constraint excess {excess:.3f}" if checks else "")
+        )
         return value + penalty * excess
 
-    res = minimize(cost, np.log([gains[k] for k in names]), method="Nelder-Mead",
-                   options=dict(maxfev=evaluations, xatol=0.01, fatol=0.005))
+    res = minimize(
+        cost,
+        np.log([gains[k] for k in names]),
+        method="Nelder-Mead",
+        options=dict(maxfev=evaluations, xatol=0.01, fatol=0.005),
+    )
     best = {**gains, **{k: float(f"{v:.4g}") for k, v in zip(names, np.exp(res.x))}}
     return best, float(res.fun)
 
@@ -109,15 +144,29 @@ def gains_main(argv: Sequence[str]) -> int:
     ap.add_argument("--metric", default="rms_error_deg")
     ap.add_argument("--evaluations", type=int, default=80)
     ap.add_argument("--fixed", nargs="*", default=[], help="gains kept at their current value")
-    ap.add_argument("--constraint", action="append", default=[], metavar="SCENARIO:METRIC<=LIMIT",
-                    help="a condition on another scenario's first trial with the same gains (repeatable)")
+    ap.add_argument(
+        "--constraint",
+        action="append",
+        default=[],
+        metavar="SCENARIO:METRIC<=LIMIT",
+        help="a condition on another scenario's first trial with the same gains (repeatable)",
+    )
     args = ap.parse_args(list(argv))
-    best, value = tune_gains(args.scenario, args.controller, participant=args.participant, duration=args.duration,
-                             metric=args.metric, evaluations=args.evaluations, fixed=args.fixed,
-                             constraints=[parse_constraint(c) for c in args.constraint],
-                             log=lambda s: print(s, flush=True))
-    print(f"\n[gains.{args.controller}]   # {args.metric} {value:.3f} on {args.scenario}"
-          f"{' (' + args.participant + ')' if args.participant else ''}")
+    best, value = tune_gains(
+        args.scenario,
+        args.controller,
+        participant=args.participant,
+        duration=args.duration,
+        metric=args.metric,
+        evaluations=args.evaluations,
+        fixed=args.fixed,
+        constraints=[parse_constraint(c) for c in args.constraint],
+        log=lambda s: print(s, flush=True),
+    )
+    print(
+        f"\n[gains.{args.controller}]   # {args.metric} {value:.3f} on {args.scenario}"
+        f"{' (' + args.participant + ')' if args.participant else ''}"
+    )
     print(f'source = "python -m fesmj.fit.tuning {" ".join(argv)}"')
     for k, v in best.items():
         print(f"{k} = {v!r}")
@@ -125,6 +174,7 @@ def gains_main(argv: Sequence[str]) -> int:
 
 
 # ================================================================ entry point
+
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)

@@ -96,21 +96,37 @@ class Controller(Stateful):
         where = f"controller '{self.name}' ({type(self).__name__}) at t = {t:.4f} s"
         n = len(self.outputs)
         if isinstance(out, (str, bytes)) or not hasattr(out, "__len__"):
-            return ControllerOutputError(f"{where} returned {out!r}; expected a sequence of {n} numbers, one per "
-                                         f"output {list(self.outputs)}", self.name, None, t)
+            return ControllerOutputError(
+                f"{where} returned {out!r}; expected a sequence of {n} numbers, one per "
+                f"output {list(self.outputs)}",
+                self.name,
+                None,
+                t,
+            )
         if len(out) != n:
-            return ControllerOutputError(f"{where} returned {len(out)} values for its {n} outputs "
-                                         f"{list(self.outputs)}: {list(out)!r}", self.name, None, t)
+            return ControllerOutputError(
+                f"{where} returned {len(out)} values for its {n} outputs "
+                f"{list(self.outputs)}: {list(out)!r}",
+                self.name,
+                None,
+                t,
+            )
         for name, v in zip(self.outputs, out):
             try:
                 if v - v == 0.0:
                     continue
             except TypeError:
                 pass
-            return ControllerOutputError(f"{where}: output '{name}' is {v!r}, not a finite real number",
-                                         self.name, name, t)
-        return ControllerOutputError(f"{where}: self.signals has {len(self.signals)} values for the "
-                                     f"{len(self.signal_names)} signal_names {list(self.signal_names)}", self.name, None, t)
+            return ControllerOutputError(
+                f"{where}: output '{name}' is {v!r}, not a finite real number", self.name, name, t
+            )
+        return ControllerOutputError(
+            f"{where}: self.signals has {len(self.signals)} values for the "
+            f"{len(self.signal_names)} signal_names {list(self.signal_names)}",
+            self.name,
+            None,
+            t,
+        )
 
 
 class KernelController(Kernel, Controller):
@@ -168,7 +184,10 @@ class JointTracker(KernelController):
     signal_units = {"q_d": "rad", "error": "rad", "error_rate": "rad/s", "e2": "rad/s"}
 
     def bind(self, rig: Rig, period: float) -> None:
-        self.iq, self.iv = rig.sensor_index(self.angle_sensor), rig.sensor_index(self.velocity_sensor)
+        self.iq, self.iv = (
+            rig.sensor_index(self.angle_sensor),
+            rig.sensor_index(self.velocity_sensor),
+        )
         self.reference.on_grid(period)
         self.reference_at = self.reference.__call__
         super().bind(rig, period)
@@ -184,13 +203,17 @@ class JointTracker(KernelController):
         if not m.jnt_limited[j]:
             return []
         low, high = (float(v) for v in m.jnt_range[j])
-        q = self.reference.evaluate(np.linspace(t0, t1, int(min(20000, max(2, (t1 - t0) / 0.01 + 1)))))[0]
+        q = self.reference.evaluate(
+            np.linspace(t0, t1, int(min(20000, max(2, (t1 - t0) / 0.01 + 1))))
+        )[0]
         q_min, q_max = float(np.min(q)), float(np.max(q))
         if q_min >= low - 1e-9 and q_max <= high + 1e-9:
             return []
-        return [f"controller '{self.name}': the reference spans {math.degrees(q_min):.1f} to "
-                f"{math.degrees(q_max):.1f} deg, beyond the range of joint '{m.joint(j).name}' "
-                f"({math.degrees(low):.1f} to {math.degrees(high):.1f} deg): the limb cannot follow it there"]
+        return [
+            f"controller '{self.name}': the reference spans {math.degrees(q_min):.1f} to "
+            f"{math.degrees(q_max):.1f} deg, beyond the range of joint '{m.joint(j).name}' "
+            f"({math.degrees(low):.1f} to {math.degrees(high):.1f} deg): the limb cannot follow it there"
+        ]
 
 
 class OpenLoop(Controller):
@@ -223,6 +246,7 @@ class OpenLoop(Controller):
 
 # ---------------------------------------------------------------- the stack
 
+
 class ControlStack:
     """Named controllers run by one simulation.
 
@@ -233,7 +257,9 @@ class ControlStack:
     step, then binds it.
     """
 
-    def __init__(self, controllers: Controller | Sequence[Controller] | Mapping[str, Controller] | None):
+    def __init__(
+        self, controllers: Controller | Sequence[Controller] | Mapping[str, Controller] | None
+    ):
         if controllers is None:
             entries: list[tuple[str, Controller]] = []
         elif isinstance(controllers, Controller):
@@ -244,7 +270,9 @@ class ControlStack:
             entries = [(c.name, c) for c in controllers]
         for name, c in entries:
             if not isinstance(c, Controller):
-                raise ParameterError(f"controllers['{name}']", type(c).__name__, "a fesmj.Controller")
+                raise ParameterError(
+                    f"controllers['{name}']", type(c).__name__, "a fesmj.Controller"
+                )
         names = [n for n, _ in entries]
         if len(set(names)) != len(names) or any(not n or "/" in n for n in names):
             raise ParameterError("controller names", names, "distinct non-empty names without '/'")
@@ -255,7 +283,9 @@ class ControlStack:
     def __len__(self) -> int:
         return len(self.entries)
 
-    def bind(self, rig: Rig, timestep: float, default_period: float, units: str, drivable: Sequence[str]) -> None:
+    def bind(
+        self, rig: Rig, timestep: float, default_period: float, units: str, drivable: Sequence[str]
+    ) -> None:
         """Validate and bind every controller; sets ``every`` (physics steps per control period, per
         controller) and ``sample_every`` (their greatest common divisor: how often sensors are read)."""
         owner: dict[str, str] = {}
@@ -264,18 +294,31 @@ class ControlStack:
             c.name = name
             label = f"{type(c).__name__} '{name}'"
             if c.units and c.units != units:
-                raise ParameterError(f"{label}.units", c.units,
-                                     f"the stimulator's units '{units}' (gains are per stimulator unit)")
+                raise ParameterError(
+                    f"{label}.units",
+                    c.units,
+                    f"the stimulator's units '{units}' (gains are per stimulator unit)",
+                )
             missing = [o for o in c.outputs if o not in drivable]
             if missing:
-                raise ParameterError(f"{label}.outputs", missing, f"outputs the simulation can drive: {list(drivable)}")
+                raise ParameterError(
+                    f"{label}.outputs",
+                    missing,
+                    f"outputs the simulation can drive: {list(drivable)}",
+                )
             for o in c.outputs:
                 if o in owner:
-                    raise ParameterError(f"{label}.outputs", o, f"an output no other controller drives "
-                                         f"(controller '{owner[o]}' drives '{o}')")
+                    raise ParameterError(
+                        f"{label}.outputs",
+                        o,
+                        f"an output no other controller drives "
+                        f"(controller '{owner[o]}' drives '{o}')",
+                    )
                 owner[o] = name
             period = default_period if c.control_period is None else c.control_period
-            self.every.append(whole_multiple(f"{label}.control_period", period, timestep, "physics timestep"))
+            self.every.append(
+                whole_multiple(f"{label}.control_period", period, timestep, "physics timestep")
+            )
             c.bind(rig, self.every[-1] * timestep)
         self.sample_every = math.gcd(*self.every) if self.every else 1
 
@@ -287,9 +330,17 @@ class ControlStack:
         """Warnings about running ``steps`` physics steps from ``t0``: a run shorter than a control
         period, and each controller's own (:meth:`Controller.advisories`)."""
         longest = max(self.every, default=1) * timestep
-        out = [f"duration {steps * timestep:g} s is shorter than a control period ({longest:g} s): the "
-               "controllers run once at most"] if steps * timestep < longest - 1e-12 else []
-        return out + [m for c in self.controllers for m in c.advisories(rig, t0, t0 + steps * timestep)]
+        out = (
+            [
+                f"duration {steps * timestep:g} s is shorter than a control period ({longest:g} s): the "
+                "controllers run once at most"
+            ]
+            if steps * timestep < longest - 1e-12
+            else []
+        )
+        return out + [
+            m for c in self.controllers for m in c.advisories(rig, t0, t0 + steps * timestep)
+        ]
 
     def column_names(self) -> list[str]:
         return [f"controller/{n}/{s}" for n, c in self.entries for s in c.signal_names]
@@ -300,7 +351,10 @@ class ControlStack:
         otherwise) with the sensor of the angle it follows."""
         out = {}
         for n, c in self.entries:
-            groups = {**({"q_d": "tracking"} if isinstance(c, JointTracker) else {}), **(c.plot_groups or {})}
+            groups = {
+                **({"q_d": "tracking"} if isinstance(c, JointTracker) else {}),
+                **(c.plot_groups or {}),
+            }
             out.update({f"controller/{n}/{s}": g for s, g in groups.items() if s in c.signal_names})
             if groups.get("q_d") == "tracking" and "q_d" in c.signal_names:
                 out[f"sensor/{c.angle_sensor}"] = "tracking"

@@ -55,11 +55,19 @@ class Event:
         """An event from named data (module docstring)."""
         data = dict(data)
         if not isinstance(data.get("name"), str) or not data["name"]:
-            raise ParameterError("event name", data.get("name"), "a non-empty string (every event is named)")
+            raise ParameterError(
+                "event name", data.get("name"), "a non-empty string (every event is named)"
+            )
         when = data.pop("when", None)
         actions = [_action(a) for a in data.pop("actions", ())]
-        return cls(name=data.pop("name"), at=data.pop("at", 0.0), until=data.pop("until", None),
-                   when=None if when is None else _condition(when), actions=actions, **data)
+        return cls(
+            name=data.pop("name"),
+            at=data.pop("at", 0.0),
+            until=data.pop("until", None),
+            when=None if when is None else _condition(when),
+            actions=actions,
+            **data,
+        )
 
 
 def settled(p: list[float], s: list[float], t: float, value: float) -> bool:
@@ -83,11 +91,20 @@ class Settled(Kernel):
 
     kernel = staticmethod(settled)
 
-    def __init__(self, signal: str, tolerance: float, duration: float, reference: float | None = 0.0):
+    def __init__(
+        self, signal: str, tolerance: float, duration: float, reference: float | None = 0.0
+    ):
         self.signal = signal
-        self.tolerance, self.duration = positive("tolerance", tolerance), positive("duration", duration)
+        self.tolerance, self.duration = (
+            positive("tolerance", tolerance),
+            positive("duration", duration),
+        )
         self.reference = reference
-        self.p = [self.tolerance, self.duration, math.nan if reference is None else finite("reference", reference)]
+        self.p = [
+            self.tolerance,
+            self.duration,
+            math.nan if reference is None else finite("reference", reference),
+        ]
         self.s = [math.nan, 0.0]
 
     def reset(self) -> None:
@@ -98,6 +115,7 @@ class Settled(Kernel):
 
 
 # ---------------------------------------------------------------- named actions and conditions
+
 
 def set_body_mass(sim: Simulation, body: str, mass: float) -> None:
     sim.rig.set_body_mass(body, mass)
@@ -118,8 +136,11 @@ def joint_axis_torque(sim: Simulation, body: str, joint: str, torque: float) -> 
     d.xfrc_applied[b, 3:6] = torque * axis
 
 
-ACTIONS: dict[str, Callable[..., None]] = {"set_body_mass": set_body_mass, "set_geom_rgba": set_geom_rgba,
-                                           "joint_axis_torque": joint_axis_torque}
+ACTIONS: dict[str, Callable[..., None]] = {
+    "set_body_mass": set_body_mass,
+    "set_geom_rgba": set_geom_rgba,
+    "joint_axis_torque": joint_axis_torque,
+}
 CONDITIONS: dict[str, Callable[..., Callable[[Simulation], bool]]] = {"settled": Settled}
 
 
@@ -134,7 +155,9 @@ def _condition(data: Mapping[str, Any]) -> Callable[[Simulation], bool]:
     return CONDITIONS[kind](**kwargs)
 
 
-def _kind(data: Mapping[str, Any], registry: Mapping[str, Any], what: str) -> tuple[str, dict[str, Any]]:
+def _kind(
+    data: Mapping[str, Any], registry: Mapping[str, Any], what: str
+) -> tuple[str, dict[str, Any]]:
     kwargs = dict(data)
     kind = kwargs.pop("type", None)
     if kind not in registry:

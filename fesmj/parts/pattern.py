@@ -28,7 +28,9 @@ class Pattern:
 
     inputs: tuple[str, ...] = ()
     signal_names: tuple[str, ...] = ()
-    signal_units: Mapping[str, str] = {}     # SI units of recorded signals (e.g. {"q_stim_left": "rad"})
+    signal_units: Mapping[
+        str, str
+    ] = {}  # SI units of recorded signals (e.g. {"q_stim_left": "rad"})
     direct = False
 
     def bind(self, rig, channels: Sequence[str]) -> None:
@@ -38,7 +40,9 @@ class Pattern:
     def reset(self) -> None:
         self.signals = [0.0] * len(self.signal_names)
 
-    def apply(self, t: float, readings: Sequence[float], values: Sequence[float], commands: list[float]) -> None:
+    def apply(
+        self, t: float, readings: Sequence[float], values: Sequence[float], commands: list[float]
+    ) -> None:
         raise NotImplementedError
 
     def get_state(self):

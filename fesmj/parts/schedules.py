@@ -34,7 +34,7 @@ def last_onset(p: list[float], t: float, stride: int) -> int:
     """The index of the last train in ``p = [n, on_0, ..., on_1, ...]`` (``stride`` values per train,
     sorted by onset) whose onset is at or before ``t`` (1e-9 s tolerance), or -1: a binary search."""
     lo, hi = 0, int(p[0])
-    while lo < hi:                       # first train with on > t + 1e-9
+    while lo < hi:  # first train with on > t + 1e-9
         mid = (lo + hi) // 2
         if p[1 + stride * mid] <= t + 1e-9:
             lo = mid + 1
@@ -62,7 +62,10 @@ class Trains(Kernel):
     kernel = staticmethod(trains)
 
     def __init__(self, trains: Sequence[Sequence[float]]):
-        rows = sorted((finite("train on", a), finite("train off", b), finite("train value", v)) for a, b, v in trains)
+        rows = sorted(
+            (finite("train on", a), finite("train off", b), finite("train value", v))
+            for a, b, v in trains
+        )
         if not rows:
             raise ParameterError("trains", trains, "one or more [on, off, value] rows")
         for (a, b, _), nxt in zip(rows, rows[1:] + [None]):
@@ -112,14 +115,21 @@ class Trapezoids(Kernel):
     kernel = staticmethod(trapezoids)
 
     def __init__(self, trains: Sequence[Sequence[float]]):
-        rows = sorted(tuple(finite(f"train {k}", v) for k, v in zip(("on", "rise", "hold", "fall", "value"), row))
-                      for row in trains)
+        rows = sorted(
+            tuple(
+                finite(f"train {k}", v)
+                for k, v in zip(("on", "rise", "hold", "fall", "value"), row)
+            )
+            for row in trains
+        )
         if not rows or any(len(r) != 5 for r in rows):
             raise ParameterError("trains", trains, "one or more [on, rise, hold, fall, value] rows")
         for row, nxt in zip(rows, rows[1:] + [None]):
             on, rise, hold, fall, _ = row
             if min(rise, hold, fall) < 0.0 or rise + hold + fall <= 0.0:
-                raise ParameterError("trains", list(row), "rise, hold, fall >= 0 with a positive total")
+                raise ParameterError(
+                    "trains", list(row), "rise, hold, fall >= 0 with a positive total"
+                )
             if nxt is not None and nxt[0] < on + rise + hold + fall - 1e-9:
                 raise ParameterError("trains", [list(row), list(nxt)], "trains that do not overlap")
         self.trains = rows
@@ -127,8 +137,16 @@ class Trapezoids(Kernel):
         self.s = []
 
     @classmethod
-    def periodic(cls, value: float, n: int, period: float, rise: float, hold: float, fall: float,
-                 start: float = 0.0) -> Trapezoids:
+    def periodic(
+        cls,
+        value: float,
+        n: int,
+        period: float,
+        rise: float,
+        hold: float,
+        fall: float,
+        start: float = 0.0,
+    ) -> Trapezoids:
         """``n`` trains of ``value`` every ``period`` s from ``start``."""
         return cls([[start + i * period, rise, hold, fall, value] for i in range(int(n))])
 

@@ -37,7 +37,9 @@ def stimulator_due(p: list[float], s: list[float], k: int, n_channels: int, due:
     return count
 
 
-def stimulator_deliver(p: list[float], s: list[float], c: int, n_channels: int, command: float) -> float:
+def stimulator_deliver(
+    p: list[float], s: list[float], c: int, n_channels: int, command: float
+) -> float:
     """Kernel: latch the (finite) ``command`` on channel ``c`` for this pulse and return what the
     device delivers: clipped to the comfort limit, rounded to the resolution (never across the
     limit), 0 below the device minimum. Every limit that acts is counted."""
@@ -83,10 +85,18 @@ class Stimulator(Kernel):
     :func:`stimulator_due`, :func:`stimulator_deliver` (layouts in this module's comments).
     """
 
-    def __init__(self, modulation: str, frequency: float, channels: Sequence[str], device_range: tuple[float, float],
-                 resolution: float, comfort_limit: float | Sequence[float] | None = None,
-                 phases: Sequence[float] | None = None, fixed_pulse_width: float | None = None,
-                 fixed_amplitude: float | None = None):
+    def __init__(
+        self,
+        modulation: str,
+        frequency: float,
+        channels: Sequence[str],
+        device_range: tuple[float, float],
+        resolution: float,
+        comfort_limit: float | Sequence[float] | None = None,
+        phases: Sequence[float] | None = None,
+        fixed_pulse_width: float | None = None,
+        fixed_amplitude: float | None = None,
+    ):
         if modulation not in UNITS:
             raise ParameterError("modulation", modulation, " or ".join(repr(k) for k in UNITS))
         self.modulation = modulation
@@ -105,16 +115,33 @@ class Stimulator(Kernel):
         if self.resolution > self.high:
             raise ParameterError("resolution", resolution, f"<= the device maximum {self.high:g}")
         n = len(self.channels)
-        limits = [self.high] * n if comfort_limit is None else (
-            [comfort_limit] * n if isinstance(comfort_limit, (int, float)) else list(comfort_limit))
+        limits = (
+            [self.high] * n
+            if comfort_limit is None
+            else (
+                [comfort_limit] * n
+                if isinstance(comfort_limit, (int, float))
+                else list(comfort_limit)
+            )
+        )
         if len(limits) != n:
-            raise ParameterError("comfort_limit", comfort_limit, f"one value or one per channel ({n})")
-        self.comfort_limits = tuple(in_range("comfort_limit", v, self.low, self.high) for v in limits)
-        self.comfort_limit = self.comfort_limits[0] if len(set(self.comfort_limits)) == 1 else self.comfort_limits
+            raise ParameterError(
+                "comfort_limit", comfort_limit, f"one value or one per channel ({n})"
+            )
+        self.comfort_limits = tuple(
+            in_range("comfort_limit", v, self.low, self.high) for v in limits
+        )
+        self.comfort_limit = (
+            self.comfort_limits[0] if len(set(self.comfort_limits)) == 1 else self.comfort_limits
+        )
         for ch, limit in zip(self.channels, self.comfort_limits):
             if 0.0 < limit < self.resolution:
-                raise ParameterError("resolution", resolution, f"<= the comfort limit of channel '{ch}' ({limit:g}); "
-                                     "coarser, the channel never delivers a pulse")
+                raise ParameterError(
+                    "resolution",
+                    resolution,
+                    f"<= the comfort limit of channel '{ch}' ({limit:g}); "
+                    "coarser, the channel never delivers a pulse",
+                )
         self.phases = tuple(0.0 for _ in self.channels) if phases is None else tuple(phases)
         if len(self.phases) != n:
             raise ParameterError("phases", phases, f"one phase per channel ({n})")
@@ -142,7 +169,7 @@ class Stimulator(Kernel):
     @property
     def delivered(self) -> list[float]:
         n = self.n_channels
-        return self.s[1 + 2 * n:1 + 3 * n]
+        return self.s[1 + 2 * n : 1 + 3 * n]
 
     @property
     def counts(self) -> list[dict[str, int]]:
@@ -151,11 +178,18 @@ class Stimulator(Kernel):
 
     def settings(self) -> dict[str, object]:
         """What a record's metadata says about the device."""
-        return {"modulation": self.modulation, "frequency": self.frequency, "channels": list(self.channels),
-                "device_range": [self.low, self.high], "resolution": self.resolution,
-                "comfort_limit": list(self.comfort_limits), "phases": list(self.phases),
-                "fixed_pulse_width": self.fixed_pulse_width, "fixed_amplitude": self.fixed_amplitude,
-                "units": self.units}
+        return {
+            "modulation": self.modulation,
+            "frequency": self.frequency,
+            "channels": list(self.channels),
+            "device_range": [self.low, self.high],
+            "resolution": self.resolution,
+            "comfort_limit": list(self.comfort_limits),
+            "phases": list(self.phases),
+            "fixed_pulse_width": self.fixed_pulse_width,
+            "fixed_amplitude": self.fixed_amplitude,
+            "units": self.units,
+        }
 
     def advisories(self) -> list[str]:
         """Warnings for settings that are legal but suspicious: fewer than 10 resolution steps
@@ -164,9 +198,11 @@ class Stimulator(Kernel):
         for ch, limit in zip(self.channels, self.comfort_limits):
             levels = (limit - self.low) / self.resolution
             if limit > 0.0 and levels < 10.0:
-                out.append(f"stimulator channel '{ch}': resolution {self.resolution:g} {self.units} leaves "
-                           f"{int(levels)} levels between {self.low:g} and the comfort limit {limit:g} {self.units}; "
-                           "commands are coarsely quantised")
+                out.append(
+                    f"stimulator channel '{ch}': resolution {self.resolution:g} {self.units} leaves "
+                    f"{int(levels)} levels between {self.low:g} and the comfort limit {limit:g} {self.units}; "
+                    "commands are coarsely quantised"
+                )
         return out
 
     def bind(self, dt: float) -> None:
@@ -182,7 +218,7 @@ class Stimulator(Kernel):
         if self.dt:
             for c in range(n):
                 s[1 + c] = float(stimulator_step_of(self.p, c, 0, n))
-            s[0] = min(s[1:1 + n])
+            s[0] = min(s[1 : 1 + n])
 
     def due(self, step: int) -> list[int]:
         """Channels that pulse at physics step ``step`` (call when ``step >= next_pulse_step``)."""
@@ -192,5 +228,7 @@ class Stimulator(Kernel):
     def deliver(self, c: int, command: float) -> float:
         """Latch ``command`` on channel ``c`` for this pulse; return what the device delivers."""
         if command != command or command in (math.inf, -math.inf):
-            raise ControllerOutputError(f"the command for stimulator channel '{self.channels[c]}' is {command}")
+            raise ControllerOutputError(
+                f"the command for stimulator channel '{self.channels[c]}' is {command}"
+            )
         return stimulator_deliver(self.p, self.s, c, self.n_channels, command)

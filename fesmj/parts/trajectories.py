@@ -73,7 +73,11 @@ class Trajectory(Kernel):
                 b = i - self._start
                 if not 0 <= b < _BLOCK or not self._cache:
                     q, qd, qdd = self.evaluate((i + np.arange(_BLOCK)) * g)
-                    self._start, self._cache, b = i, list(zip(q.tolist(), qd.tolist(), qdd.tolist())), 0
+                    self._start, self._cache, b = (
+                        i,
+                        list(zip(q.tolist(), qd.tolist(), qdd.tolist())),
+                        0,
+                    )
                 return self._cache[b]
         q, qd, qdd = self.evaluate(np.array([t], dtype=float))
         return float(q[0]), float(qd[0]), float(qdd[0])
@@ -90,12 +94,20 @@ class Sinusoid(Trajectory):
         if self.high <= self.low:
             raise ParameterError("high", high, f"> low ({low})")
         self.period = positive("period", period)
-        self.p = [0.5 * (self.low + self.high), 0.5 * (self.high - self.low), 2.0 * math.pi / self.period]
+        self.p = [
+            0.5 * (self.low + self.high),
+            0.5 * (self.high - self.low),
+            2.0 * math.pi / self.period,
+        ]
 
     kernel = staticmethod(sinusoid)
 
     def evaluate(self, t):
-        c, a, w = 0.5 * (self.low + self.high), 0.5 * (self.high - self.low), 2.0 * math.pi / self.period
+        c, a, w = (
+            0.5 * (self.low + self.high),
+            0.5 * (self.high - self.low),
+            2.0 * math.pi / self.period,
+        )
         cos, sin = np.cos(w * t), np.sin(w * t)
         return c - a * cos, a * w * sin, a * w * w * cos
 
@@ -129,7 +141,11 @@ class SumOfSinusoids(Trajectory):
         wt = np.outer(np.asarray(t, dtype=float), self._w)
         c, s = np.cos(wt), np.sin(wt)
         k = self._scale
-        return self._offset - k * c.sum(axis=1), k * (s * self._w).sum(axis=1), k * (c * self._w ** 2).sum(axis=1)
+        return (
+            self._offset - k * c.sum(axis=1),
+            k * (s * self._w).sum(axis=1),
+            k * (c * self._w**2).sum(axis=1),
+        )
 
 
 class Steps(Trajectory):

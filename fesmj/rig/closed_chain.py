@@ -52,15 +52,19 @@ class Leg:
     @property
     def side(self) -> str:
         """The crank's name without a leading ``crank_`` (``crank_left`` -> ``left``)."""
-        return self.crank[len("crank_"):] if self.crank.startswith("crank_") else self.crank
+        return self.crank[len("crank_") :] if self.crank.startswith("crank_") else self.crank
 
 
 def _joints_to_world(m: mujoco.MjModel, body: int) -> list[int]:
     out = []
     while body > 0:
-        for j in range(int(m.body_jntadr[body]), int(m.body_jntadr[body]) + int(m.body_jntnum[body])):
+        for j in range(
+            int(m.body_jntadr[body]), int(m.body_jntadr[body]) + int(m.body_jntnum[body])
+        ):
             if int(m.jnt_type[j]) not in _ONE_DOF:
-                raise ModelFileError(f"joint '{m.joint(j).name}' of a crank-driven leg is not a hinge or slide")
+                raise ModelFileError(
+                    f"joint '{m.joint(j).name}' of a crank-driven leg is not a hinge or slide"
+                )
             out.append(j)
         body = int(m.body_parentid[body])
     return out[::-1]
@@ -70,18 +74,31 @@ def find_legs(m: mujoco.MjModel) -> list[Leg]:
     """Every foot-to-pedal ``connect`` equality of the model (site-based), as a :class:`Leg`."""
     legs = []
     for e in range(m.neq):
-        if int(m.eq_type[e]) != int(mujoco.mjtEq.mjEQ_CONNECT) or int(m.eq_objtype[e]) != int(mujoco.mjtObj.mjOBJ_SITE):
+        if int(m.eq_type[e]) != int(mujoco.mjtEq.mjEQ_CONNECT) or int(m.eq_objtype[e]) != int(
+            mujoco.mjtObj.mjOBJ_SITE
+        ):
             continue
         foot, pedal = int(m.eq_obj1id[e]), int(m.eq_obj2id[e])
         joints = _joints_to_world(m, int(m.site_bodyid[foot]))
         cranks = _joints_to_world(m, int(m.site_bodyid[pedal]))
         if len(cranks) != 1 or not joints:
-            raise ModelFileError(f"equality '{m.equality(e).name}': expected a foot on a jointed leg and a pedal "
-                                 f"on one crank joint, found {len(joints)} leg joints and {len(cranks)} crank joints")
-        legs.append(Leg(m.equality(e).name, m.site(foot).name, m.site(pedal).name,
-                        tuple(m.joint(j).name for j in joints), m.joint(cranks[0]).name))
+            raise ModelFileError(
+                f"equality '{m.equality(e).name}': expected a foot on a jointed leg and a pedal "
+                f"on one crank joint, found {len(joints)} leg joints and {len(cranks)} crank joints"
+            )
+        legs.append(
+            Leg(
+                m.equality(e).name,
+                m.site(foot).name,
+                m.site(pedal).name,
+                tuple(m.joint(j).name for j in joints),
+                m.joint(cranks[0]).name,
+            )
+        )
     if not legs:
-        raise ModelFileError("no foot-to-pedal connect equality (site1 on the foot, site2 on the pedal) in the model")
+        raise ModelFileError(
+            "no foot-to-pedal connect equality (site1 on the foot, site2 on the pedal) in the model"
+        )
     return legs
 
 
@@ -95,7 +112,10 @@ class ClosedChain:
         self.qadr = [int(model.jnt_qposadr[model.joint(j).id]) for j in leg.joints]
         self.dofs = [int(model.jnt_dofadr[model.joint(j).id]) for j in leg.joints]
         crank = model.joint(leg.crank).id
-        self.crank_qadr, self.crank_dof = int(model.jnt_qposadr[crank]), int(model.jnt_dofadr[crank])
+        self.crank_qadr, self.crank_dof = (
+            int(model.jnt_qposadr[crank]),
+            int(model.jnt_dofadr[crank]),
+        )
         self._jf, self._jp = np.zeros((3, model.nv)), np.zeros((3, model.nv))
 
     def _residual(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -105,9 +125,15 @@ class ClosedChain:
         mujoco.mj_jacSite(m, d, self._jf, None, self.foot)
         mujoco.mj_jacSite(m, d, self._jp, None, self.pedal)
         jac = self._jf - self._jp
-        return d.site_xpos[self.foot] - d.site_xpos[self.pedal], jac[:, self.dofs], jac[:, [self.crank_dof]]
+        return (
+            d.site_xpos[self.foot] - d.site_xpos[self.pedal],
+            jac[:, self.dofs],
+            jac[:, [self.crank_dof]],
+        )
 
-    def solve(self, q: float, guess: np.ndarray | None = None, tol: float = 1e-12, iterations: int = 50) -> np.ndarray:
+    def solve(
+        self, q: float, guess: np.ndarray | None = None, tol: float = 1e-12, iterations: int = 50
+    ) -> np.ndarray:
         """The leg's joint angles (rad) with its crank at ``q`` (rad): Gauss-Newton from ``guess``
         (default the model's ``home`` keyframe, else qpos0); raises if it does not converge."""
         d = self.data
@@ -122,8 +148,12 @@ class ClosedChain:
             if float(r @ r) < tol * tol:
                 return d.qpos[self.qadr].copy()
             d.qpos[self.qadr] -= np.linalg.lstsq(j_theta, r, rcond=None)[0]
-        raise ParameterError(f"crank angle of '{self.leg.crank}'", q, "an angle where the leg reaches its pedal "
-                             f"(the closed chain of '{self.leg.equality}' did not converge)")
+        raise ParameterError(
+            f"crank angle of '{self.leg.crank}'",
+            q,
+            "an angle where the leg reaches its pedal "
+            f"(the closed chain of '{self.leg.equality}' did not converge)",
+        )
 
     def sweep(self, angles: np.ndarray) -> dict[str, np.ndarray]:
         """For each crank angle (rad, increasing): joint angles ``theta`` (n x joints), transfer ratios
@@ -132,8 +162,13 @@ class ClosedChain:
         the side still) -- each solved from the previous angle."""
         m, d = self.model, self.data
         n = len(angles)
-        out = {"theta": np.zeros((n, len(self.dofs))), "T": np.zeros((n, len(self.dofs))),
-               "dL_dq": np.zeros((n, m.ntendon)), "M": np.zeros(n), "G": np.zeros(n)}
+        out = {
+            "theta": np.zeros((n, len(self.dofs))),
+            "T": np.zeros((n, len(self.dofs))),
+            "dL_dq": np.zeros((n, m.ntendon)),
+            "M": np.zeros(n),
+            "G": np.zeros(n),
+        }
         full = np.zeros((m.nv, m.nv))
         guess = None
         for i, q in enumerate(angles):
@@ -153,7 +188,9 @@ class ClosedChain:
         return out
 
 
-def solve_configuration(model: mujoco.MjModel, data: mujoco.MjData, cranks: dict[str, float]) -> None:
+def solve_configuration(
+    model: mujoco.MjModel, data: mujoco.MjData, cranks: dict[str, float]
+) -> None:
     """Set every crank of ``cranks`` (joint name -> angle, rad) and solve each leg for it in ``data``
     (other coordinates unchanged), then ``mj_forward``."""
     for leg in find_legs(model):
@@ -180,10 +217,15 @@ def main(argv: list[str] | None = None) -> None:
     """Print (``--write``: write into the MJCF) the rig's ``home`` keyframe: its chains solved with
     the left crank at ``--crank-left`` degrees and the right one pi further."""
     from fesmj.models import models_dir
+
     ap = argparse.ArgumentParser(description=main.__doc__)
     ap.add_argument("rig", nargs="?", default="split_crank_tricycle")
-    ap.add_argument("--crank-left", type=float, default=0.0, help="left crank angle, deg (default 0: up)")
-    ap.add_argument("--write", action="store_true", help="replace the home keyframe's qpos in <rig>.xml")
+    ap.add_argument(
+        "--crank-left", type=float, default=0.0, help="left crank angle, deg (default 0: up)"
+    )
+    ap.add_argument(
+        "--write", action="store_true", help="replace the home keyframe's qpos in <rig>.xml"
+    )
     args = ap.parse_args(argv)
     path = models_dir() / args.rig / f"{args.rig}.xml"
     model = mujoco.MjModel.from_xml_path(str(path))
@@ -193,9 +235,11 @@ def main(argv: list[str] | None = None) -> None:
     print(f'<key name="home" qpos="{text}"/>')
     if args.write:
         xml = path.read_text()
-        new, count = re.subn(r'<key name="home" qpos="[^"]*"/>', f'<key name="home" qpos="{text}"/>', xml)
+        new, count = re.subn(
+            r'<key name="home" qpos="[^"]*"/>', f'<key name="home" qpos="{text}"/>', xml
+        )
         if count != 1:
-            raise ModelFileError(f"{path}: expected one <key name=\"home\" qpos=\"...\"/> line")
+            raise ModelFileError(f'{path}: expected one <key name="home" qpos="..."/> line')
         Path(path).write_text(new)
         print(f"wrote {path}")
 

@@ -34,7 +34,11 @@ class PassiveJointMoment(Kernel):
     def __init__(self, k1: float, k2: float, k3: float, B1: float, B2: float, B3: float):
         self.k1, self.k2 = non_negative("k1", k1), non_negative("k2", k2)
         self.k3 = finite("k3", k3)
-        self.B1, self.B2, self.B3 = non_negative("B1", B1), non_negative("B2", B2), non_negative("B3", B3)
+        self.B1, self.B2, self.B3 = (
+            non_negative("B1", B1),
+            non_negative("B2", B2),
+            non_negative("B3", B3),
+        )
         self.p = [self.k1, self.k2, self.k3, self.B1, self.B2, self.B3]
         self.s = []
 

@@ -53,6 +53,7 @@ def load_spec(model: str | Path | mujoco.MjSpec) -> mujoco.MjSpec:
 
 # ---------------------------------------------------------------- spec edits (before compilation)
 
+
 def set_body_mass(spec: mujoco.MjSpec, body: str, mass: float) -> None:
     """Give ``body`` the mass ``mass`` (kg), scaling its inertia with it (e.g. the weight plates)."""
     b = spec.body(body)
@@ -66,7 +67,9 @@ def set_body_mass(spec: mujoco.MjSpec, body: str, mass: float) -> None:
     b.inertia = [scale * i for i in b.inertia]
 
 
-def lock_joint(spec: mujoco.MjSpec, joint: str, name: str = "lock", angle: float | None = None) -> None:
+def lock_joint(
+    spec: mujoco.MjSpec, joint: str, name: str = "lock", angle: float | None = None
+) -> None:
     """Hold ``joint`` at ``angle`` (rad, in the joint's own coordinate; default its reference position
     qpos0) with a joint equality constraint (an isometric rig, or a dynamometer holding the limb: the
     holding moment is the constraint force, ``MjData.qfrc_constraint``). MuJoCo's joint equality holds
@@ -77,7 +80,13 @@ def lock_joint(spec: mujoco.MjSpec, joint: str, name: str = "lock", angle: float
     lock = spec.add_equality()
     lock.name, lock.name1 = name, joint
     lock.type, lock.objtype = mujoco.mjtEq.mjEQ_JOINT, mujoco.mjtObj.mjOBJ_JOINT
-    lock.data[:5] = [0.0 if angle is None else finite("angle", angle) - float(j.ref), 0.0, 0.0, 0.0, 0.0]
+    lock.data[:5] = [
+        0.0 if angle is None else finite("angle", angle) - float(j.ref),
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ]
 
 
 def add_joint_torque_sensor(spec: mujoco.MjSpec, joint: str, name: str) -> None:
@@ -130,26 +139,40 @@ def scale_joint_inertia(spec: mujoco.MjSpec, factor: float) -> None:
     full = np.zeros((model.nv, model.nv))
     mujoco.mj_fullM(model, data, full)
     for j in range(model.njnt):
-        if int(model.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
+        if int(model.jnt_type[j]) in (
+            int(mujoco.mjtJoint.mjJNT_HINGE),
+            int(mujoco.mjtJoint.mjJNT_SLIDE),
+        ):
             dof = int(model.jnt_dofadr[j])
             joint = spec.joint(model.joint(j).name)
             armature = joint.armature + (factor - 1.0) * float(full[dof, dof])
             if armature < 0.0:
-                raise ParameterError("factor", factor, f">= {1.0 - joint.armature / float(full[dof, dof]):.3g} "
-                                     f"(joint '{joint.name}' cannot lose more inertia than its armature)")
+                raise ParameterError(
+                    "factor",
+                    factor,
+                    f">= {1.0 - joint.armature / float(full[dof, dof]):.3g} "
+                    f"(joint '{joint.name}' cannot lose more inertia than its armature)",
+                )
             joint.armature = armature
 
 
 SPEC_EDITS: dict[str, Callable[..., None]] = {
-    "set_body_mass": set_body_mass, "lock_joint": lock_joint, "add_joint_torque_sensor": add_joint_torque_sensor,
-    "set_gravity": set_gravity, "scale_mass": scale_mass, "scale_joint_inertia": scale_joint_inertia}
+    "set_body_mass": set_body_mass,
+    "lock_joint": lock_joint,
+    "add_joint_torque_sensor": add_joint_torque_sensor,
+    "set_gravity": set_gravity,
+    "scale_mass": scale_mass,
+    "scale_joint_inertia": scale_joint_inertia,
+}
 
 
 @dataclass(frozen=True)
 class RigSnapshot:
     mj_state: np.ndarray
     model_fields: dict[str, np.ndarray]
-    sensordata: np.ndarray | None = None   # acceleration-stage sensors (force, torque) as the last step left them
+    sensordata: np.ndarray | None = (
+        None  # acceleration-stage sensors (force, torque) as the last step left them
+    )
 
 
 class Rig:
@@ -162,9 +185,15 @@ class Rig:
     keyframe, else ``qpos0``.
     """
 
-    def __init__(self, model: str | Path | mujoco.MjSpec, *, timestep: float = 0.001,
-                 spec_edits: Iterable[tuple[str, Mapping[str, Any]] | Callable[[mujoco.MjSpec], None]] = (),
-                 configure: Callable[[mujoco.MjSpec], None] | None = None, initialize: Initializer = None):
+    def __init__(
+        self,
+        model: str | Path | mujoco.MjSpec,
+        *,
+        timestep: float = 0.001,
+        spec_edits: Iterable[tuple[str, Mapping[str, Any]] | Callable[[mujoco.MjSpec], None]] = (),
+        configure: Callable[[mujoco.MjSpec], None] | None = None,
+        initialize: Initializer = None,
+    ):
         self.name = str(model) if not isinstance(model, mujoco.MjSpec) else "<spec>"
         self.timestep = positive("timestep", timestep)
         spec = load_spec(model)
@@ -191,7 +220,7 @@ class Rig:
         self.actuator_names = [m.actuator(i).name for i in range(m.nu)]
         self.qpos_names, self.dof_names = _coordinate_names(m)
         self._initialize = self._initializer(initialize)
-        self._edited: dict[str, np.ndarray] = {}   # field -> its value before the first edit
+        self._edited: dict[str, np.ndarray] = {}  # field -> its value before the first edit
         self.reset()
 
     # ---------------------------------------------------------------- names
@@ -208,9 +237,19 @@ class Rig:
     def one_dof_joint(self, name: str) -> tuple[int, int]:
         """(dof address, qpos address) of a hinge or slide joint."""
         j = self.joint(name)
-        if int(self.model.jnt_type[j.id]) not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
-            raise UnknownNameError("hinge or slide joint", name,
-                                   [n for n in self.joint_names if self.model.jnt_type[self.model.joint(n).id] in (2, 3)])
+        if int(self.model.jnt_type[j.id]) not in (
+            int(mujoco.mjtJoint.mjJNT_HINGE),
+            int(mujoco.mjtJoint.mjJNT_SLIDE),
+        ):
+            raise UnknownNameError(
+                "hinge or slide joint",
+                name,
+                [
+                    n
+                    for n in self.joint_names
+                    if self.model.jnt_type[self.model.joint(n).id] in (2, 3)
+                ],
+            )
         return int(self.model.jnt_dofadr[j.id]), int(self.model.jnt_qposadr[j.id])
 
     def units(self) -> dict[str, str]:
@@ -220,33 +259,53 @@ class Rig:
         m, units = self.model, {}
         hinge, slide = int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)
         S = mujoco.mjtSensor
-        fixed = {int(S.mjSENS_TORQUE): "N m", int(S.mjSENS_FORCE): "N", int(S.mjSENS_ACTUATORFRC): "N",
-                 int(S.mjSENS_JOINTACTFRC): "N m"}
+        fixed = {
+            int(S.mjSENS_TORQUE): "N m",
+            int(S.mjSENS_FORCE): "N",
+            int(S.mjSENS_ACTUATORFRC): "N",
+            int(S.mjSENS_JOINTACTFRC): "N m",
+        }
         for i in range(m.nsensor):
             kind, obj = int(m.sensor_type[i]), int(m.sensor_objid[i])
             unit = fixed.get(kind)
             if kind in (int(S.mjSENS_JOINTPOS), int(S.mjSENS_JOINTVEL)):
-                unit = ("rad" if int(m.jnt_type[obj]) == hinge else "m") + ("/s" if kind == int(S.mjSENS_JOINTVEL) else "")
+                unit = ("rad" if int(m.jnt_type[obj]) == hinge else "m") + (
+                    "/s" if kind == int(S.mjSENS_JOINTVEL) else ""
+                )
             adr, dim = int(m.sensor_adr[i]), int(m.sensor_dim[i])
-            units.update({f"sensor/{name}": unit for name in self.sensor_names[adr:adr + dim] if unit})
+            units.update(
+                {f"sensor/{name}": unit for name in self.sensor_names[adr : adr + dim] if unit}
+            )
         for j in range(m.njnt):
             if int(m.jnt_type[j]) in (hinge, slide):
                 name, angular = m.joint(j).name, int(m.jnt_type[j]) == hinge
-                units.update({f"joint/{name}/angle": "rad" if angular else "m",
-                              f"joint/{name}/velocity": "rad/s" if angular else "m/s",
-                              f"joint/{name}/actuator_torque": "N m" if angular else "N"})
+                units.update(
+                    {
+                        f"joint/{name}/angle": "rad" if angular else "m",
+                        f"joint/{name}/velocity": "rad/s" if angular else "m/s",
+                        f"joint/{name}/actuator_torque": "N m" if angular else "N",
+                    }
+                )
         return units
 
     # ---------------------------------------------------------------- initial state
-    def _initializer(self, initialize: Initializer) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
+    def _initializer(
+        self, initialize: Initializer
+    ) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
         m = self.model
         if initialize is None:
             key = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, "home")
-            return (lambda model, data: mujoco.mj_resetDataKeyframe(model, data, key)) if key >= 0 else (lambda model, data: None)
+            return (
+                (lambda model, data: mujoco.mj_resetDataKeyframe(model, data, key))
+                if key >= 0
+                else (lambda model, data: None)
+            )
         if isinstance(initialize, str):
             key = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, initialize)
             if key < 0:
-                raise UnknownNameError("keyframe", initialize, [m.key(i).name for i in range(m.nkey)])
+                raise UnknownNameError(
+                    "keyframe", initialize, [m.key(i).name for i in range(m.nkey)]
+                )
             return lambda model, data: mujoco.mj_resetDataKeyframe(model, data, key)
         if isinstance(initialize, Mapping):
             pose = {self.one_dof_joint(j)[1]: float(v) for j, v in initialize.items()}
@@ -256,10 +315,13 @@ class Rig:
                 home(model, data)
                 for adr, value in pose.items():
                     data.qpos[adr] = value
+
             return set_pose
         if callable(initialize):
             return initialize
-        raise ParameterError("initialize", initialize, "None, a keyframe name, a {joint: angle} pose or a function")
+        raise ParameterError(
+            "initialize", initialize, "None, a keyframe name, a {joint: angle} pose or a function"
+        )
 
     def reset(self) -> None:
         """Back to t = 0: model edits undone, data reset, the initial state applied."""
@@ -296,14 +358,22 @@ class Rig:
         m, d = self.model, self.data
         state = np.empty(mujoco.mj_stateSize(m, _MJ_STATE))
         mujoco.mj_getState(m, d, state, _MJ_STATE)
-        return RigSnapshot(state, {f: getattr(m, f).copy() for f in self._edited}, d.sensordata.copy())
+        return RigSnapshot(
+            state, {f: getattr(m, f).copy() for f in self._edited}, d.sensordata.copy()
+        )
 
     def restore(self, snap: RigSnapshot) -> None:
         m, d = self.model, self.data
         if snap.mj_state.shape != (mujoco.mj_stateSize(m, _MJ_STATE),):
-            raise ParameterError("snapshot", f"physics state of size {snap.mj_state.size}",
-                                 "a snapshot of this rig (its model has a different state size)")
-        for field, original in self._edited.items():   # fields first edited after the snapshot go back too
+            raise ParameterError(
+                "snapshot",
+                f"physics state of size {snap.mj_state.size}",
+                "a snapshot of this rig (its model has a different state size)",
+            )
+        for (
+            field,
+            original,
+        ) in self._edited.items():  # fields first edited after the snapshot go back too
             getattr(m, field)[...] = snap.model_fields.get(field, original)
         mujoco.mj_setState(m, d, snap.mj_state, _MJ_STATE)
         mujoco.mj_forward(m, d)
@@ -320,7 +390,9 @@ def sensor_component_names(m: mujoco.MjModel) -> list[str]:
     names = [""] * m.nsensordata
     for i in range(m.nsensor):
         name, dim, adr = m.sensor(i).name, int(m.sensor_dim[i]), int(m.sensor_adr[i])
-        parts = {1: ("",), 3: ("x", "y", "z"), 4: ("w", "x", "y", "z")}.get(dim, tuple(str(k) for k in range(dim)))
+        parts = {1: ("",), 3: ("x", "y", "z"), 4: ("w", "x", "y", "z")}.get(
+            dim, tuple(str(k) for k in range(dim))
+        )
         for k, part in enumerate(parts):
             names[adr + k] = f"{name}/{part}" if part else name
     return names

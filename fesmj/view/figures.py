@@ -20,17 +20,22 @@ from typing import Any
 
 import numpy as np
 
-from fesmj.view.plot_groups import display_unit, signal_group
 from fesmj.engine.record import atomic
+from fesmj.view.plot_groups import display_unit, signal_group
 
-MAX_POINTS = 20_000     #: samples drawn per line at most (a longer record is drawn every n-th sample)
-SCALES = {"deg": 180.0 / math.pi, "deg/s": 180.0 / math.pi}   #: display unit -> factor from the SI value
+MAX_POINTS = 20_000  #: samples drawn per line at most (a longer record is drawn every n-th sample)
+SCALES = {
+    "deg": 180.0 / math.pi,
+    "deg/s": 180.0 / math.pi,
+}  #: display unit -> factor from the SI value
 
 
 def _pyplot():
     import matplotlib
-    matplotlib.use("Agg")   # files only: no display needed
+
+    matplotlib.use("Agg")  # files only: no display needed
     import matplotlib.pyplot as plt
+
     return plt
 
 
@@ -51,27 +56,48 @@ def default_plots(record) -> list[dict[str, Any]]:
     ``meta["plot_groups"]``, :mod:`fesmj.view.plot_groups`): the tracking group (q_d and the angle it
     follows, deg; or what a controller puts there, such as cadences), the errors, the delivered
     stimulation (the stimulator's units), the muscles' fatigue when it changes, motor commands."""
-    columns, units, groups = list(record.columns), record.meta.get("units", {}), record.meta.get("plot_groups", {})
+    columns, units, groups = (
+        list(record.columns),
+        record.meta.get("units", {}),
+        record.meta.get("plot_groups", {}),
+    )
     group = {c: signal_group(c, groups, units.get(c, "")) for c in columns}
 
     def panel(title: str, cols: list[str]) -> dict[str, Any]:
         shown = {display_unit(units.get(c, ""))[0] for c in cols}
         return {"title": title, "columns": cols, "unit": shown.pop() if len(shown) == 1 else ""}
+
     tracking = [c for c in columns if group[c] == "tracking"]
     errors = [c for c in columns if group[c] == "error"]
     stim = [c for c in columns if c.startswith("stim/") and c.endswith("/delivered")]
-    fatigue = [c for c in columns if c.startswith("muscle/") and c.endswith("/fatigue")
-               and np.ptp(np.asarray(record[c])) > 1e-6]
+    fatigue = [
+        c
+        for c in columns
+        if c.startswith("muscle/")
+        and c.endswith("/fatigue")
+        and np.ptp(np.asarray(record[c])) > 1e-6
+    ]
     motors = [c for c in columns if c.startswith("motor/")]
-    return [panel(title, cols) for title, cols in (("tracking", tracking), ("error", errors), ("stimulation", stim),
-                                                   ("fatigue", fatigue), ("motor command", motors)) if cols]
+    return [
+        panel(title, cols)
+        for title, cols in (
+            ("tracking", tracking),
+            ("error", errors),
+            ("stimulation", stim),
+            ("fatigue", fatigue),
+            ("motor command", motors),
+        )
+        if cols
+    ]
 
 
 def trial_figure(record, plots: Sequence[Mapping[str, Any]], path: Path, title: str = "") -> Path:
     """The panels ``plots`` (module docstring) of ``record`` over time, stacked, in one PNG (at most
     :data:`MAX_POINTS` samples per line)."""
     plt = _pyplot()
-    fig, axes = plt.subplots(len(plots), 1, figsize=(9, 2.3 * len(plots) + 0.6), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(
+        len(plots), 1, figsize=(9, 2.3 * len(plots) + 0.6), sharex=True, squeeze=False
+    )
     step = max(1, record.n_rows() // MAX_POINTS)
     t = np.asarray(record.time)[::step]
     for ax, plot in zip(axes[:, 0], plots):
@@ -79,7 +105,12 @@ def trial_figure(record, plots: Sequence[Mapping[str, Any]], path: Path, title: 
         scale = SCALES.get(unit, 1.0)
         for column in plot["columns"]:
             if column in record.columns:
-                ax.plot(t, np.asarray(record[column])[::step] * scale, lw=1.0, label=column.split("/", 1)[-1])
+                ax.plot(
+                    t,
+                    np.asarray(record[column])[::step] * scale,
+                    lw=1.0,
+                    label=column.split("/", 1)[-1],
+                )
         ax.set_ylabel(f"{plot.get('title', '')} ({unit})" if unit else plot.get("title", ""))
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=7, framealpha=0.6)
@@ -97,11 +128,19 @@ def comparison_figure(comparisons: Sequence[Any], path: Path, title: str = "") -
         x = np.arange(len(labels))
         sim = [np.nan if r[1] is None else float(r[1]) for r in c.rows]
         paper = [np.nan if r[2] is None else float(r[2]) for r in c.rows]
-        sd = [np.nan if len(r) < 4 or r[3] is None else float(r[3]) for r in c.rows]   # no bar where none
+        sd = [
+            np.nan if len(r) < 4 or r[3] is None else float(r[3]) for r in c.rows
+        ]  # no bar where none
         ax.bar(x - 0.2, sim, 0.4, label="simulated", color="#4c72b0")
         ax.bar(x + 0.2, paper, 0.4, yerr=sd, capsize=3, label="paper (mean, SD)", color="#dd8452")
-        crowded = sum(len(lab) + 2 for lab in labels) > 90        # more text than fits under the axis
-        ax.set_xticks(x, labels, rotation=30 if crowded else 0, ha="right" if crowded else "center", fontsize=8)
+        crowded = sum(len(lab) + 2 for lab in labels) > 90  # more text than fits under the axis
+        ax.set_xticks(
+            x,
+            labels,
+            rotation=30 if crowded else 0,
+            ha="right" if crowded else "center",
+            fontsize=8,
+        )
         ax.set_ylabel(c.metric)
         ax.set_title(c.title, fontsize=9)
         ax.grid(axis="y", alpha=0.3)

@@ -9,14 +9,29 @@ import math
 #: ``tracking`` (each joint tracker's q_d beside the angle it follows, or what a controller puts
 #: there, e.g. the tricycle's cadences) and ``error`` come first and larger in the view and the
 #: figures; the others share a tab bar.
-GROUPS = ("tracking", "error", "stimulation", "activation", "fatigue", "force", "velocity", "control", "motor",
-          "contraction", "angle", "torque", "sensors")
+GROUPS = (
+    "tracking",
+    "error",
+    "stimulation",
+    "activation",
+    "fatigue",
+    "force",
+    "velocity",
+    "control",
+    "motor",
+    "contraction",
+    "angle",
+    "torque",
+    "sensors",
+)
 
 #: How SI units are shown: angles in degrees (the records stay in rad).
 DISPLAY = {"rad": ("deg", 180.0 / math.pi), "rad/s": ("deg/s", 180.0 / math.pi)}
 
 
-def signal_group(column: str, controller_groups: dict[str, str] | None = None, unit: str = "") -> str:
+def signal_group(
+    column: str, controller_groups: dict[str, str] | None = None, unit: str = ""
+) -> str:
     """The plot group (entity ``signals/<group>``) of a record column of SI ``unit``; "" for
     ``time``. ``controller_groups`` (:meth:`fesmj.parts.controller.ControlStack.plot_groups`, kept in a
     record's ``meta["plot_groups"]``) overrides: a controller's signals in the plot it names (an
@@ -35,13 +50,19 @@ def signal_group(column: str, controller_groups: dict[str, str] | None = None, u
         return "motor"
     if column.startswith("muscle/"):
         signal = column.rsplit("/", 1)[1]
-        return {"force": "force", "fatigue": "fatigue", "recruitment": "activation", "activation": "activation"}.get(
-            signal, "contraction")
+        return {
+            "force": "force",
+            "fatigue": "fatigue",
+            "recruitment": "activation",
+            "activation": "activation",
+        }.get(signal, "contraction")
     if column.startswith("controller/"):
         if column.endswith("/q_d"):
             return "tracking"
         return "error" if column.endswith("/error") and unit == "rad" else "control"
-    if column.startswith("pattern/"):      # e.g. the crank angle the windows are read at, beside the gates
+    if column.startswith(
+        "pattern/"
+    ):  # e.g. the crank angle the windows are read at, beside the gates
         return "angle" if unit == "rad" else "stimulation"
     if column.endswith("_torque"):
         return "torque"

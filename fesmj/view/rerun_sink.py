@@ -31,7 +31,13 @@ import rerun.blueprint as rrb
 
 from fesmj.errors import ParameterError
 from fesmj.view.plot_groups import GROUPS, display_unit, signal_group
-from fesmj.view.viewer import FLUSH_TIMEOUT, display_problem, native_viewer, rerun_executable, web_viewer
+from fesmj.view.viewer import (
+    FLUSH_TIMEOUT,
+    display_problem,
+    native_viewer,
+    rerun_executable,
+    web_viewer,
+)
 
 log = logging.getLogger("fesmj")
 
@@ -45,7 +51,10 @@ MIN_SEND = 5000
 
 # Rerun component descriptors and Arrow types of the streamed columns (Rerun 0.41)
 _SCALARS = rr.Scalars.descriptor_scalars()
-_TRANSLATION, _QUATERNION = rr.Transform3D.descriptor_translation(), rr.Transform3D.descriptor_quaternion()
+_TRANSLATION, _QUATERNION = (
+    rr.Transform3D.descriptor_translation(),
+    rr.Transform3D.descriptor_quaternion(),
+)
 _STRIP, _COLOR = rr.LineStrips3D.descriptor_strips(), rr.LineStrips3D.descriptor_colors()
 _VEC3 = rr.components.Translation3DBatch._ARROW_DATATYPE
 _QUAT = rr.components.RotationQuatBatch._ARROW_DATATYPE
@@ -71,7 +80,9 @@ def _fixed(values: np.ndarray, size: int, type_: pa.DataType) -> pa.Array:
 def _activation_rgba(act: np.ndarray) -> np.ndarray:
     """Tendon colour for activation ``act`` in [0, 1]: dark red at rest to bright red, RGBA uint32."""
     rest = 60.0 * (1.0 - act) + 40.0
-    return np.column_stack([80.0 + 175.0 * act, rest, rest, np.full(len(act), 255.0)]).astype(np.uint32)
+    return np.column_stack([80.0 + 175.0 * act, rest, rest, np.full(len(act), 255.0)]).astype(
+        np.uint32
+    )
 
 
 class RerunSink:
@@ -86,18 +97,35 @@ class RerunSink:
     so fewer, larger sends cost less); a live viewer also gets a send every :data:`LIVE_INTERVAL`.
     """
 
-    def __init__(self, mode: str, path: str | Path | None = None, *, app_id: str = "fesmj",
-                 pose_rate: float = 30.0, title: str = "rig", recording_id: str | None = None,
-                 send_every: int | None = None, fallback: str | Path | None = None, bind: str = "127.0.0.1"):
+    def __init__(
+        self,
+        mode: str,
+        path: str | Path | None = None,
+        *,
+        app_id: str = "fesmj",
+        pose_rate: float = 30.0,
+        title: str = "rig",
+        recording_id: str | None = None,
+        send_every: int | None = None,
+        fallback: str | Path | None = None,
+        bind: str = "127.0.0.1",
+    ):
         if mode not in MODES:
             raise ParameterError("rerun mode", mode, " | ".join(MODES))
         if mode == "save" and not path:
             raise ParameterError("rerun path", path, "a file path ending in .rrd for mode 'save'")
         self.mode, self.path = mode, Path(path) if path else None
         self.fallback, self.bind = (Path(fallback) if fallback else None), bind
-        self.app_id, self.pose_rate, self.title, self.recording_id = app_id, pose_rate, title, recording_id
+        self.app_id, self.pose_rate, self.title, self.recording_id = (
+            app_id,
+            pose_rate,
+            title,
+            recording_id,
+        )
         self.url: str | None = None
-        if send_every is not None and (isinstance(send_every, bool) or not isinstance(send_every, int) or send_every < 1):
+        if send_every is not None and (
+            isinstance(send_every, bool) or not isinstance(send_every, int) or send_every < 1
+        ):
             raise ParameterError("rerun send_every", send_every, "a whole number of rows >= 1")
         self.send_every = send_every
 
@@ -109,7 +137,9 @@ class RerunSink:
         self.names = sim.recorder.names
         self.qpos_columns = [self.names.index(f"joint/{n}") for n in sim.rig.qpos_names]
         self.pose_every = max(1, round(1.0 / (self.pose_rate * sim.timestep)))
-        self._send_rows = self.send_every or max(MIN_SEND, SEND_FLOATS // len(self.names))   # per trial
+        self._send_rows = self.send_every or max(
+            MIN_SEND, SEND_FLOATS // len(self.names)
+        )  # per trial
         self._rows_seen, self._pending_rows, self._last_send = 0, 0, monotonic()
         self._pending: list[np.ndarray] = []
         self.groups: dict[str, list[int]] = {}
@@ -125,9 +155,19 @@ class RerunSink:
         self._open(self.blueprint(sim))
         self._log_scene(sim)
         for g, cols in self.groups.items():
-            self.rec.log(f"signals/{g}", rr.SeriesLines(names=[_short(self.names[i]) for i in cols]), static=True)
-        self._signal_groups = [(f"signals/{g}", np.array(cols), None if (self.scale[cols] == 1.0).all()
-                                else self.scale[cols]) for g, cols in self.groups.items()]
+            self.rec.log(
+                f"signals/{g}",
+                rr.SeriesLines(names=[_short(self.names[i]) for i in cols]),
+                static=True,
+            )
+        self._signal_groups = [
+            (
+                f"signals/{g}",
+                np.array(cols),
+                None if (self.scale[cols] == 1.0).all() else self.scale[cols],
+            )
+            for g, cols in self.groups.items()
+        ]
 
     def _open(self, blueprint: rrb.Blueprint) -> None:
         """Connect the stream to its viewer or file. A spawned viewer also gets the recording saved
@@ -151,8 +191,12 @@ class RerunSink:
         except Exception as exc:
             if self.fallback is None:
                 raise
-            print(f"rerun {self.mode}: {exc}; saving the recording to {self.fallback} instead "
-                  f"(open it with: {rerun_executable()} {self.fallback})", file=sys.stderr, flush=True)
+            print(
+                f"rerun {self.mode}: {exc}; saving the recording to {self.fallback} instead "
+                f"(open it with: {rerun_executable()} {self.fallback})",
+                file=sys.stderr,
+                flush=True,
+            )
             self.mode, self.path, self.viewer = "save", self.fallback, None
         if self.mode == "save":
             self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -166,21 +210,32 @@ class RerunSink:
     def blueprint(self, sim) -> rrb.Blueprint:
         """The 3D rig on the left, framed on the model; on the right the tracking plot (q_d and the
         measured angles, deg) large, the error below it, every other group in one tab bar."""
-        order = [g for g in GROUPS if g in self.groups] + [g for g in self.groups if g not in GROUPS]
+        order = [g for g in GROUPS if g in self.groups] + [
+            g for g in self.groups if g not in GROUPS
+        ]
 
         def plot(g: str) -> rrb.TimeSeriesView:
             unit = self.group_units.get(g)
-            return rrb.TimeSeriesView(name=f"{g.replace('_', ' ')}{f' ({unit})' if unit else ''}",
-                                      origin=f"signals/{g}",       # legends where the traces rarely are
-                                      plot_legend=rrb.PlotLegend(corner="RightBottom" if g == "tracking" else "RightTop"))
+            return rrb.TimeSeriesView(
+                name=f"{g.replace('_', ' ')}{f' ({unit})' if unit else ''}",
+                origin=f"signals/{g}",  # legends where the traces rarely are
+                plot_legend=rrb.PlotLegend(corner="RightBottom" if g == "tracking" else "RightTop"),
+            )
+
         top = [plot(g) for g in ("tracking", "error") if g in self.groups]
         rest = [plot(g) for g in order if g not in ("tracking", "error")]
         right = top + ([rrb.Tabs(*rest)] if rest else [])
         shares = {1: [1], 2: [3, 2], 3: [3, 2, 3]}.get(len(right), [1] * len(right))
-        scene = rrb.Spatial3DView(name=self.title, origin="world", eye_controls=_eye(self.model),
-                                  line_grid=rrb.LineGrid3D(visible=False))
-        return rrb.Blueprint(rrb.Horizontal(scene, rrb.Vertical(*right, row_shares=shares), column_shares=[1, 1]),
-                             collapse_panels=True)
+        scene = rrb.Spatial3DView(
+            name=self.title,
+            origin="world",
+            eye_controls=_eye(self.model),
+            line_grid=rrb.LineGrid3D(visible=False),
+        )
+        return rrb.Blueprint(
+            rrb.Horizontal(scene, rrb.Vertical(*right, row_shares=shares), column_shares=[1, 1]),
+            collapse_panels=True,
+        )
 
     def _log_scene(self, sim) -> None:
         m, rec = self.model, self.rec
@@ -193,7 +248,11 @@ class RerunSink:
         mujoco.mj_kinematics(m, self.scratch)
         for b in range(1, m.nbody):
             if b not in self._moving:
-                rec.log(f"world/{m.body(b).name}", _transform(self.scratch.xpos[b], self.scratch.xquat[b]), static=True)
+                rec.log(
+                    f"world/{m.body(b).name}",
+                    _transform(self.scratch.xpos[b], self.scratch.xquat[b]),
+                    static=True,
+                )
         for g in range(m.ngeom):
             self.log_geom(g, static=True)
         self._tendons = [t for t in range(m.ntendon) if m.tendon_num[t] > 1]
@@ -204,18 +263,37 @@ class RerunSink:
         for t in self._tendons:
             for a in range(m.nu):
                 name = m.actuator(a).name
-                if name in muscles and m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_TENDON and m.actuator_trnid[a, 0] == t:
-                    cols = [i for i, c in enumerate(self.names) if c == f"muscle/{name}/activation"
-                            or (c.startswith(f"muscle/{name}/") and c.endswith("/activation"))]
+                if (
+                    name in muscles
+                    and m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_TENDON
+                    and m.actuator_trnid[a, 0] == t
+                ):
+                    cols = [
+                        i
+                        for i, c in enumerate(self.names)
+                        if c == f"muscle/{name}/activation"
+                        or (c.startswith(f"muscle/{name}/") and c.endswith("/activation"))
+                    ]
                     if cols:
                         self._tendon_activation[t] = cols
         self._body_entities = [f"world/{m.body(b).name}" for b in self._moving]
         self._tendon_entities = [f"world/tendons/{m.tendon(t).name}" for t in self._tendons]
-        for t, entity in zip(self._tendons, self._tendon_entities):   # width, and colour without a muscle
-            rec.log(entity, rr.LineStrips3D.from_fields(radii=[max(float(m.tendon_width[t]), 0.004)]), static=True)
+        for t, entity in zip(
+            self._tendons, self._tendon_entities
+        ):  # width, and colour without a muscle
+            rec.log(
+                entity,
+                rr.LineStrips3D.from_fields(radii=[max(float(m.tendon_width[t]), 0.004)]),
+                static=True,
+            )
             if t not in self._tendon_activation:
-                rec.log(entity, rr.LineStrips3D.from_fields(colors=_activation_rgba(np.zeros(1)).astype(np.uint8)),
-                        static=True)
+                rec.log(
+                    entity,
+                    rr.LineStrips3D.from_fields(
+                        colors=_activation_rgba(np.zeros(1)).astype(np.uint8)
+                    ),
+                    static=True,
+                )
 
     def log_geom(self, g: int, static: bool = False, time: float | None = None) -> None:
         m, rec = self.model, self.rec
@@ -243,7 +321,8 @@ class RerunSink:
         self._pending.append(block)
         self._pending_rows += len(block)
         if self._pending_rows >= self._send_rows or (
-                self.mode != "save" and monotonic() - self._last_send >= LIVE_INTERVAL):
+            self.mode != "save" and monotonic() - self._last_send >= LIVE_INTERVAL
+        ):
             self._send()
 
     def _send(self) -> None:
@@ -257,16 +336,20 @@ class RerunSink:
         rec, n = self.rec, len(block)
         times = [rr.TimeColumn("time", duration=block[:, 0])]
         for entity, cols, scale in self._signal_groups:
-            values = block[:, cols]                     # a contiguous (rows, signals) copy
+            values = block[:, cols]  # a contiguous (rows, signals) copy
             if scale is not None:
                 values *= scale
-            offsets = np.arange(0, (n + 1) * len(cols), len(cols), dtype=np.int32)    # one row per step
-            column = rr.ComponentColumn(_SCALARS, _Arrow(pa.array(values.reshape(-1))), offsets=offsets)
+            offsets = np.arange(
+                0, (n + 1) * len(cols), len(cols), dtype=np.int32
+            )  # one row per step
+            column = rr.ComponentColumn(
+                _SCALARS, _Arrow(pa.array(values.reshape(-1))), offsets=offsets
+            )
             rec.send_columns(entity, indexes=times, columns=[column])
         # the 3D scene at pose_rate (the global row index decides which rows are frames)
         start = (-self._rows_seen) % self.pose_every
         self._rows_seen += n
-        rows = block[start::self.pose_every]
+        rows = block[start :: self.pose_every]
         if len(rows):
             self._send_poses(rows)
 
@@ -282,8 +365,14 @@ class RerunSink:
         if tendons:
             d_wrap, d_adr, d_num = d.wrap_xpos, d.ten_wrapadr, d.ten_wrapnum
             wrap = np.empty((n,) + d_wrap.shape)
-            adr, num = np.empty((n, m.ntendon), dtype=np.int64), np.empty((n, m.ntendon), dtype=np.int64)
-        kinematics, tendon = mujoco.mj_kinematics, mujoco.mj_tendon   # mj_tendon's wrap points need only kinematics
+            adr, num = (
+                np.empty((n, m.ntendon), dtype=np.int64),
+                np.empty((n, m.ntendon), dtype=np.int64),
+            )
+        kinematics, tendon = (
+            mujoco.mj_kinematics,
+            mujoco.mj_tendon,
+        )  # mj_tendon's wrap points need only kinematics
         for r in range(n):
             d_qpos[:] = qpos[r]
             kinematics(m, d)
@@ -294,11 +383,20 @@ class RerunSink:
         times = [rr.TimeColumn("time", duration=rows[:, 0])]
         unit = np.arange(n + 1, dtype=np.int32)
         translation = xpos[:, self._moving].astype(np.float32)
-        quaternion = xquat[:, self._moving][:, :, [1, 2, 3, 0]].astype(np.float32)     # wxyz -> xyzw
+        quaternion = xquat[:, self._moving][:, :, [1, 2, 3, 0]].astype(np.float32)  # wxyz -> xyzw
         for j, entity in enumerate(self._body_entities):
-            rec.send_columns(entity, indexes=times, columns=[
-                rr.ComponentColumn(_TRANSLATION, _Arrow(_fixed(translation[:, j], 3, _VEC3)), offsets=unit),
-                rr.ComponentColumn(_QUATERNION, _Arrow(_fixed(quaternion[:, j], 4, _QUAT)), offsets=unit)])
+            rec.send_columns(
+                entity,
+                indexes=times,
+                columns=[
+                    rr.ComponentColumn(
+                        _TRANSLATION, _Arrow(_fixed(translation[:, j], 3, _VEC3)), offsets=unit
+                    ),
+                    rr.ComponentColumn(
+                        _QUATERNION, _Arrow(_fixed(quaternion[:, j], 4, _QUAT)), offsets=unit
+                    ),
+                ],
+            )
         if not tendons:
             return
         points = wrap.reshape(n, -1, 3)
@@ -306,19 +404,27 @@ class RerunSink:
             lengths = num[:, t]
             first = adr[:, t]
             if (lengths == lengths[0]).all() and (first == first[0]).all():
-                path = points[:, first[0]:first[0] + lengths[0]].reshape(-1, 3)
+                path = points[:, first[0] : first[0] + lengths[0]].reshape(-1, 3)
             else:
-                path = np.concatenate([points[r, first[r]:first[r] + lengths[r]] for r in range(n)])
+                path = np.concatenate(
+                    [points[r, first[r] : first[r] + lengths[r]] for r in range(n)]
+                )
             ends = np.zeros(n + 1, dtype=np.int32)
             np.cumsum(lengths, out=ends[1:])
-            strips = pa.ListArray.from_arrays(pa.array(ends), _fixed(path.astype(np.float32), 3, _VEC3), type=_STRIPS)
+            strips = pa.ListArray.from_arrays(
+                pa.array(ends), _fixed(path.astype(np.float32), 3, _VEC3), type=_STRIPS
+            )
             columns = [rr.ComponentColumn(_STRIP, _Arrow(strips), offsets=unit)]
             cols = self._tendon_activation.get(t)
-            if cols:    # one colour per frame: the activation of the muscle pulling on the tendon
+            if cols:  # one colour per frame: the activation of the muscle pulling on the tendon
                 act = np.clip(rows[:, cols].mean(axis=1), 0.0, 1.0)
                 rgba = _activation_rgba(act)
                 packed = (rgba[:, 0] << 24) | (rgba[:, 1] << 16) | (rgba[:, 2] << 8) | rgba[:, 3]
-                columns.append(rr.ComponentColumn(_COLOR, _Arrow(pa.array(packed, type=pa.uint32())), offsets=unit))
+                columns.append(
+                    rr.ComponentColumn(
+                        _COLOR, _Arrow(pa.array(packed, type=pa.uint32())), offsets=unit
+                    )
+                )
             rec.send_columns(entity, indexes=times, columns=columns)
 
     def close(self) -> None:
@@ -328,16 +434,21 @@ class RerunSink:
         try:
             self._send()
             self.rec.flush(timeout_sec=FLUSH_TIMEOUT)
-        except Exception as exc:        # a viewer gone: the file sink beside it still has everything
+        except Exception as exc:  # a viewer gone: the file sink beside it still has everything
             failure = exc
         finally:
             if self.mode in ("save", "spawn"):
                 self.rec.disconnect()
-        why = (self.viewer.died() if self.viewer is not None else None) or (failure and f"{type(failure).__name__}: "
-                                                                             f"{failure}")
+        why = (self.viewer.died() if self.viewer is not None else None) or (
+            failure and f"{type(failure).__name__}: {failure}"
+        )
         if why and self.mode == "spawn" and self.path is not None:
-            print(f"rerun spawn: {why}; the recording is saved in {self.path} "
-                  f"(open it with: {rerun_executable()} {self.path})", file=sys.stderr, flush=True)
+            print(
+                f"rerun spawn: {why}; the recording is saved in {self.path} "
+                f"(open it with: {rerun_executable()} {self.path})",
+                file=sys.stderr,
+                flush=True,
+            )
         elif failure is not None:
             raise failure
 
@@ -352,8 +463,11 @@ def _eye(m: mujoco.MjModel) -> rrb.EyeControls3D:
     fits its extent (MuJoCo's ``stat.center`` and ``stat.extent``), z up."""
     center, extent = np.asarray(m.stat.center, dtype=float), float(m.stat.extent)
     direction = np.array([1.0, -1.6, 0.7])
-    return rrb.EyeControls3D(position=center + 1.6 * extent * direction / np.linalg.norm(direction),
-                             look_target=center, eye_up=[0.0, 0.0, 1.0])
+    return rrb.EyeControls3D(
+        position=center + 1.6 * extent * direction / np.linalg.norm(direction),
+        look_target=center,
+        eye_up=[0.0, 0.0, 1.0],
+    )
 
 
 def _moves(m: mujoco.MjModel, b: int) -> bool:
@@ -367,7 +481,9 @@ def _moves(m: mujoco.MjModel, b: int) -> bool:
 
 def _transform(pos, quat_wxyz) -> rr.Transform3D:
     w, x, y, z = quat_wxyz
-    return rr.Transform3D(translation=np.asarray(pos, dtype=float), quaternion=rr.Quaternion(xyzw=[x, y, z, w]))
+    return rr.Transform3D(
+        translation=np.asarray(pos, dtype=float), quaternion=rr.Quaternion(xyzw=[x, y, z, w])
+    )
 
 
 def _shape(m: mujoco.MjModel, g: int, color: np.ndarray):
@@ -378,19 +494,31 @@ def _shape(m: mujoco.MjModel, g: int, color: np.ndarray):
     if t == T.mjGEOM_PLANE:
         hx = size[0] if size[0] > 0 else 5.0
         hy = size[1] if size[1] > 0 else 5.0
-        return rr.Boxes3D(half_sizes=[[hx, hy, 0.001]], centers=[[0, 0, -0.001]], colors=[color], fill_mode="solid")
+        return rr.Boxes3D(
+            half_sizes=[[hx, hy, 0.001]],
+            centers=[[0, 0, -0.001]],
+            colors=[color],
+            fill_mode="solid",
+        )
     if t == T.mjGEOM_SPHERE:
         return rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], colors=[color], fill_mode="solid")
     if t == T.mjGEOM_ELLIPSOID:
         return rr.Ellipsoids3D(half_sizes=[size], colors=[color], fill_mode="solid")
     if t == T.mjGEOM_CAPSULE:
-        return rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]], translations=[[0, 0, -size[1]]], colors=[color])
+        return rr.Capsules3D(
+            lengths=[2 * size[1]], radii=[size[0]], translations=[[0, 0, -size[1]]], colors=[color]
+        )
     if t == T.mjGEOM_CYLINDER:
-        return rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], colors=[color], fill_mode="solid")
+        return rr.Cylinders3D(
+            lengths=[2 * size[1]], radii=[size[0]], colors=[color], fill_mode="solid"
+        )
     if t == T.mjGEOM_MESH:
         mid = m.geom_dataid[g]
         va, vn = m.mesh_vertadr[mid], m.mesh_vertnum[mid]
         fa, fn = m.mesh_faceadr[mid], m.mesh_facenum[mid]
-        return rr.Mesh3D(vertex_positions=m.mesh_vert[va:va + vn], triangle_indices=m.mesh_face[fa:fa + fn],
-                         albedo_factor=color)
+        return rr.Mesh3D(
+            vertex_positions=m.mesh_vert[va : va + vn],
+            triangle_indices=m.mesh_face[fa : fa + fn],
+            albedo_factor=color,
+        )
     return None

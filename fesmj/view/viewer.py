@@ -27,10 +27,10 @@ import time
 from pathlib import Path
 from urllib.parse import quote
 
-START_TIMEOUT = 15.0    #: s to wait for a viewer or server process to listen
-VIEWER_GRACE = 1.5      #: s a freshly started native viewer must survive after it listens (it opens its
-                        #: window then: a viewer without a usable GPU exits within ~0.1 s here)
-FLUSH_TIMEOUT = 10.0    #: s a recording may take to flush to a viewer before the viewer is dropped
+START_TIMEOUT = 15.0  #: s to wait for a viewer or server process to listen
+VIEWER_GRACE = 1.5  #: s a freshly started native viewer must survive after it listens (it opens its
+#: window then: a viewer without a usable GPU exits within ~0.1 s here)
+FLUSH_TIMEOUT = 10.0  #: s a recording may take to flush to a viewer before the viewer is dropped
 
 
 def display_problem(environ=os.environ) -> str | None:
@@ -39,12 +39,18 @@ def display_problem(environ=os.environ) -> str | None:
     Wayland socket the variables name."""
     wayland = environ.get("WAYLAND_DISPLAY")
     if wayland:
-        path = Path(wayland) if os.path.isabs(wayland) else Path(environ.get("XDG_RUNTIME_DIR", "/tmp")) / wayland
+        path = (
+            Path(wayland)
+            if os.path.isabs(wayland)
+            else Path(environ.get("XDG_RUNTIME_DIR", "/tmp")) / wayland
+        )
         if _listens_unix(path):
             return None
     display = environ.get("DISPLAY")
     if not display:
-        return "no display (DISPLAY is not set)" if not wayland else f"no Wayland server at {wayland}"
+        return (
+            "no display (DISPLAY is not set)" if not wayland else f"no Wayland server at {wayland}"
+        )
     host, _, rest = display.rpartition(":")
     number = rest.split(".")[0]
     if not number.isdigit():
@@ -99,7 +105,7 @@ class NativeViewer:
         self.bind, self.port = bind, port
         self.proc: subprocess.Popen | None = None
         self.log_path: Path | None = None
-        self.failed: str | None = None      # why it could not start (later trials do not try again)
+        self.failed: str | None = None  # why it could not start (later trials do not try again)
 
     @property
     def grpc_url(self) -> str:
@@ -122,22 +128,36 @@ class NativeViewer:
             return self
         try:
             with socket.create_connection((host, self.port), timeout=0.5):
-                return self                       # a viewer is already open there: reuse it
+                return self  # a viewer is already open there: reuse it
         except OSError:
             pass
         fd, name = tempfile.mkstemp(prefix="fesmj-rerun-", suffix=".log")
         self.log_path = Path(name)
         with os.fdopen(fd, "wb") as log:
-            self.proc = subprocess.Popen([rerun_executable(), "--port", str(self.port), "--bind", self.bind,
-                                          "--memory-limit", "75%"], stdin=subprocess.DEVNULL, stdout=log,
-                                         stderr=subprocess.STDOUT, start_new_session=True)
+            self.proc = subprocess.Popen(
+                [
+                    rerun_executable(),
+                    "--port",
+                    str(self.port),
+                    "--bind",
+                    self.bind,
+                    "--memory-limit",
+                    "75%",
+                ],
+                stdin=subprocess.DEVNULL,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,
+            )
         try:
             _wait_listening(host, self.port, self.proc, START_TIMEOUT)
             deadline = time.monotonic() + VIEWER_GRACE
             while time.monotonic() < deadline and self.proc.poll() is None:
                 time.sleep(0.05)
         except (RuntimeError, TimeoutError) as exc:
-            raise RuntimeError(f"the Rerun viewer did not start ({exc}{self.last_words()})") from None
+            raise RuntimeError(
+                f"the Rerun viewer did not start ({exc}{self.last_words()})"
+            ) from None
         why = self.died()
         if why:
             raise RuntimeError(why)
@@ -152,7 +172,11 @@ class NativeViewer:
     def last_words(self) -> str:
         if self.log_path is None or not self.log_path.is_file():
             return ""
-        lines = [ln.strip() for ln in self.log_path.read_text(errors="replace").splitlines() if ln.strip()]
+        lines = [
+            ln.strip()
+            for ln in self.log_path.read_text(errors="replace").splitlines()
+            if ln.strip()
+        ]
         return f": {lines[-1][:300]}" if lines else ""
 
 
@@ -185,8 +209,19 @@ class WebViewer:
     def connect(self, rec, blueprint) -> str:
         if self.proc is None or self.proc.poll() is not None:
             self.proc = subprocess.Popen(
-                [rerun_executable(), "--serve-web", "--bind", self.bind, "--port", str(self.grpc_port),
-                 "--web-viewer-port", str(self.web_port)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                [
+                    rerun_executable(),
+                    "--serve-web",
+                    "--bind",
+                    self.bind,
+                    "--port",
+                    str(self.grpc_port),
+                    "--web-viewer-port",
+                    str(self.web_port),
+                ],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
             atexit.register(self.stop)
             _wait_listening(self._host, self.grpc_port, self.proc, START_TIMEOUT)
             print(f"Rerun web viewer: {self.page}", file=sys.stderr, flush=True)

@@ -50,23 +50,34 @@ from fesmj.participant import Participant, load_participant
 
 RIG = "arm_orthosis"
 PARTICIPANTS = ("S1", "S2", "S3", "S4")
-CHANNELS = ("biceps", "triceps")         #: stimulator channels = muscles; the triceps raises q
-FREQUENCY = 35.0                         #: Hz, pulse rate of the tracking trials (section V)
-DEVICE_RANGE, RESOLUTION = (20.0, 500.0), 1.0   #: us: RehaStim pulse widths
-ENCODER_COUNTS = 1024                    #: pulses per revolution (section V)
-COUNT = 2.0 * math.pi / ENCODER_COUNTS   #: rad, one encoder count (0.35 deg)
-VELOCITY_FILTER_TAU = 0.010              #: s, each of the two stages of the velocity filter
-LOW, HIGH, PERIOD = 0.0, math.radians(60.0), 4.0   #: the tracking sinusoid (section V-C)
+CHANNELS = ("biceps", "triceps")  #: stimulator channels = muscles; the triceps raises q
+FREQUENCY = 35.0  #: Hz, pulse rate of the tracking trials (section V)
+DEVICE_RANGE, RESOLUTION = (20.0, 500.0), 1.0  #: us: RehaStim pulse widths
+ENCODER_COUNTS = 1024  #: pulses per revolution (section V)
+COUNT = 2.0 * math.pi / ENCODER_COUNTS  #: rad, one encoder count (0.35 deg)
+VELOCITY_FILTER_TAU = 0.010  #: s, each of the two stages of the velocity filter
+LOW, HIGH, PERIOD = 0.0, math.radians(60.0), 4.0  #: the tracking sinusoid (section V-C)
 CONTROLLERS = ("pd-dc", "pd-a")
-MEASUREMENTS = {"elbow_angle": {"type": "encoder", "counts_per_rev": ENCODER_COUNTS},
-                "elbow_velocity": {"type": "encoder_velocity", "source": "elbow_angle", "tau": VELOCITY_FILTER_TAU}}
+MEASUREMENTS = {
+    "elbow_angle": {"type": "encoder", "counts_per_rev": ENCODER_COUNTS},
+    "elbow_velocity": {
+        "type": "encoder_velocity",
+        "source": "elbow_angle",
+        "tau": VELOCITY_FILTER_TAU,
+    },
+}
 TITLE = "arm orthosis"
 
 
 def stimulator(frequency: float = FREQUENCY) -> dict[str, Any]:
     """The RehaStim as :class:`~fesmj.parts.stimulator.Stimulator` keywords: pulse width at ``frequency`` Hz."""
-    return {"modulation": "pulse_width", "frequency": frequency, "channels": list(CHANNELS),
-            "device_range": list(DEVICE_RANGE), "resolution": RESOLUTION}
+    return {
+        "modulation": "pulse_width",
+        "frequency": frequency,
+        "channels": list(CHANNELS),
+        "device_range": list(DEVICE_RANGE),
+        "resolution": RESOLUTION,
+    }
 
 
 def participant(name: str) -> Participant:
@@ -94,34 +105,72 @@ def estimates(name: str, delay: bool = True) -> dict[str, Any]:
     return estimates_from_table_i(participant(name), delay=delay)
 
 
-def controller(name: str, who: str, ref: dict[str, Any], gains: dict[str, float] | None = None) -> dict[str, Any]:
+def controller(
+    name: str, who: str, ref: dict[str, Any], gains: dict[str, float] | None = None
+) -> dict[str, Any]:
     """``"pd-dc"`` or ``"pd-a"`` for participant ``who`` as a component: its ``[gains.<name>]`` (or
     ``gains``) and Table I's estimates."""
     if name not in CONTROLLERS:
         raise KeyError(name)
     g = dict(gains) if gains is not None else participant(who).gains_for(name)
-    return {"name": name, "type": name, "reference": ref, **g, **estimates(who, delay=name == "pd-dc")}
+    return {
+        "name": name,
+        "type": name,
+        "reference": ref,
+        **g,
+        **estimates(who, delay=name == "pd-dc"),
+    }
 
 
-def trial(scenario: str, name: str, who: str, controllers: list[dict[str, Any]], duration: float, seed: int,
-          metrics: list[dict[str, Any]], frequency: float = FREQUENCY, **fields: Any) -> dict[str, Any]:
+def trial(
+    scenario: str,
+    name: str,
+    who: str,
+    controllers: list[dict[str, Any]],
+    duration: float,
+    seed: int,
+    metrics: list[dict[str, Any]],
+    frequency: float = FREQUENCY,
+    **fields: Any,
+) -> dict[str, Any]:
     """The keyword arguments of a :class:`~fesmj.experiment.trial.TrialSpec` for one trial on the orthosis (physics
     and control every ``timestep``, 1 ms by default: the paper's 1 kHz control)."""
-    tags = {"participant": who, "controller": controllers[0]["name"] if controllers else "", "title": TITLE}
+    tags = {
+        "participant": who,
+        "controller": controllers[0]["name"] if controllers else "",
+        "title": TITLE,
+    }
     tags.update(fields.pop("tags", {}))
-    return dict(name=name, scenario=scenario, rig=RIG, participant=who, duration=duration,
-                stimulator=stimulator(frequency), controllers=controllers, measurements=MEASUREMENTS, seed=seed,
-                metrics=metrics, tags=tags, **fields)
+    return dict(
+        name=name,
+        scenario=scenario,
+        rig=RIG,
+        participant=who,
+        duration=duration,
+        stimulator=stimulator(frequency),
+        controllers=controllers,
+        measurements=MEASUREMENTS,
+        seed=seed,
+        metrics=metrics,
+        tags=tags,
+        **fields,
+    )
 
 
 def impulse_events(name: str, at: float, torque: float, duration: float) -> list[dict[str, Any]]:
     """A rectangular torque impulse about the elbow at the hand: ``torque`` N m (positive extends the
     elbow, raises q) from ``at`` for ``duration`` s, as two events (apply, release) with the
     ``joint_axis_torque`` action on body ``hand`` about ``elbow_joint`` (world -z on this rig)."""
+
     def push(value: float) -> list[dict[str, Any]]:
-        return [{"type": "joint_axis_torque", "body": "hand", "joint": "elbow_joint", "torque": value}]
-    return [{"name": f"{name}: {torque:+g} N m at the hand", "at": at, "actions": push(torque)},
-            {"name": f"{name}: released", "at": at + duration, "actions": push(0.0)}]
+        return [
+            {"type": "joint_axis_torque", "body": "hand", "joint": "elbow_joint", "torque": value}
+        ]
+
+    return [
+        {"name": f"{name}: {torque:+g} N m at the hand", "at": at, "actions": push(torque)},
+        {"name": f"{name}: released", "at": at + duration, "actions": push(0.0)},
+    ]
 
 
 def mean_rows(prefix: str, who_all, values, paper: tuple) -> list[tuple]:
@@ -138,6 +187,14 @@ def table_i_rows(who_all, simulated, key: str, sd: str | None = None) -> list[tu
     """:class:`~fesmj.experiment.scenario.Comparison` rows of a Table I column: per participant and muscle,
     ``simulated(who, muscle)`` beside the paper's ``key`` and its SD column ``sd`` (names with ``{}``
     for the muscle, e.g. ``"emd_{}_ms"``)."""
-    return [(f"{who} {muscle}", simulated(who, muscle), paper[key.format(muscle)],
-             paper[sd.format(muscle)] if sd else None)
-            for who in who_all for paper in [table_i(who)] for muscle in CHANNELS]
+    return [
+        (
+            f"{who} {muscle}",
+            simulated(who, muscle),
+            paper[key.format(muscle)],
+            paper[sd.format(muscle)] if sd else None,
+        )
+        for who in who_all
+        for paper in [table_i(who)]
+        for muscle in CHANNELS
+    ]

@@ -82,35 +82,42 @@ import zlib
 
 from fesmj.experiment.scenario import Comparison, Report, RunOptions, Scenario, print_table
 from fesmj.experiment.trial import TrialSpec
-
 from fesmj.scenarios.arm import common
-FREQUENCY = 20.0                 #: Hz, the paper's EMD protocol
-ALSO_AT = 35.0                   #: Hz, the tracking rate, run beside it (single muscle)
-ON, OFF, TRIALS = 3.0, 2.0, 3    #: s, s, trials per muscle and condition (Table I: mean +/- SD over three)
+
+FREQUENCY = 20.0  #: Hz, the paper's EMD protocol
+ALSO_AT = 35.0  #: Hz, the tracking rate, run beside it (single muscle)
+ON, OFF, TRIALS = (
+    3.0,
+    2.0,
+    3,
+)  #: s, s, trials per muscle and condition (Table I: mean +/- SD over three)
 #: 3 s on / >= 2 s off steps averaged per trial (the paper averages "all the EMDs along the experiment"
 #: but gives no count; assumed). Six steps of 3 s make a 30-s trial; averaging them reduces the noise of
 #: the first-pulse wait (0-50 ms at 20 Hz) in a trial's value
 STEPS_PER_TRIAL = 6
 STEPS = TRIALS * STEPS_PER_TRIAL  #: steps per muscle and condition, run as one simulation
-STILL = 1.0                      #: s without an encoder count change before a step starts
-MAX_OFF = 8.0                    #: s: a step starts after this rest even if the arm is not still (flagged)
-STIM_FRACTION = 0.8              #: of the saturation pulse width
-CO_FRACTION = 0.1                #: antagonist: threshold + this fraction of its saturation
-PRE = {"single": 1.0, "co-activation": 4.0}   #: s before the first onset
-CONFIRM = 0.1                    #: s: a second count in the same direction within this confirms a change
-SEARCH = 1.0                     #: s after an onset searched for the change
-MODEL_HORIZON = 400              #: samples (physics steps) of the model of the first movement
+STILL = 1.0  #: s without an encoder count change before a step starts
+MAX_OFF = 8.0  #: s: a step starts after this rest even if the arm is not still (flagged)
+STIM_FRACTION = 0.8  #: of the saturation pulse width
+CO_FRACTION = 0.1  #: antagonist: threshold + this fraction of its saturation
+PRE = {"single": 1.0, "co-activation": 4.0}  #: s before the first onset
+CONFIRM = 0.1  #: s: a second count in the same direction within this confirms a change
+SEARCH = 1.0  #: s after an onset searched for the change
+MODEL_HORIZON = 400  #: samples (physics steps) of the model of the first movement
 ANTAGONIST = {"biceps": "triceps", "triceps": "biceps"}
 CONDITIONS = ("single", "co-activation")
-PROTOCOL = "step-protocol"       #: the controller's name in the trials
-
+PROTOCOL = "step-protocol"  #: the controller's name in the trials
 
 
 def pulse_widths(who: str, muscle: str) -> tuple[float, float]:
     """(step pulse width of ``muscle``, co-activation pulse width of its antagonist), us, from Table I."""
     table, antagonist = common.table_i(who), ANTAGONIST[muscle]
-    return (round(STIM_FRACTION * table[f"saturation_{muscle}_us"]),
-            round(table[f"threshold_{antagonist}_us"] + CO_FRACTION * table[f"saturation_{antagonist}_us"]))
+    return (
+        round(STIM_FRACTION * table[f"saturation_{muscle}_us"]),
+        round(
+            table[f"threshold_{antagonist}_us"] + CO_FRACTION * table[f"saturation_{antagonist}_us"]
+        ),
+    )
 
 
 def duration(condition: str, frequency: float = FREQUENCY) -> float:
@@ -130,50 +137,107 @@ def trial_name(who: str, muscle: str, condition: str, frequency: float = FREQUEN
     return name if frequency == FREQUENCY else f"{name}-{frequency:g}Hz"
 
 
-def spec(who: str, muscle: str, condition: str, frequency: float = FREQUENCY, seed: int = 0) -> TrialSpec:
+def spec(
+    who: str, muscle: str, condition: str, frequency: float = FREQUENCY, seed: int = 0
+) -> TrialSpec:
     """One muscle's three steps in one condition, from the relaxed arm at its rest angle."""
     level, co_level = pulse_widths(who, muscle)
     name = trial_name(who, muscle, condition, frequency)
-    protocol = {"name": PROTOCOL, "type": PROTOCOL, "muscle": muscle, "level": level,
-                "co_level": co_level if condition == "co-activation" else 0.0, "pre": PRE[condition], "on": ON,
-                "off": OFF, "still": STILL, "max_off": MAX_OFF, "steps": STEPS,
-                "trigger_jitter": 1.0 / frequency, "seed": trial_seed(name, seed)}
-    measure = {"type": "arm_emd", "muscle": muscle, "level": level, "controller": PROTOCOL,
-               "counts_per_rev": common.ENCODER_COUNTS, "still": STILL, "search": SEARCH, "confirm": CONFIRM,
-               "horizon": MODEL_HORIZON, "steps_per_trial": STEPS_PER_TRIAL}
-    return TrialSpec(**common.trial(SCENARIO.name, name, who, [protocol], duration(condition, frequency), seed,
-                                    [measure], frequency=frequency, initialize=common.rest_pose(who),
-                                    tags={"muscle": muscle, "condition": condition, "frequency_hz": frequency}))
+    protocol = {
+        "name": PROTOCOL,
+        "type": PROTOCOL,
+        "muscle": muscle,
+        "level": level,
+        "co_level": co_level if condition == "co-activation" else 0.0,
+        "pre": PRE[condition],
+        "on": ON,
+        "off": OFF,
+        "still": STILL,
+        "max_off": MAX_OFF,
+        "steps": STEPS,
+        "trigger_jitter": 1.0 / frequency,
+        "seed": trial_seed(name, seed),
+    }
+    measure = {
+        "type": "arm_emd",
+        "muscle": muscle,
+        "level": level,
+        "controller": PROTOCOL,
+        "counts_per_rev": common.ENCODER_COUNTS,
+        "still": STILL,
+        "search": SEARCH,
+        "confirm": CONFIRM,
+        "horizon": MODEL_HORIZON,
+        "steps_per_trial": STEPS_PER_TRIAL,
+    }
+    return TrialSpec(
+        **common.trial(
+            SCENARIO.name,
+            name,
+            who,
+            [protocol],
+            duration(condition, frequency),
+            seed,
+            [measure],
+            frequency=frequency,
+            initialize=common.rest_pose(who),
+            tags={"muscle": muscle, "condition": condition, "frequency_hz": frequency},
+        )
+    )
 
 
 def plan(options: RunOptions) -> list[TrialSpec]:
     if options.duration is not None:
-        SCENARIO.duration(options)   # raises: the protocol fixes its durations
-    return [spec(who, muscle, condition, frequency, options.seed)
-            for frequency in (FREQUENCY, ALSO_AT) for who in SCENARIO.participant_names(options)
-            for muscle in common.CHANNELS for condition in (CONDITIONS if frequency == FREQUENCY else CONDITIONS[:1])]
+        SCENARIO.duration(options)  # raises: the protocol fixes its durations
+    return [
+        spec(who, muscle, condition, frequency, options.seed)
+        for frequency in (FREQUENCY, ALSO_AT)
+        for who in SCENARIO.participant_names(options)
+        for muscle in common.CHANNELS
+        for condition in (CONDITIONS if frequency == FREQUENCY else CONDITIONS[:1])
+    ]
 
 
 def report(metrics: dict[str, dict], options: RunOptions) -> Report:
     who_all = SCENARIO.participant_names(options)
-    out = Report(tables=[table_i(metrics, who_all, FREQUENCY), bias_table(metrics, who_all, FREQUENCY),
-                         short_table(metrics, who_all, ALSO_AT)])
+    out = Report(
+        tables=[
+            table_i(metrics, who_all, FREQUENCY),
+            bias_table(metrics, who_all, FREQUENCY),
+            short_table(metrics, who_all, ALSO_AT),
+        ]
+    )
     for who in who_all:
         paper = common.table_i(who)
         for muscle in common.CHANNELS:
             for condition, frequency in ((c, FREQUENCY) for c in CONDITIONS):
                 m = metrics[trial_name(who, muscle, condition, frequency)]
                 key = f"emd_co_{muscle}" if condition == "co-activation" else f"emd_{muscle}"
-                row = _row(m) | {"paper_emd_ms": paper[f"{key}_ms"], "paper_emd_sd_ms": paper[f"{key}_sd_ms"]}
+                row = _row(m) | {
+                    "paper_emd_ms": paper[f"{key}_ms"],
+                    "paper_emd_sd_ms": paper[f"{key}_sd_ms"],
+                }
                 out.summary[f"{who}/{muscle}/{condition}"] = row
-                if condition == "single":   # Table I's first column also as the plain row
+                if condition == "single":  # Table I's first column also as the plain row
                     out.summary[f"{who}/{muscle}"] = dict(row)
-            out.summary[f"{who}/{muscle}/single-{ALSO_AT:g}Hz"] = _row(metrics[trial_name(who, muscle, "single", ALSO_AT)])
+            out.summary[f"{who}/{muscle}/single-{ALSO_AT:g}Hz"] = _row(
+                metrics[trial_name(who, muscle, "single", ALSO_AT)]
+            )
     for condition, key in zip(CONDITIONS, ("emd_{}", "emd_co_{}")):
-        out.comparisons.append(Comparison(
-            f"EMD, {condition}, {FREQUENCY:g} Hz (paper 000 Table I: mean +/- SD over three trials)", "EMD (ms)",
-            common.table_i_rows(who_all, lambda who, mu: metrics[trial_name(who, mu, condition, FREQUENCY)]["emd_mean_ms"],
-                                f"{key}_ms", f"{key}_sd_ms")))
+        out.comparisons.append(
+            Comparison(
+                f"EMD, {condition}, {FREQUENCY:g} Hz (paper 000 Table I: mean +/- SD over three trials)",
+                "EMD (ms)",
+                common.table_i_rows(
+                    who_all,
+                    lambda who, mu: metrics[trial_name(who, mu, condition, FREQUENCY)][
+                        "emd_mean_ms"
+                    ],
+                    f"{key}_ms",
+                    f"{key}_sd_ms",
+                ),
+            )
+        )
     return out
 
 
@@ -181,9 +245,14 @@ def _row(m: dict) -> dict[str, float]:
     """A summary row: the measured EMD (mean and SD over the trials: Table I's columns), the configured
     pure delay and the bias-model check (rows ``S1/biceps/single`` and the same as ``S1/biceps``: single
     muscle, Table I's first column; ``S1/biceps/co-activation``; ``S1/biceps/single-35Hz``)."""
-    return {"measured_emd_ms": m["emd_mean_ms"], "measured_emd_sd_ms": m["emd_sd_ms"],
-            "configured_emd_ms": m["configured_emd_ms"], "bias_mean_ms": m["bias_mean_ms"],
-            "emd_corrected_mean_ms": m["emd_corrected_mean_ms"], "model_residual_max_ms": m["model_residual_max_ms"]}
+    return {
+        "measured_emd_ms": m["emd_mean_ms"],
+        "measured_emd_sd_ms": m["emd_sd_ms"],
+        "configured_emd_ms": m["configured_emd_ms"],
+        "bias_mean_ms": m["bias_mean_ms"],
+        "emd_corrected_mean_ms": m["emd_corrected_mean_ms"],
+        "model_residual_max_ms": m["model_residual_max_ms"],
+    }
 
 
 def _ms(mean: float, sd: float) -> str:
@@ -196,17 +265,35 @@ def table_i(metrics: dict, who_all, frequency: float) -> str:
         paper = common.table_i(who)
         for muscle in common.CHANNELS:
             s, co = (metrics[trial_name(who, muscle, c, frequency)] for c in CONDITIONS)
-            rows.append((who, muscle, f"{s['configured_emd_ms']:.0f}", _ms(s["emd_mean_ms"], s["emd_sd_ms"]),
-                         _ms(paper[f"emd_{muscle}_ms"], paper[f"emd_{muscle}_sd_ms"]),
-                         _ms(co["emd_mean_ms"], co["emd_sd_ms"]),
-                         _ms(paper[f"emd_co_{muscle}_ms"], paper[f"emd_co_{muscle}_sd_ms"]),
-                         f"{s['emd_corrected_mean_ms']:.1f} / {co['emd_corrected_mean_ms']:.1f}"))
-    return print_table(f"\narm-emd-identification: EMD (ms) at {frequency:g} Hz, 80 % of saturation, 3 s on / >= 2 s off "
-                       f"(until still), {TRIALS} trials of {STEPS_PER_TRIAL} steps, first confirmed encoder count (simulated: "
-                       f"mean +/- SD over the {TRIALS} trial means, the trials being consecutive groups of steps of one "
-                       "simulation), beside paper 000 Table I (mean +/- SD over its three trials)",
-                       ("participant", "muscle", "configured", "single (sim)", "single (paper)",
-                        "co-activated (sim)", "co-activated (paper)", "bias-model check single / co"), rows)
+            rows.append(
+                (
+                    who,
+                    muscle,
+                    f"{s['configured_emd_ms']:.0f}",
+                    _ms(s["emd_mean_ms"], s["emd_sd_ms"]),
+                    _ms(paper[f"emd_{muscle}_ms"], paper[f"emd_{muscle}_sd_ms"]),
+                    _ms(co["emd_mean_ms"], co["emd_sd_ms"]),
+                    _ms(paper[f"emd_co_{muscle}_ms"], paper[f"emd_co_{muscle}_sd_ms"]),
+                    f"{s['emd_corrected_mean_ms']:.1f} / {co['emd_corrected_mean_ms']:.1f}",
+                )
+            )
+    return print_table(
+        f"\narm-emd-identification: EMD (ms) at {frequency:g} Hz, 80 % of saturation, 3 s on / >= 2 s off "
+        f"(until still), {TRIALS} trials of {STEPS_PER_TRIAL} steps, first confirmed encoder count (simulated: "
+        f"mean +/- SD over the {TRIALS} trial means, the trials being consecutive groups of steps of one "
+        "simulation), beside paper 000 Table I (mean +/- SD over its three trials)",
+        (
+            "participant",
+            "muscle",
+            "configured",
+            "single (sim)",
+            "single (paper)",
+            "co-activated (sim)",
+            "co-activated (paper)",
+            "bias-model check single / co",
+        ),
+        rows,
+    )
 
 
 def bias_table(metrics: dict, who_all, frequency: float) -> str:
@@ -216,15 +303,40 @@ def bias_table(metrics: dict, who_all, frequency: float) -> str:
             for c in CONDITIONS:
                 m = metrics[trial_name(who, muscle, c, frequency)]
                 for k in range(1, STEPS + 1):
-                    rows.append((f"{who} {muscle}" if k == 1 and c == CONDITIONS[0] else "", c if k == 1 else "", k,
-                                 m[f"emd_{k}_ms"], m[f"bias_{k}_ms"], m[f"latency_{k}_ms"], m[f"lag_{k}_ms"],
-                                 m[f"delta_{k}_counts"], m[f"t_move_delta_{k}_ms"], m[f"t_move_count_{k}_ms"],
-                                 m[f"emd_{k}_ms"] - m[f"expected_{k}_ms"]))
-    return print_table(f"\nbias per step at {frequency:g} Hz (ms): measured - configured = L (first-pulse wait) + lag "
-                       "(step loop) + t_move(delta) (activation rise and inertia until the angle crosses the next "
-                       "count, delta counts away); t_move(1 count) bounds it",
-                       ("", "condition", "step", "measured", "bias", "L", "lag", "delta (counts)", "t_move(delta)",
-                        "t_move(1 count)", "residual"), rows)
+                    rows.append(
+                        (
+                            f"{who} {muscle}" if k == 1 and c == CONDITIONS[0] else "",
+                            c if k == 1 else "",
+                            k,
+                            m[f"emd_{k}_ms"],
+                            m[f"bias_{k}_ms"],
+                            m[f"latency_{k}_ms"],
+                            m[f"lag_{k}_ms"],
+                            m[f"delta_{k}_counts"],
+                            m[f"t_move_delta_{k}_ms"],
+                            m[f"t_move_count_{k}_ms"],
+                            m[f"emd_{k}_ms"] - m[f"expected_{k}_ms"],
+                        )
+                    )
+    return print_table(
+        f"\nbias per step at {frequency:g} Hz (ms): measured - configured = L (first-pulse wait) + lag "
+        "(step loop) + t_move(delta) (activation rise and inertia until the angle crosses the next "
+        "count, delta counts away); t_move(1 count) bounds it",
+        (
+            "",
+            "condition",
+            "step",
+            "measured",
+            "bias",
+            "L",
+            "lag",
+            "delta (counts)",
+            "t_move(delta)",
+            "t_move(1 count)",
+            "residual",
+        ),
+        rows,
+    )
 
 
 def short_table(metrics: dict, who_all, frequency: float) -> str:
@@ -232,13 +344,42 @@ def short_table(metrics: dict, who_all, frequency: float) -> str:
     for who in who_all:
         for muscle in common.CHANNELS:
             s = metrics[trial_name(who, muscle, CONDITIONS[0], frequency)]
-            rows.append((who, muscle, s["configured_emd_ms"], _ms(s["emd_mean_ms"], s["emd_sd_ms"]), s["bias_mean_ms"],
-                         s["latency_mean_ms"], s["emd_corrected_mean_ms"], s["model_residual_max_ms"]))
-    return print_table(f"\nthe single-muscle protocol at {frequency:g} Hz (ms): first-pulse waits L < {1e3 / frequency:.1f} ms",
-                       ("participant", "muscle", "configured", "measured", "bias", "mean L", "bias-model check",
-                        "max |residual|"), rows)
+            rows.append(
+                (
+                    who,
+                    muscle,
+                    s["configured_emd_ms"],
+                    _ms(s["emd_mean_ms"], s["emd_sd_ms"]),
+                    s["bias_mean_ms"],
+                    s["latency_mean_ms"],
+                    s["emd_corrected_mean_ms"],
+                    s["model_residual_max_ms"],
+                )
+            )
+    return print_table(
+        f"\nthe single-muscle protocol at {frequency:g} Hz (ms): first-pulse waits L < {1e3 / frequency:.1f} ms",
+        (
+            "participant",
+            "muscle",
+            "configured",
+            "measured",
+            "bias",
+            "mean L",
+            "bias-model check",
+            "max |residual|",
+        ),
+        rows,
+    )
 
 
-SCENARIO = Scenario("arm-emd-identification", "EMD of biceps and triceps from 80 % saturation steps, alone and co-activated",
-                    "paper 000 Table I, Fig. 3", ("open-loop",), "open-loop", plan, report,
-                    participants=common.PARTICIPANTS, regression=({"controller": "open-loop", "participants": ("S1",)},))
+SCENARIO = Scenario(
+    "arm-emd-identification",
+    "EMD of biceps and triceps from 80 % saturation steps, alone and co-activated",
+    "paper 000 Table I, Fig. 3",
+    ("open-loop",),
+    "open-loop",
+    plan,
+    report,
+    participants=common.PARTICIPANTS,
+    regression=({"controller": "open-loop", "participants": ("S1",)},),
+)

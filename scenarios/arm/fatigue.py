@@ -39,16 +39,24 @@ import numpy as np
 from fesmj.experiment.metrics import mean_sd, rms
 from fesmj.experiment.scenario import Comparison, Report, RunOptions, Scenario, print_table
 from fesmj.experiment.trial import TrialSpec
-
 from fesmj.scenarios.arm import common
-SPLIT = 70.0                     #: s: "the controller can track the desired trajectory well for the first 70 seconds"
+
+SPLIT = 70.0  #: s: "the controller can track the desired trajectory well for the first 70 seconds"
 WINDOWS = ("before", "after", "entire")
 #: Paper 000 Table IV: before fatigue (t < 70 s), during fatigue, entire duration.
-PAPER_TABLE_IV = {"rmse": (6.68, 27.4, 15.34), "mean_u_triceps": (0.12, 0.21, 0.16), "mean_u_biceps": (0.14, 0.33, 0.22)}
-LABELS = {"rmse": "RMSE [deg]", "mean_u_triceps": "mean u_e (triceps)", "mean_u_biceps": "mean u_f (biceps)",
-          "fitness_triceps": "phi triceps (true, at the window's end)",
-          "fitness_biceps": "phi biceps (true, at the window's end)",
-          "max_angle_deg": "max angle reached, last period of the window [deg]"}
+PAPER_TABLE_IV = {
+    "rmse": (6.68, 27.4, 15.34),
+    "mean_u_triceps": (0.12, 0.21, 0.16),
+    "mean_u_biceps": (0.14, 0.33, 0.22),
+}
+LABELS = {
+    "rmse": "RMSE [deg]",
+    "mean_u_triceps": "mean u_e (triceps)",
+    "mean_u_biceps": "mean u_f (biceps)",
+    "fitness_triceps": "phi triceps (true, at the window's end)",
+    "fitness_biceps": "phi biceps (true, at the window's end)",
+    "max_angle_deg": "max angle reached, last period of the window [deg]",
+}
 
 
 def rmse_key(window: str, split: float = SPLIT) -> str:
@@ -61,7 +69,9 @@ def key(what: str, window: str, split: float = SPLIT) -> str:
     return rmse_key(window, split) if what == "rmse" else f"{what}_{window}"
 
 
-def fatigue_metrics(record, sim, controller: str, split: float = SPLIT, period: float = common.PERIOD) -> dict[str, float]:
+def fatigue_metrics(
+    record, sim, controller: str, split: float = SPLIT, period: float = common.PERIOD
+) -> dict[str, float]:
     """Per window (t < ``split``, t >= ``split``, entire): RMS error (deg), mean normalised input u and
     mean recruitment per muscle, the true fitness at the window's end, the largest angle reached in the
     window's last period (deg); the increase (%) of the mean inputs after the split, and of the
@@ -70,7 +80,11 @@ def fatigue_metrics(record, sim, controller: str, split: float = SPLIT, period: 
     e = np.asarray(record[f"controller/{controller}/error"], dtype=float)
     q = np.asarray(record["sensor/elbow_angle"], dtype=float)
     dt = float(t[1] - t[0])
-    windows = {"before": t < split - 1e-9, "after": t >= split - 1e-9, "entire": np.ones_like(t, bool)}
+    windows = {
+        "before": t < split - 1e-9,
+        "after": t >= split - 1e-9,
+        "entire": np.ones_like(t, bool),
+    }
     m: dict[str, float] = {}
     for name, w in windows.items():
         if not w.any():
@@ -79,23 +93,40 @@ def fatigue_metrics(record, sim, controller: str, split: float = SPLIT, period: 
         last = int(np.nonzero(w)[0][-1])
         m[rmse_key(name, split)] = math.degrees(rms(e[w]))
         for muscle in common.CHANNELS:
-            m[f"mean_u_{muscle}_{name}"] = float(np.mean(record[f"controller/{controller}/u_{muscle}"][w]))
-            m[f"mean_recruitment_{muscle}_{name}"] = float(np.mean(record[f"muscle/{muscle}/recruitment"][w]))
+            m[f"mean_u_{muscle}_{name}"] = float(
+                np.mean(record[f"controller/{controller}/u_{muscle}"][w])
+            )
+            m[f"mean_recruitment_{muscle}_{name}"] = float(
+                np.mean(record[f"muscle/{muscle}/recruitment"][w])
+            )
             m[f"fitness_{muscle}_{name}"] = float(record[f"muscle/{muscle}/fatigue"][last])
         last_period = w & (t >= float(t[last]) + dt - period - 1e-9)
         m[f"max_angle_deg_{name}"] = math.degrees(float(np.max(q[last_period])))
     for muscle in common.CHANNELS:
         b, a = m[f"mean_u_{muscle}_before"], m[f"mean_u_{muscle}_after"]
-        m[f"mean_u_{muscle}_increase_pct"] = 100.0 * (a - b) / b if b > 0 and math.isfinite(a) else math.nan
+        m[f"mean_u_{muscle}_increase_pct"] = (
+            100.0 * (a - b) / b if b > 0 and math.isfinite(a) else math.nan
+        )
     b, a = m[rmse_key("before", split)], m[rmse_key("entire", split)]
-    m["rmse_entire_vs_before_increase_pct"] = 100.0 * (a - b) / b if b > 0 and math.isfinite(a) else math.nan
+    m["rmse_entire_vs_before_increase_pct"] = (
+        100.0 * (a - b) / b if b > 0 and math.isfinite(a) else math.nan
+    )
     m["duration_s"] = float(t[-1]) + dt
     return m
 
 
 def spec(c: str, who: str, duration: float, seed: int = 0) -> TrialSpec:
-    return TrialSpec(**common.trial(SCENARIO.name, f"{c}-{who}", who, [common.controller(c, who, common.reference())],
-                                    duration, seed, [{"type": "arm_fatigue", "controller": c, "split": SPLIT}]))
+    return TrialSpec(
+        **common.trial(
+            SCENARIO.name,
+            f"{c}-{who}",
+            who,
+            [common.controller(c, who, common.reference())],
+            duration,
+            seed,
+            [{"type": "arm_fatigue", "controller": c, "split": SPLIT}],
+        )
+    )
 
 
 def plan(options: RunOptions) -> list[TrialSpec]:
@@ -116,13 +147,29 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
     for who in who_all:
         out.tables.append(table_iv(metrics[f"{c}-{who}"], c, who, duration))
     short = {"before": f"t < {SPLIT:g} s", "after": f"t > {SPLIT:g} s", "entire": "entire"}
-    for what, label in (("rmse", "RMSE (deg)"), ("mean_u_triceps", "mean u_e (triceps)"),
-                        ("mean_u_biceps", "mean u_f (biceps)")):
-        rows = [row for w, paper in zip(WINDOWS, PAPER_TABLE_IV[what])
-                for row in common.mean_rows(short[w], who_all, [metrics[f"{c}-{who}"][key(what, w)]
-                                                                for who in who_all], (paper, None))]
-        out.comparisons.append(Comparison(f"{c.upper()}, {', '.join(who_all)}, {duration:g} s "
-                                          "(paper 000 Table IV: one trial)", label, rows))
+    for what, label in (
+        ("rmse", "RMSE (deg)"),
+        ("mean_u_triceps", "mean u_e (triceps)"),
+        ("mean_u_biceps", "mean u_f (biceps)"),
+    ):
+        rows = [
+            row
+            for w, paper in zip(WINDOWS, PAPER_TABLE_IV[what])
+            for row in common.mean_rows(
+                short[w],
+                who_all,
+                [metrics[f"{c}-{who}"][key(what, w)] for who in who_all],
+                (paper, None),
+            )
+        ]
+        out.comparisons.append(
+            Comparison(
+                f"{c.upper()}, {', '.join(who_all)}, {duration:g} s "
+                "(paper 000 Table IV: one trial)",
+                label,
+                rows,
+            )
+        )
     return out
 
 
@@ -132,19 +179,34 @@ def table_iv(m: dict, c: str, who: str, duration: float) -> str:
         rows.append((LABELS[what], "simulated", *(m[key(what, w)] for w in WINDOWS)))
         if what in PAPER_TABLE_IV:
             rows.append(("", "paper 000", *PAPER_TABLE_IV[what]))
-    text = print_table(f"\narm-fatigue: {c.upper()}, {who}, 0-60 deg sinusoid of period 4 s for {duration:g} s; "
-                       f"windows t < {SPLIT:g} s (before fatigue), t >= {SPLIT:g} s (during fatigue), entire "
-                       "(one deterministic trial)", ("", "", "before fatigue", "during fatigue", "entire duration"), rows)
+    text = print_table(
+        f"\narm-fatigue: {c.upper()}, {who}, 0-60 deg sinusoid of period 4 s for {duration:g} s; "
+        f"windows t < {SPLIT:g} s (before fatigue), t >= {SPLIT:g} s (during fatigue), entire "
+        "(one deterministic trial)",
+        ("", "", "before fatigue", "during fatigue", "entire duration"),
+        rows,
+    )
     ratio = m[rmse_key("after")] / m[rmse_key("before")] if m[rmse_key("before")] > 0 else math.nan
-    line = (f"RMSE after / before {SPLIT:g} s: {ratio:.2f} (paper 000: {27.4 / 6.68:.2f}); mean input increase after "
-            f"{SPLIT:g} s: triceps {m['mean_u_triceps_increase_pct']:+.0f} %, biceps {m['mean_u_biceps_increase_pct']:+.0f} % "
-            f"(paper 000: +75 %, +158 %); whole-trial RMSE vs the first {SPLIT:g} s: "
-            f"{m['rmse_entire_vs_before_increase_pct']:+.0f} % (paper 000: +130 %)")
+    line = (
+        f"RMSE after / before {SPLIT:g} s: {ratio:.2f} (paper 000: {27.4 / 6.68:.2f}); mean input increase after "
+        f"{SPLIT:g} s: triceps {m['mean_u_triceps_increase_pct']:+.0f} %, biceps {m['mean_u_biceps_increase_pct']:+.0f} % "
+        f"(paper 000: +75 %, +158 %); whole-trial RMSE vs the first {SPLIT:g} s: "
+        f"{m['rmse_entire_vs_before_increase_pct']:+.0f} % (paper 000: +130 %)"
+    )
     print(line)
     return text + "\n" + line
 
 
-SCENARIO = Scenario("arm-fatigue", "2-minute elbow tracking with fatigue, before / after 70 s",
-                    "paper 000 Table IV, Fig. 6", common.CONTROLLERS, "pd-dc", plan, report,
-                    participants=common.PARTICIPANTS, default_participants=("S1",), default_duration=120.0,
-                    regression=({"controller": "pd-dc", "participants": ("S1",)},))
+SCENARIO = Scenario(
+    "arm-fatigue",
+    "2-minute elbow tracking with fatigue, before / after 70 s",
+    "paper 000 Table IV, Fig. 6",
+    common.CONTROLLERS,
+    "pd-dc",
+    plan,
+    report,
+    participants=common.PARTICIPANTS,
+    default_participants=("S1",),
+    default_duration=120.0,
+    regression=({"controller": "pd-dc", "participants": ("S1",)},),
+)

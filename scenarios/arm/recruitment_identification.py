@@ -43,18 +43,18 @@ import math
 
 import numpy as np
 
-from fesmj.scenarios.arm.step_protocol import DIRECTION, fit, responses
 from fesmj.experiment.scenario import Comparison, Report, RunOptions, Scenario, print_table
 from fesmj.experiment.trial import TrialSpec
-
 from fesmj.scenarios.arm import common
-START = 1.0                         #: s before the first train
-TRAIN, REST = 0.2, 2.0              #: s
-PULSE_WIDTHS = tuple(float(v) for v in range(20, 501, 10))   #: us, the ramp
-RESPONSE_AFTER = 0.2                #: s after a train still searched for its peak acceleration
-FILTER_HZ = 5.0                     #: low-pass of the encoder angle before differentiation
-TIMESTEP = 0.002                    #: s, physics, stimulator grid and encoder sampling (see the module docstring)
-THRESHOLD_TOLERANCE, SATURATION_TOLERANCE = 10.0, 20.0   #: us
+from fesmj.scenarios.arm.step_protocol import DIRECTION, fit, responses
+
+START = 1.0  #: s before the first train
+TRAIN, REST = 0.2, 2.0  #: s
+PULSE_WIDTHS = tuple(float(v) for v in range(20, 501, 10))  #: us, the ramp
+RESPONSE_AFTER = 0.2  #: s after a train still searched for its peak acceleration
+FILTER_HZ = 5.0  #: low-pass of the encoder angle before differentiation
+TIMESTEP = 0.002  #: s, physics, stimulator grid and encoder sampling (see the module docstring)
+THRESHOLD_TOLERANCE, SATURATION_TOLERANCE = 10.0, 20.0  #: us
 CONTROLLER = "open-loop"
 
 
@@ -69,20 +69,33 @@ def duration() -> float:
 def staircase() -> dict:
     """``PULSE_WIDTHS[k]`` us during [onset_k, onset_k + TRAIN), onset_k = START + k (TRAIN + REST), as a
     ``trains`` schedule."""
-    return {"type": "trains", "trains": [[float(on), float(on) + TRAIN, v] for on, v in zip(onsets(), PULSE_WIDTHS)]}
+    return {
+        "type": "trains",
+        "trains": [[float(on), float(on) + TRAIN, v] for on, v in zip(onsets(), PULSE_WIDTHS)],
+    }
 
 
 def recruitment_metrics(record, sim, muscle: str) -> dict[str, float]:
     """Threshold and saturation (us) of the 4-segment (the estimate) and 3-segment fits to the peak
     responses, their errors against the participant's values, the fits' RMS residuals, the first
     pulse width with a response above 1 % of the largest, the fitness at the end."""
-    y = responses(record.time, np.asarray(record["sensor/elbow_angle"], dtype=float), DIRECTION[muscle], onsets(),
-                  TRAIN + RESPONSE_AFTER, FILTER_HZ)
+    y = responses(
+        record.time,
+        np.asarray(record["sensor/elbow_angle"], dtype=float),
+        DIRECTION[muscle],
+        onsets(),
+        TRAIN + RESPONSE_AFTER,
+        FILTER_HZ,
+    )
     v = np.asarray(PULSE_WIDTHS)
     true = sim.participant.muscles[muscle]
-    m = {"threshold_true_us": true["threshold"], "saturation_true_us": true["saturation"],
-         "fatigue_end": float(record[f"muscle/{muscle}/fatigue"][-1]), "peak_response_rad_s2": float(np.max(y))}
-    nonzero = np.nonzero(y > 0.01 * np.max(y))[0]   # responses above 1 % of the largest
+    m = {
+        "threshold_true_us": true["threshold"],
+        "saturation_true_us": true["saturation"],
+        "fatigue_end": float(record[f"muscle/{muscle}/fatigue"][-1]),
+        "peak_response_rad_s2": float(np.max(y)),
+    }
+    nonzero = np.nonzero(y > 0.01 * np.max(y))[0]  # responses above 1 % of the largest
     m["first_response_us"] = float(v[nonzero[0]]) if len(nonzero) else math.nan
     for segments, tag in ((4, ""), (3, "_3seg")):
         f = fit(v, y, segments)
@@ -100,17 +113,35 @@ def trial_name(who: str, muscle: str) -> str:
 
 def spec(who: str, muscle: str, seed: int = 0) -> TrialSpec:
     """The ramp on ``muscle`` (nothing on the other), from the relaxed arm at its rest angle."""
-    commands = {c: staircase() if c == muscle else {"type": "constant", "value": 0.0} for c in common.CHANNELS}
+    commands = {
+        c: staircase() if c == muscle else {"type": "constant", "value": 0.0}
+        for c in common.CHANNELS
+    }
     ctl = {"name": CONTROLLER, "type": "open-loop", "commands": commands, "units": "us"}
-    return TrialSpec(**common.trial(SCENARIO.name, trial_name(who, muscle), who, [ctl], duration(), seed,
-                                    [{"type": "arm_recruitment", "muscle": muscle}], timestep=TIMESTEP,
-                                    initialize=common.rest_pose(who), tags={"muscle": muscle}))
+    return TrialSpec(
+        **common.trial(
+            SCENARIO.name,
+            trial_name(who, muscle),
+            who,
+            [ctl],
+            duration(),
+            seed,
+            [{"type": "arm_recruitment", "muscle": muscle}],
+            timestep=TIMESTEP,
+            initialize=common.rest_pose(who),
+            tags={"muscle": muscle},
+        )
+    )
 
 
 def plan(options: RunOptions) -> list[TrialSpec]:
     if options.duration is not None:
-        SCENARIO.duration(options)   # raises: the protocol fixes its duration
-    return [spec(who, muscle, options.seed) for who in SCENARIO.participant_names(options) for muscle in common.CHANNELS]
+        SCENARIO.duration(options)  # raises: the protocol fixes its duration
+    return [
+        spec(who, muscle, options.seed)
+        for who in SCENARIO.participant_names(options)
+        for muscle in common.CHANNELS
+    ]
 
 
 def report(metrics: dict[str, dict], options: RunOptions) -> Report:
@@ -122,28 +153,71 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
             m = metrics[trial_name(who, muscle)]
             pt, ps = paper[f"threshold_{muscle}_us"], paper[f"saturation_{muscle}_us"]
             out.summary[f"{who}/{muscle}"] = {
-                "threshold_us": m["threshold_us"], "saturation_us": m["saturation_us"],
-                "table_I_threshold_us": pt, "table_I_saturation_us": ps,
-                "threshold_3seg_us": m["threshold_3seg_us"], "saturation_3seg_us": m["saturation_3seg_us"]}
-            rows.append((who, muscle, f"{m['threshold_us']:.1f}", f"{m['threshold_3seg_us']:.1f}", f"{pt:g}",
-                         f"{m['saturation_us']:.1f}", f"{m['saturation_3seg_us']:.1f}", f"{ps:g}",
-                         f"{m['first_response_us']:.0f}", f"{m['fatigue_end']:.2f}"))
-    out.tables.append(print_table(
-        f"\narm-recruitment-identification: pulse-width ramp {PULSE_WIDTHS[0]:g}-{PULSE_WIDTHS[-1]:g} us "
-        f"(10 us steps, {TRAIN:g}-s trains at {common.FREQUENCY:g} Hz every {TRAIN + REST:g} s), peak "
-        f"{FILTER_HZ:g}-Hz filtered encoder acceleration; breakpoints of the 4-segment (estimate) and "
-        "3-segment piecewise-linear fits (us), beside paper 000 Table I (= the participants' values)",
-        ("participant", "muscle", "threshold", "3-seg", "Table I", "saturation", "3-seg", "Table I",
-         "first response", "phi at end"), rows))
+                "threshold_us": m["threshold_us"],
+                "saturation_us": m["saturation_us"],
+                "table_I_threshold_us": pt,
+                "table_I_saturation_us": ps,
+                "threshold_3seg_us": m["threshold_3seg_us"],
+                "saturation_3seg_us": m["saturation_3seg_us"],
+            }
+            rows.append(
+                (
+                    who,
+                    muscle,
+                    f"{m['threshold_us']:.1f}",
+                    f"{m['threshold_3seg_us']:.1f}",
+                    f"{pt:g}",
+                    f"{m['saturation_us']:.1f}",
+                    f"{m['saturation_3seg_us']:.1f}",
+                    f"{ps:g}",
+                    f"{m['first_response_us']:.0f}",
+                    f"{m['fatigue_end']:.2f}",
+                )
+            )
+    out.tables.append(
+        print_table(
+            f"\narm-recruitment-identification: pulse-width ramp {PULSE_WIDTHS[0]:g}-{PULSE_WIDTHS[-1]:g} us "
+            f"(10 us steps, {TRAIN:g}-s trains at {common.FREQUENCY:g} Hz every {TRAIN + REST:g} s), peak "
+            f"{FILTER_HZ:g}-Hz filtered encoder acceleration; breakpoints of the 4-segment (estimate) and "
+            "3-segment piecewise-linear fits (us), beside paper 000 Table I (= the participants' values)",
+            (
+                "participant",
+                "muscle",
+                "threshold",
+                "3-seg",
+                "Table I",
+                "saturation",
+                "3-seg",
+                "Table I",
+                "first response",
+                "phi at end",
+            ),
+            rows,
+        )
+    )
     for what in ("threshold", "saturation"):
-        out.comparisons.append(Comparison(
-            f"{what}: 4-segment fit beside paper 000 Table I (= the participants' values)", f"{what} (us)",
-            common.table_i_rows(SCENARIO.participant_names(options),
-                                lambda who, mu: metrics[trial_name(who, mu)][f"{what}_us"], what + "_{}_us")))
+        out.comparisons.append(
+            Comparison(
+                f"{what}: 4-segment fit beside paper 000 Table I (= the participants' values)",
+                f"{what} (us)",
+                common.table_i_rows(
+                    SCENARIO.participant_names(options),
+                    lambda who, mu: metrics[trial_name(who, mu)][f"{what}_us"],
+                    what + "_{}_us",
+                ),
+            )
+        )
     return out
 
 
-SCENARIO = Scenario("arm-recruitment-identification",
-                    "threshold and saturation pulse widths from a pulse-width ramp (encoder acceleration)",
-                    "paper 000 section V-B, Table I", ("open-loop",), "open-loop", plan, report,
-                    participants=common.PARTICIPANTS, regression=({"controller": "open-loop", "participants": ("S1",)},))
+SCENARIO = Scenario(
+    "arm-recruitment-identification",
+    "threshold and saturation pulse widths from a pulse-width ramp (encoder acceleration)",
+    "paper 000 section V-B, Table I",
+    ("open-loop",),
+    "open-loop",
+    plan,
+    report,
+    participants=common.PARTICIPANTS,
+    regression=({"controller": "open-loop", "participants": ("S1",)},),
+)

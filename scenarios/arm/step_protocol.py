@@ -25,15 +25,16 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
-from fesmj.parts.controller import KernelController
 from fesmj.errors import ParameterError, non_negative, positive
 from fesmj.experiment.metrics import mean_sd
+from fesmj.parts.controller import KernelController
 
 #: Sign of the angle change each arm muscle causes (q rises with extension, paper 000 eq 1).
 DIRECTION = {"biceps": -1, "triceps": +1}
 
 
 # ---------------------------------------------------------------- the EMD step protocol
+
 
 def step_protocol(p, s, t, ref, y, out, sig) -> None:
     """Kernel of :class:`StepProtocol`: ``p = [i_angle, agonist output index, level, co_level, pre,
@@ -74,20 +75,43 @@ class StepProtocol(KernelController):
     state_names = ("on", "step", "since", "last_change", "last_angle", "still_at_onset")
     kernel = staticmethod(step_protocol)
 
-    def __init__(self, muscle: str, level: float, co_level: float, pre: float, *, on: float = 3.0,
-                 off: float = 2.0, still: float = 1.0, max_off: float = 8.0, steps: int = 3,
-                 trigger_jitter: float = 0.0, seed: int | Sequence[int] = 0,
-                 channels: Sequence[str] = ("biceps", "triceps"), angle_sensor: str = "elbow_angle"):
+    def __init__(
+        self,
+        muscle: str,
+        level: float,
+        co_level: float,
+        pre: float,
+        *,
+        on: float = 3.0,
+        off: float = 2.0,
+        still: float = 1.0,
+        max_off: float = 8.0,
+        steps: int = 3,
+        trigger_jitter: float = 0.0,
+        seed: int | Sequence[int] = 0,
+        channels: Sequence[str] = ("biceps", "triceps"),
+        angle_sensor: str = "elbow_angle",
+    ):
         self.outputs, self.units = tuple(channels), "us"
         if len(self.outputs) != 2 or muscle not in self.outputs:
             raise ParameterError("muscle", muscle, f"one of the two channels {self.outputs}")
         self.muscle, self.angle_sensor = muscle, angle_sensor
         self.level, self.co_level = non_negative("level", level), non_negative("co_level", co_level)
-        self.pre, self.on, self.off = non_negative("pre", pre), positive("on", on), non_negative("off", off)
-        self.still, self.max_off, self.steps = non_negative("still", still), positive("max_off", max_off), int(steps)
+        self.pre, self.on, self.off = (
+            non_negative("pre", pre),
+            positive("on", on),
+            non_negative("off", off),
+        )
+        self.still, self.max_off, self.steps = (
+            non_negative("still", still),
+            positive("max_off", max_off),
+            int(steps),
+        )
         jitter = non_negative("trigger_jitter", trigger_jitter)
         words = list(seed) if isinstance(seed, (list, tuple)) else [seed]
-        whole = [isinstance(k, (int, np.integer)) and not isinstance(k, bool) and k >= 0 for k in words]
+        whole = [
+            isinstance(k, (int, np.integer)) and not isinstance(k, bool) and k >= 0 for k in words
+        ]
         if not words or not all(whole):
             raise ParameterError("seed", seed, "an integer >= 0 or a list of them")
         rng = np.random.default_rng([int(k) for k in words])
@@ -95,9 +119,19 @@ class StepProtocol(KernelController):
         self.p, self.s = [], [0.0] * 6
 
     def bind(self, rig, period: float) -> None:
-        self.p = [float(rig.sensor_index(self.angle_sensor)), float(self.outputs.index(self.muscle)), self.level,
-                  self.co_level, self.pre, self.on, self.off, self.still, self.max_off, float(self.steps),
-                  *self.waits]
+        self.p = [
+            float(rig.sensor_index(self.angle_sensor)),
+            float(self.outputs.index(self.muscle)),
+            self.level,
+            self.co_level,
+            self.pre,
+            self.on,
+            self.off,
+            self.still,
+            self.max_off,
+            float(self.steps),
+            *self.waits,
+        ]
         super().bind(rig, period)
 
     def reset(self) -> None:
@@ -107,15 +141,26 @@ class StepProtocol(KernelController):
 
 # ---------------------------------------------------------------- EMD detection and its bias model
 
-def detect(t: np.ndarray, counts: np.ndarray, onset: float, direction: int, *, still: float = 1.0,
-           search: float = 1.0, confirm: float = 0.1) -> tuple[float, bool]:
+
+def detect(
+    t: np.ndarray,
+    counts: np.ndarray,
+    onset: float,
+    direction: int,
+    *,
+    still: float = 1.0,
+    search: float = 1.0,
+    confirm: float = 0.1,
+) -> tuple[float, bool]:
     """(time (s) from ``onset`` to the first count change in ``direction`` confirmed by a second count
     the same way within ``confirm`` s, searched for ``search`` s; whether the count had not changed
     for ``still`` s before the onset). An unconfirmed change, or one the other way, becomes the new
     baseline (the creep of a resting arm gives one count per second or slower; the evoked movement's
     second count follows its first within 10-75 ms)."""
     i0 = int(np.searchsorted(t, onset - 1e-9))
-    was_still = bool(np.all(counts[int(np.searchsorted(t, onset - still - 1e-9)):i0 + 1] == counts[i0]))
+    was_still = bool(
+        np.all(counts[int(np.searchsorted(t, onset - still - 1e-9)) : i0 + 1] == counts[i0])
+    )
     end = int(np.searchsorted(t, onset + search))
     base = counts[i0]
     changes = np.nonzero(np.diff(counts[i0:end]) != 0)[0] + i0 + 1
@@ -133,11 +178,27 @@ def moment_arm(model: mujoco.MjModel, muscle: str, q: float, joint: str = "elbow
     d = mujoco.MjData(model)
     d.qpos[model.jnt_qposadr[model.joint(joint).id]] = q
     mujoco.mj_forward(model, d)
-    return abs(float(np.asarray(d.actuator_moment).reshape(model.nu, model.nv)[model.actuator(muscle).id, 0]))
+    return abs(
+        float(
+            np.asarray(d.actuator_moment).reshape(model.nu, model.nv)[model.actuator(muscle).id, 0]
+        )
+    )
 
 
-def model_angles(participant, muscle: str, strength: float, u: float, q0: float, v0: float, a0: float, J: float,
-                 n: int, step: float = 0.001, substeps: int = 50, joint: str = "elbow_joint") -> np.ndarray:
+def model_angles(
+    participant,
+    muscle: str,
+    strength: float,
+    u: float,
+    q0: float,
+    v0: float,
+    a0: float,
+    J: float,
+    n: int,
+    step: float = 0.001,
+    substeps: int = 50,
+    joint: str = "elbow_joint",
+) -> np.ndarray:
     """The one-joint model of the first movement, sampled every ``step`` for ``n`` samples after the
     force onset:
 
@@ -166,7 +227,9 @@ def model_angles(participant, muscle: str, strength: float, u: float, q0: float,
     return out
 
 
-def crossing(angles: np.ndarray, q0: float, direction: int, distance: float, step: float = 0.001) -> float:
+def crossing(
+    angles: np.ndarray, q0: float, direction: int, distance: float, step: float = 0.001
+) -> float:
     """First time (s, linear between samples) at which ``angles`` (sampled every ``step`` from
     ``step``) have moved ``distance`` from ``q0`` in ``direction``."""
     d = direction * (np.concatenate([[q0], angles]) - q0)
@@ -178,18 +241,36 @@ def crossing(angles: np.ndarray, q0: float, direction: int, distance: float, ste
 
 
 def _columns(record, controller: str, muscle: str, count: float) -> dict[str, np.ndarray]:
-    c = {k: np.asarray(record[col]) for k, col in (
-        ("stimulating", f"controller/{controller}/stimulating"),
-        ("still_at", f"controller/{controller}/still_at_onset"),
-        ("q", "joint/elbow_joint/angle"), ("v", "joint/elbow_joint/velocity"),
-        ("delivered", f"stim/{muscle}/delivered"), ("activation", f"muscle/{muscle}/activation"),
-        ("fitness", f"muscle/{muscle}/fatigue"), ("f_l", f"muscle/{muscle}/force_length"))}
+    c = {
+        k: np.asarray(record[col])
+        for k, col in (
+            ("stimulating", f"controller/{controller}/stimulating"),
+            ("still_at", f"controller/{controller}/still_at_onset"),
+            ("q", "joint/elbow_joint/angle"),
+            ("v", "joint/elbow_joint/velocity"),
+            ("delivered", f"stim/{muscle}/delivered"),
+            ("activation", f"muscle/{muscle}/activation"),
+            ("fitness", f"muscle/{muscle}/fatigue"),
+            ("f_l", f"muscle/{muscle}/force_length"),
+        )
+    }
     c["counts"] = np.rint(np.asarray(record["sensor/elbow_angle"]) / count).astype(np.int64)
     return c
 
 
-def _one_step(record, sim, c: dict, k: int, on: float, muscle: str, u: float, J: float, count: float,
-              rule: dict, horizon_max: int) -> dict[str, float]:
+def _one_step(
+    record,
+    sim,
+    c: dict,
+    k: int,
+    on: float,
+    muscle: str,
+    u: float,
+    J: float,
+    count: float,
+    rule: dict,
+    horizon_max: int,
+) -> dict[str, float]:
     """The measured delay of step ``k`` (trigger at ``on`` s) and its bias model, in ms (the module
     docstring's equation): L from the first delivered pulse, lag from the first rise of the
     activation, t_move from :func:`model_angles` started one step before that rise, and the
@@ -197,39 +278,68 @@ def _one_step(record, sim, c: dict, k: int, on: float, muscle: str, u: float, J:
     the model's after it."""
     t, dt, s = record.time, sim.timestep, DIRECTION[muscle]
     p = sim.participant.muscles[muscle]
-    configured = round(p["emd"] / dt) * dt   # the delay stage's exact shift
+    configured = round(p["emd"] / dt) * dt  # the delay stage's exact shift
     i0 = int(np.searchsorted(t, on - 1e-9))
     emd, still = detect(t, c["counts"], on, s, **rule)
     L = float(t[i0 + int(np.argmax(c["delivered"][i0:] > 0.0))] - on)
     rising = np.nonzero(np.diff(c["activation"][i0:]) > 1e-12)[0]
-    forced = i0 + int(rising[0]) + 1 if len(rising) else i0   # first step at which the activation rises
-    j = forced - 1                                            # the state when the force starts
+    forced = (
+        i0 + int(rising[0]) + 1 if len(rising) else i0
+    )  # first step at which the activation rises
+    j = forced - 1  # the state when the force starts
     q0, v0 = float(c["q"][j]), float(c["v"][j])
     a0 = float(c["v"][j + 1] - c["v"][j - 1]) / (2.0 * dt)
     n0 = math.floor(q0 / count)
     delta = (n0 + 1) * count - q0 if s > 0 else q0 - n0 * count
-    strength = (p["max_force"] * float(c["fitness"][forced]) * float(c["f_l"][forced])
-                * moment_arm(sim.model, muscle, q0))
+    strength = (
+        p["max_force"]
+        * float(c["fitness"][forced])
+        * float(c["f_l"][forced])
+        * moment_arm(sim.model, muscle, q0)
+    )
     horizon = int(np.searchsorted(t, on + rule["search"])) - j
-    model = model_angles(sim.participant, muscle, strength, u, q0, v0, a0, J, min(horizon, horizon_max), step=dt)
+    model = model_angles(
+        sim.participant, muscle, strength, u, q0, v0, a0, J, min(horizon, horizon_max), step=dt
+    )
     hybrid = c["counts"].copy()
-    hybrid[j + 1:j + 1 + len(model)] = np.floor(model / count + 1e-9).astype(np.int64)
-    hybrid[j + 1 + len(model):] = hybrid[j + len(model)]
+    hybrid[j + 1 : j + 1 + len(model)] = np.floor(model / count + 1e-9).astype(np.int64)
+    hybrid[j + 1 + len(model) :] = hybrid[j + len(model)]
     expected = detect(t, hybrid, on, s, **rule)[0]
     lag = float(t[forced]) - (on + L + configured)
     still = bool(c["still_at"][i0] > 0.5) and still
-    return {f"emd_{k}_ms": 1e3 * emd, f"latency_{k}_ms": 1e3 * L, f"lag_{k}_ms": 1e3 * lag,
-            f"delta_{k}_counts": delta / count, f"t_move_delta_{k}_ms": 1e3 * crossing(model, q0, s, delta, dt),
-            f"t_move_count_{k}_ms": 1e3 * crossing(model, q0, s, count, dt), f"expected_{k}_ms": 1e3 * expected,
-            f"bias_{k}_ms": 1e3 * (emd - p["emd"]), f"baseline_still_{k}": float(still),
-            f"strength_{k}_Nm": strength, f"onset_{k}_s": on, f"velocity_at_force_{k}_deg_s": math.degrees(v0),
-            f"crept_counts_{k}": float(int(c["counts"][j] - c["counts"][i0])),
-            "_corrected": emd - (expected - configured), "_residual": emd - expected, "_emd": emd}
+    return {
+        f"emd_{k}_ms": 1e3 * emd,
+        f"latency_{k}_ms": 1e3 * L,
+        f"lag_{k}_ms": 1e3 * lag,
+        f"delta_{k}_counts": delta / count,
+        f"t_move_delta_{k}_ms": 1e3 * crossing(model, q0, s, delta, dt),
+        f"t_move_count_{k}_ms": 1e3 * crossing(model, q0, s, count, dt),
+        f"expected_{k}_ms": 1e3 * expected,
+        f"bias_{k}_ms": 1e3 * (emd - p["emd"]),
+        f"baseline_still_{k}": float(still),
+        f"strength_{k}_Nm": strength,
+        f"onset_{k}_s": on,
+        f"velocity_at_force_{k}_deg_s": math.degrees(v0),
+        f"crept_counts_{k}": float(int(c["counts"][j] - c["counts"][i0])),
+        "_corrected": emd - (expected - configured),
+        "_residual": emd - expected,
+        "_emd": emd,
+    }
 
 
-def emd_metrics(record, sim, muscle: str, level: float, controller: str = "step-protocol", counts_per_rev: int = 1024,
-                still: float = 1.0, search: float = 1.0, confirm: float = 0.1, horizon: int = 400,
-                steps_per_trial: int = 1) -> dict[str, float]:
+def emd_metrics(
+    record,
+    sim,
+    muscle: str,
+    level: float,
+    controller: str = "step-protocol",
+    counts_per_rev: int = 1024,
+    still: float = 1.0,
+    search: float = 1.0,
+    confirm: float = 0.1,
+    horizon: int = 400,
+    steps_per_trial: int = 1,
+) -> dict[str, float]:
     """Per step k of a :class:`StepProtocol` trial (``controller``: its name in the trial): the
     measured EMD ``emd_k_ms`` (:func:`detect` on the angle reading, an encoder of ``counts_per_rev``),
     the bias terms (``latency_k_ms`` L, ``lag_k_ms``, ``t_move_delta_k_ms``, the bound
@@ -250,38 +360,59 @@ def emd_metrics(record, sim, muscle: str, level: float, controller: str = "step-
     on_idx = np.nonzero((c["stimulating"][1:] > 0.5) & ~(c["stimulating"][:-1] > 0.5))[0] + 1
     mu = sim.muscles[[m.name for m in sim.muscles].index(muscle)]
     u = mu.recruitment(level)
-    J = float(np.asarray(sim.data.M).ravel()[0])   # the joint inertia incl. armature (nv = 1)
+    J = float(np.asarray(sim.data.M).ravel()[0])  # the joint inertia incl. armature (nv = 1)
     p = sim.participant.muscles[muscle]
     m: dict[str, float] = {"configured_emd_ms": 1e3 * p["emd"], "recruited_u": u}
     rule = {"still": still, "search": search, "confirm": confirm}
-    steps = [_one_step(record, sim, c, k, float(t[i]), muscle, u, J, count, rule, horizon)
-             for k, i in enumerate(on_idx, 1)]
+    steps = [
+        _one_step(record, sim, c, k, float(t[i]), muscle, u, J, count, rule, horizon)
+        for k, i in enumerate(on_idx, 1)
+    ]
     for one in steps:
         m.update({key: v for key, v in one.items() if not key.startswith("_")})
     n = len(steps)
     group = steps_per_trial
     if isinstance(group, bool) or not isinstance(group, int) or group < 1 or n % group:
-        raise ParameterError("steps_per_trial", steps_per_trial, f"a positive divisor of the {n} steps found")
-    trials = [float(np.mean([one["_emd"] for one in steps[j:j + group]])) for j in range(0, n, group)]
+        raise ParameterError(
+            "steps_per_trial", steps_per_trial, f"a positive divisor of the {n} steps found"
+        )
+    trials = [
+        float(np.mean([one["_emd"] for one in steps[j : j + group]])) for j in range(0, n, group)
+    ]
     m.update({f"emd_trial_{j}_ms": 1e3 * v for j, v in enumerate(trials, 1)})
     mean, sd = mean_sd(trials)
     m["emd_step_sd_ms"] = 1e3 * mean_sd([one["_emd"] for one in steps])[1]
-    m.update({"emd_mean_ms": 1e3 * mean, "emd_sd_ms": 1e3 * sd, "bias_mean_ms": 1e3 * (mean - p["emd"]),
-              "emd_corrected_mean_ms": 1e3 * float(np.mean([one["_corrected"] for one in steps])),
-              "model_residual_max_ms": 1e3 * float(np.max(np.abs([one["_residual"] for one in steps]))),
-              "latency_mean_ms": float(np.mean([m[f"latency_{k}_ms"] for k in range(1, n + 1)])),
-              "t_move_count_max_ms": max(m[f"t_move_count_{k}_ms"] for k in range(1, n + 1))})
+    m.update(
+        {
+            "emd_mean_ms": 1e3 * mean,
+            "emd_sd_ms": 1e3 * sd,
+            "bias_mean_ms": 1e3 * (mean - p["emd"]),
+            "emd_corrected_mean_ms": 1e3 * float(np.mean([one["_corrected"] for one in steps])),
+            "model_residual_max_ms": 1e3
+            * float(np.max(np.abs([one["_residual"] for one in steps]))),
+            "latency_mean_ms": float(np.mean([m[f"latency_{k}_ms"] for k in range(1, n + 1)])),
+            "t_move_count_max_ms": max(m[f"t_move_count_{k}_ms"] for k in range(1, n + 1)),
+        }
+    )
     return m
 
 
 # ---------------------------------------------------------------- recruitment from a pulse-width ramp
 
-def responses(t: np.ndarray, angle: np.ndarray, direction: int, onsets: Sequence[float], window: float,
-              filter_hz: float = 5.0) -> np.ndarray:
+
+def responses(
+    t: np.ndarray,
+    angle: np.ndarray,
+    direction: int,
+    onsets: Sequence[float],
+    window: float,
+    filter_hz: float = 5.0,
+) -> np.ndarray:
     """Peak filtered angular acceleration (rad/s^2, in ``direction``, 0 if it never goes that way)
     within ``window`` s of each onset: the angle through a zero-phase second-order Butterworth
     low-pass at ``filter_hz`` (``filtfilt``), differentiated twice (``np.gradient``)."""
     from scipy.signal import butter, filtfilt
+
     dt = float(t[1] - t[0])
     b, a = butter(2, filter_hz * 2.0 * dt)
     smooth = filtfilt(b, a, angle)
@@ -296,13 +427,17 @@ def responses(t: np.ndarray, angle: np.ndarray, direction: int, onsets: Sequence
 def three_segments(p, v):
     """0 up to the threshold ``p[0]``, straight to ``p[2]`` at the saturation ``p[1]``, then slope ``p[3]``."""
     th, sat, top, slope = p
-    return np.interp(v, [th, sat], [0.0, top], left=0.0, right=top) + slope * np.maximum(v - sat, 0.0)
+    return np.interp(v, [th, sat], [0.0, top], left=0.0, right=top) + slope * np.maximum(
+        v - sat, 0.0
+    )
 
 
 def four_segments(p, v):
     """As :func:`three_segments` with the rise split at ``(p[1], p[3])``: ``p = [th, mid, sat, y_mid, top, slope]``."""
     th, mid, sat, y_mid, top, slope = p
-    return np.interp(v, [th, mid, sat], [0.0, y_mid, top], left=0.0, right=top) + slope * np.maximum(v - sat, 0.0)
+    return np.interp(
+        v, [th, mid, sat], [0.0, y_mid, top], left=0.0, right=top
+    ) + slope * np.maximum(v - sat, 0.0)
 
 
 def fit(v: np.ndarray, y: np.ndarray, segments: int) -> dict[str, float]:
@@ -311,6 +446,7 @@ def fit(v: np.ndarray, y: np.ndarray, segments: int) -> dict[str, float]:
     (:func:`four_segments`), from a grid of starts (``scipy.optimize.least_squares``, breakpoints
     kept >= 5 us apart by a penalty); returns ``threshold``, ``saturation`` (us) and ``rms_residual``."""
     from scipy.optimize import least_squares
+
     if segments not in (3, 4):
         raise ParameterError("segments", segments, "3 or 4")
     best = None
@@ -319,22 +455,37 @@ def fit(v: np.ndarray, y: np.ndarray, segments: int) -> dict[str, float]:
         for sat0 in np.arange(th0 + 60.0, v[-1] + 1.0, 40.0):
             if segments == 3:
                 p0, model = [th0, sat0, float(np.interp(sat0, v, y)), 0.0], three_segments
-                order = lambda p: [max(0.0, p[0] + 5.0 - p[1])]   # noqa: E731
+                order = lambda p: [max(0.0, p[0] + 5.0 - p[1])]  # noqa: E731
             else:
                 mid0 = 0.5 * (th0 + sat0)
-                p0, model = ([th0, mid0, sat0, float(np.interp(mid0, v, y)), float(np.interp(sat0, v, y)), 0.0],
-                             four_segments)
-                order = lambda p: [max(0.0, p[0] + 5.0 - p[1]), max(0.0, p[1] + 5.0 - p[2])]   # noqa: E731
+                p0, model = (
+                    [
+                        th0,
+                        mid0,
+                        sat0,
+                        float(np.interp(mid0, v, y)),
+                        float(np.interp(sat0, v, y)),
+                        0.0,
+                    ],
+                    four_segments,
+                )
+                order = lambda p: [max(0.0, p[0] + 5.0 - p[1]), max(0.0, p[1] + 5.0 - p[2])]  # noqa: E731
 
             def residual(p, model=model, order=order):
                 return np.concatenate([(model(p, v) - y) / scale, 10.0 * np.asarray(order(p))])
 
-            x_scale = ([10.0, 10.0, scale, scale / 100.0] if segments == 3
-                       else [10.0, 10.0, 10.0, scale, scale, scale / 100.0])   # us, response units, per us
+            x_scale = (
+                [10.0, 10.0, scale, scale / 100.0]
+                if segments == 3
+                else [10.0, 10.0, 10.0, scale, scale, scale / 100.0]
+            )  # us, response units, per us
             r = least_squares(residual, p0, x_scale=x_scale)
             if best is None or r.cost < best[0].cost:
                 best = (r, model)
     r, model = best
     p = r.x
-    return {"threshold": float(p[0]), "saturation": float(p[2] if segments == 4 else p[1]),
-            "rms_residual": float(np.sqrt(np.mean((model(p, v) - y) ** 2)))}
+    return {
+        "threshold": float(p[0]),
+        "saturation": float(p[2] if segments == 4 else p[1]),
+        "rms_residual": float(np.sqrt(np.mean((model(p, v) - y) ** 2))),
+    }

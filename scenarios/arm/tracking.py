@@ -35,17 +35,32 @@ import numpy as np
 from fesmj.experiment.metrics import mean_sd, rms, tracking_metrics
 from fesmj.experiment.scenario import Comparison, Report, RunOptions, Scenario, print_table
 from fesmj.experiment.trial import TrialSpec
-
 from fesmj.scenarios.arm import common
+
 STEADY_AFTER = 8.0
 
 #: Paper 000 Table II, mean and SD per participant and the average: (RMSE, SSE, max SSE) x (PD-A, PD-DC), deg.
 PAPER_TABLE_II = {
-    "S1": {"pd-a": ((8.28, 1.96), (7.72, 1.68), (23.81, 2.77)), "pd-dc": ((6.31, 0.99), (5.6, 0.87), (15.31, 1.01))},
-    "S2": {"pd-a": ((10.36, 2.09), (8.43, 2.00), (25.94, 2.75)), "pd-dc": ((8.92, 1.88), (5.94, 1.28), (14.88, 1.53))},
-    "S3": {"pd-a": ((9.93, 1.01), (8.78, 1.78), (27.46, 3.22)), "pd-dc": ((9.59, 0.81), (6.53, 1.26), (22.83, 3.75))},
-    "S4": {"pd-a": ((10.70, 2.32), (9.58, 1.86), (26.65, 2.91)), "pd-dc": ((7.65, 1.21), (7.61, 1.53), (21.28, 3.82))},
-    "average": {"pd-a": ((9.81, 1.85), (8.63, 1.83), (26.0, 2.91)), "pd-dc": ((8.11, 1.22), (6.42, 1.23), (18.57, 2.53))},
+    "S1": {
+        "pd-a": ((8.28, 1.96), (7.72, 1.68), (23.81, 2.77)),
+        "pd-dc": ((6.31, 0.99), (5.6, 0.87), (15.31, 1.01)),
+    },
+    "S2": {
+        "pd-a": ((10.36, 2.09), (8.43, 2.00), (25.94, 2.75)),
+        "pd-dc": ((8.92, 1.88), (5.94, 1.28), (14.88, 1.53)),
+    },
+    "S3": {
+        "pd-a": ((9.93, 1.01), (8.78, 1.78), (27.46, 3.22)),
+        "pd-dc": ((9.59, 0.81), (6.53, 1.26), (22.83, 3.75)),
+    },
+    "S4": {
+        "pd-a": ((10.70, 2.32), (9.58, 1.86), (26.65, 2.91)),
+        "pd-dc": ((7.65, 1.21), (7.61, 1.53), (21.28, 3.82)),
+    },
+    "average": {
+        "pd-a": ((9.81, 1.85), (8.63, 1.83), (26.0, 2.91)),
+        "pd-dc": ((8.11, 1.22), (6.42, 1.23), (18.57, 2.53)),
+    },
 }
 METRICS = ("rms_error_deg", "steady_state_rms_error_deg", "max_steady_state_error_deg")
 #: Paper 000 section V-C: reductions of RMSE, SSE and max SSE by PD-DC against PD-A (%).
@@ -62,10 +77,12 @@ def sd_key(key: str) -> str:
     return f"{key[:-4]}_sd_over_periods_deg"
 
 
-def per_period(record, error: str, period: float = common.PERIOD, steady_after: float = STEADY_AFTER):
+def per_period(
+    record, error: str, period: float = common.PERIOD, steady_after: float = STEADY_AFTER
+):
     """RMSE of each whole period; SSE and max |error| of each whole period after ``steady_after`` (deg)."""
     t, e = record.time, np.asarray(record[error], dtype=float)
-    length = float(t[-1] + (t[1] - t[0])) if len(t) > 1 else 0.0   # the trial's duration
+    length = float(t[-1] + (t[1] - t[0])) if len(t) > 1 else 0.0  # the trial's duration
     n_periods = int(math.floor(length / period + 1e-6))
     per_rmse, per_sse, per_max = [], [], []
     for k in range(n_periods):
@@ -77,8 +94,9 @@ def per_period(record, error: str, period: float = common.PERIOD, steady_after: 
     return per_rmse, per_sse, per_max
 
 
-def arm_tracking_metrics(record, sim, controller: str, period: float = common.PERIOD,
-                         steady_after: float = STEADY_AFTER) -> dict[str, float]:
+def arm_tracking_metrics(
+    record, sim, controller: str, period: float = common.PERIOD, steady_after: float = STEADY_AFTER
+) -> dict[str, float]:
     """Table II's metrics (deg) of ``controller``'s error, their SD over the periods of the trial, each
     period's RMSE, the mean normalised inputs and pulse widths, the fitness at the end."""
     error = f"controller/{controller}/error"
@@ -97,42 +115,89 @@ def arm_tracking_metrics(record, sim, controller: str, period: float = common.PE
 
 
 def spec(c: str, who: str, duration: float, seed: int = 0) -> TrialSpec:
-    return TrialSpec(**common.trial(SCENARIO.name, trial_name(c, who), who,
-                                    [common.controller(c, who, common.reference())], duration, seed,
-                                    [{"type": "arm_tracking", "controller": c, "period": common.PERIOD,
-                                      "steady_after": STEADY_AFTER}]))
+    return TrialSpec(
+        **common.trial(
+            SCENARIO.name,
+            trial_name(c, who),
+            who,
+            [common.controller(c, who, common.reference())],
+            duration,
+            seed,
+            [
+                {
+                    "type": "arm_tracking",
+                    "controller": c,
+                    "period": common.PERIOD,
+                    "steady_after": STEADY_AFTER,
+                }
+            ],
+        )
+    )
 
 
 def plan(options: RunOptions) -> list[TrialSpec]:
     duration = SCENARIO.duration(options)
-    return [spec(c, who, duration, options.seed)
-            for c in SCENARIO.controller_names(options) for who in SCENARIO.participant_names(options)]
+    return [
+        spec(c, who, duration, options.seed)
+        for c in SCENARIO.controller_names(options)
+        for who in SCENARIO.participant_names(options)
+    ]
 
 
 def report(metrics: dict[str, dict], options: RunOptions) -> Report:
     names, who_all = SCENARIO.controller_names(options), SCENARIO.participant_names(options)
-    out = Report(tables=[gains_table(names, who_all), table_ii(metrics, names, who_all, SCENARIO.duration(options))])
+    out = Report(
+        tables=[
+            gains_table(names, who_all),
+            table_ii(metrics, names, who_all, SCENARIO.duration(options)),
+        ]
+    )
     if set(names) == set(common.CONTROLLERS):
         out.tables.append(comparison(metrics, who_all))
     keys = (*METRICS, "mean_u_biceps", "mean_u_triceps")
     for c in names:
         for who in who_all:
             out.summary[f"{who}/{c}"] = {k: metrics[trial_name(c, who)][k] for k in keys}
-        out.summary[c] = {k: mean_sd([metrics[trial_name(c, who)][k] for who in who_all])[0] for k in keys}
+        out.summary[c] = {
+            k: mean_sd([metrics[trial_name(c, who)][k] for who in who_all])[0] for k in keys
+        }
     for i, key in enumerate(METRICS):
         rows = []
         for c in names:
             values = [metrics[trial_name(c, who)][key] for who in who_all]
-            rows += [(f"{c.upper()} {who}", v, *PAPER_TABLE_II[who][c][i]) for who, v in zip(who_all, values)]
+            rows += [
+                (f"{c.upper()} {who}", v, *PAPER_TABLE_II[who][c][i])
+                for who, v in zip(who_all, values)
+            ]
             rows.append((f"{c.upper()} mean", mean_sd(values)[0], *PAPER_TABLE_II["average"][c][i]))
-        out.comparisons.append(Comparison(f"{LABELS[key]}, {SCENARIO.duration(options):g} s (paper 000 Table II: "
-                                          "mean +/- SD over trials)", f"{LABELS[key]} (deg)", rows))
+        out.comparisons.append(
+            Comparison(
+                f"{LABELS[key]}, {SCENARIO.duration(options):g} s (paper 000 Table II: "
+                "mean +/- SD over trials)",
+                f"{LABELS[key]} (deg)",
+                rows,
+            )
+        )
     if set(names) == set(common.CONTROLLERS):
-        mean = {c: {k: np.mean([metrics[trial_name(c, w)][k] for w in who_all]) for k in METRICS} for c in names}
-        out.comparisons.append(Comparison(
-            "PD-DC vs PD-A: reduction of the participant average (paper 000 section V-C)", "reduction (%)",
-            [(LABELS[k], 100.0 * (mean["pd-a"][k] - mean["pd-dc"][k]) / mean["pd-a"][k], PAPER_REDUCTIONS[k], None)
-             for k in METRICS]))
+        mean = {
+            c: {k: np.mean([metrics[trial_name(c, w)][k] for w in who_all]) for k in METRICS}
+            for c in names
+        }
+        out.comparisons.append(
+            Comparison(
+                "PD-DC vs PD-A: reduction of the participant average (paper 000 section V-C)",
+                "reduction (%)",
+                [
+                    (
+                        LABELS[k],
+                        100.0 * (mean["pd-a"][k] - mean["pd-dc"][k]) / mean["pd-a"][k],
+                        PAPER_REDUCTIONS[k],
+                        None,
+                    )
+                    for k in METRICS
+                ],
+            )
+        )
     return out
 
 
@@ -155,23 +220,56 @@ def table_ii(metrics: dict, names, who_all, duration: float) -> str:
         header += [f"SD over periods (one trial) {c.upper()}" for c in names]
     rows = []
     for who in who_all:
-        rows.append([who, "simulated"] + [cell for key in METRICS for cells in
-                                          ([_value(metrics[trial_name(c, who)], key) for c in names],
-                                           [_value(metrics[trial_name(c, who)], sd_key(key)) for c in names])
-                                          for cell in cells])
-        rows.append(["", "paper 000 (mean +/- SD over trials)"] +
-                    [cell for i, _ in enumerate(METRICS) for cells in ([_paper(who, c, i) for c in names],
-                                                                      ["" for c in names]) for cell in cells])
-    rows.append(["average", "simulated (mean +/- SD over participants)"] +
-                [cell for key in METRICS for cells in ([_mean_sd([metrics[trial_name(c, who)][key] for who in who_all])
-                                                        for c in names], ["" for c in names]) for cell in cells])
-    rows.append(["", "paper 000"] + [cell for i, _ in enumerate(METRICS)
-                                     for cells in ([_paper("average", c, i) for c in names], ["" for c in names])
-                                     for cell in cells])
-    return print_table(f"\narm-tracking: 0-60 deg sinusoid, period 4 s, {duration:g} s; SSE and max SSE after "
-                       f"{STEADY_AFTER:g} s (deg). Simulated: one deterministic trial per participant and controller "
-                       "(its SD over the trial's periods in its own column: not a spread over trials); average: "
-                       "mean +/- SD over participants. Paper 000 Table II: mean +/- SD over trials", header, rows)
+        rows.append(
+            [who, "simulated"]
+            + [
+                cell
+                for key in METRICS
+                for cells in (
+                    [_value(metrics[trial_name(c, who)], key) for c in names],
+                    [_value(metrics[trial_name(c, who)], sd_key(key)) for c in names],
+                )
+                for cell in cells
+            ]
+        )
+        rows.append(
+            ["", "paper 000 (mean +/- SD over trials)"]
+            + [
+                cell
+                for i, _ in enumerate(METRICS)
+                for cells in ([_paper(who, c, i) for c in names], ["" for c in names])
+                for cell in cells
+            ]
+        )
+    rows.append(
+        ["average", "simulated (mean +/- SD over participants)"]
+        + [
+            cell
+            for key in METRICS
+            for cells in (
+                [_mean_sd([metrics[trial_name(c, who)][key] for who in who_all]) for c in names],
+                ["" for c in names],
+            )
+            for cell in cells
+        ]
+    )
+    rows.append(
+        ["", "paper 000"]
+        + [
+            cell
+            for i, _ in enumerate(METRICS)
+            for cells in ([_paper("average", c, i) for c in names], ["" for c in names])
+            for cell in cells
+        ]
+    )
+    return print_table(
+        f"\narm-tracking: 0-60 deg sinusoid, period 4 s, {duration:g} s; SSE and max SSE after "
+        f"{STEADY_AFTER:g} s (deg). Simulated: one deterministic trial per participant and controller "
+        "(its SD over the trial's periods in its own column: not a spread over trials); average: "
+        "mean +/- SD over participants. Paper 000 Table II: mean +/- SD over trials",
+        header,
+        rows,
+    )
 
 
 def _value(m: dict, key: str) -> str:
@@ -189,16 +287,24 @@ def gains_table(names, who_all) -> str:
         if "pd-dc" in names:
             row += [p.gains_for("pd-dc")[k] for k in ("K", "alpha", "beta", "kappa")]
         rows.append([row[0]] + [f"{v:.3g}" for v in row[1:]])
-    header = ["participant"] + (["PD-A K", "PD-A alpha"] if "pd-a" in names else []) + \
-             (["PD-DC K", "PD-DC alpha", "PD-DC beta", "PD-DC kappa"] if "pd-dc" in names else [])
-    return print_table("\ngains (K us per rad/s, alpha 1/s, beta rad/s per us s, kappa s/rad): the participant files' "
-                       "[gains.pd-a] / [gains.pd-dc], from the automated section V-C tuning (fesmj.scenarios.arm.tuning.tune_antagonist; "
-                       "python -m fesmj.scenarios.arm.calibrate tune)", header, rows)
+    header = (
+        ["participant"]
+        + (["PD-A K", "PD-A alpha"] if "pd-a" in names else [])
+        + (["PD-DC K", "PD-DC alpha", "PD-DC beta", "PD-DC kappa"] if "pd-dc" in names else [])
+    )
+    return print_table(
+        "\ngains (K us per rad/s, alpha 1/s, beta rad/s per us s, kappa s/rad): the participant files' "
+        "[gains.pd-a] / [gains.pd-dc], from the automated section V-C tuning (fesmj.scenarios.arm.tuning.tune_antagonist; "
+        "python -m fesmj.scenarios.arm.calibrate tune)",
+        header,
+        rows,
+    )
 
 
 def comparison(metrics: dict, who_all) -> str:
     """Reductions of the averages (%), per-participant reductions and a paired t-test on period RMSEs."""
     from scipy.stats import ttest_rel
+
     rows = []
     for key in METRICS:
         a = np.array([metrics[trial_name("pd-a", w)][key] for w in who_all])
@@ -206,16 +312,21 @@ def comparison(metrics: dict, who_all) -> str:
         reduction = 100.0 * (a.mean() - d.mean()) / a.mean()
         per = " ".join(f"{w} {100.0 * (x - y) / x:.1f}" for w, x, y in zip(who_all, a, d))
         rows.append((LABELS[key], f"{reduction:.1f}", f"{PAPER_REDUCTIONS[key]:.1f}", per))
-    text = print_table("\nPD-DC vs PD-A: reduction of the participant average (%), and per participant (%)",
-                       ("metric", "simulated", "paper 000", "per participant (simulated)"), rows)
+    text = print_table(
+        "\nPD-DC vs PD-A: reduction of the participant average (%), and per participant (%)",
+        ("metric", "simulated", "paper 000", "per participant (simulated)"),
+        rows,
+    )
     a = np.array([metrics[trial_name("pd-a", w)]["rms_error_deg"] for w in who_all])
     d = np.array([metrics[trial_name("pd-dc", w)]["rms_error_deg"] for w in who_all])
     if len(a) > 1:
         test = ttest_rel(d, a)
-        line = (f"paired t-test, PD-DC vs PD-A trial RMSE over {len(a)} participants (the independent units; one "
-                f"deterministic trial per participant and controller): mean difference {float(np.mean(d - a)):+.2f} "
-                f"deg, t = {float(test.statistic):.2f}, p = {float(test.pvalue):.2g}, df = {len(a) - 1} "
-                f"(paper 000: p < 1e-5 over its trials)")
+        line = (
+            f"paired t-test, PD-DC vs PD-A trial RMSE over {len(a)} participants (the independent units; one "
+            f"deterministic trial per participant and controller): mean difference {float(np.mean(d - a)):+.2f} "
+            f"deg, t = {float(test.statistic):.2f}, p = {float(test.pvalue):.2g}, df = {len(a) - 1} "
+            f"(paper 000: p < 1e-5 over its trials)"
+        )
     else:
         line = "paired t-test: needs at least two participants (the independent units)"
     print(line)
@@ -223,8 +334,19 @@ def comparison(metrics: dict, who_all) -> str:
     return text
 
 
-SCENARIO = Scenario("arm-tracking", "PD-DC vs PD-A on the 0-60 deg / 4 s elbow sinusoid, 32 s, S1-S4",
-                    "paper 000 Table II", common.CONTROLLERS, "pd-dc", plan, report, participants=common.PARTICIPANTS,
-                    compare=True, default_duration=32.0,
-                    regression=({"controller": "pd-dc", "participants": ("S1", "S2")},
-                                {"controller": "pd-a", "participants": ("S1", "S2")}))
+SCENARIO = Scenario(
+    "arm-tracking",
+    "PD-DC vs PD-A on the 0-60 deg / 4 s elbow sinusoid, 32 s, S1-S4",
+    "paper 000 Table II",
+    common.CONTROLLERS,
+    "pd-dc",
+    plan,
+    report,
+    participants=common.PARTICIPANTS,
+    compare=True,
+    default_duration=32.0,
+    regression=(
+        {"controller": "pd-dc", "participants": ("S1", "S2")},
+        {"controller": "pd-a", "participants": ("S1", "S2")},
+    ),
+)

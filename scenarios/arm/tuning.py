@@ -18,7 +18,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
-
 from fesmj.experiment.metrics import oscillation_deg, overshoot_deg
 
 
@@ -26,36 +25,54 @@ from fesmj.experiment.metrics import oscillation_deg, overshoot_deg
 class AntagonistRules:
     """The choices of :func:`tune_antagonist` (the paper gives the procedure, not these numbers)."""
 
-    oscillation_deg: float = 1.0    #: deg: RMS of the error above 1 Hz that counts as "the output oscillated"
-    overshoot_deg: float = 3.0      #: deg: acceptable overshoot beyond the reference's range (5 % of 60 deg)
-    trial: float = 8.0              #: s: two periods of the task per tuning trial
-    step: float = 1.25              #: factor between successive gain values ("gradually increased")
-    K0: float = 50.0                #: us per rad/s: the starting K (section V-C says 0, which stimulates nothing)
-    beta0: float = 0.01             #: rad/s per us s: the first beta tried
-    worse: float = 1.25             #: a scan stops once RMSE is this factor above its best
-    max_alpha: float = 1000.0       #: 1/s: alpha scans end here (never reached on S1-S4)
-    kappa: float = 10.0             #: s/rad: PD-DC's switching gain (the paper tunes no kappa)
-    dt: float = 0.001               #: s: control period (K beta dt < 1 bounds PD-DC's e_z loop)
+    oscillation_deg: float = (
+        1.0  #: deg: RMS of the error above 1 Hz that counts as "the output oscillated"
+    )
+    overshoot_deg: float = (
+        3.0  #: deg: acceptable overshoot beyond the reference's range (5 % of 60 deg)
+    )
+    trial: float = 8.0  #: s: two periods of the task per tuning trial
+    step: float = 1.25  #: factor between successive gain values ("gradually increased")
+    K0: float = 50.0  #: us per rad/s: the starting K (section V-C says 0, which stimulates nothing)
+    beta0: float = 0.01  #: rad/s per us s: the first beta tried
+    worse: float = 1.25  #: a scan stops once RMSE is this factor above its best
+    max_alpha: float = 1000.0  #: 1/s: alpha scans end here (never reached on S1-S4)
+    kappa: float = 10.0  #: s/rad: PD-DC's switching gain (the paper tunes no kappa)
+    dt: float = 0.001  #: s: control period (K beta dt < 1 bounds PD-DC's e_z loop)
 
 
 ANTAGONIST_RULES = AntagonistRules()
 
 
-def antagonist_tuning_trial(who: str, name: str, gains: dict[str, float],
-                            rules: AntagonistRules = ANTAGONIST_RULES) -> dict[str, float]:
+def antagonist_tuning_trial(
+    who: str, name: str, gains: dict[str, float], rules: AntagonistRules = ANTAGONIST_RULES
+) -> dict[str, float]:
     """One tuning trial (a :class:`~fesmj.experiment.trial.TrialSpec` of the arm tracking task, ``rules.trial``
     s, fatigue on, seed 0): RMSE, oscillation and overshoot (deg); inf for PD-DC gains with
     K beta dt >= 1 (its e_z loop diverges, :class:`~fesmj.controllers.PDDC`)."""
     from fesmj.experiment.metrics import rms
-    from fesmj.scenarios.arm import common as arm
     from fesmj.experiment.trial import TrialSpec, run_trial
+    from fesmj.scenarios.arm import common as arm
+
     if name == "pd-dc" and gains["K"] * gains["beta"] * rules.dt >= 1.0:
         return dict(rmse=math.inf, oscillation=math.inf, overshoot=math.inf)
-    spec = TrialSpec(**arm.trial("tuning", f"{name}-{who}", who, [arm.controller(name, who, arm.reference(), gains)],
-                                 rules.trial, 0, []))
+    spec = TrialSpec(
+        **arm.trial(
+            "tuning",
+            f"{name}-{who}",
+            who,
+            [arm.controller(name, who, arm.reference(), gains)],
+            rules.trial,
+            0,
+            [],
+        )
+    )
     record = run_trial(spec).record
-    return dict(rmse=math.degrees(rms(record[f"controller/{name}/error"])), oscillation=oscillation_deg(record, name),
-                overshoot=overshoot_deg(record, name))
+    return dict(
+        rmse=math.degrees(rms(record[f"controller/{name}/error"])),
+        oscillation=oscillation_deg(record, name),
+        overshoot=overshoot_deg(record, name),
+    )
 
 
 class _Trials:
@@ -68,8 +85,10 @@ class _Trials:
         key = (name, tuple(sorted(g.items())))
         if key not in self.cache:
             m = self.cache[key] = antagonist_tuning_trial(self.who, name, g, self.rules)
-            self.log(f"  {self.who} {name} {g}: RMSE {m['rmse']:.2f}, oscillation {m['oscillation']:.2f}, "
-                     f"overshoot {m['overshoot']:.2f} deg")
+            self.log(
+                f"  {self.who} {name} {g}: RMSE {m['rmse']:.2f}, oscillation {m['oscillation']:.2f}, "
+                f"overshoot {m['overshoot']:.2f} deg"
+            )
         return self.cache[key]
 
     def up(self, x: float) -> float:
@@ -109,7 +128,10 @@ def _tune_pda(trial: _Trials, max_passes: int) -> tuple[float, dict[str, float]]
         best = (found[0], dict(g))
     if best is None:
         from fesmj.errors import ParameterError
-        raise ParameterError("K0", r.K0, "a starting gain whose first PD-A trial does not oscillate")
+
+        raise ParameterError(
+            "K0", r.K0, "a starting gain whose first PD-A trial does not oscillate"
+        )
     return best
 
 
@@ -126,7 +148,9 @@ def _tame(trial: _Trials, g: dict[str, float]):
     return None, None
 
 
-def _tune_pddc(trial: _Trials, pda: dict[str, float], max_passes: int) -> tuple[float, dict[str, float]]:
+def _tune_pddc(
+    trial: _Trials, pda: dict[str, float], max_passes: int
+) -> tuple[float, dict[str, float]]:
     """PD-DC from PD-A's gains, beta 0, kappa ``kappa``: per pass, alpha up to the first value at which
     the trial oscillates, beta up until it is tame (:func:`_tame`), then K up, taming beta again at each
     K, while the RMSE stays within ``worse`` of the best; passes repeat while they lower the RMSE.
@@ -156,8 +180,12 @@ def _tune_pddc(trial: _Trials, pda: dict[str, float], max_passes: int) -> tuple[
     return best_dc if best_dc is not None else (math.nan, dict(pda, beta=0.0, kappa=r.kappa))
 
 
-def tune_antagonist(who: str, log: Callable[[str], None] = lambda s: None, max_passes: int = 6,
-                    rules: AntagonistRules = ANTAGONIST_RULES) -> dict[str, Any]:
+def tune_antagonist(
+    who: str,
+    log: Callable[[str], None] = lambda s: None,
+    max_passes: int = 6,
+    rules: AntagonistRules = ANTAGONIST_RULES,
+) -> dict[str, Any]:
     """Section V-C's tuning procedure, automated, on ``rules.trial``-s trials of the tracking task for
     arm participant ``who``: returns ``{"pd-a": gains, "pd-dc": gains, "rmse": {...}, "trials": n}``.
 
@@ -188,9 +216,16 @@ def tune_antagonist(who: str, log: Callable[[str], None] = lambda s: None, max_p
     trial = _Trials(who, rules, log)
     pda_rmse, pda = _tune_pda(trial, max_passes)
     dc_rmse, pddc = _tune_pddc(trial, pda, max_passes)
-    log(f"{who}: PD-A {pda} (RMSE {pda_rmse:.2f} deg), PD-DC {pddc} (RMSE {dc_rmse:.2f} deg), "
-        f"{len(trial.cache)} trials")
-    return {"pd-a": pda, "pd-dc": pddc, "rmse": {"pd-a": pda_rmse, "pd-dc": dc_rmse}, "trials": len(trial.cache)}
+    log(
+        f"{who}: PD-A {pda} (RMSE {pda_rmse:.2f} deg), PD-DC {pddc} (RMSE {dc_rmse:.2f} deg), "
+        f"{len(trial.cache)} trials"
+    )
+    return {
+        "pd-a": pda,
+        "pd-dc": pddc,
+        "rmse": {"pd-a": pda_rmse, "pd-dc": dc_rmse},
+        "trials": len(trial.cache),
+    }
 
 
 def _tune_antagonist_logged(who: str) -> dict[str, Any]:
@@ -201,16 +236,28 @@ def _tune_antagonist_logged(who: str) -> dict[str, Any]:
 def gains_toml(who: str, result: dict[str, Any], rules: AntagonistRules = ANTAGONIST_RULES) -> str:
     """The ``[gains.pd-a]`` / ``[gains.pd-dc]`` tables of participant ``who``'s file for a
     :func:`tune_antagonist` result."""
-    source = (f'"fesmj tuning of paper 000 section V-C (fesmj.scenarios.arm.tuning.tune_antagonist, {rules.trial:g}-s trials): '
-              f'{rules.trial:g}-s RMSE')
+    source = (
+        f'"fesmj tuning of paper 000 section V-C (fesmj.scenarios.arm.tuning.tune_antagonist, {rules.trial:g}-s trials): '
+        f"{rules.trial:g}-s RMSE"
+    )
     a, d = result["pd-a"], result["pd-dc"]
-    return "\n".join([
-        f"# {who} ({result['trials']} tuning trials)",
-        "[gains.pd-a]      # K us per rad/s, alpha 1/s",
-        f'source = {source} {result["rmse"]["pd-a"]:.2f} deg"', f"K = {a['K']!r}", f"alpha = {a['alpha']!r}", "",
-        "[gains.pd-dc]     # K us per rad/s, alpha 1/s, beta rad/s per us s, kappa s/rad (kappa not tuned)",
-        f'source = {source} {result["rmse"]["pd-dc"]:.2f} deg"', f"K = {d['K']!r}", f"alpha = {d['alpha']!r}",
-        f"beta = {d['beta']!r}", f"kappa = {d['kappa']!r}", ""])
+    return "\n".join(
+        [
+            f"# {who} ({result['trials']} tuning trials)",
+            "[gains.pd-a]      # K us per rad/s, alpha 1/s",
+            f'source = {source} {result["rmse"]["pd-a"]:.2f} deg"',
+            f"K = {a['K']!r}",
+            f"alpha = {a['alpha']!r}",
+            "",
+            "[gains.pd-dc]     # K us per rad/s, alpha 1/s, beta rad/s per us s, kappa s/rad (kappa not tuned)",
+            f'source = {source} {result["rmse"]["pd-dc"]:.2f} deg"',
+            f"K = {d['K']!r}",
+            f"alpha = {d['alpha']!r}",
+            f"beta = {d['beta']!r}",
+            f"kappa = {d['kappa']!r}",
+            "",
+        ]
+    )
 
 
 def antagonist_main(argv: Sequence[str]) -> int:
@@ -218,21 +265,29 @@ def antagonist_main(argv: Sequence[str]) -> int:
     through :func:`fesmj.experiment.executors.make_executor`) and print its gains tables."""
     from fesmj.experiment.executors import BACKENDS, make_executor
     from fesmj.scenarios.arm import common as arm
-    ap = argparse.ArgumentParser(prog="python -m fesmj.scenarios.arm.tuning",
-                                 description="paper 000 section V-C gain tuning of PD-A and PD-DC, per arm participant")
-    ap.add_argument("participants", nargs="*", default=list(arm.PARTICIPANTS), help="arm participants (default S1-S4)")
+
+    ap = argparse.ArgumentParser(
+        prog="python -m fesmj.scenarios.arm.tuning",
+        description="paper 000 section V-C gain tuning of PD-A and PD-DC, per arm participant",
+    )
+    ap.add_argument(
+        "participants",
+        nargs="*",
+        default=list(arm.PARTICIPANTS),
+        help="arm participants (default S1-S4)",
+    )
     ap.add_argument("--executor", choices=BACKENDS, default="process")
     ap.add_argument("--workers", type=int)
     ap.add_argument("--address")
     args = ap.parse_args(list(argv))
     names = list(args.participants)
-    results = make_executor(args.executor, args.workers, args.address).map(_tune_antagonist_logged, names)
+    results = make_executor(args.executor, args.workers, args.address).map(
+        _tune_antagonist_logged, names
+    )
     print(f"\n# rules: {asdict(ANTAGONIST_RULES)}")
     for who, r in zip(names, results):
         print(f"\n{gains_toml(who, r)}")
     return 0
-
-
 
 
 if __name__ == "__main__":

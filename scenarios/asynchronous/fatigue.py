@@ -34,20 +34,23 @@ from __future__ import annotations
 
 from typing import Any
 
-from fesmj.scenarios.asynchronous import multichannel as asy
 from fesmj.experiment.metrics import mean_sd
-from fesmj.participant import load_participant
 from fesmj.experiment.scenario import Comparison, Report, RunOptions, Scenario, Task, print_table
 from fesmj.experiment.trial import TrialResult, run_trial
-
+from fesmj.participant import load_participant
 from fesmj.scenarios.asynchronous import common
+from fesmj.scenarios.asynchronous import multichannel as asy
+
 PROTOCOLS = ("A8", "A16", "C32", "C64")
-COHORTS = {"sci": "sci", "able-bodied": "ab"}            #: the summary's cohort names -> fesmj.scenarios.asynchronous.virtual_legs cohorts
+COHORTS = {
+    "sci": "sci",
+    "able-bodied": "ab",
+}  #: the summary's cohort names -> fesmj.scenarios.asynchronous.virtual_legs cohorts
 TABLES = {"sci": ("table_2_2", "table_2_3"), "able-bodied": ("table_2_4", "table_2_5")}
-RISE, HOLD, FALL, PERIOD, CONTRACTIONS = 1.0, 3.0, 1.0, 10.0, 30   #: s; section 2.1.5
-PULSE_WIDTH = 350.0                                     #: us (not in the paper; Ch. 3's)
-CURRENTS = [2.0 * i for i in range(1, 64)]              #: mA: the RehaStim's 2 mA grid up to 126 mA
-SCI_TARGET, SCI_PRETRIAL_MA, AB_TARGET_OF_MVC = 20.0, 100.0, 0.10   #: section 2.1.4
+RISE, HOLD, FALL, PERIOD, CONTRACTIONS = 1.0, 3.0, 1.0, 10.0, 30  #: s; section 2.1.5
+PULSE_WIDTH = 350.0  #: us (not in the paper; Ch. 3's)
+CURRENTS = [2.0 * i for i in range(1, 64)]  #: mA: the RehaStim's 2 mA grid up to 126 mA
+SCI_TARGET, SCI_PRETRIAL_MA, AB_TARGET_OF_MVC = 20.0, 100.0, 0.10  #: section 2.1.4
 
 
 def cohort_of(leg: str) -> str:
@@ -58,14 +61,25 @@ def contraction_metric(n: int) -> dict[str, Any]:
     return {"type": "async_contractions", "n": n, "period": PERIOD, "rise": RISE, "hold": HOLD}
 
 
-def contraction_spec(leg: str, protocol: str, current: float, n: int, seed: int, name: str | None = None):
+def contraction_spec(
+    leg: str, protocol: str, current: float, n: int, seed: int, name: str | None = None
+):
     """``n`` contractions of ``protocol`` at ``current`` mA on ``leg`` (n = 1: a probe)."""
     p = asy.protocol(protocol)
     schedule = common.trapezoids(current, n, PERIOD, RISE, HOLD, FALL)
     duration = n * PERIOD if n > 1 else RISE + HOLD + FALL + 0.5
-    return common.isometric_trial(SCENARIO.name, name or f"{leg}-{protocol}", leg, p, schedule, duration,
-                                  fixed=PULSE_WIDTH, seed=seed, metrics=[contraction_metric(n)],
-                                  tags={"cohort": cohort_of(leg), "current_mA": current})
+    return common.isometric_trial(
+        SCENARIO.name,
+        name or f"{leg}-{protocol}",
+        leg,
+        p,
+        schedule,
+        duration,
+        fixed=PULSE_WIDTH,
+        seed=seed,
+        metrics=[contraction_metric(n)],
+        tags={"cohort": cohort_of(leg), "current_mA": current},
+    )
 
 
 def first_torque(leg: str, protocol: str, current: float, seed: int) -> float:
@@ -87,7 +101,9 @@ def desired_torque(leg: str, seed: int) -> float:
 def matched_current(leg: str, protocol: str, target: float, seed: int) -> float:
     """The current of the 2 mA grid whose first contraction is nearest ``target`` N m
     (:func:`~.async_common.match_on_grid` over rested-muscle probes)."""
-    return common.match_on_grid(lambda i: first_torque(leg, protocol, i, seed), target, 2.0, CURRENTS[-1])
+    return common.match_on_grid(
+        lambda i: first_torque(leg, protocol, i, seed), target, 2.0, CURRENTS[-1]
+    )
 
 
 def fatigue_leg(item: dict[str, Any], runner) -> list[TrialResult]:
@@ -98,8 +114,11 @@ def fatigue_leg(item: dict[str, Any], runner) -> list[TrialResult]:
     for protocol in PROTOCOLS:
         current = matched_current(leg, protocol, target, seed)
         result = runner(contraction_spec(leg, protocol, current, n, seed))
-        result.metrics.update(current_mA=current, target_Nm=target,
-                              torque_mismatch=result.metrics["first_torque_Nm"] / target - 1.0)
+        result.metrics.update(
+            current_mA=current,
+            target_Nm=target,
+            torque_mismatch=result.metrics["first_torque_Nm"] / target - 1.0,
+        )
         out.append(result)
     return out
 
@@ -112,8 +131,14 @@ def contractions(options: RunOptions) -> int:
 
 def plan(options: RunOptions) -> list[Task]:
     n = contractions(options)
-    return [Task(fatigue_leg, {"leg": leg, "contractions": n, "seed": options.seed}, n_trials=len(PROTOCOLS))
-            for leg in SCENARIO.participant_names(options)]
+    return [
+        Task(
+            fatigue_leg,
+            {"leg": leg, "contractions": n, "seed": options.seed},
+            n_trials=len(PROTOCOLS),
+        )
+        for leg in SCENARIO.participant_names(options)
+    ]
 
 
 METRICS = (("fatigue time (s)", "fatigue_time_s", 0), ("fatigue index", "fatigue_index", 1))
@@ -129,37 +154,85 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
         papers = {leg: load_participant(common.RIG, leg).paper for leg in mine}
         for title, key, k in METRICS:
             table = TABLES[cohort][k]
-            rows = [(p, [metrics[f"{leg}-{p}"][key] for leg in mine], [papers[leg][table][p] for leg in mine])
-                    for p in PROTOCOLS]
-            out.tables.append(common.side_by_side(f"\nasync-fatigue, {cohort} ({len(mine)} legs): {title}, paper 004 "
-                                                  f"Table {table[6:].replace('_', '-')}", rows))
-            out.comparisons.append(Comparison(f"{title}, {cohort}", key, [
-                (p, mean_sd(sim)[0], *mean_sd(pap)) for p, sim, pap in rows]))
+            rows = [
+                (
+                    p,
+                    [metrics[f"{leg}-{p}"][key] for leg in mine],
+                    [papers[leg][table][p] for leg in mine],
+                )
+                for p in PROTOCOLS
+            ]
+            out.tables.append(
+                common.side_by_side(
+                    f"\nasync-fatigue, {cohort} ({len(mine)} legs): {title}, paper 004 "
+                    f"Table {table[6:].replace('_', '-')}",
+                    rows,
+                )
+            )
+            out.comparisons.append(
+                Comparison(
+                    f"{title}, {cohort}",
+                    key,
+                    [(p, mean_sd(sim)[0], *mean_sd(pap)) for p, sim, pap in rows],
+                )
+            )
         for p in PROTOCOLS:
-            out.summary[f"{cohort}/{p}"] = {key: mean_sd([metrics[f"{leg}-{p}"][key] for leg in mine])[0]
-                                            for _, key, _ in METRICS}
+            out.summary[f"{cohort}/{p}"] = {
+                key: mean_sd([metrics[f"{leg}-{p}"][key] for leg in mine])[0]
+                for _, key, _ in METRICS
+            }
         out.tables.append(_per_leg(cohort, mine, metrics, papers))
     for p in PROTOCOLS:
-        out.summary[p] = {key: mean_sd([metrics[f"{leg}-{p}"][key] for leg in legs])[0] for _, key, _ in METRICS}
+        out.summary[p] = {
+            key: mean_sd([metrics[f"{leg}-{p}"][key] for leg in legs])[0] for _, key, _ in METRICS
+        }
     return out
 
 
-def _per_leg(cohort: str, legs: list[str], metrics: dict[str, dict], papers: dict[str, dict]) -> str:
+def _per_leg(
+    cohort: str, legs: list[str], metrics: dict[str, dict], papers: dict[str, dict]
+) -> str:
     ft, fi = TABLES[cohort]
     rows = []
     for leg in legs:
         m = {p: metrics[f"{leg}-{p}"] for p in PROTOCOLS}
-        rows.append((common.label(leg), *(f"{m[p]['fatigue_time_s']:.0f} / {papers[leg][ft][p]:.0f}" for p in PROTOCOLS),
-                     *(f"{m[p]['fatigue_index']:.2f} / {papers[leg][fi][p]:.2f}" for p in PROTOCOLS),
-                     " ".join(f"{m[p]['current_mA']:.0f}" for p in PROTOCOLS),
-                     f"{m['C64']['target_Nm']:.1f}", f"{100 * max(abs(m[p]['torque_mismatch']) for p in PROTOCOLS):.0f}"))
-    head = ("leg", *(f"FT {p} sim/paper" for p in PROTOCOLS), *(f"FI {p}" for p in PROTOCOLS), "current mA",
-            "target N m", "max mismatch %")
-    return print_table(f"\nasync-fatigue, {cohort}: per leg (fatigue time s, fatigue index; simulated / paper)", head, rows)
+        rows.append(
+            (
+                common.label(leg),
+                *(f"{m[p]['fatigue_time_s']:.0f} / {papers[leg][ft][p]:.0f}" for p in PROTOCOLS),
+                *(f"{m[p]['fatigue_index']:.2f} / {papers[leg][fi][p]:.2f}" for p in PROTOCOLS),
+                " ".join(f"{m[p]['current_mA']:.0f}" for p in PROTOCOLS),
+                f"{m['C64']['target_Nm']:.1f}",
+                f"{100 * max(abs(m[p]['torque_mismatch']) for p in PROTOCOLS):.0f}",
+            )
+        )
+    head = (
+        "leg",
+        *(f"FT {p} sim/paper" for p in PROTOCOLS),
+        *(f"FI {p}" for p in PROTOCOLS),
+        "current mA",
+        "target N m",
+        "max mismatch %",
+    )
+    return print_table(
+        f"\nasync-fatigue, {cohort}: per leg (fatigue time s, fatigue index; simulated / paper)",
+        head,
+        rows,
+    )
 
 
-SCENARIO = Scenario("async-fatigue", "isometric fatigue under asynchronous (A8, A16) and conventional (C32, C64) "
-                    "stimulation, SCI and able-bodied legs", "paper 004 Ch. 2, Tables 2-2..2-5", ("open-loop",),
-                    "open-loop", plan, report, participants=common.legs("sci") + common.legs("ab"),
-                    default_duration=CONTRACTIONS * PERIOD,
-                    regression=({"controller": "open-loop", "participants": ("downey-sci-c-r",), "duration": 150.0},))
+SCENARIO = Scenario(
+    "async-fatigue",
+    "isometric fatigue under asynchronous (A8, A16) and conventional (C32, C64) "
+    "stimulation, SCI and able-bodied legs",
+    "paper 004 Ch. 2, Tables 2-2..2-5",
+    ("open-loop",),
+    "open-loop",
+    plan,
+    report,
+    participants=common.legs("sci") + common.legs("ab"),
+    default_duration=CONTRACTIONS * PERIOD,
+    regression=(
+        {"controller": "open-loop", "participants": ("downey-sci-c-r",), "duration": 150.0},
+    ),
+)

@@ -39,17 +39,19 @@ from dataclasses import dataclass
 from typing import Any
 
 from fesmj.errors import ParameterError, positive
-from fesmj.parts.pattern import Pattern
 from fesmj.participant import Participant
+from fesmj.parts.pattern import Pattern
 
-CHANNELS = ("ch1", "ch2", "ch3", "ch4")          #: the asynchronous channels
-CONVENTIONAL = "quadriceps"                       #: the conventional channel (named like the muscle)
-SIGNAL = "stimulation"                            #: the one stimulation signal of :func:`pattern`
-PHASES = (0.0, 0.25, 0.5, 0.75)                   #: even interleaving of four channels
-REFERENCE_PULSE_WIDTH_US = 350.0                  #: us: the pulse width participant files give recruitment at
-CHRONAXIE_US = 400.0                              #: us: Weiss's law chronaxie (module docstring)
-REHASTIM = {"amplitude": {"device_range": [0.0, 126.0], "resolution": 2.0},
-            "pulse_width": {"device_range": [20.0, 500.0], "resolution": 1.0}}
+CHANNELS = ("ch1", "ch2", "ch3", "ch4")  #: the asynchronous channels
+CONVENTIONAL = "quadriceps"  #: the conventional channel (named like the muscle)
+SIGNAL = "stimulation"  #: the one stimulation signal of :func:`pattern`
+PHASES = (0.0, 0.25, 0.5, 0.75)  #: even interleaving of four channels
+REFERENCE_PULSE_WIDTH_US = 350.0  #: us: the pulse width participant files give recruitment at
+CHRONAXIE_US = 400.0  #: us: Weiss's law chronaxie (module docstring)
+REHASTIM = {
+    "amplitude": {"device_range": [0.0, 126.0], "resolution": 2.0},
+    "pulse_width": {"device_range": [20.0, 500.0], "resolution": 1.0},
+}
 
 
 @dataclass(frozen=True)
@@ -73,19 +75,29 @@ def protocol(name: str) -> Protocol:
     """``A<f>`` (asynchronous, four interleaved channels at f Hz) or ``C<f>`` (conventional) as a :class:`Protocol`."""
     m = re.fullmatch(r"([AC])(\d+(?:\.\d+)?)", str(name))
     if not m or float(m.group(2)) <= 0.0:
-        raise ParameterError("protocol", name, "A<f> or C<f> with a rate f > 0 in Hz (e.g. A16, C64)")
+        raise ParameterError(
+            "protocol", name, "A<f> or C<f> with a rate f > 0 in Hz (e.g. A16, C64)"
+        )
     return Protocol(str(name), m.group(1) == "A", float(m.group(2)))
 
 
-def stimulator(p: Protocol, modulation: str, fixed: float, comfort_limit: float | None = None) -> dict[str, Any]:
+def stimulator(
+    p: Protocol, modulation: str, fixed: float, comfort_limit: float | None = None
+) -> dict[str, Any]:
     """The RehaStim's :class:`~fesmj.parts.stimulator.Stimulator` keyword arguments for protocol ``p``:
     ``modulation`` ``"amplitude"`` (mA, at the fixed pulse width ``fixed`` us) or ``"pulse_width"``
     (us, at the fixed current ``fixed`` mA)."""
     if modulation not in REHASTIM:
         raise ParameterError("modulation", modulation, " or ".join(REHASTIM))
-    kw: dict[str, Any] = {"modulation": modulation, "frequency": p.frequency, "channels": list(p.channels),
-                          **copy.deepcopy(REHASTIM[modulation])}
-    kw["fixed_pulse_width" if modulation == "amplitude" else "fixed_amplitude"] = positive("fixed", fixed)
+    kw: dict[str, Any] = {
+        "modulation": modulation,
+        "frequency": p.frequency,
+        "channels": list(p.channels),
+        **copy.deepcopy(REHASTIM[modulation]),
+    }
+    kw["fixed_pulse_width" if modulation == "amplitude" else "fixed_amplitude"] = positive(
+        "fixed", fixed
+    )
     if p.asynchronous:
         kw["phases"] = list(PHASES)
     if comfort_limit is not None:
@@ -106,6 +118,7 @@ def routing(p: Protocol) -> dict[str, Any]:
 
 # ---------------------------------------------------------------- electrodes
 
+
 def rheobase(current_ma: float, pulse_width_us: float = REFERENCE_PULSE_WIDTH_US) -> float:
     """The rheobase (mA) of a unit that fires at ``current_ma`` with ``pulse_width_us`` (Weiss's law)."""
     return current_ma * pulse_width_us / (pulse_width_us + CHRONAXIE_US)
@@ -114,10 +127,16 @@ def rheobase(current_ma: float, pulse_width_us: float = REFERENCE_PULSE_WIDTH_US
 def threshold_pulse_width(rheobase_ma: float, current_ma: float) -> float:
     """The pulse width (us) at which a unit of rheobase ``rheobase_ma`` fires at ``current_ma``
     (inf if it never does)."""
-    return CHRONAXIE_US * rheobase_ma / (current_ma - rheobase_ma) if current_ma > rheobase_ma else math.inf
+    return (
+        CHRONAXIE_US * rheobase_ma / (current_ma - rheobase_ma)
+        if current_ma > rheobase_ma
+        else math.inf
+    )
 
 
-def recruitment_range(reference: tuple[float, float], modulation: str, fixed: float) -> tuple[float, float]:
+def recruitment_range(
+    reference: tuple[float, float], modulation: str, fixed: float
+) -> tuple[float, float]:
     """A pool's (threshold, saturation) in the stimulator's units from its range in mA at
     :data:`REFERENCE_PULSE_WIDTH_US` (module docstring)."""
     lo, hi = (rheobase(v) for v in reference)
@@ -129,30 +148,40 @@ def recruitment_range(reference: tuple[float, float], modulation: str, fixed: fl
     if math.isfinite(last):
         return first, last
     if not first < top:
-        return 1e6, 2e6                        # never recruited within the device's range
+        return 1e6, 2e6  # never recruited within the device's range
     u_top = (rheobase(fixed, top) - lo) / (hi - lo)
     return first, first + (top - first) / u_top
 
 
-def pool_tables(participant: Participant, p: Protocol, modulation: str, fixed: float,
-                muscle: str = "quadriceps") -> list[dict[str, Any]]:
+def pool_tables(
+    participant: Participant, p: Protocol, modulation: str, fixed: float, muscle: str = "quadriceps"
+) -> list[dict[str, Any]]:
     """The participant's pool tables with each pool's recruitment in the units of this trial
     (``modulation`` at ``fixed``): the pool's own electrode for asynchronous stimulation, the
     conventional electrode (the muscle's values) for conventional; the override
     ``muscles.<muscle>.pools`` of the trial."""
     table = participant.muscles[muscle]
     if "pools" not in table:
-        raise ParameterError(f"muscles.{muscle}.pools", None, "motor-unit pools (a participant for paper 004)")
+        raise ParameterError(
+            f"muscles.{muscle}.pools", None, "motor-unit pools (a participant for paper 004)"
+        )
     out = []
     for pool in table["pools"]:
         source = pool if p.asynchronous else table
-        lo, hi = recruitment_range((source.get("threshold", table["threshold"]),
-                                    source.get("saturation", table["saturation"])), modulation, fixed)
+        lo, hi = recruitment_range(
+            (
+                source.get("threshold", table["threshold"]),
+                source.get("saturation", table["saturation"]),
+            ),
+            modulation,
+            fixed,
+        )
         out.append({**copy.deepcopy(pool), "threshold": round(lo, 6), "saturation": round(hi, 6)})
     return out
 
 
 # ---------------------------------------------------------------- sequential stimulation
+
 
 def sequential(p, t, readings, values, commands, signals) -> None:
     """Kernel of :class:`Sequential`: ``p = [on_time]``; channel ``int((t + 1e-9) / on_time) mod n`` takes the signal."""
@@ -185,4 +214,3 @@ class Sequential(Pattern):
         active = int((t + 1e-9) / self.on_time) % n
         for c in range(n):
             commands[c] = values[0] if c == active else 0.0
-

@@ -12,11 +12,9 @@ A16; an SRT not reached by then is censored). The paper's rows: each leg's ``[pa
 
 from __future__ import annotations
 
-
 from fesmj.experiment.scenario import Report, RunOptions, Scenario
+from fesmj.scenarios.asynchronous import common, tracking
 
-from fesmj.scenarios.asynchronous import common
-from fesmj.scenarios.asynchronous import tracking
 CONTROLLER = "async-rise"
 
 
@@ -25,11 +23,26 @@ def plan(options: RunOptions):
 
 
 def report(metrics: dict[str, dict], options: RunOptions) -> Report:
-    return tracking.report(SCENARIO.name, CONTROLLER, ("table_4_1", "table_4_2"), metrics,
-                           SCENARIO.participant_names(options))
+    return tracking.report(
+        SCENARIO.name,
+        CONTROLLER,
+        ("table_4_1", "table_4_2"),
+        metrics,
+        SCENARIO.participant_names(options),
+    )
 
 
-SCENARIO = Scenario("async-rise", "RISE with channel transitions, knee tracking under A16 vs C64 until tracking fails",
-                    "paper 004 Ch. 4, Tables 4-1 and 4-2", (CONTROLLER,), CONTROLLER, plan, report,
-                    participants=common.legs("tracking"), default_duration=None,
-                    regression=({"controller": CONTROLLER, "participants": ("downey-tracking-b-r",), "duration": 120.0},))
+SCENARIO = Scenario(
+    "async-rise",
+    "RISE with channel transitions, knee tracking under A16 vs C64 until tracking fails",
+    "paper 004 Ch. 4, Tables 4-1 and 4-2",
+    (CONTROLLER,),
+    CONTROLLER,
+    plan,
+    report,
+    participants=common.legs("tracking"),
+    default_duration=None,
+    regression=(
+        {"controller": CONTROLLER, "participants": ("downey-tracking-b-r",), "duration": 120.0},
+    ),
+)

@@ -13,11 +13,9 @@ A16; an SRT not reached by then is censored). The paper's rows: each leg's ``[pa
 
 from __future__ import annotations
 
-
 from fesmj.experiment.scenario import Report, RunOptions, Scenario
+from fesmj.scenarios.asynchronous import common, tracking
 
-from fesmj.scenarios.asynchronous import common
-from fesmj.scenarios.asynchronous import tracking
 CONTROLLER = "switched"
 
 
@@ -26,11 +24,27 @@ def plan(options: RunOptions):
 
 
 def report(metrics: dict[str, dict], options: RunOptions) -> Report:
-    return tracking.report(SCENARIO.name, CONTROLLER, ("table_5_2", "table_5_3"), metrics,
-                           SCENARIO.participant_names(options))
+    return tracking.report(
+        SCENARIO.name,
+        CONTROLLER,
+        ("table_5_2", "table_5_3"),
+        metrics,
+        SCENARIO.participant_names(options),
+    )
 
 
-SCENARIO = Scenario("async-switched", "switched sliding-mode control with per-channel gains, knee tracking under "
-                    "A16 vs C64 until tracking fails", "paper 004 Ch. 5, Tables 5-2 and 5-3", (CONTROLLER,), CONTROLLER, plan, report,
-                    participants=common.legs("tracking"), default_duration=None,
-                    regression=({"controller": CONTROLLER, "participants": ("downey-tracking-b-r",), "duration": 120.0},))
+SCENARIO = Scenario(
+    "async-switched",
+    "switched sliding-mode control with per-channel gains, knee tracking under "
+    "A16 vs C64 until tracking fails",
+    "paper 004 Ch. 5, Tables 5-2 and 5-3",
+    (CONTROLLER,),
+    CONTROLLER,
+    plan,
+    report,
+    participants=common.legs("tracking"),
+    default_duration=None,
+    regression=(
+        {"controller": CONTROLLER, "participants": ("downey-tracking-b-r",), "duration": 120.0},
+    ),
+)

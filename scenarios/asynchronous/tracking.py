@@ -26,40 +26,67 @@ from typing import Any
 
 import numpy as np
 
-from fesmj.scenarios.asynchronous import multichannel as asy
-from fesmj.participant import load_participant
 from fesmj.experiment.scenario import Comparison, Report, RunOptions, print_table
 from fesmj.experiment.trial import TrialSpec
-
+from fesmj.participant import load_participant
 from fesmj.scenarios.asynchronous import common
+from fesmj.scenarios.asynchronous import multichannel as asy
+
 PROTOCOLS = ("C64", "A16")
 LOW, HIGH, PERIOD = math.radians(5.0), math.radians(50.0), 2.0
 REFERENCE = {"type": "sinusoid", "low": LOW, "high": HIGH, "period": PERIOD}
-DURATION = {"C64": 150.0, "A16": 300.0}              #: s: trials end here (an SRT not reached by then is censored)
-TUNING_DURATION = 24.0                               #: s: tuning trials (the baseline is set within ~10 s)
-BASELINE_TARGET = 5.0                                #: deg
+DURATION = {
+    "C64": 150.0,
+    "A16": 300.0,
+}  #: s: trials end here (an SRT not reached by then is censored)
+TUNING_DURATION = 24.0  #: s: tuning trials (the baseline is set within ~10 s)
+BASELINE_TARGET = 5.0  #: deg
 
 
 def gains(leg: str, controller: str) -> dict[str, Any]:
     return load_participant(common.RIG, leg).gains_for(controller)
 
 
-def controller(name: str, leg: str, protocol: str, scale: float | None = None,
-               shape: dict[str, float] | None = None) -> dict[str, Any]:
+def controller(
+    name: str,
+    leg: str,
+    protocol: str,
+    scale: float | None = None,
+    shape: dict[str, float] | None = None,
+) -> dict[str, Any]:
     """The tracking controller ``name`` ("async-rise" or "switched") of ``leg`` for ``protocol`` as a
     component; ``scale`` and ``shape`` replace the leg's tuned scale (``ks`` or ``k``) and the other
     gains (tuning)."""
     p = asy.protocol(protocol)
     g = dict(shape) if shape is not None else gains(leg, name)
-    base = {"name": name, "type": name, "reference": REFERENCE, "channels": list(p.channels), "frequency": p.frequency}
+    base = {
+        "name": name,
+        "type": name,
+        "reference": REFERENCE,
+        "channels": list(p.channels),
+        "frequency": p.frequency,
+    }
     if name == "async-rise":
         ks = g[f"ks_{protocol}"] if scale is None else scale
-        return {**base, "ks": ks, "alpha1": g["alpha1"], "alpha2": g["alpha2"], "beta": g["beta"], "nu0": g["nu0"],
-                "transition": g["transition"]}
+        return {
+            **base,
+            "ks": ks,
+            "alpha1": g["alpha1"],
+            "alpha2": g["alpha2"],
+            "beta": g["beta"],
+            "nu0": g["nu0"],
+            "transition": g["transition"],
+        }
     k = g[f"k_{protocol}"] if scale is None else scale
     weights = channel_weights(leg) if p.asynchronous else [1.0]
-    return {**base, "alpha0": g["alpha0"], "alpha1": g["alpha1"], "k1": [k * w for w in weights],
-            "k2": [k * g["k2_of_k1"] * w for w in weights], "k3": [g["k3"] * w for w in weights]}
+    return {
+        **base,
+        "alpha0": g["alpha0"],
+        "alpha1": g["alpha1"],
+        "k1": [k * w for w in weights],
+        "k2": [k * g["k2_of_k1"] * w for w in weights],
+        "k3": [g["k3"] * w for w in weights],
+    }
 
 
 def channel_weights(leg: str) -> list[float]:
@@ -80,56 +107,130 @@ def current(leg: str, name: str, protocol: str) -> float:
     return float(gains(leg, name)[f"current_mA_{protocol}"])
 
 
-def tracking_trial(scenario: str, name: str, leg: str, protocol: str, duration: float, seed: int = 0,
-                   scale: float | None = None, current_mA: float | None = None,
-                   shape: dict[str, float] | None = None) -> TrialSpec:
+def tracking_trial(
+    scenario: str,
+    name: str,
+    leg: str,
+    protocol: str,
+    duration: float,
+    seed: int = 0,
+    scale: float | None = None,
+    current_mA: float | None = None,
+    shape: dict[str, float] | None = None,
+) -> TrialSpec:
     """A tracking trial of controller ``name`` on ``leg`` with ``protocol`` (the leg's tuned gains and
     current unless ``scale``, ``current_mA``, ``shape`` are given: tuning)."""
     p = asy.protocol(protocol)
     amps = current(leg, name, protocol) if current_mA is None else current_mA
-    metrics = [{"type": "async_srt", "controller": name},
-               {"type": "tracking", "error": f"controller/{name}/error", "steady_after": 10.0},
-               {"type": "stimulator_counts"}]
-    return TrialSpec(name=f"{leg}-{protocol}", scenario=scenario, rig=common.RIG, participant=leg, duration=duration,
-                     stimulator=asy.stimulator(p, "pulse_width", amps),
-                     overrides=common.pools_override(leg, p, "pulse_width", amps),
-                     controllers=[controller(name, leg, protocol, scale, shape)], routing=asy.routing(p),
-                     measurements=common.ENCODER, spec_edits=common.FREE_EDITS, seed=seed, metrics=metrics,
-                     tags={"participant": leg, "protocol": protocol, "controller": name, "current_mA": amps,
-                           "title": "leg extension machine",
-                           "plots": common.plots(p, tracking=True, controller=name)})
+    metrics = [
+        {"type": "async_srt", "controller": name},
+        {"type": "tracking", "error": f"controller/{name}/error", "steady_after": 10.0},
+        {"type": "stimulator_counts"},
+    ]
+    return TrialSpec(
+        name=f"{leg}-{protocol}",
+        scenario=scenario,
+        rig=common.RIG,
+        participant=leg,
+        duration=duration,
+        stimulator=asy.stimulator(p, "pulse_width", amps),
+        overrides=common.pools_override(leg, p, "pulse_width", amps),
+        controllers=[controller(name, leg, protocol, scale, shape)],
+        routing=asy.routing(p),
+        measurements=common.ENCODER,
+        spec_edits=common.FREE_EDITS,
+        seed=seed,
+        metrics=metrics,
+        tags={
+            "participant": leg,
+            "protocol": protocol,
+            "controller": name,
+            "current_mA": amps,
+            "title": "leg extension machine",
+            "plots": common.plots(p, tracking=True, controller=name),
+        },
+    )
 
 
 def plan(scenario: str, name: str, options: RunOptions, legs) -> list[TrialSpec]:
-    return [tracking_trial(scenario, name, leg, p, options.duration or DURATION[p], options.seed)
-            for leg in legs for p in PROTOCOLS]
+    return [
+        tracking_trial(scenario, name, leg, p, options.duration or DURATION[p], options.seed)
+        for leg in legs
+        for p in PROTOCOLS
+    ]
 
 
-def report(scenario: str, name: str, tables: tuple[str, str], metrics: dict[str, dict], legs) -> Report:
+def report(
+    scenario: str, name: str, tables: tuple[str, str], metrics: dict[str, dict], legs
+) -> Report:
     """The SRT and baseline tables beside ``tables`` (the paper's, e.g. ("table_4_1", "table_4_2"))."""
     papers = {leg: load_participant(common.RIG, leg).paper for leg in legs}
     out = Report()
-    for title, key, table in (("successful run time (s)", "srt_s", tables[0]),
-                              ("baseline RMS error (deg)", "baseline_rms_deg", tables[1])):
-        rows = [(p, [metrics[f"{leg}-{p}"][key] for leg in legs], [papers[leg][table][p] for leg in legs])
-                for p in PROTOCOLS]
-        out.tables.append(common.side_by_side(f"\n{scenario} ({len(legs)} legs): {title}, paper 004 Table "
-                                              f"{table[6:].replace('_', '-')}", rows, stat="median"))
-        out.comparisons.append(Comparison(f"{scenario}: {title} (median)", key, [
-            (p, float(np.median(sim)), float(np.median(pap)), None) for p, sim, pap in rows]))
+    for title, key, table in (
+        ("successful run time (s)", "srt_s", tables[0]),
+        ("baseline RMS error (deg)", "baseline_rms_deg", tables[1]),
+    ):
+        rows = [
+            (
+                p,
+                [metrics[f"{leg}-{p}"][key] for leg in legs],
+                [papers[leg][table][p] for leg in legs],
+            )
+            for p in PROTOCOLS
+        ]
+        out.tables.append(
+            common.side_by_side(
+                f"\n{scenario} ({len(legs)} legs): {title}, paper 004 Table "
+                f"{table[6:].replace('_', '-')}",
+                rows,
+                stat="median",
+            )
+        )
+        out.comparisons.append(
+            Comparison(
+                f"{scenario}: {title} (median)",
+                key,
+                [(p, float(np.median(sim)), float(np.median(pap)), None) for p, sim, pap in rows],
+            )
+        )
     rows = []
     for leg in legs:
         m = {p: metrics[f"{leg}-{p}"] for p in PROTOCOLS}
-        rows.append((common.label(leg), *(f"{m[p]['srt_s']:.1f}{'+' if m[p]['srt_censored'] else ''} / "
-                                          f"{papers[leg][tables[0]][p]:.1f}" for p in PROTOCOLS),
-                     *(f"{m[p]['baseline_rms_deg']:.2f} / {papers[leg][tables[1]][p]:.2f}" for p in PROTOCOLS),
-                     *(f"{m[p]['onset_s']:.0f}" for p in PROTOCOLS)))
+        rows.append(
+            (
+                common.label(leg),
+                *(
+                    f"{m[p]['srt_s']:.1f}{'+' if m[p]['srt_censored'] else ''} / "
+                    f"{papers[leg][tables[0]][p]:.1f}"
+                    for p in PROTOCOLS
+                ),
+                *(
+                    f"{m[p]['baseline_rms_deg']:.2f} / {papers[leg][tables[1]][p]:.2f}"
+                    for p in PROTOCOLS
+                ),
+                *(f"{m[p]['onset_s']:.0f}" for p in PROTOCOLS),
+            )
+        )
         for p in PROTOCOLS:
-            out.summary[f"{leg}/{p}"] = {"srt_s": m[p]["srt_s"], "baseline_rms_deg": m[p]["baseline_rms_deg"]}
-    out.tables.append(print_table(f"\n{scenario}: per leg, simulated / paper ('+': censored at the trial's end)",
-                                  ("leg", *(f"SRT {p} (s)" for p in PROTOCOLS), *(f"baseline {p} (deg)" for p in PROTOCOLS),
-                                   *(f"onset {p} (s)" for p in PROTOCOLS)), rows))
+            out.summary[f"{leg}/{p}"] = {
+                "srt_s": m[p]["srt_s"],
+                "baseline_rms_deg": m[p]["baseline_rms_deg"],
+            }
+    out.tables.append(
+        print_table(
+            f"\n{scenario}: per leg, simulated / paper ('+': censored at the trial's end)",
+            (
+                "leg",
+                *(f"SRT {p} (s)" for p in PROTOCOLS),
+                *(f"baseline {p} (deg)" for p in PROTOCOLS),
+                *(f"onset {p} (s)" for p in PROTOCOLS),
+            ),
+            rows,
+        )
+    )
     for p in PROTOCOLS:
-        out.summary[p] = {k: float(np.median([metrics[f"{leg}-{p}"][k] for leg in legs]))
-                          for k in ("srt_s", "baseline_rms_deg")}
+        out.summary[p] = {
+            k: float(np.median([metrics[f"{leg}-{p}"][k] for leg in legs]))
+            for k in ("srt_s", "baseline_rms_deg")
+        }
     return out

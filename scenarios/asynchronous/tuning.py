@@ -38,19 +38,32 @@ SHAPES = {
     "switched": {"alpha0": 1.0, "alpha1": 2.0, "k2_of_k1": 1.0, "k3": 5.0},
 }
 SCALE = {"async-rise": "ks", "switched": "k"}
-PULSE_WIDTH_LIMIT = 0.9        #: of the device's 500 us: the fresh tracking's largest pulse may use this much
-SCALE_RANGE = (0.5, 2000.0)    #: bisection range of the scale (us per rad/s)
-CURRENTS = [2.0 * i for i in range(5, 64)]   #: mA: 10 ... 126
+PULSE_WIDTH_LIMIT = (
+    0.9  #: of the device's 500 us: the fresh tracking's largest pulse may use this much
+)
+SCALE_RANGE = (0.5, 2000.0)  #: bisection range of the scale (us per rad/s)
+CURRENTS = [2.0 * i for i in range(5, 64)]  #: mA: 10 ... 126
 
 
-def trial_metrics(controller: str, leg: str, protocol: str, current: float, scale: float) -> dict[str, float]:
+def trial_metrics(
+    controller: str, leg: str, protocol: str, current: float, scale: float
+) -> dict[str, float]:
     """Baseline RMS (deg) and the largest delivered pulse width after the onset (us) of a tuning trial."""
     import numpy as np
 
-    from fesmj.scenarios.asynchronous import tracking as at
     from fesmj.experiment.trial import run_trial
-    spec = at.tracking_trial("tuning", controller, leg, protocol, at.TUNING_DURATION, scale=scale, current_mA=current,
-                             shape=SHAPES[controller])
+    from fesmj.scenarios.asynchronous import tracking as at
+
+    spec = at.tracking_trial(
+        "tuning",
+        controller,
+        leg,
+        protocol,
+        at.TUNING_DURATION,
+        scale=scale,
+        current_mA=current,
+        shape=SHAPES[controller],
+    )
     result = run_trial(spec)
     rec, m = result.record, result.metrics
     late = rec.time >= m["onset_s"]
@@ -58,15 +71,20 @@ def trial_metrics(controller: str, leg: str, protocol: str, current: float, scal
     return {"baseline_rms_deg": m["baseline_rms_deg"], "peak_us": peak}
 
 
-def tune_scale(controller: str, leg: str, protocol: str, current: float, steps: int = 9) -> tuple[float, dict]:
+def tune_scale(
+    controller: str, leg: str, protocol: str, current: float, steps: int = 9
+) -> tuple[float, dict]:
     """The scale giving the 5-deg baseline at ``current`` (the baseline falls as the scale grows)."""
     from fesmj.scenarios.asynchronous.tracking import BASELINE_TARGET
+
     lo, hi = SCALE_RANGE
     best = None
     for _ in range(steps):
         mid = math.sqrt(lo * hi)
         m = trial_metrics(controller, leg, protocol, current, mid)
-        if best is None or abs(m["baseline_rms_deg"] - BASELINE_TARGET) < abs(best[1]["baseline_rms_deg"] - BASELINE_TARGET):
+        if best is None or abs(m["baseline_rms_deg"] - BASELINE_TARGET) < abs(
+            best[1]["baseline_rms_deg"] - BASELINE_TARGET
+        ):
             best = (mid, m)
         lo, hi = (lo, mid) if m["baseline_rms_deg"] < BASELINE_TARGET else (mid, hi)
     return float(f"{best[0]:.4g}"), best[1]
@@ -83,19 +101,28 @@ def tune_leg(item: tuple[str, str, str]) -> dict[str, Any]:
         if i not in cache:
             cache[i] = tune_scale(controller, leg, protocol, i)
         return cache[i]
+
     lo, hi = 0, len(CURRENTS) - 1
     while lo < hi:
         mid = (lo + hi) // 2
         lo, hi = (lo, mid) if tuned(CURRENTS[mid])[1]["peak_us"] <= limit else (mid + 1, hi)
     current = CURRENTS[lo]
     scale, m = tuned(current)
-    return {"controller": controller, "leg": leg, "protocol": protocol, "current_mA": current, "scale": scale, **m}
+    return {
+        "controller": controller,
+        "leg": leg,
+        "protocol": protocol,
+        "current_mA": current,
+        "scale": scale,
+        **m,
+    }
 
 
 def write_gains(results: Sequence[dict[str, Any]]) -> None:
     """Put the tuned values into the legs' participant files (``[gains.<controller>]``)."""
     from fesmj.models import participants_dir
     from fesmj.scenarios.asynchronous.virtual_legs import RIG, to_toml
+
     by_leg: dict[str, list[dict[str, Any]]] = {}
     for r in results:
         by_leg.setdefault(r["leg"], []).append(r)
@@ -108,16 +135,22 @@ def write_gains(results: Sequence[dict[str, Any]]) -> None:
             table.update(SHAPES[ctl])
             table[f"{SCALE[ctl]}_{r['protocol']}"] = r["scale"]
             table[f"current_mA_{r['protocol']}"] = r["current_mA"]
-            table["source"] = ("python -m fesmj.scenarios.asynchronous.tuning: the scale to a 5-deg baseline RMS, the lowest "
-                               "2 mA current whose largest pulse stays within 90 % of 500 us (tuning trials of 24 s)")
+            table["source"] = (
+                "python -m fesmj.scenarios.asynchronous.tuning: the scale to a 5-deg baseline RMS, the lowest "
+                "2 mA current whose largest pulse stays within 90 % of 500 us (tuning trials of 24 s)"
+            )
         path.write_text(to_toml(data))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     from fesmj.experiment.executors import BACKENDS, make_executor
     from fesmj.scenarios.asynchronous.virtual_legs import COHORTS
-    ap = argparse.ArgumentParser(prog="python -m fesmj.scenarios.asynchronous.tuning", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+
+    ap = argparse.ArgumentParser(
+        prog="python -m fesmj.scenarios.asynchronous.tuning",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     ap.add_argument("controllers", nargs="*", default=list(SHAPES))
     ap.add_argument("--participant", action="append")
     ap.add_argument("--executor", choices=BACKENDS, default="process")
@@ -127,8 +160,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     items = [(c, leg, p) for c in args.controllers for leg in legs for p in ("C64", "A16")]
     results = make_executor(args.executor, args.workers, None).map(tune_leg, items)
     for r in results:
-        print(f"{r['controller']:10s} {r['leg']:22s} {r['protocol']}: {r['current_mA']:.0f} mA, {SCALE[r['controller']]} "
-              f"{r['scale']:g}, baseline {r['baseline_rms_deg']:.2f} deg, largest pulse {r['peak_us']:.0f} us")
+        print(
+            f"{r['controller']:10s} {r['leg']:22s} {r['protocol']}: {r['current_mA']:.0f} mA, {SCALE[r['controller']]} "
+            f"{r['scale']:g}, baseline {r['baseline_rms_deg']:.2f} deg, largest pulse {r['peak_us']:.0f} us"
+        )
     write_gains(results)
     return 0
 

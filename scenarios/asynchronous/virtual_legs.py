@@ -35,27 +35,41 @@ from typing import Any
 
 import numpy as np
 
-from fesmj.scenarios.asynchronous.multichannel import CHANNELS, recruitment_range, rheobase
 from fesmj.models import participants_dir
 from fesmj.parts.muscle.twitch import DING_2003, DING_2007_SCI, train_response
+from fesmj.scenarios.asynchronous.multichannel import CHANNELS, recruitment_range, rheobase
 
 RIG = "leg_extension"
 SIDES = ("l", "r")
-OVERLAP_SHARE = 0.05          #: share of the muscle in each overlap pool (module docstring; README)
-SATURATION_RATIO = 80.0 / 30.0   #: saturation / threshold of a recruitment curve (paper 001 Table 1, Subject 1 RL)
+OVERLAP_SHARE = 0.05  #: share of the muscle in each overlap pool (module docstring; README)
+SATURATION_RATIO = (
+    80.0 / 30.0
+)  #: saturation / threshold of a recruitment curve (paper 001 Table 1, Subject 1 RL)
 #: median distal coupling of the drawn cohorts: the geometric mean of the tracking legs' fitted couplings
 #: (2.0724 when this value was set; kept fixed so that refitting the tracking legs does not redraw the others)
 BASE_COUPLING = 2.07
-PROXIMAL_DENSITY = 5.25 / 7.0    #: current density under a proximal (2 x 3.5 in) vs a distal (1.5 x 3.5 in) electrode
-TORQUE_PER_NEWTON = 0.0403160 * 0.833166   #: m: moment arm x f_L of the quadriceps at the locked knee (q = 0)
-RECRUITMENT_TEST = {"current_mA": 70.0, "frequency": 64.0, "stop_Nm": 25.0}   #: paper 004 section 5.4.5
+PROXIMAL_DENSITY = (
+    5.25 / 7.0
+)  #: current density under a proximal (2 x 3.5 in) vs a distal (1.5 x 3.5 in) electrode
+TORQUE_PER_NEWTON = (
+    0.0403160 * 0.833166
+)  #: m: moment arm x f_L of the quadriceps at the locked knee (q = 0)
+RECRUITMENT_TEST = {
+    "current_mA": 70.0,
+    "frequency": 64.0,
+    "stop_Nm": 25.0,
+}  #: paper 004 section 5.4.5
 #: subject1-rl's force-length, force-velocity and passive knee as they were when these cohorts were
 #: drawn and their tracking gains tuned (the papers give none of these). The paper-001/002 legs have
 #: since moved to the relaxed knee viscosity B3 = 0.41 N m s/rad (Gallasch et al. 2005); these keep
 #: the FES-state 1.5 (same study) so that the tuned async-rise / switched gains stay valid: B3 only
 #: matters in their tracking scenarios, not in the isometric ones.
 SHARED = {
-    "force_length": {"optimal_fiber_length": 0.09, "width": 0.6, "optimal_pose": {"knee_joint": 0.5236}},
+    "force_length": {
+        "optimal_fiber_length": 0.09,
+        "width": 0.6,
+        "optimal_pose": {"knee_joint": 0.5236},
+    },
     "force_velocity": {"max_velocity": 0.5},
     "passive": {"k1": 13.6, "k2": 0.6, "k3": 0.175, "B1": 0.2, "B2": 10.0, "B3": 1.5},
 }
@@ -71,49 +85,95 @@ class Cohort:
     description: str
     twitch: dict[str, tuple[float, float]]
     fatigue: dict[str, tuple[float, float]]
-    threshold_mA: tuple[float, float]               #: conventional electrode, mA at 350 us
-    full_torque_Nm: tuple[float, float] | None = None   #: drawn directly (SCI) ...
-    mvc_Nm: tuple[float, float] | None = None       #: ... or as a fraction of the MVC
+    threshold_mA: tuple[float, float]  #: conventional electrode, mA at 350 us
+    full_torque_Nm: tuple[float, float] | None = None  #: drawn directly (SCI) ...
+    mvc_Nm: tuple[float, float] | None = None  #: ... or as a fraction of the MVC
     full_of_mvc: float = 0.6
     comfort_mA: tuple[float, float] | None = None
     sources: dict[str, str] = field(default_factory=dict)
 
     def legs(self) -> list[tuple[str, str]]:
-        return [(f"{self.prefix}-{lab.lower().replace(' - ', '-').replace('left', 'l').replace('right', 'r')}", lab)
-                for lab in self.labels]
+        return [
+            (
+                f"{self.prefix}-{lab.lower().replace(' - ', '-').replace('left', 'l').replace('right', 'r')}",
+                lab,
+            )
+            for lab in self.labels
+        ]
 
 
 def _subject_legs(subjects: str = "ABCD") -> tuple[str, ...]:
     return tuple(f"{s} - {side}" for s in subjects for side in ("Left", "Right"))
 
 
-AB_TWITCH = {"tauc": (0.011, 0.15), "tau1": (DING_2003["tau1"], 0.1), "tau2": (DING_2003["tau2"], 0.1),
-             "km": (DING_2003["km"], 0.0)}
-SCI_TWITCH = {k: (v, 0.15 if k == "tauc" else (0.1 if k != "km" else 0.0)) for k, v in DING_2007_SCI.items()
-              if k != "r0_offset"}
+AB_TWITCH = {
+    "tauc": (0.011, 0.15),
+    "tau1": (DING_2003["tau1"], 0.1),
+    "tau2": (DING_2003["tau2"], 0.1),
+    "km": (DING_2003["km"], 0.0),
+}
+SCI_TWITCH = {
+    k: (v, 0.15 if k == "tauc" else (0.1 if k != "km" else 0.0))
+    for k, v in DING_2007_SCI.items()
+    if k != "r0_offset"
+}
 AB_FATIGUE = {"pulses": (2000.0, 0.45), "recovery_time": (97.0, 0.3), "min_fitness": (0.1, 0.0)}
 SCI_FATIGUE = {"pulses": (840.0, 0.35), "recovery_time": (238.0, 0.3), "min_fitness": (0.23, 0.0)}
 SOURCES = {
     "twitch": "AB: Ding et al. 2003 (cocofest DingModelFrequency) with tau_c 11 ms (Ding et al. 2007's fitted "
-              "value), calibrated to paper 004 Table 3-1 (C20 ripple) and Table 3-2 (A8 / A16 torque); "
-              "SCI: Ding et al. 2007 (cocofest DingModelPulseWidthFrequency); log-SD 0.15 (tau_c), 0.1",
+    "value), calibrated to paper 004 Table 3-1 (C20 ripple) and Table 3-2 (A8 / A16 torque); "
+    "SCI: Ding et al. 2007 (cocofest DingModelPulseWidthFrequency); log-SD 0.15 (tau_c), 0.1",
     "fatigue": "fitted to the cohort means of paper 004 Tables 2-2..2-5 (fatigue time and index of A8, A16, C32, "
-               "C64) with the pulse-fatigue model; log-SD from the tables' relative SDs",
+    "C64) with the pulse-fatigue model; log-SD from the tables' relative SDs",
     "recruitment": "conventional threshold: paper 001 Table 1 range (30-80 mA); couplings: paper 004 Table 5-1's "
-                   "channel / conventional ratios (per-channel median and log-SD 0.41)",
+    "channel / conventional ratios (per-channel median and log-SD 0.41)",
 }
 COHORTS = {
-    "sci": Cohort("downey-sci", _subject_legs(), 4002, "spinal cord injured leg, paper 004 Ch. 2 (isometric fatigue)",
-                  SCI_TWITCH, SCI_FATIGUE, threshold_mA=(60.0, 0.2), full_torque_Nm=(50.0, 0.35),
-                  sources=SOURCES),
-    "ab": Cohort("downey-ab", _subject_legs(), 4003, "able-bodied leg, paper 004 Ch. 2 (isometric fatigue)",
-                 AB_TWITCH, AB_FATIGUE, threshold_mA=(30.0, 0.2), mvc_Nm=(200.0, 0.2),
-                 sources=SOURCES),
-    "ripple": Cohort("downey-ripple", tuple("ABCDEFGHIJKL"), 4004, "able-bodied leg, paper 004 Ch. 3 (force ripple)",
-                     AB_TWITCH, AB_FATIGUE, threshold_mA=(28.0, 0.1), mvc_Nm=(200.0, 0.3),
-                     comfort_mA=(50.0, 0.2), sources=SOURCES),
-    "tracking": Cohort("downey-tracking", _subject_legs(), 4005, "able-bodied leg, paper 004 Chs. 4-5 (tracking)",
-                       AB_TWITCH, AB_FATIGUE, threshold_mA=(30.0, 0.0), mvc_Nm=(200.0, 0.2), sources=SOURCES),
+    "sci": Cohort(
+        "downey-sci",
+        _subject_legs(),
+        4002,
+        "spinal cord injured leg, paper 004 Ch. 2 (isometric fatigue)",
+        SCI_TWITCH,
+        SCI_FATIGUE,
+        threshold_mA=(60.0, 0.2),
+        full_torque_Nm=(50.0, 0.35),
+        sources=SOURCES,
+    ),
+    "ab": Cohort(
+        "downey-ab",
+        _subject_legs(),
+        4003,
+        "able-bodied leg, paper 004 Ch. 2 (isometric fatigue)",
+        AB_TWITCH,
+        AB_FATIGUE,
+        threshold_mA=(30.0, 0.2),
+        mvc_Nm=(200.0, 0.2),
+        sources=SOURCES,
+    ),
+    "ripple": Cohort(
+        "downey-ripple",
+        tuple("ABCDEFGHIJKL"),
+        4004,
+        "able-bodied leg, paper 004 Ch. 3 (force ripple)",
+        AB_TWITCH,
+        AB_FATIGUE,
+        threshold_mA=(28.0, 0.1),
+        mvc_Nm=(200.0, 0.3),
+        comfort_mA=(50.0, 0.2),
+        sources=SOURCES,
+    ),
+    "tracking": Cohort(
+        "downey-tracking",
+        _subject_legs(),
+        4005,
+        "able-bodied leg, paper 004 Chs. 4-5 (tracking)",
+        AB_TWITCH,
+        AB_FATIGUE,
+        threshold_mA=(30.0, 0.0),
+        mvc_Nm=(200.0, 0.2),
+        sources=SOURCES,
+    ),
 }
 
 
@@ -125,14 +185,31 @@ def _sig(x: float, digits: int = 5) -> float:
     return float(f"{x:.{digits}g}")
 
 
-def pools(distal: list[tuple[float, float]], overlap: list[tuple[float, float]]) -> list[dict[str, Any]]:
+def pools(
+    distal: list[tuple[float, float]], overlap: list[tuple[float, float]]
+) -> list[dict[str, Any]]:
     """The six pool tables: distal (threshold, saturation) in mA at 350 us for d1..d4, overlap for o13, o24."""
     share = (1.0 - 2.0 * OVERLAP_SHARE) / 4.0
-    out = [{"name": f"d{i + 1}", "share": share, "channels": [CHANNELS[i]], "threshold": _sig(lo), "saturation": _sig(hi)}
-           for i, (lo, hi) in enumerate(distal)]
+    out = [
+        {
+            "name": f"d{i + 1}",
+            "share": share,
+            "channels": [CHANNELS[i]],
+            "threshold": _sig(lo),
+            "saturation": _sig(hi),
+        }
+        for i, (lo, hi) in enumerate(distal)
+    ]
     for name, (a, b), (lo, hi) in zip(("o13", "o24"), ((0, 2), (1, 3)), overlap):
-        out.append({"name": name, "share": OVERLAP_SHARE, "channels": [CHANNELS[a], CHANNELS[b]],
-                    "threshold": _sig(lo), "saturation": _sig(hi)})
+        out.append(
+            {
+                "name": name,
+                "share": OVERLAP_SHARE,
+                "channels": [CHANNELS[a], CHANNELS[b]],
+                "threshold": _sig(lo),
+                "saturation": _sig(hi),
+            }
+        )
     return out
 
 
@@ -156,7 +233,9 @@ def effectiveness(pulse_width: np.ndarray, torque: np.ndarray) -> float:
     return float(np.polyfit(pulse_width[m], torque[m], 1)[0])
 
 
-def static_ramp(table: dict[str, Any], channel: str | None, x64: float) -> tuple[np.ndarray, np.ndarray]:
+def static_ramp(
+    table: dict[str, Any], channel: str | None, x64: float
+) -> tuple[np.ndarray, np.ndarray]:
     """The recruitment test of :data:`RECRUITMENT_TEST` on a leg's muscle table without dynamics or
     fatigue: torque (N m) at each pulse width (us, 1 us steps from 20) of ``channel`` alone (None:
     conventional), up to 25 N m or 500 us."""
@@ -166,12 +245,19 @@ def static_ramp(table: dict[str, Any], channel: str | None, x64: float) -> tuple
         if channel is not None and channel not in pool["channels"]:
             continue
         source = pool if channel is not None else table
-        lo, hi = recruitment_range((source["threshold"], source["saturation"]), "pulse_width",
-                                   RECRUITMENT_TEST["current_mA"])
+        lo, hi = recruitment_range(
+            (source["threshold"], source["saturation"]),
+            "pulse_width",
+            RECRUITMENT_TEST["current_mA"],
+        )
         torque += table["max_force"] * pool["share"] * np.clip((pw - lo) / (hi - lo), 0.0, 1.0)
     torque *= TORQUE_PER_NEWTON * x64
-    stop = int(np.argmax(torque >= RECRUITMENT_TEST["stop_Nm"])) if torque[-1] >= RECRUITMENT_TEST["stop_Nm"] else len(pw) - 1
-    return pw[:stop + 1], torque[:stop + 1]
+    stop = (
+        int(np.argmax(torque >= RECRUITMENT_TEST["stop_Nm"]))
+        if torque[-1] >= RECRUITMENT_TEST["stop_Nm"]
+        else len(pw) - 1
+    )
+    return pw[: stop + 1], torque[: stop + 1]
 
 
 def _bisect(f, lo: float, hi: float, n: int = 60) -> float:
@@ -200,16 +286,21 @@ def fit_table_5_1(muscle: dict[str, Any], row: dict[str, float], x64: float) -> 
         m["threshold"], m["saturation"] = threshold, threshold * SATURATION_RATIO
         m["pools"] = pools(*electrode_ranges(threshold, couplings))
         return row["conventional"] - effectiveness(*static_ramp(m, None, x64))
+
     threshold = _sig(_bisect(conv, 5.0, 140.0))
     m["threshold"], m["saturation"] = threshold, _sig(threshold * SATURATION_RATIO)
     i_test = RECRUITMENT_TEST["current_mA"]
-    top = rheobase(threshold) / rheobase(i_test, 21.0)         # the coupling with a 21 us threshold at 70 mA
+    top = rheobase(threshold) / rheobase(
+        i_test, 21.0
+    )  # the coupling with a 21 us threshold at 70 mA
     for _ in range(12):
         for i, c in enumerate(CHANNELS):
+
             def slope(k, i=i, c=c):
-                ks = couplings[:i] + [k] + couplings[i + 1:]
+                ks = couplings[:i] + [k] + couplings[i + 1 :]
                 m["pools"] = pools(*electrode_ranges(threshold, ks))
                 return effectiveness(*static_ramp(m, c, x64)) - row[c]
+
             couplings[i] = _bisect(slope, 0.05, top)
     m["pools"] = pools(*electrode_ranges(threshold, couplings))
     return m
@@ -222,18 +313,32 @@ def channel_spread(rows: list[dict[str, float]]) -> tuple[list[float], float]:
     return r.mean(axis=0).tolist(), float((r - r.mean(axis=0)).std(ddof=1))
 
 
-def draw_leg(cohort: Cohort, rng: np.random.Generator, spread: tuple[list[float], float, float],
-             row: dict[str, float] | None) -> tuple[dict[str, Any], dict[str, float]]:
+def draw_leg(
+    cohort: Cohort,
+    rng: np.random.Generator,
+    spread: tuple[list[float], float, float],
+    row: dict[str, float] | None,
+) -> tuple[dict[str, Any], dict[str, float]]:
     """One leg's muscle table and lab measurements (MVC, comfort limit). Draw order, per leg: twitch
     (sorted keys), fatigue (sorted keys), conventional threshold, coupling offsets of ch1..ch4, strength,
     comfort limit (each only where the cohort has it)."""
     twitch = {k: _sig(_draw(rng, *cohort.twitch[k])) for k in sorted(cohort.twitch)}
-    fatigue = {"model": "pulse", **{k: _sig(_draw(rng, *cohort.fatigue[k])) for k in sorted(cohort.fatigue)}}
+    fatigue = {
+        "model": "pulse",
+        **{k: _sig(_draw(rng, *cohort.fatigue[k])) for k in sorted(cohort.fatigue)},
+    }
     threshold = _sig(_draw(rng, *cohort.threshold_mA))
     offsets = [mean + spread[1] * rng.standard_normal() for mean in spread[0]]
-    m: dict[str, Any] = {"threshold": threshold, "saturation": _sig(threshold * SATURATION_RATIO), "emd": 0.0,
-                         "max_force": 0.0, "twitch": twitch, "fatigue": fatigue,
-                         "force_length": dict(SHARED["force_length"]), "force_velocity": dict(SHARED["force_velocity"])}
+    m: dict[str, Any] = {
+        "threshold": threshold,
+        "saturation": _sig(threshold * SATURATION_RATIO),
+        "emd": 0.0,
+        "max_force": 0.0,
+        "twitch": twitch,
+        "fatigue": fatigue,
+        "force_length": dict(SHARED["force_length"]),
+        "force_velocity": dict(SHARED["force_velocity"]),
+    }
     lab: dict[str, float] = {}
     if cohort.mvc_Nm is not None:
         lab["mvc_Nm"] = _sig(_draw(rng, *cohort.mvc_Nm), 4)
@@ -251,7 +356,9 @@ def draw_leg(cohort: Cohort, rng: np.random.Generator, spread: tuple[list[float]
     return m, lab
 
 
-def generate(name: str, existing: dict[str, dict[str, Any]], spread: tuple[list[float], float, float]) -> dict[str, dict]:
+def generate(
+    name: str, existing: dict[str, dict[str, Any]], spread: tuple[list[float], float, float]
+) -> dict[str, dict]:
     """The participant data of cohort ``name``, leg file stem -> TOML data (``existing``: the current
     files' data, whose ``paper`` and ``gains`` tables are kept and whose Table 5-1 rows fit the
     tracking legs)."""
@@ -265,15 +372,21 @@ def generate(name: str, existing: dict[str, dict[str, Any]], spread: tuple[list[
         data: dict[str, Any] = {
             "description": f"Virtual {cohort.description}: subject-leg {label}",
             "source": f"Generated by python -m fesmj.scenarios.asynchronous.virtual_legs (cohort '{name}', seed {cohort.seed}) from the "
-                      f"distributions of fesmj.scenarios.asynchronous.virtual_legs.COHORTS, documented with their sources in "
-                      f"models/leg_extension/README.md (Paper 004 cohorts). Twitch: {cohort.sources['twitch']}. "
-                      f"Fatigue: {cohort.sources['fatigue']}. Recruitment: {cohort.sources['recruitment']}.",
-            "muscles": {"quadriceps": muscle}, "joints": {"knee_joint": {"passive": dict(SHARED["passive"])}},
+            f"distributions of fesmj.scenarios.asynchronous.virtual_legs.COHORTS, documented with their sources in "
+            f"models/leg_extension/README.md (Paper 004 cohorts). Twitch: {cohort.sources['twitch']}. "
+            f"Fatigue: {cohort.sources['fatigue']}. Recruitment: {cohort.sources['recruitment']}.",
+            "muscles": {"quadriceps": muscle},
+            "joints": {"knee_joint": {"passive": dict(SHARED["passive"])}},
         }
         if old.get("paper"):
             data["paper"] = old["paper"]
         if lab:
-            data["estimates"] = {"lab": {"source": "drawn (fesmj.scenarios.asynchronous.virtual_legs): what the lab measures", **lab}}
+            data["estimates"] = {
+                "lab": {
+                    "source": "drawn (fesmj.scenarios.asynchronous.virtual_legs): what the lab measures",
+                    **lab,
+                }
+            }
         if old.get("gains"):
             data["gains"] = old["gains"]
         out[stem] = data
@@ -288,7 +401,9 @@ def read_existing() -> dict[str, dict[str, Any]]:
 def generate_all(existing: dict[str, dict[str, Any]]) -> dict[str, dict]:
     """Every cohort: the tracking legs fitted to Table 5-1; the others' distal couplings have the median
     :data:`BASE_COUPLING` and Table 5-1's per-channel log-ratios and spread about it."""
-    rows = [existing[s]["paper"]["table_5_1"] for s, _ in COHORTS["tracking"].legs() if s in existing]
+    rows = [
+        existing[s]["paper"]["table_5_1"] for s, _ in COHORTS["tracking"].legs() if s in existing
+    ]
     means, sd = channel_spread(rows)
     out = generate("tracking", existing, (means, sd, 1.0))
     for name in ("sci", "ab", "ripple"):
@@ -297,6 +412,7 @@ def generate_all(existing: dict[str, dict[str, Any]]) -> dict[str, dict]:
 
 
 # ---------------------------------------------------------------- TOML
+
 
 def _value(v: Any) -> str:
     if isinstance(v, bool):
@@ -327,20 +443,28 @@ def to_toml(data: dict[str, Any], path: tuple[str, ...] = (), header: bool = Tru
     """TOML text of ``data``: scalars and lists (the small tables of :data:`INLINE` inline) under the
     table's header, then its tables as sections, then its lists of tables as arrays of tables."""
     blocks = []
-    scalars = [f"{k} = {_value(v)}" for k, v in data.items() if not _is_table(k, v) and not _is_array(v)]
+    scalars = [
+        f"{k} = {_value(v)}" for k, v in data.items() if not _is_table(k, v) and not _is_array(v)
+    ]
     if scalars:
         blocks.append("\n".join(([f"[{'.'.join(path)}]"] if path and header else []) + scalars))
     blocks += [to_toml(v, (*path, k)) for k, v in data.items() if _is_table(k, v)]
     for k, v in data.items():
         if _is_array(v):
-            blocks += [f"[[{'.'.join((*path, k))}]]\n" + to_toml(row, (*path, k), header=False).strip() for row in v]
+            blocks += [
+                f"[[{'.'.join((*path, k))}]]\n" + to_toml(row, (*path, k), header=False).strip()
+                for row in v
+            ]
     text = "\n\n".join(b.strip() for b in blocks if b.strip())
     return text + "\n" if not path else text
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m fesmj.scenarios.asynchronous.virtual_legs", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        prog="python -m fesmj.scenarios.asynchronous.virtual_legs",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     ap.add_argument("--check", action="store_true", help="report files that differ; write nothing")
     args = ap.parse_args(argv)
     existing = read_existing()

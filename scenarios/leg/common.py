@@ -32,8 +32,15 @@ REFERENCE_PARTICIPANT = "subject3-rl"
 LEGS = ("subject1-rl", "subject1-ll", "subject2-rl", "subject2-ll", "subject3-rl", "subject3-ll")
 LOW, HIGH, HIGH_RANGE = math.radians(10.0), math.radians(50.0), math.radians(75.0)
 CONTROLLERS = ("rise", "pd")
-STIMULATOR = {"modulation": "amplitude", "frequency": 30.0, "channels": ["quadriceps"], "device_range": [0.0, 100.0],
-              "resolution": 0.1, "comfort_limit": 90.0, "fixed_pulse_width": 100.0}
+STIMULATOR = {
+    "modulation": "amplitude",
+    "frequency": 30.0,
+    "channels": ["quadriceps"],
+    "device_range": [0.0, 100.0],
+    "resolution": 0.1,
+    "comfort_limit": 90.0,
+    "fixed_pulse_width": 100.0,
+}
 MEASUREMENTS = {"knee_angle": {"type": "encoder", "counts_per_rev": 10000}}
 TITLE = "leg extension machine"
 
@@ -46,8 +53,18 @@ def trajectories() -> dict[str, dict[str, Any]]:
         "two-period": {"type": "sum_of_sinusoids", "low": LOW, "high": HIGH, "periods": [4.0, 6.0]},
         "constant-6s": {"type": "sinusoid", "low": LOW, "high": HIGH, "period": 6.0},
         "constant-2s": {"type": "sinusoid", "low": LOW, "high": HIGH, "period": 2.0},
-        "triple": {"type": "sum_of_sinusoids", "low": LOW, "high": HIGH, "periods": [2.0, 4.0, 6.0]},
-        "triple-high-range": {"type": "sum_of_sinusoids", "low": LOW, "high": HIGH_RANGE, "periods": [2.0, 4.0, 6.0]},
+        "triple": {
+            "type": "sum_of_sinusoids",
+            "low": LOW,
+            "high": HIGH,
+            "periods": [2.0, 4.0, 6.0],
+        },
+        "triple-high-range": {
+            "type": "sum_of_sinusoids",
+            "low": LOW,
+            "high": HIGH_RANGE,
+            "periods": [2.0, 4.0, 6.0],
+        },
     }
 
 
@@ -59,10 +76,22 @@ def controller(name: str, participant: str, reference: dict[str, Any]) -> dict[s
     p = load_participant(RIG, participant)
     if name == "pd":
         table, q = p.paper["table_1"], p.muscles["quadriceps"]
-        return {"name": name, "type": "pd.normalised", "reference": reference, "kp": table["kp"], "kd": table["kd"],
-                "v_min": q["threshold"], "v_max": q["saturation"]}
-    gains = p.gains_for(name) if name in p.gains else (
-        load_participant(RIG, REFERENCE_PARTICIPANT).gains_for(name) if name == "rise" else {})
+        return {
+            "name": name,
+            "type": "pd.normalised",
+            "reference": reference,
+            "kp": table["kp"],
+            "kd": table["kd"],
+            "v_min": q["threshold"],
+            "v_max": q["saturation"],
+        }
+    gains = (
+        p.gains_for(name)
+        if name in p.gains
+        else (
+            load_participant(RIG, REFERENCE_PARTICIPANT).gains_for(name) if name == "rise" else {}
+        )
+    )
     if name == "rise" and "nu0" not in gains:
         gains = {**gains, "nu0": rise_start(p)}
     return {"name": name, "type": name, "reference": reference, **gains}
@@ -74,22 +103,48 @@ def rise_start(participant: Participant) -> float:
     participant's true threshold only if the file has no estimate). Why the threshold: see
     :mod:`fesmj.scenarios.leg.tracking` (paper 002 eqs 6, 12 and 22)."""
     estimate = participant.estimates.get("identified", {}).get("v_min")
-    return float(estimate if estimate is not None else participant.muscles["quadriceps"]["threshold"])
+    return float(
+        estimate if estimate is not None else participant.muscles["quadriceps"]["threshold"]
+    )
 
 
-def trial(scenario: str, name: str, controller_name: str, participant: str, reference: dict[str, Any],
-          duration: float, seed: int, metrics: list[dict[str, Any]], **fields: Any) -> dict[str, Any]:
+def trial(
+    scenario: str,
+    name: str,
+    controller_name: str,
+    participant: str,
+    reference: dict[str, Any],
+    duration: float,
+    seed: int,
+    metrics: list[dict[str, Any]],
+    **fields: Any,
+) -> dict[str, Any]:
     """The keyword arguments of a :class:`~fesmj.experiment.trial.TrialSpec` for one trial on the machine."""
-    return dict(name=name, scenario=scenario, rig=RIG, participant=participant, duration=duration,
-                stimulator=STIMULATOR, controllers=[controller(controller_name, participant, reference)],
-                measurements=MEASUREMENTS, seed=seed, metrics=metrics,
-                tags={"participant": participant, "controller": controller_name, "title": TITLE}, **fields)
+    return dict(
+        name=name,
+        scenario=scenario,
+        rig=RIG,
+        participant=participant,
+        duration=duration,
+        stimulator=STIMULATOR,
+        controllers=[controller(controller_name, participant, reference)],
+        measurements=MEASUREMENTS,
+        seed=seed,
+        metrics=metrics,
+        tags={"participant": participant, "controller": controller_name, "title": TITLE},
+        **fields,
+    )
 
 
 def tracking(controller_name: str, steady_after: float = 4.0) -> dict[str, Any]:
     """The tracking metrics (:func:`fesmj.experiment.metrics.tracking_metrics`) of a trial on the machine."""
-    return {"type": "tracking", "error": f"controller/{controller_name}/error", "steady_after": steady_after,
-            "stimulation": "stim/quadriceps/delivered", "units": "mA"}
+    return {
+        "type": "tracking",
+        "error": f"controller/{controller_name}/error",
+        "steady_after": steady_after,
+        "stimulation": "stim/quadriceps/delivered",
+        "units": "mA",
+    }
 
 
 def leg_label(leg: str) -> str:

@@ -42,25 +42,35 @@ six values (0.635); the PD mean 0.646 and the difference mean -0.011 are.
 
 from __future__ import annotations
 
-
 from fesmj.experiment.metrics import mean_sd
 from fesmj.experiment.scenario import Report, RunOptions, Scenario, print_table
 from fesmj.experiment.trial import TrialSpec
-
 from fesmj.scenarios.leg import fatigue_common as common
 from fesmj.scenarios.leg.fatigue_30s import PAPER_TABLE_2, paper_cells
 
 DURATION, FIRST = 120.0, 30.0
-SUMMARY = ("rms_error_deg", "steady_state_rms_error_deg", "stimulation_rms_mA", "fatigue_end", "fatigue_estimate_end",
-           "rms_error_first_30s_deg", "stimulation_rms_first_30s_mA", "mean_error_first_30s_deg",
-           "mean_error_last_30s_deg")
+SUMMARY = (
+    "rms_error_deg",
+    "steady_state_rms_error_deg",
+    "stimulation_rms_mA",
+    "fatigue_end",
+    "fatigue_estimate_end",
+    "rms_error_first_30s_deg",
+    "stimulation_rms_first_30s_mA",
+    "mean_error_first_30s_deg",
+    "mean_error_last_30s_deg",
+)
 
 #: Paper 001 Table 3: per leg, then the mean and SD over the six legs.
 PAPER_TABLE_3 = {
-    "fc": {"rms_error_deg": (3.26, 3.24, 4.11, 3.92, 4.08, 4.08, 3.78, 0.418),
-           "stimulation_rms_mA": (51.6, 37.2, 35.4, 40.1, 37.9, 37.2, 39.9, 5.92)},
-    "pd": {"rms_error_deg": (7.66, 6.96, 7.28, 7.71, 12.8, 11.9, 9.0, 2.57),
-           "stimulation_rms_mA": (37.2, 37.9, 37.9, 41.3, 36.4, 41.0, 38.6, 2.06)},
+    "fc": {
+        "rms_error_deg": (3.26, 3.24, 4.11, 3.92, 4.08, 4.08, 3.78, 0.418),
+        "stimulation_rms_mA": (51.6, 37.2, 35.4, 40.1, 37.9, 37.2, 39.9, 5.92),
+    },
+    "pd": {
+        "rms_error_deg": (7.66, 6.96, 7.28, 7.71, 12.8, 11.9, 9.0, 2.57),
+        "stimulation_rms_mA": (37.2, 37.9, 37.9, 41.3, 36.4, 41.0, 38.6, 2.06),
+    },
 }
 #: Paper 001 Table 4: the fatigue state estimate at the end of the 2-min trials (mean, SD as printed;
 #: the printed FC mean 0.533 is not the mean of its six values, 0.635).
@@ -77,8 +87,13 @@ def trial_name(controller: str, leg: str) -> str:
 
 def plan(options: RunOptions) -> list[TrialSpec]:
     duration = SCENARIO.duration(options)
-    return [common.tracking_trial(SCENARIO.name, trial_name(c, leg), leg, c, "2s", duration, options.seed, first=FIRST)
-            for c in SCENARIO.controller_names(options) for leg in SCENARIO.participant_names(options)]
+    return [
+        common.tracking_trial(
+            SCENARIO.name, trial_name(c, leg), leg, c, "2s", duration, options.seed, first=FIRST
+        )
+        for c in SCENARIO.controller_names(options)
+        for leg in SCENARIO.participant_names(options)
+    ]
 
 
 def _three(values):
@@ -91,7 +106,9 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
     out = Report()
     for c in names:
         trials = [metrics[trial_name(c, leg)] for leg in legs]
-        out.summary.update({f"{leg}/{c}": {k: m[k] for k in SUMMARY} for leg, m in zip(legs, trials)})
+        out.summary.update(
+            {f"{leg}/{c}": {k: m[k] for k in SUMMARY} for leg, m in zip(legs, trials)}
+        )
         out.summary[c] = common.mean_over(trials, SUMMARY)
 
     def cells(c, key):
@@ -101,11 +118,20 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
     header = ("", "", *legs, "mean", "SD")
     rows = []
     for c in names:
-        for key, label in (("rms_error_deg", "RMS error [deg]"), ("stimulation_rms_mA", "RMS current [mA]")):
+        for key, label in (
+            ("rms_error_deg", "RMS error [deg]"),
+            ("stimulation_rms_mA", "RMS current [mA]"),
+        ):
             rows.append((c.upper(), label, *cells(c, key)))
             rows.append(("", "  paper 001", *paper_cells(PAPER_TABLE_3, c, key, legs)))
-    out.tables.append(print_table(f"\nleg-fatigue-2min: one {duration:g}-s trial per leg (0-45 deg, period 2 s), "
-                                  "simulated beside paper 001 Table 3 (paper's mean and SD over all six legs)", header, rows))
+    out.tables.append(
+        print_table(
+            f"\nleg-fatigue-2min: one {duration:g}-s trial per leg (0-45 deg, period 2 s), "
+            "simulated beside paper 001 Table 3 (paper's mean and SD over all six legs)",
+            header,
+            rows,
+        )
+    )
     diff = _fatigue_table(out, metrics, names, legs, cells, header)
     _sag_table(out, names, legs, cells, header, duration)
     if len(names) == 2 and len(legs) >= 2:
@@ -113,36 +139,76 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
     out.tables.append(common.gains_table(legs, names))
 
     title = f"one {duration:g}-s trial per leg (paper 001 Table %d; mean and SD of its six legs)"
-    for key, metric in (("rms_error_deg", "RMS error [deg]"), ("stimulation_rms_mA", "RMS current [mA]")):
-        out.comparisons.append(common.comparison(title % 3, metric, legs,
-                                                 [(c.upper(), cells(c, key)[:-2], PAPER_TABLE_3[c][key]) for c in names]))
-    out.comparisons.append(common.comparison(title % 4, "phi_hat at the end", legs, [
-        (c.upper(), cells(c, "fatigue_estimate_end")[:-2], PAPER_TABLE_4[c]) for c in names]))
+    for key, metric in (
+        ("rms_error_deg", "RMS error [deg]"),
+        ("stimulation_rms_mA", "RMS current [mA]"),
+    ):
+        out.comparisons.append(
+            common.comparison(
+                title % 3,
+                metric,
+                legs,
+                [(c.upper(), cells(c, key)[:-2], PAPER_TABLE_3[c][key]) for c in names],
+            )
+        )
+    out.comparisons.append(
+        common.comparison(
+            title % 4,
+            "phi_hat at the end",
+            legs,
+            [(c.upper(), cells(c, "fatigue_estimate_end")[:-2], PAPER_TABLE_4[c]) for c in names],
+        )
+    )
     if diff is not None:
-        out.comparisons.append(common.comparison(title % 4, "phi_hat FC - PD", legs,
-                                                 [("FC-PD", diff, PAPER_TABLE_4["difference"])]))
+        out.comparisons.append(
+            common.comparison(
+                title % 4, "phi_hat FC - PD", legs, [("FC-PD", diff, PAPER_TABLE_4["difference"])]
+            )
+        )
     return out
 
 
 def _fatigue_table(out: Report, metrics, names, legs, cells, header) -> list[float] | None:
     """Paper 001 Table 4: the end fatigue estimate (and the true state) per controller; returns the
     per-leg FC - PD differences of the estimate when both controllers ran."""
+
     def paper4(key):
         values = PAPER_TABLE_4[key]
         return _three([values[common.LEGS.index(leg)] for leg in legs] + list(values[6:]))
 
     rows, diff = [], None
     for c in names:
-        rows.append((f"{c.upper()} controller", "estimate phi_hat", *_three(cells(c, "fatigue_estimate_end"))))
-        rows.append(("", "  paper 001" + (" (printed mean; its six: 0.635)" if c == "fc" else ""), *paper4(c)))
+        rows.append(
+            (
+                f"{c.upper()} controller",
+                "estimate phi_hat",
+                *_three(cells(c, "fatigue_estimate_end")),
+            )
+        )
+        rows.append(
+            (
+                "",
+                "  paper 001" + (" (printed mean; its six: 0.635)" if c == "fc" else ""),
+                *paper4(c),
+            )
+        )
         rows.append(("", "true phi", *_three(cells(c, "fatigue_end"))))
     if len(names) == 2:
-        diff = [metrics[trial_name("fc", leg)]["fatigue_estimate_end"] - metrics[trial_name("pd", leg)]["fatigue_estimate_end"]
-                for leg in legs]
+        diff = [
+            metrics[trial_name("fc", leg)]["fatigue_estimate_end"]
+            - metrics[trial_name("pd", leg)]["fatigue_estimate_end"]
+            for leg in legs
+        ]
         rows.append(("Difference", "estimate FC - PD", *_three([*diff, *mean_sd(diff)])))
         rows.append(("", "  paper 001", *paper4("difference")))
-    out.tables.append(print_table("\nfatigue state at the end of the 2-min trials: the estimate (paper 001 Table 4) and "
-                                  "the true state", header, rows))
+    out.tables.append(
+        print_table(
+            "\nfatigue state at the end of the 2-min trials: the estimate (paper 001 Table 4) and "
+            "the true state",
+            header,
+            rows,
+        )
+    )
     return diff
 
 
@@ -153,36 +219,83 @@ def _sag_table(out: Report, names, legs, cells, header, duration: float) -> None
         first, whole = cells(c, "rms_error_first_30s_deg"), cells(c, "rms_error_deg")
         rows.append((c.upper(), "first 30 s (= 30-s trial 1)", *first))
         rows.append(("", f"whole {duration:g} s", *whole))
-        rows.append(("", "  increase", *(b - a for a, b in zip(first[:-2], whole[:-2])), whole[-2] - first[-2], None))
-        paper = [b - a for a, b in zip(PAPER_TABLE_2[c]["rms_error_deg"], PAPER_TABLE_3[c]["rms_error_deg"])]
-        rows.append(("", "  paper: Table 3 - Table 2", *[paper[common.LEGS.index(leg)] for leg in legs], paper[6], None))
-        sag_first, sag_last = cells(c, "mean_error_first_30s_deg"), cells(c, "mean_error_last_30s_deg")
+        rows.append(
+            (
+                "",
+                "  increase",
+                *(b - a for a, b in zip(first[:-2], whole[:-2])),
+                whole[-2] - first[-2],
+                None,
+            )
+        )
+        paper = [
+            b - a
+            for a, b in zip(PAPER_TABLE_2[c]["rms_error_deg"], PAPER_TABLE_3[c]["rms_error_deg"])
+        ]
+        rows.append(
+            (
+                "",
+                "  paper: Table 3 - Table 2",
+                *[paper[common.LEGS.index(leg)] for leg in legs],
+                paper[6],
+                None,
+            )
+        )
+        sag_first, sag_last = (
+            cells(c, "mean_error_first_30s_deg"),
+            cells(c, "mean_error_last_30s_deg"),
+        )
         rows.append(("", "mean error, first 30 s", *sag_first))
         rows.append(("", "mean error, last 30 s", *sag_last))
-    out.tables.append(print_table("\nRMS error [deg] over 30 s and over 2 min: PD degrades with fatigue, FC does not "
-                                  "(paper 001 section 7); mean error q_d - q [deg] (> 0: the leg sags below the "
-                                  "trajectory) in the first and last 30 s", header, rows))
+    out.tables.append(
+        print_table(
+            "\nRMS error [deg] over 30 s and over 2 min: PD degrades with fatigue, FC does not "
+            "(paper 001 section 7); mean error q_d - q [deg] (> 0: the leg sags below the "
+            "trajectory) in the first and last 30 s",
+            header,
+            rows,
+        )
+    )
 
 
 def _paired_table(out: Report, metrics, legs) -> None:
     """Paired FC - PD tests over the legs run (and by subject), with paper 001's footnoted results."""
     rows = []
-    for key, label, paper in (("rms_error_deg", "RMS error FC - PD [deg]", "W = 0 (footnote 4: significant)"),
-                              ("fatigue_estimate_end", "phi_hat FC - PD", "W = 9, p = 0.84 (footnote 5)")):
-        test = common.paired_test(legs, *([metrics[trial_name(c, leg)][key] for leg in legs] for c in ("fc", "pd")))
+    for key, label, paper in (
+        ("rms_error_deg", "RMS error FC - PD [deg]", "W = 0 (footnote 4: significant)"),
+        ("fatigue_estimate_end", "phi_hat FC - PD", "W = 9, p = 0.84 (footnote 5)"),
+    ):
+        test = common.paired_test(
+            legs, *([metrics[trial_name(c, leg)][key] for leg in legs] for c in ("fc", "pd"))
+        )
         out.summary[f"paired/{key}"] = test
         rows += common.paired_rows(label, test)
         rows.append(("", "  paper 001 (by leg, n = 6)", paper, ""))
-    out.tables.append(print_table(
-        "\npaired FC - PD over the legs run (paper 001 pairs the six legs; they are three subjects' two legs, "
-        "so only the by-subject test treats independent units; deterministic virtual legs)",
-        ("comparison", "statistic", "value", ""), rows))
+    out.tables.append(
+        print_table(
+            "\npaired FC - PD over the legs run (paper 001 pairs the six legs; they are three subjects' two legs, "
+            "so only the by-subject test treats independent units; deterministic virtual legs)",
+            ("comparison", "statistic", "value", ""),
+            rows,
+        )
+    )
 
 
-SCENARIO = Scenario("leg-fatigue-2min", "one 2-min trial per leg, FC vs PD, with the end fatigue state",
-                    "paper 001 Tables 3, 4", ("fc", "pd"), "fc", plan, report, participants=common.LEGS, compare=True,
-                    default_duration=DURATION,
-                    # pinned: the paper's demonstration leg, full 2 min (~14 s of test time);
-                    # leg-fatigue-30s pins subject2-rl
-                    regression=({"controller": "fc", "participants": ("subject1-rl",)},
-                                {"controller": "pd", "participants": ("subject1-rl",)}))
+SCENARIO = Scenario(
+    "leg-fatigue-2min",
+    "one 2-min trial per leg, FC vs PD, with the end fatigue state",
+    "paper 001 Tables 3, 4",
+    ("fc", "pd"),
+    "fc",
+    plan,
+    report,
+    participants=common.LEGS,
+    compare=True,
+    default_duration=DURATION,
+    # pinned: the paper's demonstration leg, full 2 min (~14 s of test time);
+    # leg-fatigue-30s pins subject2-rl
+    regression=(
+        {"controller": "fc", "participants": ("subject1-rl",)},
+        {"controller": "pd", "participants": ("subject1-rl",)},
+    ),
+)

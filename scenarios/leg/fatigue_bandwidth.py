@@ -30,10 +30,8 @@ command saturates and the NN feedforward drifts to a negative bias (1-s RL).
 
 from __future__ import annotations
 
-
 from fesmj.experiment.scenario import Comparison, Report, RunOptions, Scenario, print_table
 from fesmj.experiment.trial import Chain
-
 from fesmj.scenarios.leg import fatigue_common as common
 from fesmj.scenarios.leg.fatigue_30s import LABELS, METRICS, REST_BETWEEN_TRIALS, TRIALS
 
@@ -42,10 +40,16 @@ TRAJECTORIES = ("1s", "4s")
 
 #: Paper 001 Table 5 (Subject 2, means over five trials): (1-s RL, 1-s LL, 4-s RL, 4-s LL).
 PAPER_TABLE_5 = {
-    "fc": {"rms_error_deg": (5.75, 3.96, 3.36, 3.89), "steady_state_rms_error_deg": (5.28, 3.77, 3.17, 3.35),
-           "stimulation_rms_mA": (20.2, 19.7, 15.1, 24.1)},
-    "pd-nn": {"rms_error_deg": (7.39, 5.59, 5.74, 4.18), "steady_state_rms_error_deg": (6.56, 5.03, 4.70, 4.12),
-              "stimulation_rms_mA": (25.1, 23.0, 19.4, 23.4)},
+    "fc": {
+        "rms_error_deg": (5.75, 3.96, 3.36, 3.89),
+        "steady_state_rms_error_deg": (5.28, 3.77, 3.17, 3.35),
+        "stimulation_rms_mA": (20.2, 19.7, 15.1, 24.1),
+    },
+    "pd-nn": {
+        "rms_error_deg": (7.39, 5.59, 5.74, 4.18),
+        "steady_state_rms_error_deg": (6.56, 5.03, 4.70, 4.12),
+        "stimulation_rms_mA": (25.1, 23.0, 19.4, 23.4),
+    },
 }
 PAPER_LEGS = ("subject2-rl", "subject2-ll")
 
@@ -56,10 +60,20 @@ def trial_name(controller: str, leg: str, trajectory: str, k: int) -> str:
 
 def plan(options: RunOptions) -> list[Chain]:
     duration = SCENARIO.duration(options)
-    return [common.session([common.tracking_trial(SCENARIO.name, trial_name(c, leg, traj, k), leg, c, traj, duration,
-                                                  options.seed) for k in range(1, TRIALS + 1)], REST_BETWEEN_TRIALS)
-            for c in SCENARIO.controller_names(options) for traj in TRAJECTORIES
-            for leg in SCENARIO.participant_names(options)]
+    return [
+        common.session(
+            [
+                common.tracking_trial(
+                    SCENARIO.name, trial_name(c, leg, traj, k), leg, c, traj, duration, options.seed
+                )
+                for k in range(1, TRIALS + 1)
+            ],
+            REST_BETWEEN_TRIALS,
+        )
+        for c in SCENARIO.controller_names(options)
+        for traj in TRAJECTORIES
+        for leg in SCENARIO.participant_names(options)
+    ]
 
 
 def report(metrics: dict[str, dict], options: RunOptions) -> Report:
@@ -68,36 +82,88 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
     columns = [(traj, leg) for traj in TRAJECTORIES for leg in legs]
     out = Report()
     for c in names:
-        cells = {(traj, leg): common.mean_over([metrics[trial_name(c, leg, traj, k)] for k in range(1, TRIALS + 1)],
-                                               METRICS) for traj, leg in columns}
+        cells = {
+            (traj, leg): common.mean_over(
+                [metrics[trial_name(c, leg, traj, k)] for k in range(1, TRIALS + 1)], METRICS
+            )
+            for traj, leg in columns
+        }
         out.summary.update({f"{leg}/{c}/{traj}": row for (traj, leg), row in cells.items()})
         for traj in TRAJECTORIES:
-            out.summary[f"{c}/{traj}"] = common.mean_over([cells[traj, leg] for leg in legs], METRICS)
+            out.summary[f"{c}/{traj}"] = common.mean_over(
+                [cells[traj, leg] for leg in legs], METRICS
+            )
         out.summary[c] = common.mean_over(list(cells.values()), METRICS)
 
     header = ("", "", *(f"{common.TRAJECTORIES[traj][2]:g}-s {leg}" for traj, leg in columns))
     rows = []
     for c in names:
         for metric in METRICS:
-            rows.append((c.upper(), LABELS[metric], *(out.summary[f"{leg}/{c}/{traj}"][metric] for traj, leg in columns)))
+            rows.append(
+                (
+                    c.upper(),
+                    LABELS[metric],
+                    *(out.summary[f"{leg}/{c}/{traj}"][metric] for traj, leg in columns),
+                )
+            )
             paper = PAPER_TABLE_5[c][metric]
-            rows.append(("", "  paper 001", *(paper[2 * TRAJECTORIES.index(traj) + PAPER_LEGS.index(leg)]
-                                              if leg in PAPER_LEGS else None for traj, leg in columns)))
-    out.tables.append(print_table(f"\nleg-fatigue-bandwidth: means over {TRIALS} trials of {duration:g} s (1 s period "
-                                  f"0-35 deg, 4 s period 0-45 deg), simulated beside paper 001 Table 5", header, rows))
+            rows.append(
+                (
+                    "",
+                    "  paper 001",
+                    *(
+                        paper[2 * TRAJECTORIES.index(traj) + PAPER_LEGS.index(leg)]
+                        if leg in PAPER_LEGS
+                        else None
+                        for traj, leg in columns
+                    ),
+                )
+            )
+    out.tables.append(
+        print_table(
+            f"\nleg-fatigue-bandwidth: means over {TRIALS} trials of {duration:g} s (1 s period "
+            f"0-35 deg, 4 s period 0-45 deg), simulated beside paper 001 Table 5",
+            header,
+            rows,
+        )
+    )
     out.tables.append(common.gains_table(legs, names))
     for metric in METRICS:
-        out.comparisons.append(Comparison(
-            f"means over {TRIALS} trials of {duration:g} s, 1-s and 4-s sinusoids (paper 001 Table 5)", LABELS[metric],
-            [(f"{c.upper()} {traj} {common.leg_label(leg)}", out.summary[f"{leg}/{c}/{traj}"][metric],
-              PAPER_TABLE_5[c][metric][2 * TRAJECTORIES.index(traj) + PAPER_LEGS.index(leg)]
-              if leg in PAPER_LEGS else None, None) for c in names for traj, leg in columns]))
+        out.comparisons.append(
+            Comparison(
+                f"means over {TRIALS} trials of {duration:g} s, 1-s and 4-s sinusoids (paper 001 Table 5)",
+                LABELS[metric],
+                [
+                    (
+                        f"{c.upper()} {traj} {common.leg_label(leg)}",
+                        out.summary[f"{leg}/{c}/{traj}"][metric],
+                        PAPER_TABLE_5[c][metric][
+                            2 * TRAJECTORIES.index(traj) + PAPER_LEGS.index(leg)
+                        ]
+                        if leg in PAPER_LEGS
+                        else None,
+                        None,
+                    )
+                    for c in names
+                    for traj, leg in columns
+                ],
+            )
+        )
     return out
 
 
-SCENARIO = Scenario("leg-fatigue-bandwidth", "1-s (35 deg) and 4-s (45 deg) sinusoids on Subject 2, FC vs PD + NN",
-                    "paper 001 Table 5", ("fc", "pd-nn"), "fc", plan, report, participants=PAPER_LEGS, compare=True,
-                    default_duration=DURATION,
-                    # pinned: PD + NN (pinned nowhere else; FC is in leg-fatigue-30s and -2min), one leg,
-                    # both trajectories (two 5-trial chains, ~13 s of test time)
-                    regression=({"controller": "pd-nn", "participants": ("subject2-rl",)},))
+SCENARIO = Scenario(
+    "leg-fatigue-bandwidth",
+    "1-s (35 deg) and 4-s (45 deg) sinusoids on Subject 2, FC vs PD + NN",
+    "paper 001 Table 5",
+    ("fc", "pd-nn"),
+    "fc",
+    plan,
+    report,
+    participants=PAPER_LEGS,
+    compare=True,
+    default_duration=DURATION,
+    # pinned: PD + NN (pinned nowhere else; FC is in leg-fatigue-30s and -2min), one leg,
+    # both trajectories (two 5-trial chains, ~13 s of test time)
+    regression=({"controller": "pd-nn", "participants": ("subject2-rl",)},),
+)

@@ -60,25 +60,30 @@ from typing import Any
 
 import numpy as np
 
-from fesmj.scenarios.leg.isometric import estimated_fatigue_end
 from fesmj.experiment.metrics import mean_sd, rms
-from fesmj.parts.muscle.fatigue import recovered
-from fesmj.participant import Participant, load_participant
 from fesmj.experiment.scenario import Comparison, print_table
 from fesmj.experiment.trial import Chain, TrialResult, TrialSpec
-
+from fesmj.participant import Participant, load_participant
+from fesmj.parts.muscle.fatigue import recovered
 from fesmj.scenarios.leg.common import leg_label
+from fesmj.scenarios.leg.isometric import estimated_fatigue_end
 
 RIG = "leg_extension"
 LEGS = ("subject1-rl", "subject1-ll", "subject2-rl", "subject2-ll", "subject3-rl", "subject3-ll")
-STIMULATOR = {"modulation": "amplitude", "frequency": 35.0, "channels": ["quadriceps"], "device_range": [0.0, 100.0],
-              "resolution": 0.1, "fixed_pulse_width": 400.0}
+STIMULATOR = {
+    "modulation": "amplitude",
+    "frequency": 35.0,
+    "channels": ["quadriceps"],
+    "device_range": [0.0, 100.0],
+    "resolution": 0.1,
+    "fixed_pulse_width": 400.0,
+}
 DEVICE_MAX = STIMULATOR["device_range"][1]
 MEASUREMENTS = {"knee_angle": {"type": "encoder", "counts_per_rev": 10000}}
 #: The rig without weight plates (see the module docstring).
 SPEC_EDITS = [["set_body_mass", {"body": "weight_plates", "mass": 0.0}]]
 TITLE = "leg extension machine"
-INITIAL_FITNESS = "muscles.quadriceps.fatigue.initial"   #: the participant override of phi(0)
+INITIAL_FITNESS = "muscles.quadriceps.fatigue.initial"  #: the participant override of phi(0)
 FATIGUE_METRIC, REST_CARRY = "leg_fatigue_state", "leg_fatigue_rest"
 FIRST_STIMULATION_METRIC = "leg_stimulation_first"
 
@@ -91,7 +96,12 @@ GAIN_NAMES = {"fc": ("alpha", "ks", "k"), "pd": ("kp", "kd"), "pd-nn": ("kp", "k
 
 def reference(trajectory: str) -> dict[str, Any]:
     low, high, period = TRAJECTORIES[trajectory]
-    return {"type": "sinusoid", "low": math.radians(low), "high": math.radians(high), "period": period}
+    return {
+        "type": "sinusoid",
+        "low": math.radians(low),
+        "high": math.radians(high),
+        "period": period,
+    }
 
 
 def gains(leg: str, controller: str) -> dict[str, float]:
@@ -104,8 +114,14 @@ def true_estimates(participant: Participant) -> dict[str, float]:
     """The participant's true muscle parameters as controller estimates (a perfect identification)."""
     q = participant.muscles["quadriceps"]
     f = q["fatigue"]
-    return dict(w_hat=q["activation_rate"], T_f_hat=f["fatigue_time"], T_r_hat=f["recovery_time"],
-                phi_min_hat=f["min_fitness"], v_min_hat=q["threshold"], v_max_hat=q["saturation"])
+    return dict(
+        w_hat=q["activation_rate"],
+        T_f_hat=f["fatigue_time"],
+        T_r_hat=f["recovery_time"],
+        phi_min_hat=f["min_fitness"],
+        v_min_hat=q["threshold"],
+        v_max_hat=q["saturation"],
+    )
 
 
 def estimates(leg: str, source: str = "identified") -> dict[str, float]:
@@ -115,50 +131,126 @@ def estimates(leg: str, source: str = "identified") -> dict[str, float]:
     if source == "true":
         return true_estimates(p)
     fit = p.estimates[source]
-    return dict(w_hat=fit["w"], T_f_hat=fit["T_f"], T_r_hat=fit["T_r"], phi_min_hat=max(fit["phi_min"], 1e-9),
-                v_min_hat=fit["v_min"], v_max_hat=fit["v_max"])
+    return dict(
+        w_hat=fit["w"],
+        T_f_hat=fit["T_f"],
+        T_r_hat=fit["T_r"],
+        phi_min_hat=max(fit["phi_min"], 1e-9),
+        v_min_hat=fit["v_min"],
+        v_max_hat=fit["v_max"],
+    )
 
 
-def controller(name: str, leg: str, ref: Mapping[str, Any], est: Mapping[str, float], phi_hat0: float = 1.0,
-               seed: int = 0) -> dict[str, Any]:
+def controller(
+    name: str,
+    leg: str,
+    ref: Mapping[str, Any],
+    est: Mapping[str, float],
+    phi_hat0: float = 1.0,
+    seed: int = 0,
+) -> dict[str, Any]:
     """Controller ``name`` ("fc", "pd", "pd-nn") as a component, with ``leg``'s gains and the estimates ``est``."""
     g = gains(leg, name)
     if name == "fc":
-        return {"name": name, "type": "fc", "reference": dict(ref), **g, **est, "phi_hat0": phi_hat0, "seed": seed}
+        return {
+            "name": name,
+            "type": "fc",
+            "reference": dict(ref),
+            **g,
+            **est,
+            "phi_hat0": phi_hat0,
+            "seed": seed,
+        }
     if name == "pd":
-        return {"name": name, "type": "pd.normalised", "reference": dict(ref), **g, "v_min": est["v_min_hat"],
-                "v_max": est["v_max_hat"]}
+        return {
+            "name": name,
+            "type": "pd.normalised",
+            "reference": dict(ref),
+            **g,
+            "v_min": est["v_min_hat"],
+            "v_max": est["v_max_hat"],
+        }
     if name == "pd-nn":
-        return {"name": name, "type": "pd-nn", "reference": dict(ref), **g, "v_min_hat": est["v_min_hat"],
-                "v_max_hat": est["v_max_hat"], "seed": seed}
+        return {
+            "name": name,
+            "type": "pd-nn",
+            "reference": dict(ref),
+            **g,
+            "v_min_hat": est["v_min_hat"],
+            "v_max_hat": est["v_max_hat"],
+            "seed": seed,
+        }
     raise KeyError(name)
 
 
-def tracking_trial(scenario: str, name: str, leg: str, controller_name: str, trajectory: str, duration: float,
-                   seed: int, phi0: float = 1.0, phi_hat0: float = 1.0, first: float | None = None) -> TrialSpec:
+def tracking_trial(
+    scenario: str,
+    name: str,
+    leg: str,
+    controller_name: str,
+    trajectory: str,
+    duration: float,
+    seed: int,
+    phi0: float = 1.0,
+    phi_hat0: float = 1.0,
+    first: float | None = None,
+) -> TrialSpec:
     """One tracking trial on the unloaded machine with the identified estimates. Metrics: the tracking
     metrics (:func:`fesmj.experiment.metrics.tracking_metrics`; steady state after the first two periods, the
     RMS error over the first ``first`` s if given) and :func:`fatigue_state`."""
     est = estimates(leg)
     period = TRAJECTORIES[trajectory][2]
-    tracking = {"type": "tracking", "error": f"controller/{controller_name}/error", "steady_after": 2.0 * period,
-                "stimulation": "stim/quadriceps/delivered", "units": "mA"}
+    tracking = {
+        "type": "tracking",
+        "error": f"controller/{controller_name}/error",
+        "steady_after": 2.0 * period,
+        "stimulation": "stim/quadriceps/delivered",
+        "units": "mA",
+    }
     if first is not None:
         tracking["first"] = first
-    fatigue = {"type": FATIGUE_METRIC, "controller": controller_name, "own_estimate": controller_name == "fc",
-               "estimates": est, "phi_hat0": phi_hat0}
+    fatigue = {
+        "type": FATIGUE_METRIC,
+        "controller": controller_name,
+        "own_estimate": controller_name == "fc",
+        "estimates": est,
+        "phi_hat0": phi_hat0,
+    }
     metrics = [tracking, fatigue]
     if first is not None:
-        metrics.append({"type": FIRST_STIMULATION_METRIC, "first": first, "controller": controller_name})
-    return TrialSpec(name=name, scenario=scenario, rig=RIG, participant=leg, duration=duration,
-                     stimulator=STIMULATOR, overrides={INITIAL_FITNESS: phi0},
-                     controllers=[controller(controller_name, leg, reference(trajectory), est, phi_hat0, seed)],
-                     measurements=MEASUREMENTS, spec_edits=SPEC_EDITS, seed=seed, metrics=metrics,
-                     tags={"participant": leg, "controller": controller_name, "trajectory": trajectory, "title": TITLE})
+        metrics.append(
+            {"type": FIRST_STIMULATION_METRIC, "first": first, "controller": controller_name}
+        )
+    return TrialSpec(
+        name=name,
+        scenario=scenario,
+        rig=RIG,
+        participant=leg,
+        duration=duration,
+        stimulator=STIMULATOR,
+        overrides={INITIAL_FITNESS: phi0},
+        controllers=[controller(controller_name, leg, reference(trajectory), est, phi_hat0, seed)],
+        measurements=MEASUREMENTS,
+        spec_edits=SPEC_EDITS,
+        seed=seed,
+        metrics=metrics,
+        tags={
+            "participant": leg,
+            "controller": controller_name,
+            "trajectory": trajectory,
+            "title": TITLE,
+        },
+    )
 
 
-def fatigue_state(record, sim, controller: str, estimates: Mapping[str, float], phi_hat0: float = 1.0,
-                  own_estimate: bool = False) -> dict[str, float]:
+def fatigue_state(
+    record,
+    sim,
+    controller: str,
+    estimates: Mapping[str, float],
+    phi_hat0: float = 1.0,
+    own_estimate: bool = False,
+) -> dict[str, float]:
     """The muscle's true fitness phi at the start and end of the trial, and the fatigue estimate
     phi_hat at the start (``phi_hat0``) and at the end: with ``own_estimate`` the controller's own
     (the FC's phi_hat after its last step), else the FC's estimator run offline on the controller's
@@ -168,12 +260,18 @@ def fatigue_state(record, sim, controller: str, estimates: Mapping[str, float], 
     names = sim.stack.names
     ctl = sim.stack.controllers[names.index(controller)]
     if own_estimate:
-        end = ctl.phi_hat          # the FC's estimate after its last step
+        end = ctl.phi_hat  # the FC's estimate after its last step
     else:
         dt = sim.stack.every[names.index(controller)] * sim.timestep
-        end = estimated_fatigue_end(record[f"controller/{controller}/output"], dt, estimates, phi_hat0)
-    return {"fatigue_start": float(fatigue.initial), "fatigue_end": float(fatigue.phi),
-            "fatigue_estimate_start": float(phi_hat0), "fatigue_estimate_end": end}
+        end = estimated_fatigue_end(
+            record[f"controller/{controller}/output"], dt, estimates, phi_hat0
+        )
+    return {
+        "fatigue_start": float(fatigue.initial),
+        "fatigue_end": float(fatigue.phi),
+        "fatigue_estimate_start": float(phi_hat0),
+        "fatigue_estimate_end": end,
+    }
 
 
 def stimulation_first(record, sim, first: float, controller: str) -> dict[str, float]:
@@ -186,9 +284,15 @@ def stimulation_first(record, sim, first: float, controller: str) -> dict[str, f
     early, late = t < first - 1e-9, t >= t[-1] - first + 1e-9
     v = np.asarray(record["stim/quadriceps/delivered"], dtype=float)[early]
     e = np.asarray(record[f"controller/{controller}/error"], dtype=float)
-    return {f"stimulation_rms_first_{first:g}s_mA": rms(v),
-            f"mean_error_first_{first:g}s_deg": math.degrees(float(np.mean(e[early]))) if early.any() else math.nan,
-            f"mean_error_last_{first:g}s_deg": math.degrees(float(np.mean(e[late]))) if late.any() else math.nan}
+    return {
+        f"stimulation_rms_first_{first:g}s_mA": rms(v),
+        f"mean_error_first_{first:g}s_deg": math.degrees(float(np.mean(e[early])))
+        if early.any()
+        else math.nan,
+        f"mean_error_last_{first:g}s_deg": math.degrees(float(np.mean(e[late])))
+        if late.any()
+        else math.nan,
+    }
 
 
 def carry_rest(previous: TrialResult, spec: TrialSpec, rest: float) -> TrialSpec:
@@ -201,13 +305,20 @@ def carry_rest(previous: TrialResult, spec: TrialSpec, rest: float) -> TrialSpec
     T_r = participant.muscles["quadriceps"]["fatigue"]["recovery_time"]
     phi = recovered(previous.metrics["fatigue_end"], rest, T_r)
     fc = [c for c in spec.controllers if c["type"] == "fc"]
-    T_r_hat = (fc[0] if fc else next(m for m in spec.metrics if m["type"] == FATIGUE_METRIC)["estimates"])["T_r_hat"]
+    T_r_hat = (
+        fc[0] if fc else next(m for m in spec.metrics if m["type"] == FATIGUE_METRIC)["estimates"]
+    )["T_r_hat"]
     phi_hat = recovered(previous.metrics["fatigue_estimate_end"], rest, T_r_hat)
-    metrics = [{**m, "phi_hat0": phi_hat} if m["type"] == FATIGUE_METRIC else m for m in spec.metrics]
+    metrics = [
+        {**m, "phi_hat0": phi_hat} if m["type"] == FATIGUE_METRIC else m for m in spec.metrics
+    ]
     controllers = [{**c, "phi_hat0": phi_hat} if c["type"] == "fc" else c for c in spec.controllers]
-    return replace(spec, overrides={**spec.overrides, INITIAL_FITNESS: phi}, metrics=metrics, controllers=controllers)
-
-
+    return replace(
+        spec,
+        overrides={**spec.overrides, INITIAL_FITNESS: phi},
+        metrics=metrics,
+        controllers=controllers,
+    )
 
 
 def session(specs: Sequence[TrialSpec], rest: float) -> Chain:
@@ -225,9 +336,15 @@ def gains_table(legs: Sequence[str], names: Sequence[str]) -> str:
     rows = []
     for leg in legs:
         est = estimates(leg)
-        text = "; ".join(f"{c}: " + ", ".join(f"{k} {v:g}" for k, v in gains(leg, c).items()) for c in names)
+        text = "; ".join(
+            f"{c}: " + ", ".join(f"{k} {v:g}" for k, v in gains(leg, c).items()) for c in names
+        )
         rows.append((leg, text, ", ".join(f"{k[:-4]} {v:.4g}" for k, v in est.items())))
-    return print_table("\ngains (paper 001 Table 1) and estimates (identified)", ("leg", "gains", "estimates"), rows)
+    return print_table(
+        "\ngains (paper 001 Table 1) and estimates (identified)",
+        ("leg", "gains", "estimates"),
+        rows,
+    )
 
 
 def subject_of(leg: str) -> str:
@@ -254,8 +371,13 @@ def paired_test(legs: Sequence[str], a: Sequence[float], b: Sequence[float]) -> 
     subjects = sorted({subject_of(leg) for leg in legs})
     ds = np.array([d[[subject_of(leg) == s for leg in legs]].mean() for s in subjects])
     mean, sd = mean_sd(d)
-    out = {"mean_difference": mean, "sd_difference": sd, "n_legs": float(len(d)), "n_subjects": float(len(ds)),
-           "same_sign": float(bool(np.all(d > 0) or np.all(d < 0)))}
+    out = {
+        "mean_difference": mean,
+        "sd_difference": sd,
+        "n_legs": float(len(d)),
+        "n_subjects": float(len(ds)),
+        "same_sign": float(bool(np.all(d > 0) or np.all(d < 0))),
+    }
     for key, values in (("legs", d), ("subjects", ds)):
         if len(values) >= 2 and np.any(values != 0.0):
             test = wilcoxon(values, method="exact")
@@ -267,11 +389,26 @@ def paired_test(legs: Sequence[str], a: Sequence[float], b: Sequence[float]) -> 
 
 def paired_rows(label: str, test: Mapping[str, float]) -> list[tuple]:
     """Rows of a printed table for :func:`paired_test`."""
-    return [(label, "mean, SD of the difference over legs", f"{test['mean_difference']:+.3f}", f"{test['sd_difference']:.3f}"),
-            ("", f"Wilcoxon by leg (n = {test['n_legs']:.0f}; not independent)", f"W = {test['W_legs']:g}",
-             f"p = {test['p_legs']:.3f}"),
-            ("", f"Wilcoxon by subject (n = {test['n_subjects']:.0f}; leg means)", f"W = {test['W_subjects']:g}",
-             f"p = {test['p_subjects']:.3f}")]
+    return [
+        (
+            label,
+            "mean, SD of the difference over legs",
+            f"{test['mean_difference']:+.3f}",
+            f"{test['sd_difference']:.3f}",
+        ),
+        (
+            "",
+            f"Wilcoxon by leg (n = {test['n_legs']:.0f}; not independent)",
+            f"W = {test['W_legs']:g}",
+            f"p = {test['p_legs']:.3f}",
+        ),
+        (
+            "",
+            f"Wilcoxon by subject (n = {test['n_subjects']:.0f}; leg means)",
+            f"W = {test['W_subjects']:g}",
+            f"p = {test['p_subjects']:.3f}",
+        ),
+    ]
 
 
 def comparison(title: str, metric: str, legs: Sequence[str], series) -> Comparison:
@@ -280,6 +417,9 @@ def comparison(title: str, metric: str, legs: Sequence[str], series) -> Comparis
     paper's value for it and the mean over the legs beside the paper's mean and SD (of all six)."""
     rows = []
     for label, values, paper in series:
-        rows += [(f"{label}, {leg_label(leg)}", v, paper[LEGS.index(leg)], None) for leg, v in zip(legs, values)]
+        rows += [
+            (f"{label}, {leg_label(leg)}", v, paper[LEGS.index(leg)], None)
+            for leg, v in zip(legs, values)
+        ]
         rows.append((f"{label}, mean", mean_sd(values)[0], paper[6], paper[7]))
     return Comparison(title, metric, rows)

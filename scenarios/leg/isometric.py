@@ -50,16 +50,25 @@ def least_squares(*args, **kwargs):
     """``scipy.optimize.least_squares``, imported on first use (scipy costs about 1 s to import, which
     every fresh worker process of a sweep would otherwise pay when the registry loads this module)."""
     from scipy.optimize import least_squares as fit
+
     return fit(*args, **kwargs)
 
 
 def lfilter(*args, **kwargs):
     """``scipy.signal.lfilter``, imported on first use (see :func:`least_squares`)."""
     from scipy.signal import lfilter as filt
+
     return filt(*args, **kwargs)
 
 
-PARAMETERS = ("w", "T_f", "T_r", "phi_min", "v_min", "v_max")   #: the identified parameters (Table 1's)
+PARAMETERS = (
+    "w",
+    "T_f",
+    "T_r",
+    "phi_min",
+    "v_min",
+    "v_max",
+)  #: the identified parameters (Table 1's)
 
 
 @dataclass
@@ -107,10 +116,13 @@ class Estimates:
     fit_rms: dict[str, float] = field(default_factory=dict)
 
     def vector(self) -> np.ndarray:
-        return np.array([self.v_min, self.v_max, self.A, self.w, self.delay, self.T_f, self.phi_min, self.T_r])
+        return np.array(
+            [self.v_min, self.v_max, self.A, self.w, self.delay, self.T_f, self.phi_min, self.T_r]
+        )
 
 
 # ---------------------------------------------------------------- the identified model, vectorised
+
 
 def recruitment(v: np.ndarray, v_min: float, v_max: float) -> np.ndarray:
     """sat[v] of paper 001 eq (6)."""
@@ -142,6 +154,7 @@ def _in_windows(t: np.ndarray, onsets: Sequence[float], window: float) -> list[n
 
 # ---------------------------------------------------------------- the fits
 
+
 def train_responses(day: Day, onsets: Sequence[float], window: float) -> np.ndarray:
     """Mean torque over ``window`` s from each train's onset (activation is linear in sat[v], so any
     fixed window gives sat[v] times one constant)."""
@@ -152,6 +165,7 @@ def fit_recruitment(r: np.ndarray, v: np.ndarray) -> tuple[float, float, float]:
     """Breakpoints of ``c sat[v]`` through the train responses ``r``: a grid over (v_min, v_max)
     with c by linear least squares, refined by ``least_squares``. Returns (v_min, v_max, rms of the
     fit relative to c)."""
+
     def c_of(a, b):
         s = recruitment(v, a, b)
         return float(s @ r / max(s @ s, 1e-12)), s
@@ -165,10 +179,14 @@ def fit_recruitment(r: np.ndarray, v: np.ndarray) -> tuple[float, float, float]:
             if best is None or cost < best[0]:
                 best = (cost, a, b, c)
     _, a0, b0, c0 = best
-    fit = least_squares(lambda p: p[2] * recruitment(v, p[0], p[1]) - r, [a0, b0, c0], x_scale=[1.0, 1.0, c0],
-                        bounds=([0.0, 0.0, 0.0], [100.0, 100.0, np.inf]))
+    fit = least_squares(
+        lambda p: p[2] * recruitment(v, p[0], p[1]) - r,
+        [a0, b0, c0],
+        x_scale=[1.0, 1.0, c0],
+        bounds=([0.0, 0.0, 0.0], [100.0, 100.0, np.inf]),
+    )
     a, b, c = fit.x
-    return float(a), float(b), float(np.sqrt(np.mean(fit.fun ** 2)) / c)
+    return float(a), float(b), float(np.sqrt(np.mean(fit.fun**2)) / c)
 
 
 def fit_step(day: Day, est: Estimates, phi: np.ndarray | None) -> tuple[float, float, float, float]:
@@ -181,10 +199,14 @@ def fit_step(day: Day, est: Estimates, phi: np.ndarray | None) -> tuple[float, f
     def residual(p):
         return p[0] * phi * activation(day.t, u, p[1], p[2]) - y
 
-    fit = least_squares(residual, [est.A, est.w, est.delay], x_scale=[est.A, est.w, 0.01],
-                        bounds=([0.0, 0.5, 0.0], [np.inf, 100.0, 0.5]))
+    fit = least_squares(
+        residual,
+        [est.A, est.w, est.delay],
+        x_scale=[est.A, est.w, 0.01],
+        bounds=([0.0, 0.5, 0.0], [np.inf, 100.0, 0.5]),
+    )
     A, w, d = fit.x
-    return float(A), float(w), float(d), float(np.sqrt(np.mean(fit.fun ** 2)) / A)
+    return float(A), float(w), float(d), float(np.sqrt(np.mean(fit.fun**2)) / A)
 
 
 def fit_fatigue_paper(day: Day, A: float, f_on: float, f_off: float) -> tuple[float, float, float]:
@@ -192,12 +214,17 @@ def fit_fatigue_paper(day: Day, A: float, f_on: float, f_off: float) -> tuple[fl
     fatiguing train [f_on, f_off). Returns (T_f, phi_min, rms)."""
     m = (day.t >= f_on) & (day.t < f_off)
     t, y = day.t[m] - f_on, day.torque[m] / A
-    fit = least_squares(lambda p: p[1] + (1.0 - p[1]) * np.exp(-t / p[0]) - y, [30.0, 0.2],
-                        bounds=([1.0, 0.0], [1e4, 1.0]))
-    return float(fit.x[0]), float(fit.x[1]), float(np.sqrt(np.mean(fit.fun ** 2)))
+    fit = least_squares(
+        lambda p: p[1] + (1.0 - p[1]) * np.exp(-t / p[0]) - y,
+        [30.0, 0.2],
+        bounds=([1.0, 0.0], [1e4, 1.0]),
+    )
+    return float(fit.x[0]), float(fit.x[1]), float(np.sqrt(np.mean(fit.fun**2)))
 
 
-def fit_fatigue(day: Day, est: Estimates, x: np.ndarray, f_on: float, f_off: float) -> tuple[float, float, float, float]:
+def fit_fatigue(
+    day: Day, est: Estimates, x: np.ndarray, f_on: float, f_off: float
+) -> tuple[float, float, float, float]:
     """Corrected: ``x_hat(t) phi(t)`` with phi from eq (7) driven by x_hat over the fatiguing train,
     phi(0) free (potentiation). Returns (T_f, phi_min, phi0, rms)."""
     m = (day.t >= f_on) & (day.t < f_off)
@@ -206,14 +233,19 @@ def fit_fatigue(day: Day, est: Estimates, x: np.ndarray, f_on: float, f_off: flo
     def residual(p):
         return xm * riener_trajectory(xm, day.dt, p[0], est.T_r, p[1], p[2]) - y
 
-    fit = least_squares(residual, [est.T_f, est.phi_min, est.phi0], x_scale=[est.T_f, 0.1, 0.1],
-                        bounds=([1.0, 1e-9, 0.0], [1e4, 1.0, 1.0]))
+    fit = least_squares(
+        residual,
+        [est.T_f, est.phi_min, est.phi0],
+        x_scale=[est.T_f, 0.1, 0.1],
+        bounds=([1.0, 1e-9, 0.0], [1e4, 1.0, 1.0]),
+    )
     T_f, phi_min, phi0 = fit.x
-    return float(T_f), float(phi_min), float(phi0), float(np.sqrt(np.mean(fit.fun ** 2)))
+    return float(T_f), float(phi_min), float(phi0), float(np.sqrt(np.mean(fit.fun**2)))
 
 
-def recovery_peaks(day: Day, A: float, onsets: Sequence[float], window: float,
-                   smooth: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+def recovery_peaks(
+    day: Day, A: float, onsets: Sequence[float], window: float, smooth: float = 0.05
+) -> tuple[np.ndarray, np.ndarray]:
     """Peak of the normalised torque of each train (after a ``smooth``-s moving average, against the
     noise): their times and values."""
     n = max(1, round(smooth / day.dt))
@@ -227,18 +259,23 @@ def recovery_peaks(day: Day, A: float, onsets: Sequence[float], window: float,
     return np.array(times), np.array(peaks)
 
 
-def fit_recovery_paper(day: Day, A: float, onsets: Sequence[float], window: float) -> tuple[float, float, float]:
+def fit_recovery_paper(
+    day: Day, A: float, onsets: Sequence[float], window: float
+) -> tuple[float, float, float]:
     """Paper: ``1 + (phi_r0 - 1) exp(-t / T_r)`` through the train peaks, phi_r0 the first peak.
     Returns (T_r, phi_r0, rms)."""
     t, p = recovery_peaks(day, A, onsets, window)
     t = t - t[0]
     phi_r0 = float(p[0])
-    fit = least_squares(lambda q: 1.0 + (phi_r0 - 1.0) * np.exp(-t / q[0]) - p, [100.0], bounds=([1.0], [1e5]))
-    return float(fit.x[0]), phi_r0, float(np.sqrt(np.mean(fit.fun ** 2)))
+    fit = least_squares(
+        lambda q: 1.0 + (phi_r0 - 1.0) * np.exp(-t / q[0]) - p, [100.0], bounds=([1.0], [1e5])
+    )
+    return float(fit.x[0]), phi_r0, float(np.sqrt(np.mean(fit.fun**2)))
 
 
-def fit_recovery(day: Day, est: Estimates, x: np.ndarray, f_off: float, onsets: Sequence[float],
-                 window: float) -> tuple[float, float, float]:
+def fit_recovery(
+    day: Day, est: Estimates, x: np.ndarray, f_off: float, onsets: Sequence[float], window: float
+) -> tuple[float, float, float]:
     """Corrected: ``x_hat phi`` over the recovery trains' windows, phi from eq (7) driven by x_hat
     from the end of the fatiguing train (phi_r0 there and T_r fitted; T_f, phi_min from the fatigue
     fit). Returns (T_r, phi_r0, rms)."""
@@ -251,11 +288,15 @@ def fit_recovery(day: Day, est: Estimates, x: np.ndarray, f_off: float, onsets: 
     def residual(p):
         return (xs * riener_trajectory(xs, day.dt, est.T_f, p[0], est.phi_min, p[1]) - y)[m]
 
-    fit = least_squares(residual, [est.T_r, est.phi_r0], x_scale=[est.T_r, 0.1], bounds=([1.0, 0.0], [1e5, 1.0]))
-    return float(fit.x[0]), float(fit.x[1]), float(np.sqrt(np.mean(fit.fun ** 2)))
+    fit = least_squares(
+        residual, [est.T_r, est.phi_r0], x_scale=[est.T_r, 0.1], bounds=([1.0, 0.0], [1e5, 1.0])
+    )
+    return float(fit.x[0]), float(fit.x[1]), float(np.sqrt(np.mean(fit.fun**2)))
 
 
-def train_fatigue(day: Day, x: np.ndarray, phi: np.ndarray, onsets: Sequence[float], window: float) -> np.ndarray:
+def train_fatigue(
+    day: Day, x: np.ndarray, phi: np.ndarray, onsets: Sequence[float], window: float
+) -> np.ndarray:
     """Per recruitment train, the activation-weighted mean of phi_hat over its response window
     (the factor by which fatigue scales that train's response); phi_hat itself below threshold."""
     out = []
@@ -264,8 +305,9 @@ def train_fatigue(day: Day, x: np.ndarray, phi: np.ndarray, onsets: Sequence[flo
     return np.array(out)
 
 
-def identify(days: Mapping[str, Day], protocol: Protocol, max_passes: int = 20,
-             converged: float = 1e-5) -> tuple[Estimates, Estimates, int]:
+def identify(
+    days: Mapping[str, Day], protocol: Protocol, max_passes: int = 20, converged: float = 1e-5
+) -> tuple[Estimates, Estimates, int]:
     """The paper's fits, then the corrected ones iterated to convergence (module docstring) on the
     days ``"recruitment"``, ``"step"``, ``"fatigue"``: (paper, corrected, passes)."""
     P = protocol
@@ -277,8 +319,19 @@ def identify(days: Mapping[str, Day], protocol: Protocol, max_passes: int = 20,
     A, w, d, rms_b = fit_step(step, start, None)
     T_f, phi_min, rms_c = fit_fatigue_paper(fat, A, P.fatigue_on, P.fatigue_off)
     T_r, phi_r0, rms_d = fit_recovery_paper(fat, A, P.recovery_onsets, P.window)
-    paper = Estimates(v_min, v_max, A, w, d, T_f, phi_min, T_r, 1.0, phi_r0,
-                      dict(recruitment=rms_a, step=rms_b, fatigue=rms_c, recovery=rms_d))
+    paper = Estimates(
+        v_min,
+        v_max,
+        A,
+        w,
+        d,
+        T_f,
+        phi_min,
+        T_r,
+        1.0,
+        phi_r0,
+        dict(recruitment=rms_a, step=rms_b, fatigue=rms_c, recovery=rms_d),
+    )
 
     est = replace(paper, fit_rms={})
     passes = 0
@@ -287,11 +340,16 @@ def identify(days: Mapping[str, Day], protocol: Protocol, max_passes: int = 20,
         _, phi_step = model_states(step, est)
         est.A, est.w, est.delay, rms_b = fit_step(step, est, phi_step)
         x_fat, _ = model_states(fat, est)
-        est.T_f, est.phi_min, est.phi0, rms_c = fit_fatigue(fat, est, x_fat, P.fatigue_on, P.fatigue_off)
-        est.T_r, est.phi_r0, rms_d = fit_recovery(fat, est, x_fat, P.fatigue_off, P.recovery_onsets, P.window)
+        est.T_f, est.phi_min, est.phi0, rms_c = fit_fatigue(
+            fat, est, x_fat, P.fatigue_on, P.fatigue_off
+        )
+        est.T_r, est.phi_r0, rms_d = fit_recovery(
+            fat, est, x_fat, P.fatigue_off, P.recovery_onsets, P.window
+        )
         x_rec, phi_rec = model_states(rec, est)
         est.v_min, est.v_max, rms_a = fit_recruitment(
-            r / train_fatigue(rec, x_rec, phi_rec, P.recruitment_onsets, P.window), v)
+            r / train_fatigue(rec, x_rec, phi_rec, P.recruitment_onsets, P.window), v
+        )
         est.fit_rms = dict(recruitment=rms_a, step=rms_b, fatigue=rms_c, recovery=rms_d)
         if np.max(np.abs(est.vector() - before) / np.abs(before)) < converged:
             break
@@ -300,8 +358,14 @@ def identify(days: Mapping[str, Day], protocol: Protocol, max_passes: int = 20,
 
 # ---------------------------------------------------------------- the FC controller's estimator, offline
 
-def estimated_fatigue(commands: np.ndarray, dt: float, est: Mapping[str, float],
-                      phi_hat0: float = 1.0, x_hat0: float = 0.0) -> tuple[np.ndarray, float]:
+
+def estimated_fatigue(
+    commands: np.ndarray,
+    dt: float,
+    est: Mapping[str, float],
+    phi_hat0: float = 1.0,
+    x_hat0: float = 0.0,
+) -> tuple[np.ndarray, float]:
     """The fatigue-compensation controller's estimator (paper 001 eqs 15, 16, with its exact steps:
     ``x_hat <- x_hat + (sat_hat[v] - x_hat)(1 - exp(-w_hat dt / 2))``, phi_hat by
     :func:`~fesmj.parts.muscle.fatigue.riener_trajectory` with x_hat held) run offline on a command
@@ -314,23 +378,31 @@ def estimated_fatigue(commands: np.ndarray, dt: float, est: Mapping[str, float],
     return phi[:-1], end
 
 
-def estimated_fatigue_end(commands: np.ndarray, dt: float, est: Mapping[str, float], phi_hat0: float = 1.0,
-                          block: int = 1 << 16) -> float:
+def estimated_fatigue_end(
+    commands: np.ndarray,
+    dt: float,
+    est: Mapping[str, float],
+    phi_hat0: float = 1.0,
+    block: int = 1 << 16,
+) -> float:
     """phi_hat after the last command of :func:`estimated_fatigue`, computed ``block`` commands at a
     time (x_hat and phi_hat carried from block to block), so a 30-minute record needs a few MB."""
     phi, x = phi_hat0, 0.0
     for i in range(0, len(commands), block):
-        _, x, phi = _estimator(np.asarray(commands[i:i + block], dtype=float), dt, est, phi, x)
+        _, x, phi = _estimator(np.asarray(commands[i : i + block], dtype=float), dt, est, phi, x)
     return float(phi)
 
 
-def _estimator(v: np.ndarray, dt: float, est: Mapping[str, float], phi_hat0: float,
-               x_hat0: float) -> tuple[np.ndarray, float, float]:
+def _estimator(
+    v: np.ndarray, dt: float, est: Mapping[str, float], phi_hat0: float, x_hat0: float
+) -> tuple[np.ndarray, float, float]:
     """(phi_hat at each command and after the last, x_hat after the last, phi_hat after the last)."""
     sat = np.clip((v - est["v_min_hat"]) / (est["v_max_hat"] - est["v_min_hat"]), 0.0, 1.0)
     a = 1.0 - math.exp(-0.5 * est["w_hat"] * dt)
     x = np.empty(len(v) + 1)
     x[0] = x_hat0
-    x[1:] = lfilter([a], [1.0, -(1.0 - a)], sat, zi=[(1.0 - a) * x_hat0])[0]   # x[k+1] = x[k] + (sat[k] - x[k]) a
+    x[1:] = lfilter([a], [1.0, -(1.0 - a)], sat, zi=[(1.0 - a) * x_hat0])[
+        0
+    ]  # x[k+1] = x[k] + (sat[k] - x[k]) a
     phi = riener_trajectory(x, dt, est["T_f_hat"], est["T_r_hat"], est["phi_min_hat"], phi_hat0)
     return phi, float(x[-1]), float(phi[-1])

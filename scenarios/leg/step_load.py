@@ -25,30 +25,43 @@ import numpy as np
 from fesmj.experiment.metrics import mean_sd, settling_time
 from fesmj.experiment.scenario import Comparison, Report, RunOptions, Scenario, print_table
 from fesmj.experiment.trial import TrialSpec
-
 from fesmj.scenarios.leg import common
+
 HIGH, LOW = math.radians(35.0), math.radians(20.0)
 STEP_DOWN, STEP_UP = 12.0, 32.0
 LOAD, ADDED = 4.5, 4.5
 #: Paper 002 Fig. 7 (text): steady-state error within +/- 1 deg, maximum error 3 deg when the load was added.
 PAPER = {"steady_state_error_deg": 1.0, "max_error_after_load_deg": 3.0}
-ROWS = (("load added at (s)", "load_added_at_s", "between 23 and 24"),
-        ("steady-state |error| at 35 deg (deg)", "steady_state_error_high_deg", "within 1"),
-        ("steady-state |error| at 20 deg, 4.5 kg (deg)", "steady_state_error_low_deg", "within 1"),
-        ("steady-state |error| at 20 deg, 9 kg (deg)", "steady_state_error_after_load_deg", "within 1"),
-        ("steady-state |error| at 35 deg, 9 kg (deg)", "steady_state_error_final_deg", "within 1"),
-        ("max |error| after the load change (deg)", "max_error_after_load_deg", "3"),
-        ("1-deg settling time after step down (s)", "settling_time_step_down_s", None),
-        ("1-deg settling time after step up (s)", "settling_time_step_up_s", None))
+ROWS = (
+    ("load added at (s)", "load_added_at_s", "between 23 and 24"),
+    ("steady-state |error| at 35 deg (deg)", "steady_state_error_high_deg", "within 1"),
+    ("steady-state |error| at 20 deg, 4.5 kg (deg)", "steady_state_error_low_deg", "within 1"),
+    ("steady-state |error| at 20 deg, 9 kg (deg)", "steady_state_error_after_load_deg", "within 1"),
+    ("steady-state |error| at 35 deg, 9 kg (deg)", "steady_state_error_final_deg", "within 1"),
+    ("max |error| after the load change (deg)", "max_error_after_load_deg", "3"),
+    ("1-deg settling time after step down (s)", "settling_time_step_down_s", None),
+    ("1-deg settling time after step up (s)", "settling_time_step_up_s", None),
+)
 
 
 def load_event() -> dict:
     """+4.5 kg on the weight bar (and the second plate shown) once the knee has settled after the step down."""
-    return {"name": "+4.5 kg on the weight bar", "at": STEP_DOWN + 0.5, "until": STEP_UP,
-            "when": {"type": "settled", "signal": "sensor/knee_angle", "tolerance": math.radians(1.5), "duration": 2.0,
-                     "reference": None},
-            "actions": [{"type": "set_body_mass", "body": "weight_plates", "mass": LOAD + ADDED},
-                        {"type": "set_geom_rgba", "geom": "plate_2", "rgba": [0.1, 0.1, 0.1, 1.0]}]}
+    return {
+        "name": "+4.5 kg on the weight bar",
+        "at": STEP_DOWN + 0.5,
+        "until": STEP_UP,
+        "when": {
+            "type": "settled",
+            "signal": "sensor/knee_angle",
+            "tolerance": math.radians(1.5),
+            "duration": 2.0,
+            "reference": None,
+        },
+        "actions": [
+            {"type": "set_body_mass", "body": "weight_plates", "mass": LOAD + ADDED},
+            {"type": "set_geom_rgba", "geom": "plate_2", "rgba": [0.1, 0.1, 0.1, 1.0]},
+        ],
+    }
 
 
 def step_load_metrics(record, sim, error: str) -> dict[str, float]:
@@ -70,7 +83,9 @@ def step_load_metrics(record, sim, error: str) -> dict[str, float]:
         "steady_state_error_low_deg": sse(STEP_DOWN, before_load),
         "steady_state_error_after_load_deg": sse(load_time, STEP_UP) if loaded else math.nan,
         "steady_state_error_final_deg": sse(STEP_UP, float(t[-1])),
-        "max_error_after_load_deg": math.degrees(float(np.max(np.abs(e[after_load])))) if after_load.any() else math.nan,
+        "max_error_after_load_deg": math.degrees(float(np.max(np.abs(e[after_load]))))
+        if after_load.any()
+        else math.nan,
         "settling_time_step_down_s": settling_time(t, e, STEP_DOWN, math.radians(1.0), before_load),
         "settling_time_step_up_s": settling_time(t, e, STEP_UP, math.radians(1.0)),
     }
@@ -83,10 +98,23 @@ def trial_name(controller: str, participant: str) -> str:
 def plan(options: RunOptions) -> list[TrialSpec]:
     duration = SCENARIO.duration(options)
     reference = {"type": "steps", "times": [0.0, STEP_DOWN, STEP_UP], "values": [HIGH, LOW, HIGH]}
-    return [TrialSpec(**common.trial(SCENARIO.name, trial_name(c, who), c, who, reference, duration, options.seed,
-                                     [{"type": "leg_step_load", "error": f"controller/{c}/error"}],
-                                     events=[load_event()]))
-            for c in SCENARIO.controller_names(options) for who in SCENARIO.participant_names(options)]
+    return [
+        TrialSpec(
+            **common.trial(
+                SCENARIO.name,
+                trial_name(c, who),
+                c,
+                who,
+                reference,
+                duration,
+                options.seed,
+                [{"type": "leg_step_load", "error": f"controller/{c}/error"}],
+                events=[load_event()],
+            )
+        )
+        for c in SCENARIO.controller_names(options)
+        for who in SCENARIO.participant_names(options)
+    ]
 
 
 def report(metrics: dict[str, dict], options: RunOptions) -> Report:
@@ -99,22 +127,58 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
             out.summary[f"{who}/{c}"] = {k: m[k] for _, k, _ in ROWS}
         out.summary[c] = {k: mean_sd([m[k] for m in trials])[0] for _, k, _ in ROWS}
         rows = [(label, *(m[key] for m in trials), paper) for label, key, paper in ROWS]
-        out.tables.append(print_table(
-            f"\nleg-step-load: {c.upper()}, steps 35 -> 20 -> 35 deg, +4.5 kg once settled, {duration:g} s",
-            ("metric", *who_all, "paper 002 Fig. 7"), rows))
+        out.tables.append(
+            print_table(
+                f"\nleg-step-load: {c.upper()}, steps 35 -> 20 -> 35 deg, +4.5 kg once settled, {duration:g} s",
+                ("metric", *who_all, "paper 002 Fig. 7"),
+                rows,
+            )
+        )
         who = common.leg_label(who_all[0]) if len(who_all) == 1 else f"{len(who_all)} legs"
-        windows = (("35° 4.5 kg", "steady_state_error_high_deg"), ("20° 4.5 kg", "steady_state_error_low_deg"),
-                   ("20° 9 kg", "steady_state_error_after_load_deg"), ("35° 9 kg", "steady_state_error_final_deg"),
-                   ("max after load", "max_error_after_load_deg"))
-        out.comparisons.append(Comparison(
-            f"{c.upper()}, {who}: steady state before each change, max after the load (paper, RISE: within 1, "
-            "max 3 deg)", "|error| (deg)",
-            [row for label, key in windows for row in common.mean_rows(label, who_all, [m[key] for m in trials], (
-                PAPER["max_error_after_load_deg" if key.startswith("max") else "steady_state_error_deg"], None))]))
+        windows = (
+            ("35° 4.5 kg", "steady_state_error_high_deg"),
+            ("20° 4.5 kg", "steady_state_error_low_deg"),
+            ("20° 9 kg", "steady_state_error_after_load_deg"),
+            ("35° 9 kg", "steady_state_error_final_deg"),
+            ("max after load", "max_error_after_load_deg"),
+        )
+        out.comparisons.append(
+            Comparison(
+                f"{c.upper()}, {who}: steady state before each change, max after the load (paper, RISE: within 1, "
+                "max 3 deg)",
+                "|error| (deg)",
+                [
+                    row
+                    for label, key in windows
+                    for row in common.mean_rows(
+                        label,
+                        who_all,
+                        [m[key] for m in trials],
+                        (
+                            PAPER[
+                                "max_error_after_load_deg"
+                                if key.startswith("max")
+                                else "steady_state_error_deg"
+                            ],
+                            None,
+                        ),
+                    )
+                ],
+            )
+        )
     return out
 
 
-SCENARIO = Scenario("leg-step-load", "15 deg steps with +4.5 kg added once the limb settles",
-                    "paper 002 Fig. 7", common.CONTROLLERS, "rise", plan, report, participants=common.LEGS,
-                    default_participants=(common.REFERENCE_PARTICIPANT,), default_duration=45.0,
-                    open_to_registered=True)
+SCENARIO = Scenario(
+    "leg-step-load",
+    "15 deg steps with +4.5 kg added once the limb settles",
+    "paper 002 Fig. 7",
+    common.CONTROLLERS,
+    "rise",
+    plan,
+    report,
+    participants=common.LEGS,
+    default_participants=(common.REFERENCE_PARTICIPANT,),
+    default_duration=45.0,
+    open_to_registered=True,
+)

@@ -20,20 +20,25 @@ lies partly beyond what this leg's quadriceps can hold against gravity and the 4
 
 from __future__ import annotations
 
-
 from fesmj.experiment.metrics import mean_sd
 from fesmj.experiment.scenario import Comparison, Report, RunOptions, Scenario, print_table
 from fesmj.experiment.trial import TrialSpec
+from fesmj.scenarios.leg import (
+    common,
+)  #: Paper 002 Table III: (RMS error, maximum steady-state error) in deg, one subject, RISE.
 
-from fesmj.scenarios.leg import common  #: Paper 002 Table III: (RMS error, maximum steady-state error) in deg, one subject, RISE.
 PAPER_TABLE_III = {
     "constant-6s": (2.88, 6.13),
     "constant-2s": (4.11, 10.67),
     "triple": (3.27, 7.82),
     "triple-high-range": (5.46, 12.48),
 }
-LABELS = {"constant-6s": "constant 6 s", "constant-2s": "constant 2 s", "triple": "triple periodic (6, 4, 2 s)",
-          "triple-high-range": "triple periodic, 65 deg range"}
+LABELS = {
+    "constant-6s": "constant 6 s",
+    "constant-2s": "constant 2 s",
+    "triple": "triple periodic (6, 4, 2 s)",
+    "triple-high-range": "triple periodic, 65 deg range",
+}
 METRICS = ("rms_error_deg", "max_steady_state_error_deg", "stimulation_rms_mA")
 
 
@@ -44,10 +49,23 @@ def trial_name(controller: str, participant: str, trajectory: str) -> str:
 def plan(options: RunOptions) -> list[TrialSpec]:
     duration = SCENARIO.duration(options)
     refs = common.trajectories()
-    return [TrialSpec(**common.trial(SCENARIO.name, trial_name(c, who, traj), c, who, refs[traj], duration,
-                                     options.seed, [common.tracking(c)]))
-            for c in SCENARIO.controller_names(options) for who in SCENARIO.participant_names(options)
-            for traj in PAPER_TABLE_III]
+    return [
+        TrialSpec(
+            **common.trial(
+                SCENARIO.name,
+                trial_name(c, who, traj),
+                c,
+                who,
+                refs[traj],
+                duration,
+                options.seed,
+                [common.tracking(c)],
+            )
+        )
+        for c in SCENARIO.controller_names(options)
+        for who in SCENARIO.participant_names(options)
+        for traj in PAPER_TABLE_III
+    ]
 
 
 def report(metrics: dict[str, dict], options: RunOptions) -> Report:
@@ -64,29 +82,83 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
             rows = []
             for traj, (paper_rms, paper_sse) in PAPER_TABLE_III.items():
                 m = metrics[trial_name(c, who, traj)]
-                rows.append((LABELS[traj], m["rms_error_deg"], paper_rms, m["max_steady_state_error_deg"], paper_sse,
-                             m["stimulation_rms_mA"]))
-            out.tables.append(print_table(
-                f"\nleg-trajectories: {c.upper()}, {duration:g} s per trajectory, participant {who}",
-                ("trajectory", "RMS sim", "RMS paper", "max SSE sim", "max SSE paper", "stim RMS (mA)"), rows))
-            order = sorted(PAPER_TABLE_III, key=lambda k: metrics[trial_name(c, who, k)]["rms_error_deg"])
-            lines = ["RMS ordering, simulated: " + " < ".join(order),
-                     "RMS ordering, paper 002: constant-6s < triple < constant-2s < triple-high-range"]
+                rows.append(
+                    (
+                        LABELS[traj],
+                        m["rms_error_deg"],
+                        paper_rms,
+                        m["max_steady_state_error_deg"],
+                        paper_sse,
+                        m["stimulation_rms_mA"],
+                    )
+                )
+            out.tables.append(
+                print_table(
+                    f"\nleg-trajectories: {c.upper()}, {duration:g} s per trajectory, participant {who}",
+                    (
+                        "trajectory",
+                        "RMS sim",
+                        "RMS paper",
+                        "max SSE sim",
+                        "max SSE paper",
+                        "stim RMS (mA)",
+                    ),
+                    rows,
+                )
+            )
+            order = sorted(
+                PAPER_TABLE_III, key=lambda k: metrics[trial_name(c, who, k)]["rms_error_deg"]
+            )
+            lines = [
+                "RMS ordering, simulated: " + " < ".join(order),
+                "RMS ordering, paper 002: constant-6s < triple < constant-2s < triple-high-range",
+            ]
             print("\n".join(lines))
             out.tables.append("\n".join(lines))
-        short = {"constant-6s": "const 6 s", "constant-2s": "const 2 s", "triple": "triple",
-                 "triple-high-range": "triple 65°"}
+        short = {
+            "constant-6s": "const 6 s",
+            "constant-2s": "const 2 s",
+            "triple": "triple",
+            "triple-high-range": "triple 65°",
+        }
         who = common.leg_label(who_all[0]) if len(who_all) == 1 else f"{len(who_all)} legs"
-        for i, (key, metric) in enumerate((("rms_error_deg", "RMS error (deg)"),
-                                           ("max_steady_state_error_deg", "max SS error, t > 4 s (deg)"))):
-            rows = [row for traj, paper in PAPER_TABLE_III.items() for row in common.mean_rows(
-                short[traj], who_all, [metrics[trial_name(c, w, traj)][key] for w in who_all], (paper[i], None))]
-            out.comparisons.append(Comparison(f"{c.upper()}, {who}, {duration:g} s per trajectory "
-                                              "(paper 002 Table III: RISE, one subject)", metric, rows))
+        for i, (key, metric) in enumerate(
+            (
+                ("rms_error_deg", "RMS error (deg)"),
+                ("max_steady_state_error_deg", "max SS error, t > 4 s (deg)"),
+            )
+        ):
+            rows = [
+                row
+                for traj, paper in PAPER_TABLE_III.items()
+                for row in common.mean_rows(
+                    short[traj],
+                    who_all,
+                    [metrics[trial_name(c, w, traj)][key] for w in who_all],
+                    (paper[i], None),
+                )
+            ]
+            out.comparisons.append(
+                Comparison(
+                    f"{c.upper()}, {who}, {duration:g} s per trajectory "
+                    "(paper 002 Table III: RISE, one subject)",
+                    metric,
+                    rows,
+                )
+            )
     return out
 
 
-SCENARIO = Scenario("leg-trajectories", "the four trajectories of Table III (periods and range of motion)",
-                    "paper 002 Table III", common.CONTROLLERS, "rise", plan, report, participants=common.LEGS,
-                    default_participants=(common.REFERENCE_PARTICIPANT,), default_duration=30.0,
-                    open_to_registered=True)
+SCENARIO = Scenario(
+    "leg-trajectories",
+    "the four trajectories of Table III (periods and range of motion)",
+    "paper 002 Table III",
+    common.CONTROLLERS,
+    "rise",
+    plan,
+    report,
+    participants=common.LEGS,
+    default_participants=(common.REFERENCE_PARTICIPANT,),
+    default_duration=30.0,
+    open_to_registered=True,
+)

@@ -51,14 +51,14 @@ RIG = "split_crank_tricycle"
 PARTICIPANTS = ("P1", "P2", "P3", "P4")
 SIDES = ("left", "right")
 MUSCLES = ("quadriceps", "hamstrings", "gluteals")
-AMPLITUDE_MA = {"quadriceps": 90.0, "hamstrings": 80.0, "gluteals": 70.0}   #: Sec. V-A
-FREQUENCY = 60.0                                   #: Hz, Sec. V-A
-DEVICE_RANGE, RESOLUTION = (20.0, 500.0), 1.0      #: us, RehaStim pulse widths
-DURATION, T_ON, CADENCE_RPM = 180.0, 20.0, 50.0    #: Sec. V-B
-ENCODER_COUNTS = 10000                             #: counts per revolution (not in the paper)
-VELOCITY_FILTER_TAU = 0.010                        #: s, each of the two stages
-CONTROL_PERIOD = 0.002                             #: s
-TORQUE_CELLS = 72                                  #: the meters' torque per revolution, in 5-deg cells
+AMPLITUDE_MA = {"quadriceps": 90.0, "hamstrings": 80.0, "gluteals": 70.0}  #: Sec. V-A
+FREQUENCY = 60.0  #: Hz, Sec. V-A
+DEVICE_RANGE, RESOLUTION = (20.0, 500.0), 1.0  #: us, RehaStim pulse widths
+DURATION, T_ON, CADENCE_RPM = 180.0, 20.0, 50.0  #: Sec. V-B
+ENCODER_COUNTS = 10000  #: counts per revolution (not in the paper)
+VELOCITY_FILTER_TAU = 0.010  #: s, each of the two stages
+CONTROL_PERIOD = 0.002  #: s
+TORQUE_CELLS = 72  #: the meters' torque per revolution, in 5-deg cells
 PROTOCOLS = ("A", "B", "C")
 TITLE = "split-crank FES tricycle"
 #: Bounds of the projection of eq (16) (theta units: kg m^2, N m, N m s/rad): physical limits of
@@ -90,10 +90,15 @@ def channels(name: str) -> list[str]:
 def stimulator(name: str) -> dict[str, Any]:
     """The RehaStim as :class:`~fesmj.parts.stimulator.Stimulator` keywords, with the comfort limits rho."""
     info, chans = methods(name), channels(name)
-    return {"modulation": "pulse_width", "frequency": FREQUENCY, "channels": chans,
-            "device_range": list(DEVICE_RANGE), "resolution": RESOLUTION,
-            "comfort_limit": [float(info[f"comfort_limit_{c}_us"]) for c in chans],
-            "fixed_amplitude": [AMPLITUDE_MA[c.rsplit("_", 1)[0]] for c in chans]}
+    return {
+        "modulation": "pulse_width",
+        "frequency": FREQUENCY,
+        "channels": chans,
+        "device_range": list(DEVICE_RANGE),
+        "resolution": RESOLUTION,
+        "comfort_limit": [float(info[f"comfort_limit_{c}_us"]) for c in chans],
+        "fixed_amplitude": [AMPLITUDE_MA[c.rsplit("_", 1)[0]] for c in chans],
+    }
 
 
 def measurements() -> dict[str, Any]:
@@ -101,20 +106,31 @@ def measurements() -> dict[str, Any]:
     for x in SIDES:
         out[f"crank_{x}_angle"] = {"type": "encoder", "counts_per_rev": ENCODER_COUNTS}
     for x in SIDES:
-        out[f"crank_{x}_velocity"] = {"type": "encoder_velocity", "source": f"crank_{x}_angle", "tau": VELOCITY_FILTER_TAU}
+        out[f"crank_{x}_velocity"] = {
+            "type": "encoder_velocity",
+            "source": f"crank_{x}_angle",
+            "tau": VELOCITY_FILTER_TAU,
+        }
     return out
 
 
 def reference(side: str = "left", ramp: float = T_ON) -> dict[str, Any]:
     """The desired crank angle of ``side``: the ramp to 50 RPM over ``ramp`` s from its ``home`` angle
     (left 0, right pi)."""
-    return {"type": "cadence-ramp", "cadence_rpm": CADENCE_RPM, "ramp": ramp, "start": 0.0 if side == "left" else math.pi}
+    return {
+        "type": "cadence-ramp",
+        "cadence_rpm": CADENCE_RPM,
+        "ramp": ramp,
+        "start": 0.0 if side == "left" else math.pi,
+    }
 
 
 @functools.cache
 def theta0() -> tuple[float, ...]:
     """theta_hat(0): the rig's rigid-body model (both sides have the same, by symmetry)."""
-    return tuple(round(v, 6) for v in nominal_theta(mujoco.MjModel.from_xml_path(str(scene_path(RIG))))[0])
+    return tuple(
+        round(v, 6) for v in nominal_theta(mujoco.MjModel.from_xml_path(str(scene_path(RIG))))[0]
+    )
 
 
 def cadence_gains(name: str) -> dict[str, float]:
@@ -130,14 +146,36 @@ def controllers(name: str, protocol: str, t_on: float = T_ON) -> list[dict[str, 
     own torques (tremor; volition in Protocol C). ``t_on``: the ramp's length and when the
     controllers switch on (20 s; shorter in tests)."""
     p, cad = participant(name), cadence_gains(name)
-    out = [{"name": f"cadence-{x}", "type": "cadence", "reference": reference(x, t_on), **cad, "t_on": t_on,
-            "channel": f"u_h_{x}", "angle_sensor": f"crank_{x}_angle", "velocity_sensor": f"crank_{x}_velocity"}
-           for x in SIDES]
+    out = [
+        {
+            "name": f"cadence-{x}",
+            "type": "cadence",
+            "reference": reference(x, t_on),
+            **cad,
+            "t_on": t_on,
+            "channel": f"u_h_{x}",
+            "angle_sensor": f"crank_{x}_angle",
+            "velocity_sensor": f"crank_{x}_velocity",
+        }
+        for x in SIDES
+    ]
     motor = dict(p.gains_for("adaptive-admittance"))
-    out.append({"name": "adaptive-admittance", "type": "adaptive-admittance", "reference": reference("left", t_on),
-                "tau_d": float(methods(name)["tau_d_Nm"]), **motor, "cadence": cad, "t_on": t_on,
-                "gamma": [0.0] * 8 if protocol == "B" else list(PAPER_GAMMA), "theta0": list(theta0()),
-                "theta_min": list(THETA_MIN), "theta_max": list(THETA_MAX), "torque_cells": TORQUE_CELLS})
+    out.append(
+        {
+            "name": "adaptive-admittance",
+            "type": "adaptive-admittance",
+            "reference": reference("left", t_on),
+            "tau_d": float(methods(name)["tau_d_Nm"]),
+            **motor,
+            "cadence": cad,
+            "t_on": t_on,
+            "gamma": [0.0] * 8 if protocol == "B" else list(PAPER_GAMMA),
+            "theta0": list(theta0()),
+            "theta_min": list(THETA_MIN),
+            "theta_max": list(THETA_MAX),
+            "torque_cells": TORQUE_CELLS,
+        }
+    )
     if "rider" in p.gains:
         rider = dict(p.gains_for("rider"))
         volition = rider.pop("volition", None)
@@ -148,30 +186,78 @@ def controllers(name: str, protocol: str, t_on: float = T_ON) -> list[dict[str, 
     return out
 
 
-def trial(scenario: str, name: str, who: str, protocol: str, duration: float = DURATION, seed: int = 0,
-          t_on: float = T_ON, **fields: Any) -> dict[str, Any]:
+def trial(
+    scenario: str,
+    name: str,
+    who: str,
+    protocol: str,
+    duration: float = DURATION,
+    seed: int = 0,
+    t_on: float = T_ON,
+    **fields: Any,
+) -> dict[str, Any]:
     """The keyword arguments of a :class:`~fesmj.experiment.trial.TrialSpec` for one protocol of one rider."""
     tags = {"participant": who, "protocol": protocol, "title": TITLE, "plots": PLOTS}
-    return dict(name=name, scenario=scenario, rig=RIG, participant=who, duration=duration, stimulator=stimulator(who),
-                controllers=controllers(who, protocol, t_on), measurements=measurements(),
-                pattern={"type": "crank-windows", "threshold": 0.5, "advance": 0.1},
-                control_period=CONTROL_PERIOD, seed=seed, metrics=[{"type": "tricycle_table_i", "start": t_on}],
-                tags=tags, **fields)
+    return dict(
+        name=name,
+        scenario=scenario,
+        rig=RIG,
+        participant=who,
+        duration=duration,
+        stimulator=stimulator(who),
+        controllers=controllers(who, protocol, t_on),
+        measurements=measurements(),
+        pattern={"type": "crank-windows", "threshold": 0.5, "advance": 0.1},
+        control_period=CONTROL_PERIOD,
+        seed=seed,
+        metrics=[{"type": "tricycle_table_i", "start": t_on}],
+        tags=tags,
+        **fields,
+    )
 
 
-PLOTS = [{"title": "cadence", "unit": "RPM", "columns": ["controller/adaptive-admittance/cadence_rpm_left",
-          "controller/adaptive-admittance/cadence_rpm_right", "controller/adaptive-admittance/admitted_cadence_rpm",
-          "controller/adaptive-admittance/desired_cadence_rpm"]},
-         {"title": "admitted cadence error", "unit": "RPM", "columns": [
-          "controller/adaptive-admittance/xi_dot_rpm_left", "controller/adaptive-admittance/xi_dot_rpm_right"]},
-         {"title": "motor current", "unit": "A", "columns": ["controller/adaptive-admittance/u_e_left",
-                                                               "controller/adaptive-admittance/u_e_right"]},
-         {"title": "interaction torque", "unit": "N m", "columns": ["sensor/power_meter_left/z",
-                                                                     "sensor/power_meter_right/z"]},
-         {"title": "stimulation", "unit": "us", "columns": ["controller/cadence-left/u_h", "controller/cadence-right/u_h"]}]
+PLOTS = [
+    {
+        "title": "cadence",
+        "unit": "RPM",
+        "columns": [
+            "controller/adaptive-admittance/cadence_rpm_left",
+            "controller/adaptive-admittance/cadence_rpm_right",
+            "controller/adaptive-admittance/admitted_cadence_rpm",
+            "controller/adaptive-admittance/desired_cadence_rpm",
+        ],
+    },
+    {
+        "title": "admitted cadence error",
+        "unit": "RPM",
+        "columns": [
+            "controller/adaptive-admittance/xi_dot_rpm_left",
+            "controller/adaptive-admittance/xi_dot_rpm_right",
+        ],
+    },
+    {
+        "title": "motor current",
+        "unit": "A",
+        "columns": [
+            "controller/adaptive-admittance/u_e_left",
+            "controller/adaptive-admittance/u_e_right",
+        ],
+    },
+    {
+        "title": "interaction torque",
+        "unit": "N m",
+        "columns": ["sensor/power_meter_left/z", "sensor/power_meter_right/z"],
+    },
+    {
+        "title": "stimulation",
+        "unit": "us",
+        "columns": ["controller/cadence-left/u_h", "controller/cadence-right/u_h"],
+    },
+]
 
 
 # ---------------------------------------------------------------- Table I metrics
+
 
 def _mean_sd(x: np.ndarray) -> tuple[float, float]:
     return float(np.mean(x)), float(np.std(x))
@@ -187,16 +273,28 @@ def table_i_metrics(record, sim, start: float = T_ON) -> dict[str, float]:
     c = "controller/adaptive-admittance/"
     out: dict[str, float] = {}
     for x in SIDES:
-        for key, column in (("cadence", f"{c}cadence_rpm_{x}"), ("admitted_cadence_error", f"{c}xi_dot_rpm_{x}")):
+        for key, column in (
+            ("cadence", f"{c}cadence_rpm_{x}"),
+            ("admitted_cadence_error", f"{c}xi_dot_rpm_{x}"),
+        ):
             out[f"{key}_mean_rpm_{x}"], out[f"{key}_sd_rpm_{x}"] = _mean_sd(record[column][w])
-        out[f"motor_current_mean_A_{x}"], out[f"motor_current_sd_A_{x}"] = _mean_sd(record[f"{c}u_e_{x}"][w])
+        out[f"motor_current_mean_A_{x}"], out[f"motor_current_sd_A_{x}"] = _mean_sd(
+            record[f"{c}u_e_{x}"][w]
+        )
         tau = record[f"sensor/power_meter_{x}/z"][w]
         out[f"interaction_torque_mean_Nm_{x}"], out[f"interaction_torque_sd_Nm_{x}"] = _mean_sd(tau)
         omega = record[f"joint/crank_{x}/velocity"][w]
         out[f"interaction_torque_work_mean_Nm_{x}"] = float(np.mean(tau * omega) / np.mean(omega))
-    for key in ("cadence_mean_rpm", "cadence_sd_rpm", "admitted_cadence_error_mean_rpm", "admitted_cadence_error_sd_rpm"):
+    for key in (
+        "cadence_mean_rpm",
+        "cadence_sd_rpm",
+        "admitted_cadence_error_mean_rpm",
+        "admitted_cadence_error_sd_rpm",
+    ):
         out[key] = 0.5 * (out[f"{key}_left"] + out[f"{key}_right"])
-    out["admitted_cadence_mean_rpm"], out["admitted_cadence_sd_rpm"] = _mean_sd(record[f"{c}admitted_cadence_rpm"][w])
+    out["admitted_cadence_mean_rpm"], out["admitted_cadence_sd_rpm"] = _mean_sd(
+        record[f"{c}admitted_cadence_rpm"][w]
+    )
     out.update(stimulation_metrics(record, sim, start))
     return out
 

@@ -32,17 +32,24 @@ from collections.abc import Mapping, Sequence
 import mujoco
 import numpy as np
 
-from fesmj.rig.closed_chain import ClosedChain, find_legs
 from fesmj.errors import ParameterError, UnknownNameError, in_range, non_negative
 from fesmj.parts.pattern import Pattern
+from fesmj.rig.closed_chain import ClosedChain, find_legs
 
 #: Grid of the window tables: crank-angle cells per revolution (0.5 deg).
 CELLS = 720
 TWO_PI = 2.0 * math.pi
 
 
-def crank_windows(p: list[float], tables: Sequence[Sequence[float]], legs: Sequence[tuple[int, int, int, Sequence[int]]],
-                  readings: Sequence[float], values: Sequence[float], commands: list[float], signals: list[float]) -> None:
+def crank_windows(
+    p: list[float],
+    tables: Sequence[Sequence[float]],
+    legs: Sequence[tuple[int, int, int, Sequence[int]]],
+    readings: Sequence[float],
+    values: Sequence[float],
+    commands: list[float],
+    signals: list[float],
+) -> None:
     """Kernel of :class:`CrankWindows`: ``p = [advance, cells / 2 pi]``; ``tables[c]`` the 0/1 window
     of channel c on the grid; ``legs``: per crank ``(i_angle, i_velocity, input index, channels)``.
     Writes each channel's command and the signals (sigma per channel, then q_stim per leg)."""
@@ -50,7 +57,7 @@ def crank_windows(p: list[float], tables: Sequence[Sequence[float]], legs: Seque
     n_channels = len(commands)
     for k, (iq, iv, iu, channels) in enumerate(legs):
         q_stim = (readings[iq] + advance * readings[iv]) % TWO_PI
-        cell = int(q_stim * scale) % len(tables[0])    # (-1e-17) % 2 pi is 2 pi: cell 0 again
+        cell = int(q_stim * scale) % len(tables[0])  # (-1e-17) % 2 pi is 2 pi: cell 0 again
         u = values[iu]
         for c in channels:
             sigma = tables[c][cell]
@@ -70,7 +77,7 @@ def crank_windows_flat(p, t, readings, values, commands, signals) -> None:
     for k in range(n_legs):
         iq, iv, iu, n = int(p[i]), int(p[i + 1]), int(p[i + 2]), int(p[i + 3])
         q_stim = (readings[iq] + advance * readings[iv]) % TWO_PI
-        cell = int(q_stim * scale) % cells             # (-1e-17) % 2 pi is 2 pi: cell 0 again
+        cell = int(q_stim * scale) % cells  # (-1e-17) % 2 pi is 2 pi: cell 0 again
         u = values[iu]
         i += 4
         for j in range(n):
@@ -136,7 +143,11 @@ def table_from_intervals(spans: Sequence[Sequence[float]], cells: int = CELLS) -
     table = np.zeros(cells)
     for start, end in spans:
         start, end = float(start) % 360.0, float(end) % 360.0
-        table[(angles >= start) & (angles < end) if start <= end else (angles >= start) | (angles < end)] = 1.0
+        table[
+            (angles >= start) & (angles < end)
+            if start <= end
+            else (angles >= start) | (angles < end)
+        ] = 1.0
     return table
 
 
@@ -150,14 +161,25 @@ class CrankWindows(Pattern):
     degrees, replacing the computed window.
     """
 
-    def __init__(self, threshold: float = 0.5, advance: float = 0.1, signals: Mapping[str, str] | None = None,
-                 angle_sensors: Mapping[str, str] | None = None, velocity_sensors: Mapping[str, str] | None = None,
-                 windows: Mapping[str, Sequence[Sequence[float]]] | None = None):
+    def __init__(
+        self,
+        threshold: float = 0.5,
+        advance: float = 0.1,
+        signals: Mapping[str, str] | None = None,
+        angle_sensors: Mapping[str, str] | None = None,
+        velocity_sensors: Mapping[str, str] | None = None,
+        windows: Mapping[str, Sequence[Sequence[float]]] | None = None,
+    ):
         self.threshold = in_range("threshold", threshold, 0.0, 1.0)
         self.advance = non_negative("advance", advance)
         self.signals_of = dict(signals or {})
-        self.angle_sensors, self.velocity_sensors = dict(angle_sensors or {}), dict(velocity_sensors or {})
-        self.explicit = {c: [list(map(float, w)) for w in spans] for c, spans in (windows or {}).items()}
+        self.angle_sensors, self.velocity_sensors = (
+            dict(angle_sensors or {}),
+            dict(velocity_sensors or {}),
+        )
+        self.explicit = {
+            c: [list(map(float, w)) for w in spans] for c, spans in (windows or {}).items()
+        }
         self.p = [self.advance, CELLS / TWO_PI]
 
     def bind(self, rig, channels: Sequence[str]) -> None:
@@ -171,22 +193,42 @@ class CrankWindows(Pattern):
                     owner[c] = (crank, table[f"T_{tendon}"])
         missing = [c for c in channels if c not in owner]
         if missing:
-            raise UnknownNameError("stimulator channel on a crank-driven leg (a muscle actuator whose tendon the "
-                                   "leg moves)", missing[0], [c for c in channels if c in owner])
+            raise UnknownNameError(
+                "stimulator channel on a crank-driven leg (a muscle actuator whose tendon the "
+                "leg moves)",
+                missing[0],
+                [c for c in channels if c in owner],
+            )
         unknown = [c for c in self.explicit if c not in channels]
         if unknown:
             raise UnknownNameError("stimulator channel (windows)", unknown[0], channels)
         self.ratios, self.channel_crank = ratios, {c: owner[c][0] for c in channels}
-        self.tables = [list(table_from_intervals(self.explicit[c]) if c in self.explicit
-                            else window_table(owner[c][1], self.threshold)) for c in channels]
+        self.tables = [
+            list(
+                table_from_intervals(self.explicit[c])
+                if c in self.explicit
+                else window_table(owner[c][1], self.threshold)
+            )
+            for c in channels
+        ]
         cranks = list(dict.fromkeys(self.channel_crank[c] for c in channels))
         self.inputs = tuple(self.signals_of.get(k, f"u_h_{_side(k)}") for k in cranks)
-        self.legs = [(rig.sensor_index(self.angle_sensors.get(k, f"{k}_angle")),
-                      rig.sensor_index(self.velocity_sensors.get(k, f"{k}_velocity")), i,
-                      [c for c, name in enumerate(channels) if self.channel_crank[name] == k])
-                     for i, k in enumerate(cranks)]
-        self.signal_names = tuple(f"sigma_{c}" for c in channels) + tuple(f"q_stim_{_side(k)}" for k in cranks)
-        self.signal_units = {**{f"sigma_{c}": "1" for c in channels}, **{f"q_stim_{_side(k)}": "rad" for k in cranks}}
+        self.legs = [
+            (
+                rig.sensor_index(self.angle_sensors.get(k, f"{k}_angle")),
+                rig.sensor_index(self.velocity_sensors.get(k, f"{k}_velocity")),
+                i,
+                [c for c, name in enumerate(channels) if self.channel_crank[name] == k],
+            )
+            for i, k in enumerate(cranks)
+        ]
+        self.signal_names = tuple(f"sigma_{c}" for c in channels) + tuple(
+            f"q_stim_{_side(k)}" for k in cranks
+        )
+        self.signal_units = {
+            **{f"sigma_{c}": "1" for c in channels},
+            **{f"q_stim_{_side(k)}": "rad" for k in cranks},
+        }
         super().bind(rig, channels)
 
     def intervals(self) -> dict[str, list[tuple[float, float]]]:
@@ -206,15 +248,20 @@ class CrankWindows(Pattern):
 
 
 def _side(crank: str) -> str:
-    return crank[len("crank_"):] if crank.startswith("crank_") else crank
+    return crank[len("crank_") :] if crank.startswith("crank_") else crank
 
 
 def _tendon_of(model, actuator: str) -> str:
     try:
         a = model.actuator(actuator)
     except KeyError:
-        raise UnknownNameError("muscle actuator (stimulator channel)", actuator,
-                               [model.actuator(i).name for i in range(model.nu)]) from None
+        raise UnknownNameError(
+            "muscle actuator (stimulator channel)",
+            actuator,
+            [model.actuator(i).name for i in range(model.nu)],
+        ) from None
     if int(model.actuator_trntype[a.id]) != int(mujoco.mjtTrn.mjTRN_TENDON):
-        raise ParameterError(f"actuator '{actuator}'", "not on a tendon", "a muscle actuator on a tendon")
+        raise ParameterError(
+            f"actuator '{actuator}'", "not on a tendon", "a muscle actuator on a tendon"
+        )
     return model.tendon(int(model.actuator_trnid[a.id, 0])).name

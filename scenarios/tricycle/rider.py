@@ -28,16 +28,25 @@ import mujoco
 import numpy as np
 from scipy.optimize import least_squares
 
-from fesmj.rig.closed_chain import ClosedChain, find_legs
-from fesmj.scenarios.tricycle.crank_windows import transfer_ratios, window_table
 from fesmj.models import scene_path
 from fesmj.parts.muscle import optimal_path_length
-
+from fesmj.rig.closed_chain import ClosedChain, find_legs
 from fesmj.scenarios.tricycle import common
+from fesmj.scenarios.tricycle.crank_windows import transfer_ratios, window_table
+
+
 def riener_edrich(phi_h: np.ndarray, phi_k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Passive elastic (hip, knee) flexing moments, N m, of Riener and Edrich (1999), angles in deg."""
-    hip = np.exp(1.4655 - 0.0034 * phi_k - 0.0750 * phi_h) - np.exp(1.3403 - 0.0226 * phi_k + 0.0305 * phi_h) + 8.072
-    knee = np.exp(1.800 - 0.0352 * phi_k + 0.0217 * phi_h) - np.exp(-3.971 + 0.0495 * phi_k - 0.0128 * phi_h) - 4.820
+    hip = (
+        np.exp(1.4655 - 0.0034 * phi_k - 0.0750 * phi_h)
+        - np.exp(1.3403 - 0.0226 * phi_k + 0.0305 * phi_h)
+        + 8.072
+    )
+    knee = (
+        np.exp(1.800 - 0.0352 * phi_k + 0.0217 * phi_h)
+        - np.exp(-3.971 + 0.0495 * phi_k - 0.0128 * phi_h)
+        - 4.820
+    )
     return hip, knee
 
 
@@ -55,20 +64,36 @@ def fit_passive(model: mujoco.MjModel, crank: str = "crank_left") -> dict[str, d
     target = np.column_stack([-m for m in riener_edrich(phi[:, 0], phi[:, 1])])
 
     def moments(k):
-        return np.column_stack([-k[3 * j] * np.exp(-k[3 * j + 1] * theta[:, j]) * (theta[:, j] - k[3 * j + 2])
-                                for j in range(2)])
+        return np.column_stack(
+            [
+                -k[3 * j] * np.exp(-k[3 * j + 1] * theta[:, j]) * (theta[:, j] - k[3 * j + 2])
+                for j in range(2)
+            ]
+        )
 
     def misfit(k):
         m = moments(k)
         return np.concatenate([np.sum(T * (m - target), axis=1), 0.3 * (m - target).ravel()])
-    fit = least_squares(misfit, [2.0, 1.0, 0.0, 4.0, 0.1, 0.8], bounds=([0, 0, -2] * 2, [200, 5, 2] * 2))
+
+    fit = least_squares(
+        misfit, [2.0, 1.0, 0.0, 4.0, 0.1, 0.8], bounds=([0, 0, -2] * 2, [200, 5, 2] * 2)
+    )
     m = moments(fit.x)
-    out = {joint: {"k1": float(fit.x[3 * j]), "k2": float(fit.x[3 * j + 1]), "k3": float(fit.x[3 * j + 2]),
-                   "rms_misfit_Nm": float(np.sqrt(np.mean((m[:, j] - target[:, j]) ** 2))),
-                   "range_Nm": float(np.ptp(target[:, j]))} for j, joint in enumerate(leg.joints)}
+    out = {
+        joint: {
+            "k1": float(fit.x[3 * j]),
+            "k2": float(fit.x[3 * j + 1]),
+            "k3": float(fit.x[3 * j + 2]),
+            "rms_misfit_Nm": float(np.sqrt(np.mean((m[:, j] - target[:, j]) ** 2))),
+            "range_Nm": float(np.ptp(target[:, j])),
+        }
+        for j, joint in enumerate(leg.joints)
+    }
     crank_torque = np.sum(T * target, axis=1)
-    out["crank"] = {"rms_misfit_Nm": float(np.sqrt(np.mean(np.sum(T * (m - target), axis=1) ** 2))),
-                    "range_Nm": float(np.ptp(crank_torque))}
+    out["crank"] = {
+        "rms_misfit_Nm": float(np.sqrt(np.mean(np.sum(T * (m - target), axis=1) ** 2))),
+        "range_Nm": float(np.ptp(crank_torque)),
+    }
     return out
 
 
@@ -86,8 +111,13 @@ def effectiveness_lower_bound(name: str, threshold: float = 0.5) -> dict[str, fl
                 continue
             mu = p.muscles[c]
             T = crank[f"T_{c}_tendon"]
-            total += window_table(T, threshold) * T * mu["max_force"] * _force_length(model, c, mu) / \
-                (mu["saturation"] - mu["threshold"])
+            total += (
+                window_table(T, threshold)
+                * T
+                * mu["max_force"]
+                * _force_length(model, c, mu)
+                / (mu["saturation"] - mu["threshold"])
+            )
         out[x] = float(np.min(total[total > 0.0])) if np.any(total > 0.0) else math.nan
     return out
 
@@ -113,13 +143,24 @@ def _force_length(model: mujoco.MjModel, actuator: str, mu: dict) -> np.ndarray:
 
 def main() -> None:
     model = mujoco.MjModel.from_xml_path(str(scene_path(common.RIG)))
-    print("passive elastic moments fitted to Riener and Edrich (1999) along the chain (paper 002 form):")
+    print(
+        "passive elastic moments fitted to Riener and Edrich (1999) along the chain (paper 002 form):"
+    )
     for joint, k in fit_passive(model).items():
-        values = f"k1 = {k['k1']:.3f} N m/rad, k2 = {k['k2']:.3f} 1/rad, k3 = {k['k3']:.3f} rad; " if "k1" in k else ""
-        print(f"  {joint}: {values}RMS misfit {k['rms_misfit_Nm']:.2f} N m of a {k['range_Nm']:.1f} N m range")
+        values = (
+            f"k1 = {k['k1']:.3f} N m/rad, k2 = {k['k2']:.3f} 1/rad, k3 = {k['k3']:.3f} rad; "
+            if "k1" in k
+            else ""
+        )
+        print(
+            f"  {joint}: {values}RMS misfit {k['rms_misfit_Nm']:.2f} N m of a {k['range_Nm']:.1f} N m range"
+        )
     print("B_m, the lower bound of the muscles' control effectiveness at the crank (N m/us):")
     for who in sys.argv[1:] or common.PARTICIPANTS:
-        print(f"  {who}: " + ", ".join(f"{x} {v:.4g}" for x, v in effectiveness_lower_bound(who).items()))
+        print(
+            f"  {who}: "
+            + ", ".join(f"{x} {v:.4g}" for x, v in effectiveness_lower_bound(who).items())
+        )
 
 
 if __name__ == "__main__":

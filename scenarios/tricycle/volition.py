@@ -16,14 +16,12 @@ Summary row: ``P4/C`` (Table I's metrics, the rider's mean volitional torque).
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from fesmj.experiment.scenario import Comparison, Report, RunOptions, Scenario, print_table
 from fesmj.experiment.trial import TrialSpec
+from fesmj.scenarios.tricycle import cadence, common
 
-from fesmj.scenarios.tricycle import cadence
-from fesmj.scenarios.tricycle import common
 WHO = "P4"
 
 
@@ -47,23 +45,60 @@ def plan(options: RunOptions) -> list[TrialSpec]:
 
 def report(metrics: dict[str, dict], options: RunOptions) -> Report:
     header = ["participant", "protocol", ""] + [c[0] for c in cadence.COLUMNS]
-    rows = cadence.table_rows(metrics, (WHO,), ("C",), name=lambda who, protocol: trial_name(protocol))
+    rows = cadence.table_rows(
+        metrics, (WHO,), ("C",), name=lambda who, protocol: trial_name(protocol)
+    )
     paper_a = common.paper_row(WHO, "A")
-    rows.append(["", "A", "paper 003"] + [cadence.cell(paper_a[k], paper_a[cadence._sd(k)]) for _, k, _, _ in cadence.COLUMNS])
+    rows.append(
+        ["", "A", "paper 003"]
+        + [cadence.cell(paper_a[k], paper_a[cadence._sd(k)]) for _, k, _, _ in cadence.COLUMNS]
+    )
     c = metrics[trial_name("C")]
-    out = Report(tables=[print_table(
-        f"\ntricycle-volition: paper 003 Table I, P4, Protocol C (volition), mean +/- SD over 20-"
-        f"{SCENARIO.duration(options):g} s; simulated volitional crank torque {c['volition_mean_Nm']:.2f} +/- "
-        f"{c['volition_sd_Nm']:.2f} N m, stimulation {c['stimulation_mean_us_first_40s_left']:.1f} -> "
-        f"{c['stimulation_mean_us_last_40s_left']:.1f} us (left, first and last 40 s)", header, rows)])
+    out = Report(
+        tables=[
+            print_table(
+                f"\ntricycle-volition: paper 003 Table I, P4, Protocol C (volition), mean +/- SD over 20-"
+                f"{SCENARIO.duration(options):g} s; simulated volitional crank torque {c['volition_mean_Nm']:.2f} +/- "
+                f"{c['volition_sd_Nm']:.2f} N m, stimulation {c['stimulation_mean_us_first_40s_left']:.1f} -> "
+                f"{c['stimulation_mean_us_last_40s_left']:.1f} us (left, first and last 40 s)",
+                header,
+                rows,
+            )
+        ]
+    )
     out.summary = {f"{WHO}/C": dict(c)}
     paper_c = common.paper_row(WHO, "C")
-    out.comparisons = [Comparison("P4, Protocol C: motor current (A)", "motor_current_mean_A", [
-        ("left", c["motor_current_mean_A_left"], paper_c["motor_current_A_left"], paper_c["motor_current_sd_A_left"]),
-        ("right", c["motor_current_mean_A_right"], paper_c["motor_current_A_right"], paper_c["motor_current_sd_A_right"])])]
+    out.comparisons = [
+        Comparison(
+            "P4, Protocol C: motor current (A)",
+            "motor_current_mean_A",
+            [
+                (
+                    "left",
+                    c["motor_current_mean_A_left"],
+                    paper_c["motor_current_A_left"],
+                    paper_c["motor_current_sd_A_left"],
+                ),
+                (
+                    "right",
+                    c["motor_current_mean_A_right"],
+                    paper_c["motor_current_A_right"],
+                    paper_c["motor_current_sd_A_right"],
+                ),
+            ],
+        )
+    ]
     return out
 
 
-SCENARIO = Scenario("tricycle-volition", "split-crank FES tricycle: Protocol C (volition) on P4, 180 s",
-                    "paper 003 Table I (row C)", ("adaptive-admittance",), "adaptive-admittance", plan, report,
-                    default_duration=common.DURATION, regression=({"controller": "adaptive-admittance"},))
+SCENARIO = Scenario(
+    "tricycle-volition",
+    "split-crank FES tricycle: Protocol C (volition) on P4, 180 s",
+    "paper 003 Table I (row C)",
+    ("adaptive-admittance",),
+    "adaptive-admittance",
+    plan,
+    report,
+    default_duration=common.DURATION,
+    regression=({"controller": "adaptive-admittance"},),
+)

@@ -33,8 +33,9 @@ def _clean(v):
 
 
 def scenario_values() -> dict:
-    from fesmj.experiment.scenario import RunOptions
     from fesmj.experiment import registry
+    from fesmj.experiment.scenario import RunOptions
+
     values = {}
     with tempfile.TemporaryDirectory() as out:
         for name, scenario in registry.table("scenario").items():
@@ -42,22 +43,46 @@ def scenario_values() -> dict:
             for case, fields in scenario.regression_cases():
                 options = RunOptions(out=Path(out), rerun="none", progress=False, **fields)
                 result = scenario.run(options)
-                values[name][case] = {trial: {k: _clean(v) for k, v in m.items()} for trial, m in result.metrics.items()}
+                values[name][case] = {
+                    trial: {k: _clean(v) for k, v in m.items()}
+                    for trial, m in result.metrics.items()
+                }
     return values
 
 
 def model_sizes(m: mujoco.MjModel) -> dict[str, int]:
     """The sizes a golden model file pins (a changed model must be a deliberate change)."""
-    return {k: int(getattr(m, k)) for k in ("nq", "nv", "nu", "na", "nbody", "njnt", "ngeom", "nsite", "ntendon", "nsensor", "nkey")}
+    return {
+        k: int(getattr(m, k))
+        for k in (
+            "nq",
+            "nv",
+            "nu",
+            "na",
+            "nbody",
+            "njnt",
+            "ngeom",
+            "nsite",
+            "ntendon",
+            "nsensor",
+            "nkey",
+        )
+    }
 
 
 def all_model_sizes() -> dict:
     from fesmj.models import models_dir
-    return {p.parent.name: model_sizes(mujoco.MjModel.from_xml_path(str(p))) for p in sorted(models_dir().glob("*/scene.xml"))}
+
+    return {
+        p.parent.name: model_sizes(mujoco.MjModel.from_xml_path(str(p)))
+        for p in sorted(models_dir().glob("*/scene.xml"))
+    }
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--check", action="store_true")
     args = ap.parse_args()
     files = {

@@ -12,7 +12,13 @@ both also get every pulse of the pool's channels (``pulse_driven`` stages, :mod:
 
 from fesmj.parts.muscle.activation import FirstOrderActivation
 from fesmj.parts.muscle.delay import ElectromechanicalDelay
-from fesmj.parts.muscle.fatigue import NoFatigue, RienerFatigue, recovered, riener_step, riener_trajectory
+from fesmj.parts.muscle.fatigue import (
+    NoFatigue,
+    RienerFatigue,
+    recovered,
+    riener_step,
+    riener_trajectory,
+)
 from fesmj.parts.muscle.force import HappeeForceVelocity, HatzeForceLength
 from fesmj.parts.muscle.pool import MUSCLE_SIGNALS, POOL_SIGNALS, Muscle, Pool, optimal_path_length
 from fesmj.parts.muscle.pulse_fatigue import PulseFatigue
@@ -20,7 +26,23 @@ from fesmj.parts.muscle.recruitment import LinearRecruitment
 from fesmj.parts.muscle.twitch import DING_2003, DING_2007_SCI, DingTwitch
 
 __all__ = [
-    "Muscle", "Pool", "LinearRecruitment", "ElectromechanicalDelay", "FirstOrderActivation", "RienerFatigue",
-    "NoFatigue", "HatzeForceLength", "HappeeForceVelocity", "MUSCLE_SIGNALS", "POOL_SIGNALS", "optimal_path_length",
-    "recovered", "riener_step", "riener_trajectory", "DingTwitch", "PulseFatigue", "DING_2003", "DING_2007_SCI",
+    "Muscle",
+    "Pool",
+    "LinearRecruitment",
+    "ElectromechanicalDelay",
+    "FirstOrderActivation",
+    "RienerFatigue",
+    "NoFatigue",
+    "HatzeForceLength",
+    "HappeeForceVelocity",
+    "MUSCLE_SIGNALS",
+    "POOL_SIGNALS",
+    "optimal_path_length",
+    "recovered",
+    "riener_step",
+    "riener_trajectory",
+    "DingTwitch",
+    "PulseFatigue",
+    "DING_2003",
+    "DING_2007_SCI",
 ]

@@ -26,8 +26,9 @@ def riener_fatigue(p: list[float], s: list[float], x: float) -> float:
     return phi
 
 
-def riener_step(phi: float, x: float, dt: float, fatigue_time: float, recovery_time: float,
-                min_fitness: float) -> float:
+def riener_step(
+    phi: float, x: float, dt: float, fatigue_time: float, recovery_time: float, min_fitness: float
+) -> float:
     """phi after one step of :func:`riener_fatigue` from ``phi`` (the same formula, for callers whose
     parameters are not a fatigue kernel's lists: the fatigue-compensation controller's estimator,
     paper 001 eq 15, is eq 7 with estimated parameters)."""
@@ -36,8 +37,14 @@ def riener_step(phi: float, x: float, dt: float, fatigue_time: float, recovery_t
     return s[0]
 
 
-def riener_trajectory(x: np.ndarray, dt: float, fatigue_time: float, recovery_time: float, min_fitness: float,
-                      phi0: float) -> np.ndarray:
+def riener_trajectory(
+    x: np.ndarray,
+    dt: float,
+    fatigue_time: float,
+    recovery_time: float,
+    min_fitness: float,
+    phi0: float,
+) -> np.ndarray:
     """phi at every sample of eq (7) driven by ``x`` held over each interval, from ``phi[0] = phi0``:
     :func:`riener_step` in closed form over a whole sequence (for fits and offline estimates),
     ``phi[k+1] = E_k phi[k] + F_k`` with ``E_k = exp(-b_k dt)``, ``F_k = (1 - E_k) s_k``, solved in
@@ -54,7 +61,7 @@ def riener_trajectory(x: np.ndarray, dt: float, fatigue_time: float, recovery_ti
     for i0 in range(0, n - 1, block):
         i1 = min(i0 + block, n - 1)
         G = np.cumprod(E[i0:i1])
-        phi[i0 + 1:i1 + 1] = G * (phi[i0] + np.cumsum(F[i0:i1] / G))
+        phi[i0 + 1 : i1 + 1] = G * (phi[i0] + np.cumsum(F[i0:i1] / G))
     return phi
 
 
@@ -78,13 +85,17 @@ class RienerFatigue(Kernel):
     state_names = ("phi",)
     kernel = staticmethod(riener_fatigue)
 
-    def __init__(self, fatigue_time: float, recovery_time: float, min_fitness: float, initial: float = 1.0):
+    def __init__(
+        self, fatigue_time: float, recovery_time: float, min_fitness: float, initial: float = 1.0
+    ):
         self.fatigue_time = positive("fatigue_time", fatigue_time)
         self.recovery_time = positive("recovery_time", recovery_time)
         self.min_fitness = in_range("min_fitness", min_fitness, 0.0, 1.0)
         self.initial = in_range("initial_fitness", initial, 0.0, 1.0)
         if self.initial < self.min_fitness:
-            raise ParameterError("initial_fitness", initial, f"[min_fitness ({self.min_fitness:g}), 1]")
+            raise ParameterError(
+                "initial_fitness", initial, f"[min_fitness ({self.min_fitness:g}), 1]"
+            )
         self.p = [self.fatigue_time, self.recovery_time, self.min_fitness, 0.0]
         self.s = [self.initial]
 

@@ -67,10 +67,18 @@ class HappeeForceVelocity(Kernel):
     param_names = ("d1", "d2", "d3", "d4", "inverse_max_velocity")
     kernel = staticmethod(happee_force_velocity)
 
-    def __init__(self, max_velocity: float, d1: float = 0.5083, d2: float = 5.7647, d3: float = 0.5792,
-                 d4: float = 0.7332):
+    def __init__(
+        self,
+        max_velocity: float,
+        d1: float = 0.5083,
+        d2: float = 5.7647,
+        d3: float = 0.5792,
+        d4: float = 0.7332,
+    ):
         self.max_velocity = positive("max_velocity", max_velocity)
-        self.d1, self.d2, self.d3, self.d4 = (finite(n, v) for n, v in (("d1", d1), ("d2", d2), ("d3", d3), ("d4", d4)))
+        self.d1, self.d2, self.d3, self.d4 = (
+            finite(n, v) for n, v in (("d1", d1), ("d2", d2), ("d3", d3), ("d4", d4))
+        )
         self.p = [self.d1, self.d2, self.d3, self.d4, 1.0 / self.max_velocity]
         self.s = []
 

@@ -56,8 +56,17 @@ MUSCLE_SIGNALS = ("force_length", "force_velocity", "force")
 #: performance section has the figures), so it is the default. The two give the same trials to 1e-9.
 NATIVE_BY_DEFAULT = True
 
-_KERNEL_STAGES = (LinearRecruitment, ElectromechanicalDelay, FirstOrderActivation, RienerFatigue, NoFatigue,
-                  HatzeForceLength, HappeeForceVelocity, DingTwitch, PulseFatigue)
+_KERNEL_STAGES = (
+    LinearRecruitment,
+    ElectromechanicalDelay,
+    FirstOrderActivation,
+    RienerFatigue,
+    NoFatigue,
+    HatzeForceLength,
+    HappeeForceVelocity,
+    DingTwitch,
+    PulseFatigue,
+)
 
 
 class Pool(Kernel):
@@ -76,13 +85,29 @@ class Pool(Kernel):
     channels at its last pulse.
     """
 
-    def __init__(self, recruitment, delay, activation, fatigue, max_force: float, *, name: str = "",
-                 channels: Sequence[str] | None = None):
-        self.recruitment, self.delay, self.activation, self.fatigue = recruitment, delay, activation, fatigue
+    def __init__(
+        self,
+        recruitment,
+        delay,
+        activation,
+        fatigue,
+        max_force: float,
+        *,
+        name: str = "",
+        channels: Sequence[str] | None = None,
+    ):
+        self.recruitment, self.delay, self.activation, self.fatigue = (
+            recruitment,
+            delay,
+            activation,
+            fatigue,
+        )
         self.max_force = positive("max_force", max_force)
         self.name = str(name)
         if channels is not None and (isinstance(channels, str) or not channels):
-            raise ParameterError(f"pool '{name}' channels", channels, "a non-empty list of channel names")
+            raise ParameterError(
+                f"pool '{name}' channels", channels, "a non-empty list of channel names"
+            )
         self.channels = None if channels is None else tuple(str(c) for c in channels)
         self.p = [self.max_force]
         self.s = [0.0, 0.0]
@@ -111,10 +136,20 @@ class Pool(Kernel):
         self.dt = dt
         for stage in (self.delay, self.activation, self.fatigue):
             stage.bind(dt)
-        if getattr(self.activation, "pulse_driven", False) and getattr(self.delay, "tau", 0.0) > 0.0:
-            raise ParameterError(f"pool '{self.name or '(default)'}' emd", self.delay.tau,
-                                 "0 s with a pulse-driven activation (the twitch model counts time from each pulse)")
-        self._pulsed = [_pulse_call(st) for st in (self.activation, self.fatigue) if getattr(st, "pulse_driven", False)]
+        if (
+            getattr(self.activation, "pulse_driven", False)
+            and getattr(self.delay, "tau", 0.0) > 0.0
+        ):
+            raise ParameterError(
+                f"pool '{self.name or '(default)'}' emd",
+                self.delay.tau,
+                "0 s with a pulse-driven activation (the twitch model counts time from each pulse)",
+            )
+        self._pulsed = [
+            _pulse_call(st)
+            for st in (self.activation, self.fatigue)
+            if getattr(st, "pulse_driven", False)
+        ]
 
     def reset(self) -> None:
         """Back to t = 0: no input latched, every stage at its initial state (a built-in stage's
@@ -128,19 +163,31 @@ class Pool(Kernel):
                 stage.bind(self.dt)
 
     def parts(self) -> dict[str, object]:
-        return {"recruitment": self.recruitment, "delay": self.delay, "activation": self.activation,
-                "fatigue": self.fatigue}
+        return {
+            "recruitment": self.recruitment,
+            "delay": self.delay,
+            "activation": self.activation,
+            "fatigue": self.fatigue,
+        }
 
     def can_run_natively(self) -> bool:
-        return type(self.delay) is ElectromechanicalDelay and type(self.activation) is FirstOrderActivation
+        return (
+            type(self.delay) is ElectromechanicalDelay
+            and type(self.activation) is FirstOrderActivation
+        )
 
     # ------------------------------------------------------------ the per-step calls
-    def stage_calls(self) -> tuple[Callable[[float], float], Callable[[float], float], Callable[[float], float]]:
+    def stage_calls(
+        self,
+    ) -> tuple[Callable[[float], float], Callable[[float], float], Callable[[float], float]]:
         """``(delay(u) -> u_delayed, activation(u_delayed) -> x, fatigue(x) -> phi)``, each returning
         the value of this step and advancing its stage: the built-in stages' kernels bound to their
         lists, or the custom objects' methods."""
-        return (_delay_call(self.delay), _current_then_advance(self.activation, "x"),
-                _current_then_advance(self.fatigue, "phi"))
+        return (
+            _delay_call(self.delay),
+            _current_then_advance(self.activation, "x"),
+            _current_then_advance(self.fatigue, "phi"),
+        )
 
 
 def _pulse_call(stage) -> Callable[[float, float], None]:
@@ -172,6 +219,7 @@ def _current_then_advance(stage, value: str) -> Callable[[float], float]:
         out = current(stage)
         stage.advance(v)
         return out
+
     return call
 
 
@@ -192,15 +240,25 @@ class Muscle:
     ``.activation`` and ``.fatigue`` (read and replace them there, e.g. ``muscle.fatigue = MyFatigue()``).
     """
 
-    def __init__(self, name: str, pools: Sequence[Pool], force_length, force_velocity,
-                 optimal_pose: dict[str, float] | None = None):
+    def __init__(
+        self,
+        name: str,
+        pools: Sequence[Pool],
+        force_length,
+        force_velocity,
+        optimal_pose: dict[str, float] | None = None,
+    ):
         self.name = str(name)
         self.pools = list(pools)
         if not self.pools:
             raise ParameterError(f"muscle '{name}' pools", pools, "one or more pools")
         names = [p.name for p in self.pools]
         if len(self.pools) > 1 and ("" in names or len(set(names)) != len(names)):
-            raise ParameterError(f"muscle '{name}' pool names", names, "distinct non-empty names when there are several pools")
+            raise ParameterError(
+                f"muscle '{name}' pool names",
+                names,
+                "distinct non-empty names when there are several pools",
+            )
         self.force_length, self.force_velocity = force_length, force_velocity
         self.optimal_pose = dict(optimal_pose or {})
         self.update: Callable | None = None
@@ -208,16 +266,27 @@ class Muscle:
     # ------------------------------------------------------------ single-pool conveniences
     def _single(self) -> Pool:
         if len(self.pools) != 1:
-            raise ParameterError(f"muscle '{self.name}' stage", f"{len(self.pools)} pools",
-                                 "a single-pool muscle (address the stages of muscle.pools[i])")
+            raise ParameterError(
+                f"muscle '{self.name}' stage",
+                f"{len(self.pools)} pools",
+                "a single-pool muscle (address the stages of muscle.pools[i])",
+            )
         return self.pools[0]
 
-    recruitment = property(lambda self: self._single().recruitment,
-                           lambda self, v: setattr(self._single(), "recruitment", v))
-    delay = property(lambda self: self._single().delay, lambda self, v: setattr(self._single(), "delay", v))
-    activation = property(lambda self: self._single().activation,
-                          lambda self, v: setattr(self._single(), "activation", v))
-    fatigue = property(lambda self: self._single().fatigue, lambda self, v: setattr(self._single(), "fatigue", v))
+    recruitment = property(
+        lambda self: self._single().recruitment,
+        lambda self, v: setattr(self._single(), "recruitment", v),
+    )
+    delay = property(
+        lambda self: self._single().delay, lambda self, v: setattr(self._single(), "delay", v)
+    )
+    activation = property(
+        lambda self: self._single().activation,
+        lambda self, v: setattr(self._single(), "activation", v),
+    )
+    fatigue = property(
+        lambda self: self._single().fatigue, lambda self, v: setattr(self._single(), "fatigue", v)
+    )
 
     @property
     def max_force(self) -> float:
@@ -233,7 +302,10 @@ class Muscle:
 
     def parts(self) -> dict[str, object]:
         """Every stateful part by a stable name (for snapshots)."""
-        out: dict[str, object] = {"force_length": self.force_length, "force_velocity": self.force_velocity}
+        out: dict[str, object] = {
+            "force_length": self.force_length,
+            "force_velocity": self.force_velocity,
+        }
         for i, pool in enumerate(self.pools):
             out[f"pool{i}"] = pool
             out.update({f"pool{i}.{k}": v for k, v in pool.parts().items()})
@@ -254,7 +326,9 @@ class Muscle:
         for i, pool in enumerate(self.pools):
             pool.native = native and pool.can_run_natively()
             if pool.native:
-                helper = spec.add_actuator(name=self.native_actuator(i), trntype=actuator.trntype, target=actuator.target)
+                helper = spec.add_actuator(
+                    name=self.native_actuator(i), trntype=actuator.trntype, target=actuator.target
+                )
                 helper.gainprm[0] = 0.0
                 helper.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
                 helper.ctrlrange = [0.0, 1.0]
@@ -271,9 +345,14 @@ class Muscle:
         for pool in self.pools:
             pool.bind(dt)
         aid = model.actuator(self.name).id
-        native = {i: (model.actuator(self.native_actuator(i)).id,
-                      int(model.actuator_actadr[model.actuator(self.native_actuator(i)).id]))
-                  for i, p in enumerate(self.pools) if p.native}
+        native = {
+            i: (
+                model.actuator(self.native_actuator(i)).id,
+                int(model.actuator_actadr[model.actuator(self.native_actuator(i)).id]),
+            )
+            for i, p in enumerate(self.pools)
+            if p.native
+        }
         self._native_ctrl = {i: a for i, (a, _) in native.items()}
         self._ctrl = data.ctrl
         self.update = _updater(self, data.ctrl, aid, {i: adr for i, (_, adr) in native.items()})
@@ -305,7 +384,13 @@ def _updater(muscle: Muscle, ctrl, aid: int, act_adr: dict[int, int]) -> Callabl
     if len(pools) == 1 and not muscle.pools[0].name:
         pool = muscle.pools[0]
         s, fm, delay, activation, fatigue, adr = pools[0]
-        stages = (pool.delay, pool.activation, pool.fatigue, muscle.force_length, muscle.force_velocity)
+        stages = (
+            pool.delay,
+            pool.activation,
+            pool.fatigue,
+            muscle.force_length,
+            muscle.force_velocity,
+        )
         if all(type(x) in _KERNEL_STAGES for x in stages):
             return _builtin_update(s, fm, *stages, ctrl, aid, adr)
 
@@ -318,12 +403,29 @@ def _updater(muscle: Muscle, ctrl, aid: int, act_adr: dict[int, int]) -> Callabl
             force = fm * phi * f_l * f_v * x
             ctrl[aid] = force
             return (u, x, phi, f_l, f_v, force)
+
         return update
 
-    if all(type(x) in _KERNEL_STAGES for pool in muscle.pools for x in (pool.delay, pool.activation, pool.fatigue)):
-        pools = [(pool.s, pool.max_force, *_direct(pool.delay), type(pool.activation).kernel, pool.activation.p,
-                  pool.activation.s, type(pool.fatigue).kernel, pool.fatigue.p, pool.fatigue.s, act_adr.get(i, -1))
-                 for i, pool in enumerate(muscle.pools)]
+    if all(
+        type(x) in _KERNEL_STAGES
+        for pool in muscle.pools
+        for x in (pool.delay, pool.activation, pool.fatigue)
+    ):
+        pools = [
+            (
+                pool.s,
+                pool.max_force,
+                *_direct(pool.delay),
+                type(pool.activation).kernel,
+                pool.activation.p,
+                pool.activation.s,
+                type(pool.fatigue).kernel,
+                pool.fatigue.p,
+                pool.fatigue.s,
+                act_adr.get(i, -1),
+            )
+            for i, pool in enumerate(muscle.pools)
+        ]
 
         def update_builtin_pools(act, lengths, velocities):
             f_l = fl(lengths[aid])
@@ -339,6 +441,7 @@ def _updater(muscle: Muscle, ctrl, aid: int, act_adr: dict[int, int]) -> Callabl
                 out += (u, x, phi, force)
             ctrl[aid] = total
             return (*out, f_l, f_v, total)
+
         return update_builtin_pools
 
     def update_pools(act, lengths, velocities):
@@ -355,6 +458,7 @@ def _updater(muscle: Muscle, ctrl, aid: int, act_adr: dict[int, int]) -> Callabl
             out += (u, x, phi, force)
         ctrl[aid] = total
         return (*out, f_l, f_v, total)
+
     return update_pools
 
 
@@ -366,7 +470,9 @@ def _direct(delay) -> tuple:
     return type(delay).kernel, delay.p, delay.s
 
 
-def _builtin_update(s, fm, delay, activation, fatigue, force_length, force_velocity, ctrl, aid, adr) -> Callable:
+def _builtin_update(
+    s, fm, delay, activation, fatigue, force_length, force_velocity, ctrl, aid, adr
+) -> Callable:
     """The single-pool update of :func:`_updater` with every stage a built-in kernel called
     directly (no partial objects: a third less call overhead in the hottest part of the loop);
     ``adr >= 0``: the activation is MuJoCo's (native dynamics), ``act[adr]``."""
@@ -385,6 +491,7 @@ def _builtin_update(s, fm, delay, activation, fatigue, force_length, force_veloc
         force = fm * phi * f_l * f_v * x
         ctrl[aid] = force
         return (u, x, phi, f_l, f_v, force)
+
     return update
 
 
@@ -399,8 +506,12 @@ def optimal_path_length(model: mujoco.MjModel, actuator_id: int, pose: dict[str,
 
 #: What each stage of a pool must have (the stages' contracts, :mod:`fesmj.parts.muscle`); a
 #: ``pulse_driven`` stage also has ``pulse(u_pulse, u_pool)``.
-STAGE_CONTRACT = {"recruitment": ("__call__",), "delay": ("bind", "step"), "activation": ("bind", "x", "advance"),
-                  "fatigue": ("bind", "phi", "advance")}
+STAGE_CONTRACT = {
+    "recruitment": ("__call__",),
+    "delay": ("bind", "step"),
+    "activation": ("bind", "x", "advance"),
+    "fatigue": ("bind", "phi", "advance"),
+}
 
 
 def check_stages(muscle: Muscle) -> None:
@@ -412,5 +523,8 @@ def check_stages(muscle: Muscle) -> None:
             needs = needs + (("pulse",) if getattr(part, "pulse_driven", False) else ())
             missing = [a for a in needs if not hasattr(part, a)]
             if missing:
-                raise ParameterError(f"muscles['{muscle.name}'].pools[{i}].{stage}", type(part).__name__,
-                                     f"an object with {', '.join(needs)} (missing {', '.join(missing)})")
+                raise ParameterError(
+                    f"muscles['{muscle.name}'].pools[{i}].{stage}",
+                    type(part).__name__,
+                    f"an object with {', '.join(needs)} (missing {', '.join(missing)})",
+                )

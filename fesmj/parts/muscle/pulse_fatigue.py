@@ -57,7 +57,7 @@ def pulse_fatigue_pulse(p: list[float], s: list[float], u_pulse: float, u_pool: 
     fired = u_pulse * n
     full = min(int(fired), n)
     if full:
-        s[4:4 + full] = [floor + (v - floor) * one_pulse for v in s[4:4 + full]]
+        s[4 : 4 + full] = [floor + (v - floor) * one_pulse for v in s[4 : 4 + full]]
     if full < n and fired > full:
         i = 4 + full
         s[i] = floor + (s[i] - floor) * math.exp(-(fired - full) * inv_pulses)
@@ -67,7 +67,7 @@ def pulse_fatigue_pulse(p: list[float], s: list[float], u_pulse: float, u_pool: 
     if level <= 0.0:
         return
     whole = min(int(level), n)
-    total = sum(s[4:4 + whole])
+    total = sum(s[4 : 4 + whole])
     weight = float(whole)
     if whole < n and level > whole:
         part = level - whole
@@ -87,12 +87,14 @@ def _recover(p: list[float], s: list[float], n: int) -> None:
     busy = math.exp(-span * (1.0 - a) / p[4]) if level > 0.0 else rest
     whole = min(int(level), n)
     if whole:
-        s[4:4 + whole] = [1.0 - (1.0 - v) * busy for v in s[4:4 + whole]]
+        s[4 : 4 + whole] = [1.0 - (1.0 - v) * busy for v in s[4 : 4 + whole]]
     if whole < n:
         part = level - whole
-        s[4 + whole] = 1.0 - (1.0 - s[4 + whole]) * (math.exp(-span * (1.0 - part * a) / p[4]) if part > 0.0 else rest)
+        s[4 + whole] = 1.0 - (1.0 - s[4 + whole]) * (
+            math.exp(-span * (1.0 - part * a) / p[4]) if part > 0.0 else rest
+        )
         if whole + 1 < n:
-            s[5 + whole:4 + n] = [1.0 - (1.0 - v) * rest for v in s[5 + whole:4 + n]]
+            s[5 + whole : 4 + n] = [1.0 - (1.0 - v) * rest for v in s[5 + whole : 4 + n]]
     s[1] = 0.0
     s[3] = 0.0
 
@@ -105,27 +107,56 @@ class PulseFatigue(Kernel):
     the groups recover), :meth:`advance` every step."""
 
     pulse_driven = True
-    param_names = ("units", "one_pulse_decay", "inverse_pulses", "min_fitness", "recovery_time", "dt")
+    param_names = (
+        "units",
+        "one_pulse_decay",
+        "inverse_pulses",
+        "min_fitness",
+        "recovery_time",
+        "dt",
+    )
     kernel = staticmethod(pulse_fatigue)
     pulse_kernel = staticmethod(pulse_fatigue_pulse)
 
-    def __init__(self, pulses: float, recovery_time: float, min_fitness: float, initial: float = 1.0, units: int = 10):
+    def __init__(
+        self,
+        pulses: float,
+        recovery_time: float,
+        min_fitness: float,
+        initial: float = 1.0,
+        units: int = 10,
+    ):
         self.pulses = positive("fatigue.pulses", pulses)
         self.recovery_time = positive("fatigue.recovery_time", recovery_time)
         self.min_fitness = in_range("fatigue.min_fitness", min_fitness, 0.0, 1.0)
         self.initial = in_range("fatigue.initial", initial, 0.0, 1.0)
         if self.initial < self.min_fitness:
-            raise ParameterError("fatigue.initial", initial, f"[min_fitness ({self.min_fitness:g}), 1]")
+            raise ParameterError(
+                "fatigue.initial", initial, f"[min_fitness ({self.min_fitness:g}), 1]"
+            )
         if isinstance(units, bool) or not isinstance(units, int) or not 1 <= units <= 100:
             raise ParameterError("fatigue.units", units, "an integer in [1, 100]")
         self.units = units
-        self.p = [float(units), math.exp(-1.0 / self.pulses), 1.0 / self.pulses, self.min_fitness, self.recovery_time, 0.0]
+        self.p = [
+            float(units),
+            math.exp(-1.0 / self.pulses),
+            1.0 / self.pulses,
+            self.min_fitness,
+            self.recovery_time,
+            0.0,
+        ]
         self.s = [0.0] * (4 + units)
         self.reset()
 
     @property
     def state_names(self) -> tuple[str, ...]:
-        return ("phi", "steps_since_pulse", "u_ref", "activation_sum", *(f"phi_{b}" for b in range(self.units)))
+        return (
+            "phi",
+            "steps_since_pulse",
+            "u_ref",
+            "activation_sum",
+            *(f"phi_{b}" for b in range(self.units)),
+        )
 
     @property
     def phi(self) -> float:

@@ -17,11 +17,12 @@ from typing import Any
 from fesmj.errors import ParameterError, UnknownNameError
 from fesmj.parts.muscle.pool import Muscle
 
+Key = tuple[str, str]  # (muscle name, pool name)
 
-Key = tuple[str, str]   # (muscle name, pool name)
 
-
-def route(muscles: Sequence[Muscle], channels: Sequence[str], routing: dict[str, Any]) -> list[list[tuple[Muscle, int, int]]]:
+def route(
+    muscles: Sequence[Muscle], channels: Sequence[str], routing: dict[str, Any]
+) -> list[list[tuple[Muscle, int, int]]]:
     """Per channel (in ``channels`` order), the ``(muscle, pool index, slot)`` it drives; sizes each
     pool's latched inputs (``Pool.connect``) for the channels that drive it."""
     pools = {(mu.name, p.name): (mu, i) for mu in muscles for i, p in enumerate(mu.pools)}
@@ -33,16 +34,21 @@ def route(muscles: Sequence[Muscle], channels: Sequence[str], routing: dict[str,
     for (m, p), chans in drivers.items():
         mu, i = pools[m, p]
         if len(chans) > 1 and not set(chans) <= set(mu.pools[i].channels or ()):
-            raise ParameterError("routing", {c: f"{m}/{p}" if p else m for c in chans},
-                                 f"one channel per pool: pool '{p or '(default)'}' of muscle '{m}' is driven by "
-                                 f"{chans}; a pool shared by several channels must declare them (Pool.channels)")
+            raise ParameterError(
+                "routing",
+                {c: f"{m}/{p}" if p else m for c in chans},
+                f"one channel per pool: pool '{p or '(default)'}' of muscle '{m}' is driven by "
+                f"{chans}; a pool shared by several channels must declare them (Pool.channels)",
+            )
         mu.pools[i].connect(max(len(chans), 1))
         for slot, c in enumerate(chans):
             targets[list(channels).index(c)].append((mu, i, slot))
     return targets
 
 
-def _driven_by(channel: str, routing: dict[str, Any], pools: dict[Key, tuple[Muscle, int]]) -> list[Key]:
+def _driven_by(
+    channel: str, routing: dict[str, Any], pools: dict[Key, tuple[Muscle, int]]
+) -> list[Key]:
     names = sorted({m for m, _ in pools} | {f"{m}/{p}" for m, p in pools if p})
     if channel in routing:
         wanted = [routing[channel]] if isinstance(routing[channel], str) else list(routing[channel])
@@ -51,7 +57,9 @@ def _driven_by(channel: str, routing: dict[str, Any], pools: dict[Key, tuple[Mus
             m, _, p = str(w).partition("/")
             found = [k for k in pools if k[0] == m and (not p or k[1] == p)]
             if not found:
-                raise UnknownNameError(f"muscle or pool for stimulator channel '{channel}'", str(w), names)
+                raise UnknownNameError(
+                    f"muscle or pool for stimulator channel '{channel}'", str(w), names
+                )
             keys += found
         return keys
     declared = [k for k, (mu, i) in pools.items() if channel in (mu.pools[i].channels or ())]

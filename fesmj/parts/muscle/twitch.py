@@ -50,7 +50,7 @@ DING_2003 = {"tauc": 0.020, "tau1": 0.050957, "tau2": 0.060, "km": 0.103, "r0_of
 #: Ding et al. (2007) for quadriceps after spinal cord injury, cocofest's ``DingModelPulseWidthFrequency`` (s).
 DING_2007_SCI = {"tauc": 0.011, "tau1": 0.060601, "tau2": 0.001, "km": 0.137, "r0_offset": 1.04}
 
-_REST = 1e-12   # below this E, C_N and x are zero for all purposes (the rest shortcut)
+_REST = 1e-12  # below this E, C_N and x are zero for all purposes (the rest shortcut)
 
 
 def ding_twitch(p: list[float], s: list[float], u: float) -> float:
@@ -98,14 +98,30 @@ class DingTwitch(Kernel):
     """
 
     pulse_driven = True
-    param_names = ("decay", "half_decay", "h_over_tauc", "h", "km", "tau1", "tau2", "inverse_tau_sum", "r0_minus_1",
-                   "tauc")
+    param_names = (
+        "decay",
+        "half_decay",
+        "h_over_tauc",
+        "h",
+        "km",
+        "tau1",
+        "tau2",
+        "inverse_tau_sum",
+        "r0_minus_1",
+        "tauc",
+    )
     state_names = ("E", "C_N", "x", "u_drive", "steps_since_pulse", "pulsed")
     kernel = staticmethod(ding_twitch)
     pulse_kernel = staticmethod(ding_twitch_pulse)
 
-    def __init__(self, tauc: float = DING_2003["tauc"], tau1: float = DING_2003["tau1"], tau2: float = DING_2003["tau2"],
-                 km: float = DING_2003["km"], r0_offset: float = DING_2003["r0_offset"]):
+    def __init__(
+        self,
+        tauc: float = DING_2003["tauc"],
+        tau1: float = DING_2003["tau1"],
+        tau2: float = DING_2003["tau2"],
+        km: float = DING_2003["km"],
+        r0_offset: float = DING_2003["r0_offset"],
+    ):
         self.tauc, self.tau1 = positive("twitch.tauc", tauc), positive("twitch.tau1", tau1)
         self.tau2, self.km = positive("twitch.tau2", tau2), positive("twitch.km", km)
         self.r0_offset = positive("twitch.r0_offset", r0_offset)
@@ -122,8 +138,18 @@ class DingTwitch(Kernel):
 
     def bind(self, dt: float) -> None:
         h = positive("timestep", dt)
-        self.p[:] = [math.exp(-h / self.tauc), math.exp(-0.5 * h / self.tauc), h / self.tauc, h, self.km, self.tau1,
-                     self.tau2, 1.0 / (self.tau1 + self.tau2), self.r0 - 1.0, self.tauc]
+        self.p[:] = [
+            math.exp(-h / self.tauc),
+            math.exp(-0.5 * h / self.tauc),
+            h / self.tauc,
+            h,
+            self.km,
+            self.tau1,
+            self.tau2,
+            1.0 / (self.tau1 + self.tau2),
+            self.r0 - 1.0,
+            self.tauc,
+        ]
         self.reset()
 
     def reset(self) -> None:
@@ -156,8 +182,13 @@ class DingTwitch(Kernel):
         return m * (self.tau1 + self.tau2 * m) / (self.tau1 + self.tau2)
 
 
-def train_response(params: dict[str, float] | None = None, frequency: float = 20.0, duration: float = 2.0,
-                   dt: float = 0.001, settle: float = 1.0) -> tuple[float, float]:
+def train_response(
+    params: dict[str, float] | None = None,
+    frequency: float = 20.0,
+    duration: float = 2.0,
+    dt: float = 0.001,
+    settle: float = 1.0,
+) -> tuple[float, float]:
     """Steady response of one fully recruited pool with twitch ``params`` (``DingTwitch`` keywords) to
     a train at ``frequency`` (Hz; pulse n at the first step at or after n / f, as the stimulator
     places them): (mean x, RMS of x about its mean as a fraction of the mean) over the whole
@@ -179,5 +210,9 @@ def train_response(params: dict[str, float] | None = None, frequency: float = 20
     stop = math.ceil((first + max(whole, 1)) / (frequency * dt) - 1e-9)
     window = xs[start:stop]
     mean = math.fsum(window) / len(window)
-    ripple = math.sqrt(math.fsum((x - mean) ** 2 for x in window) / len(window)) / mean if mean > 0 else math.nan
+    ripple = (
+        math.sqrt(math.fsum((x - mean) ** 2 for x in window) / len(window)) / mean
+        if mean > 0
+        else math.nan
+    )
     return mean, ripple
