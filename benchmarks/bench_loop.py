@@ -1,4 +1,5 @@
-"""Step-loop cost on the three rigs, the physics limit and both fesmj loops side by side in one process.
+"""Step-loop cost on the three rigs, the physics limit and both fesmj loops side by side in one
+process.
 
     python benchmarks/bench_loop.py [--seconds 5] [--rounds 3] [--compile-cost] [--trials]
     python benchmarks/bench_loop.py --short-calls [--rounds 3]
@@ -16,9 +17,10 @@ rounds, so machine noise hits all rows alike:
 ``--trials`` also times whole trials end to end (``run_trial``: build, run, metrics): a 30 s leg
 trial and the two-minute fatigue-compensation leg trial of ``leg-fatigue-2min``. ``--compile-cost``
 times, in fresh processes with empty caches, the first compile of the leg trial's block function
-and then its load from the cache. ``--short-calls`` times only a user's loop of ``sim.step(k)`` calls
-(k = 1, 4, 16) with the compiled loop forced, with ``auto`` and with the Python loop. The last two lines are ``full loop vs bare: X.XXx`` (compiled
-loop, leg, RISE, against the numba bare loop) and ``recording overhead: +Y.Y %`` (the same with .rrd).
+and then its load from the cache. ``--short-calls`` times only a user's loop of ``sim.step(k)``
+calls (k = 1, 4, 16) with the compiled loop forced, with ``auto`` and with the Python loop. The last
+two lines are ``full loop vs bare: X.XXx`` (compiled loop, leg, RISE, against the numba bare loop)
+and ``recording overhead: +Y.Y %`` (the same with .rrd).
 """
 
 from __future__ import annotations
@@ -126,9 +128,10 @@ def rig_cases(name: str, seconds: float, tmp: Path) -> dict:
 
 
 def short_calls(rounds: int, steps: int = 2000) -> None:
-    """``sim.step(k)`` called over and over (a user's own loop), us per physics step, for k = 1, 4, 16:
-    the compiled loop forced (each call pays its set-up: the parts' arrays in and out, the buffers),
-    ``auto`` (calls shorter than ``compiled.SHORT_RUN`` take the Python loop) and the Python loop."""
+    """``sim.step(k)`` called over and over (a user's own loop), us per physics step, for
+    k = 1, 4, 16: the compiled loop forced (each call pays its set-up: the parts' arrays in and
+    out, the buffers), ``auto`` (calls shorter than ``compiled.SHORT_RUN`` take the Python loop)
+    and the Python loop."""
     print(f"short step calls, us per physics step (median of {rounds} rounds of {steps} steps)")
     for name, (module, controller) in RIGS.items():
         spec = spec_of(module, controller, steps / 1000 + 1)
@@ -150,7 +153,8 @@ def short_calls(rounds: int, steps: int = 2000) -> None:
         print(
             f"  {name:20s} "
             + "  ".join(
-                f"step({k}): compiled {r['compiled']:.1f}, auto {r['auto']:.1f} ({r['compiled'] / r['auto']:.2f}x faster), "
+                f"step({k}): compiled {r['compiled']:.1f}, auto {r['auto']:.1f} "
+                f"({r['compiled'] / r['auto']:.2f}x faster), "
                 f"python {r['python']:.1f}"
                 for k, r in row.items()
             )
@@ -199,7 +203,8 @@ def compile_cost() -> None:
             )
             build, run = out.stdout.split()
             print(
-                f"leg RISE block function, {label}: first step {build} s (numba start-up and compile or load), "
+                f"leg RISE block function, {label}: first step {build} s "
+                "(numba start-up and compile or load), "
                 f"then 1 s of trial in {run} s"
             )
 
@@ -235,7 +240,8 @@ def main() -> None:
                 times[r, c].append(fn())
     med = {k: statistics.median(v) for k, v in times.items()}
     print(
-        f"median of {args.rounds} interleaved rounds, {args.seconds:g} s of simulated time per row, 1 ms steps"
+        f"median of {args.rounds} interleaved rounds, "
+        f"{args.seconds:g} s of simulated time per row, 1 ms steps"
     )
     print(f"{'rig':20s} {'case':22s} {'us/step':>8s} {'x bare':>7s}")
     for r, (cases, n) in built.items():
@@ -244,8 +250,10 @@ def main() -> None:
             print(f"{r:20s} {c:22s} {med[r, c] / n * 1e6:8.2f} {med[r, c] / base:7.2f}")
     for r in built:
         print(
-            f"{r}: compiled loop {med[r, 'compiled loop'] / med[r, 'bare mj_step (numba)']:.2f}x bare, recording "
-            f"{100 * (med[r, 'compiled loop + .rrd'] / med[r, 'compiled loop'] - 1):+.1f} %; python loop "
+            f"{r}: compiled loop "
+            f"{med[r, 'compiled loop'] / med[r, 'bare mj_step (numba)']:.2f}x bare, recording "
+            f"{100 * (med[r, 'compiled loop + .rrd'] / med[r, 'compiled loop'] - 1):+.1f} %; "
+            "python loop "
             f"{med[r, 'python loop'] / med[r, 'bare mj_step (numba)']:.2f}x bare"
         )
     print(
@@ -259,7 +267,8 @@ def main() -> None:
     leg = "leg (RISE)"
     print(f"full loop vs bare: {med[leg, 'compiled loop'] / med[leg, 'bare mj_step (numba)']:.2f}x")
     print(
-        f"recording overhead: {100 * (med[leg, 'compiled loop + .rrd'] / med[leg, 'compiled loop'] - 1):+.1f} %"
+        "recording overhead: "
+        f"{100 * (med[leg, 'compiled loop + .rrd'] / med[leg, 'compiled loop'] - 1):+.1f} %"
     )
 
 

@@ -27,7 +27,9 @@ from fesmj.experiment.scenario import RunOptions
 from fesmj.experiment import registry
 from fesmj.experiment.trial import run_trial
 duration, mode, folder = float(sys.argv[1]), sys.argv[2], Path(sys.argv[3])
-spec = registry.table("scenario")["leg-fatigue-2min"].jobs(RunOptions(controller="pd", participants=("subject1-rl",), duration=duration))[0]
+spec = registry.table("scenario")["leg-fatigue-2min"].jobs(
+    RunOptions(controller="pd", participants=("subject1-rl",), duration=duration)
+)[0]
 if mode == "streamed":
     Runner(folder, "bench", "none", None, 1, False, figures=False)(spec)
 else:

@@ -4,14 +4,15 @@
     python benchmarks/bench_sweep.py [--trials 64] [--duration 2.5] [--rounds 1] [--batch]
 
 The trials are ``fesmj sweep leg-tracking`` jobs (RISE on paper 002's two-period trajectory, Riener
-fatigue, encoder and noisy velocity): two participants (subject1-rl, subject2-ll) times ``--trials / 2``
-values of ``rise.ks`` spread over 8-24, each ``--duration`` s long. For every backend it prints the
-executor's start-up time (Ray: ``ray.init``), the wall time of ``executor.map`` over the jobs,
-trials/s, speed-up and per-core efficiency (serial time / (workers x parallel time)), with and
-without start-up, and whether every metric equals the serial run's bit for bit. It also says where
-the parallel time went, from wall-clock stamps taken inside the workers: the time until each worker
-started its first trial (process start, imports, Ray's worker start), the time workers spent
-inside trials, and the rest (task submission, pickling, result collection, idle tail).
+fatigue, encoder and noisy velocity): two participants (subject1-rl, subject2-ll) times
+``--trials / 2`` values of ``rise.ks`` spread over 8-24, each ``--duration`` s long. For every
+backend it prints the executor's start-up time (Ray: ``ray.init``), the wall time of
+``executor.map`` over the jobs, trials/s, speed-up and per-core efficiency (serial time / (workers x
+parallel time)), with and without start-up, and whether every metric equals the serial run's bit for
+bit. It also says where the parallel time went, from wall-clock stamps taken inside the workers: the
+time until each worker started its first trial (process start, imports, Ray's worker start), the
+time workers spent inside trials, and the rest (task submission, pickling, result collection, idle
+tail).
 
 ``--batch`` adds a measurement of ``mujoco.batch.Batch`` (many simulations of one model stepped
 together on a thread pool) with the leg's FES arithmetic vectorised in numpy, per sim-step, next to
@@ -43,7 +44,8 @@ from fesmj.experiment.scenario import RunOptions
 from fesmj.experiment.sweep import _run_job, sweep_jobs
 
 #: (name, executor, workers): ``ray-2`` is the first map on a new local instance (its workers start,
-#: import fesmj and load the compiled loop during it), ``ray-2-warm`` a second map on the same instance.
+#: import fesmj and load the compiled loop during it), ``ray-2-warm`` a second map on the same
+#: instance.
 BACKENDS = (
     ("serial", "serial", 1),
     ("process-1", "process", 1),
@@ -107,7 +109,8 @@ def run_backend(kind: str, workers: int, jobs: list, executor=None) -> dict[str,
     ):  # the pool's idle workers exit
         time.sleep(0.005)  # after the map: count their CPU
     after = os.times()
-    # CPU of this process and of its (joined) children: the pool's workers; not Ray's, which are not ours
+    # CPU of this process and of its (joined) children: the pool's workers; not Ray's, which are not
+    # ours
     total = sum(
         getattr(after, f) - getattr(before, f)
         for f in ("user", "system", "children_user", "children_system")
@@ -118,7 +121,9 @@ def run_backend(kind: str, workers: int, jobs: list, executor=None) -> dict[str,
         spans.setdefault(pid, []).append((start, end))
         busy += end - start
         cpu += used
-    gaps = [b[0] - a[1] for v in spans.values() for a, b in zip(sorted(v), sorted(v)[1:])]
+    gaps = [
+        b[0] - a[1] for v in spans.values() for a, b in zip(sorted(v), sorted(v)[1:], strict=False)
+    ]
     return {
         "executor": executor,
         "startup": t1 - t0,
@@ -147,11 +152,13 @@ def sweep_scaling(n: int, duration: float, rounds: int, backends: list[str]) -> 
     t = time.perf_counter()
     _run_job(jobs[0])
     print(
-        f"first trial in this process {first:.2f} s, the same trial again {time.perf_counter() - t:.3f} s "
+        f"first trial in this process {first:.2f} s, "
+        f"the same trial again {time.perf_counter() - t:.3f} s "
         f"(the process-pool workers fork from this warm process)"
     )
     print(
-        f"{len(jobs)} leg-tracking trials of {duration:g} s (RISE, 2 participants x {len(jobs) // 2} rise.ks values), "
+        f"{len(jobs)} leg-tracking trials of {duration:g} s "
+        f"(RISE, 2 participants x {len(jobs) // 2} rise.ks values), "
         f"{os.cpu_count()} CPUs; job {len(pickle.dumps(jobs[0]))} B pickled"
     )
     results: dict[str, list[dict[str, Any]]] = {
@@ -182,10 +189,10 @@ def sweep_scaling(n: int, duration: float, rounds: int, backends: list[str]) -> 
     )
     reference = results["serial"][0]["rows"] if "serial" in results else None
     print(
-        f"\n{'backend':<10} {'start-up s':>10} {'map s (min-max)':>20} {'trials/s':>9} {'speed-up':>9} "
-        f"{'eff/core':>9} {'eff incl. start':>15} {'identical':>9}"
+        f"\n{'backend':<10} {'start-up s':>10} {'map s (min-max)':>20} {'trials/s':>9} "
+        f"{'speed-up':>9} {'eff/core':>9} {'eff incl. start':>15} {'identical':>9}"
     )
-    for name, kind, workers in BACKENDS:
+    for name, _kind, workers in BACKENDS:
         if name not in results:
             continue
         rs = results[name]
@@ -197,32 +204,40 @@ def sweep_scaling(n: int, duration: float, rounds: int, backends: list[str]) -> 
         spread = f"{wall:.2f} ({min(x['map'] for x in rs):.2f}-{max(x['map'] for x in rs):.2f})"
         effs = [serial / (workers * x["map"]) for x in rs]
         print(
-            f"{name:<10} {start:>10.2f} {spread:>20} {len(jobs) / wall:>9.1f} {serial / wall:>9.2f} "
-            f"{statistics.median(effs):>9.1%} {serial / (workers * (wall + start)):>15.1%} {str(same):>9}"
+            f"{name:<10} {start:>10.2f} {spread:>20} {len(jobs) / wall:>9.1f} "
+            f"{serial / wall:>9.2f} {statistics.median(effs):>9.1%} "
+            f"{serial / (workers * (wall + start)):>15.1%} {str(same):>9}"
             f"   (per round {min(effs):.0%}-{max(effs):.0%})"
         )
     print(
-        "\nwhere the time went (medians over rounds; a worker's wall time = first-trial delay + trials + gaps + tail)"
+        "\nwhere the time went (medians over rounds; "
+        "a worker's wall time = first-trial delay + trials + gaps + tail)"
     )
     print(
-        f"{'backend':<10} {'first trial s':>13} {'trials % of workers x map':>26} {'trial wall/CPU':>14} "
-        f"{'gap between trials ms':>21} {'tail ms':>8} {'CPU outside trials ms/trial':>27}"
+        f"{'backend':<10} {'first trial s':>13} {'trials % of workers x map':>26} "
+        f"{'trial wall/CPU':>14} {'gap between trials ms':>21} {'tail ms':>8} "
+        f"{'CPU outside trials ms/trial':>27}"
     )
-    for name, kind, workers in BACKENDS:
+    for name, _kind, workers in BACKENDS:
         if name not in results:
             continue
         rs = results[name]
-        med = lambda f: statistics.median(f(x) for x in rs)  # noqa: E731
+
+        def med(f, rs=rs):
+            return statistics.median(f(x) for x in rs)
+
         print(
-            f"{name:<10} {med(lambda x: x['first']):>13.3f} {med(lambda x: x['busy'] / (workers * x['map'])):>26.1%} "
+            f"{name:<10} {med(lambda x: x['first']):>13.3f} "
+            f"{med(lambda x, workers=workers: x['busy'] / (workers * x['map'])):>26.1%} "
             f"{med(lambda x: x['busy'] / x['cpu']):>14.2f} {med(lambda x: x['gap']) * 1e3:>21.2f} "
             f"{med(lambda x: x['tail']) * 1e3:>8.1f} {med(lambda x: x['overhead']) * 1e3:>27.2f}"
         )
     if "serial" in results:
         busy = statistics.median(x["busy"] for x in results["serial"]) / len(jobs)
         print(
-            f"\none trial: {busy * 1e3:.1f} ms inside the worker ({busy / steps * 1e6:.2f} us per physics step, "
-            f"build and metrics included); a result is {results['serial'][0]['result_bytes']} B pickled"
+            f"\none trial: {busy * 1e3:.1f} ms inside the worker "
+            f"({busy / steps * 1e6:.2f} us per physics step, build and metrics included); "
+            f"a result is {results['serial'][0]['result_bytes']} B pickled"
         )
 
 
@@ -256,21 +271,24 @@ def cold_start(duration: float) -> None:
         print("cold start: failed", out.stderr.decode()[-500:])
         return
     print(
-        f"a fresh process: import fesmj {imp:.2f} s, first trial {first:.2f} s, second trial {second:.3f} s "
+        f"a fresh process: import fesmj {imp:.2f} s, first trial {first:.2f} s, "
+        f"second trial {second:.3f} s "
         f"(so {imp + first - second:.2f} s of start-up per fresh worker)"
     )
 
 
 def cli_runs(n: int, duration: float, rounds: int) -> None:
     """End to end, as a user sees it: ``fesmj sweep`` in a fresh process per backend (imports, the
-    compiled loop loaded in each worker, Ray's start-up, writing the table), wall time of the command."""
+    compiled loop loaded in each worker, Ray's start-up, writing the table), wall time of the
+    command."""
     import subprocess
     import sys
     import tempfile
 
     ks = ",".join(f"{8.0 + 16.0 * i / max(1, n // 2 - 1):.3f}" for i in range(n // 2))
     print(
-        f"\nend to end: fesmj sweep leg-tracking, 2 participants x {n // 2} rise.ks values, {duration:g} s each"
+        f"\nend to end: fesmj sweep leg-tracking, 2 participants x {n // 2} rise.ks values, "
+        f"{duration:g} s each"
     )
     times: dict[str, list[float]] = {}
     for _ in range(rounds):
@@ -312,7 +330,8 @@ def cli_runs(n: int, duration: float, rounds: int) -> None:
         wall = statistics.median(ts)
         workers = 1 if name == "serial" else 2
         print(
-            f"  {name:<10} {wall:6.2f} s ({min(ts):.2f}-{max(ts):.2f}), speed-up {serial / wall:4.2f}, "
+            f"  {name:<10} {wall:6.2f} s ({min(ts):.2f}-{max(ts):.2f}), "
+            f"speed-up {serial / wall:4.2f}, "
             f"per-core efficiency {serial / (workers * wall):5.1%}"
         )
 
@@ -323,12 +342,12 @@ def cli_runs(n: int, duration: float, rounds: int) -> None:
 def batch_measurement(nsims: list[int], seconds: float, threads: int) -> dict[str, float]:
     """Many leg simulations of one model stepped by ``mujoco.batch.Batch`` with the leg's FES
     arithmetic vectorised over the simulations in numpy, per sim-step: RISE (paper 002 eq 22 form),
-    the stimulator's clip and 0.1 mA quantisation, a recruitment ramp into MuJoCo's native activation
-    (the model's helper actuator, as the trial loop's default native pools), Riener's fatigue
-    (d phi/dt = (phi_min - phi) x / T_f + (1 - phi)(1 - x) / T_r), a Gaussian force-length factor, a
-    linear force-velocity factor, exponential passive moments into ``qfrc_applied``. The gains and
-    constants are representative, not the participants' (this measures cost, not behaviour). Compared
-    with the same number of sim-steps of the trial loop on one core."""
+    the stimulator's clip and 0.1 mA quantisation, a recruitment ramp into MuJoCo's native
+    activation (the model's helper actuator, as the trial loop's default native pools), Riener's
+    fatigue (d phi/dt = (phi_min - phi) x / T_f + (1 - phi)(1 - x) / T_r), a Gaussian force-length
+    factor, a linear force-velocity factor, exponential passive moments into ``qfrc_applied``. The
+    gains and constants are representative, not the participants' (this measures cost, not
+    behaviour). Compared with the same number of sim-steps of the trial loop on one core."""
     import mujoco
     import mujoco.batch
 
@@ -342,7 +361,8 @@ def batch_measurement(nsims: list[int], seconds: float, threads: int) -> dict[st
     model = sim.model
     steps = int(round(seconds / model.opt.timestep))
     print(
-        f"\nmujoco.batch.Batch on the leg ({model.nq} DoF, {model.nu} actuators, {model.na} activation, "
+        f"\nmujoco.batch.Batch on the leg ({model.nq} DoF, {model.nu} actuators, "
+        f"{model.na} activation, "
         f"{model.nsensor} sensors), {threads} threads, {steps} steps per sim"
     )
     t = time.perf_counter()
@@ -360,7 +380,7 @@ def batch_measurement(nsims: list[int], seconds: float, threads: int) -> dict[st
         qfrc, sensors = b.bind("qfrc_applied"), b.bind("sensordata")
         mujoco.mj_resetDataKeyframe(model, data, 0)
 
-        def reset():
+        def reset(qpos=qpos, qvel=qvel, act=act):
             qpos[:] = data.qpos
             qvel[:] = 0.0
             act[:] = 0.0
@@ -399,13 +419,15 @@ def batch_measurement(nsims: list[int], seconds: float, threads: int) -> dict[st
         full = (time.perf_counter() - t) / (steps * n)
         out[f"batch{n}"] = full
         print(
-            f"  Batch, {n:4d} sims: bare {bare * 1e6:5.2f} us, with the vectorised FES arithmetic {full * 1e6:5.2f} us "
+            f"  Batch, {n:4d} sims: bare {bare * 1e6:5.2f} us, "
+            f"with the vectorised FES arithmetic {full * 1e6:5.2f} us "
             f"per sim-step ({loop / full:4.2f}x the trial loop on one core)"
         )
     a = np.random.default_rng(0).uniform(-20.0, 5.0, 100_000)
     differ = int(np.sum(np.exp(a) != np.array([math.exp(v) for v in a])))
     print(
-        f"  np.exp vs math.exp on 100000 values in [-20, 5]: {differ} differ (the trial loop's kernels use math.exp)"
+        f"  np.exp vs math.exp on 100000 values in [-20, 5]: {differ} differ "
+        "(the trial loop's kernels use math.exp)"
     )
     return out
 
@@ -424,8 +446,9 @@ def main() -> None:
     args = ap.parse_args()
     if load() > (os.cpu_count() or 1):
         print(
-            f"note: load average {load():.1f} on {os.cpu_count()} CPUs: other work shares the cores, and the kernel "
-            "shares CPU time between sessions (autogroup), so parallel figures are not meaningful now"
+            f"note: load average {load():.1f} on {os.cpu_count()} CPUs: other work shares the "
+            "cores, and the kernel shares CPU time between sessions (autogroup), so parallel "
+            "figures are not meaningful now"
         )
     if not args.batch_only:
         sweep_scaling(args.trials, args.duration, args.rounds, args.backends.split(","))

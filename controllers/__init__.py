@@ -4,11 +4,12 @@ names (``pd``, ``rise``, ...) are entry points of the ``fesmj.controller`` group
 ``pyproject.toml``, resolved by :mod:`fesmj.experiment.registry` on first use."""
 
 from fesmj.controllers.adaptive_admittance import AdaptiveAdmittance
-from fesmj.controllers.antagonist import PDA, PDDC
 from fesmj.controllers.async_rise import AsyncRISE
 from fesmj.controllers.cadence import Cadence, CadenceRamp
 from fesmj.controllers.fatigue_compensation import FatigueCompensation
 from fesmj.controllers.pd import PD
+from fesmj.controllers.pd_a import PDA
+from fesmj.controllers.pd_dc import PDDC
 from fesmj.controllers.pd_nn import PDNN
 from fesmj.controllers.rider import Rider
 from fesmj.controllers.rise import RISE

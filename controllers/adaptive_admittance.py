@@ -7,7 +7,8 @@ their desired trajectories q_d,x (pi apart):
 
     xi = Xi + q_d - q                                                          (11)
     psi = xi' + beta xi                                                        (12)
-    u_e = (1 / B_e) (Y theta_hat + k5 psi + (k6 + k7 |phi| + k8 |u_h|) sgn(psi)),  phi = [xi, psi, Xi']   (15)
+    u_e = (1 / B_e) (Y theta_hat + k5 psi + (k6 + k7 |phi| + k8 |u_h|) sgn(psi)),
+          phi = [xi, psi, Xi']                                                 (15)
     theta_hat' = proj(Gamma Y^T psi)                                           (16)
 
 **Regressor (the paper does not list Y; derived from Properties 2-3).** One side's cycle-rider
@@ -37,11 +38,11 @@ stops where the update would push it out, otherwise it follows Gamma Y^T psi; th
 (Xi = 0, theta_hat = theta_hat(0)) and u_h = 0: the motor tracks the ramp with eq (15) alone.
 
 **Motors.** B_e (N m/A) and each motor's mounting sign are read from the rig (the ``gear`` of
-``motor_left`` / ``motor_right``: torque = gear x current); the command is ``sign x u_e``, clipped to
-the actuator's ``ctrlrange`` (the driver's current limit), so the left current is negative when the
-motor drives forward, as in paper 003 Table I. eq (15)'s |u_h| is the cadence controller's command
-(:func:`fesmj.controllers.cadence.cadence_law` with the same gains, ``cadence``, on the same readings):
-controllers of a stack share sensors, not outputs.
+``motor_left`` / ``motor_right``: torque = gear x current); the command is ``sign x u_e``, clipped
+to the actuator's ``ctrlrange`` (the driver's current limit), so the left current is negative when
+the motor drives forward, as in paper 003 Table I. eq (15)'s |u_h| is the cadence controller's
+command (:func:`fesmj.controllers.cadence.cadence_law` with the same gains, ``cadence``, on the
+same readings): controllers of a stack share sensors, not outputs.
 """
 
 from __future__ import annotations
@@ -57,7 +58,8 @@ from fesmj.parts.trajectories import Trajectory
 
 SIDES = ("left", "right")
 N_THETA = 8
-#: The paper's learning gain (Sec. V-B): Gamma = 0.1 diag(3.15, 3.15, 1.05, 2.10, 5.25, 5.25, 1.05, 0.63).
+#: The paper's learning gain (Sec. V-B):
+#: Gamma = 0.1 diag(3.15, 3.15, 1.05, 2.10, 5.25, 5.25, 1.05, 0.63).
 PAPER_GAMMA = tuple(0.1 * g for g in (3.15, 3.15, 1.05, 2.10, 5.25, 5.25, 1.05, 0.63))
 #: Per side: 8 signals, then theta_hat (8).
 SIDE_SIGNALS = ("xi", "xi_dot_rpm", "psi", "u_h", "u_e", "motor_torque", "tau", "cadence_rpm")
@@ -111,8 +113,8 @@ def nominal_theta(
 def project(
     theta: list[float], rate: Sequence[float], lo: Sequence[float], hi: Sequence[float], dt: float
 ) -> None:
-    """One step of eq (16) with the box projection: ``theta`` (in place) += dt x rate, a component at
-    a bound not moving outward; the result clipped to [lo, hi]."""
+    """One step of eq (16) with the box projection: ``theta`` (in place) += dt x rate, a component
+    at a bound not moving outward; the result clipped to [lo, hi]."""
     for i in range(len(theta)):
         th, r = theta[i], rate[i]
         if (th >= hi[i] and r > 0.0) or (th <= lo[i] and r < 0.0):
@@ -122,10 +124,11 @@ def project(
 
 
 def revolution_average(s: list[float], base: int, cells: int, q: float, tau: float) -> float:
-    """The interaction torque averaged over the last revolution of the crank, by angle (what a power
-    meter that reports torque per revolution gives, e.g. an SRM: the work of the last revolution
-    over 2 pi): ``sum tau dq / sum dq`` over ``cells`` equal angular cells, each holding its latest
-    pass. ``s[base:]`` = ``[q_previous, cell, started, sum_work, sum_angle, work_0.., angle_0..]``."""
+    """The interaction torque averaged over the last revolution of the crank, by angle (what a
+    power meter that reports torque per revolution gives, e.g. an SRM: the work of the last
+    revolution over 2 pi): ``sum tau dq / sum dq`` over ``cells`` equal angular cells, each holding
+    its latest pass.
+    ``s[base:]`` = ``[q_previous, cell, started, sum_work, sum_angle, work_0.., angle_0..]``."""
     if not s[base + 2]:
         s[base], s[base + 2] = q, 1.0
         s[base + 1] = float(int((q % (2.0 * math.pi)) * cells / (2.0 * math.pi)) % cells)
@@ -232,24 +235,27 @@ def adaptive_admittance(p, s, t, ref, y, out, sig) -> None:
 
 
 def p_sensor(x: int) -> int:
-    """Index in p of side x's block ``[i_angle, i_velocity, i_torque, sign, current_min, current_max]``
-    (``p_sensor(2)``: the number of torque-averaging cells)."""
+    """Index in p of side x's block
+    ``[i_angle, i_velocity, i_torque, sign, current_min, current_max]`` (``p_sensor(2)``: the
+    number of torque-averaging cells)."""
     return 76 + 6 * x  # the kernel indexes these blocks directly (76, 82; 88)
 
 
 class AdaptiveAdmittance(KernelController):
     """Adaptive admittance control of both crank motors (paper 003 eqs 10-16; module docstring).
 
-    ``reference``: the left side's desired crank angle q_d (e.g. :class:`~fesmj.controllers.cadence.CadenceRamp`);
-    the right's is q_d + ``offset`` (default pi). Admittance (eq 10): ``M_d``, ``B_d``, ``tau_d``.
+    ``reference``: the left side's desired crank angle q_d (e.g.
+    :class:`~fesmj.controllers.cadence.CadenceRamp`); the right's is q_d + ``offset`` (default pi).
+    Admittance (eq 10): ``M_d``, ``B_d``, ``tau_d``.
     Gains: ``beta`` (1/s), ``k5`` (N m s/rad), ``k6`` (N m), ``k7`` (N m s/rad), ``k8`` (N m/us),
     ``gamma`` (Gamma's diagonal, 8 values; default the paper's; all 0: Protocol B),
     ``theta0`` / ``theta_min`` / ``theta_max`` (the estimates' initial value and bounds, 8 each;
-    units of theta: kg m^2 for 1-3, N m for 4-7, N m s/rad for 8). ``cadence``: the cadence controller's
-    gains (``alpha``, ``k1``, ``k2``, ``k3``, ``k4``, ``B_m``, ``rho``) for eq (15)'s |u_h|. ``t_on`` (s):
-    when the filters, the adaptation and the muscles start. Sensors per side (``sensors``): angle,
-    velocity and interaction torque (default ``crank_<side>_angle``, ``crank_<side>_velocity``,
-    ``power_meter_<side>/z``); outputs ``motors`` (default ``motor_left``, ``motor_right``), A.
+    units of theta: kg m^2 for 1-3, N m for 4-7, N m s/rad for 8). ``cadence``: the cadence
+    controller's gains (``alpha``, ``k1``, ``k2``, ``k3``, ``k4``, ``B_m``, ``rho``) for eq (15)'s
+    |u_h|. ``t_on`` (s): when the filters, the adaptation and the muscles start. Sensors per side
+    (``sensors``): angle, velocity and interaction torque (default ``crank_<side>_angle``,
+    ``crank_<side>_velocity``, ``power_meter_<side>/z``); outputs ``motors`` (default
+    ``motor_left``, ``motor_right``), A.
     ``torque_cells``: 0 feeds eq (10) the torque as read; n > 0 its average over the last crank
     revolution in n angular cells (:func:`revolution_average`, a power meter reporting torque per
     revolution). The ``tau_<side>`` signals record what eq (10) gets.
@@ -295,7 +301,8 @@ class AdaptiveAdmittance(KernelController):
             for n, v in (("theta0", theta0), ("theta_min", theta_min), ("theta_max", theta_max))
         )
         if any(
-            not lo <= t0 <= hi for lo, t0, hi in zip(self.theta_min, self.theta0, self.theta_max)
+            not lo <= t0 <= hi
+            for lo, t0, hi in zip(self.theta_min, self.theta0, self.theta_max, strict=True)
         ):
             raise ParameterError(
                 "theta0",
@@ -329,7 +336,8 @@ class AdaptiveAdmittance(KernelController):
             )
             + SHARED_SIGNALS
         )
-        # the measured and desired cadences are in tracking already, from the per-side cadence controllers
+        # the measured and desired cadences are in tracking already, from the per-side cadence
+        # controllers
         self.plot_groups = {
             **{f"cadence_rpm_{x}": "admittance" for x in SIDES},
             "admitted_cadence_rpm": "tracking",
@@ -363,9 +371,9 @@ class AdaptiveAdmittance(KernelController):
         return 4 + 2 * N_THETA + (2 * (5 + 2 * self.torque_cells) if self.torque_cells else 0)
 
     def bind(self, rig, period: float) -> None:
-        """``p = [beta, k5, k6, k7, k8, B_e, t_on, dt, offset, filter_L (6), filter_R (6), cadence (7:
-        alpha, k1, k2, k3, k4, 1/B_m, rho), per side (24: Gamma, theta_min, theta_max), per side (6:
-        i_angle, i_velocity, i_torque, motor sign, current min, current max)]``."""
+        """``p = [beta, k5, k6, k7, k8, B_e, t_on, dt, offset, filter_L (6), filter_R (6), cadence
+        (7: alpha, k1, k2, k3, k4, 1/B_m, rho), per side (24: Gamma, theta_min, theta_max), per side
+        (6: i_angle, i_velocity, i_torque, motor sign, current min, current max)]``."""
         self.reference.on_grid(period)
         self.reference_at = self.reference.__call__
         gears, limits = [], []
@@ -411,7 +419,7 @@ class AdaptiveAdmittance(KernelController):
         ]
         for _ in SIDES:
             self.p += [*self.gamma, *self.theta_min, *self.theta_max]
-        for x, gear, (lo, hi) in zip(SIDES, gears, limits):
+        for x, gear, (lo, hi) in zip(SIDES, gears, limits, strict=True):
             self.p += [float(rig.sensor_index(n)) for n in self.sensors[x]] + [
                 math.copysign(1.0, gear),
                 lo,

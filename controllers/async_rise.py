@@ -44,7 +44,8 @@ def async_rise(p, s, t, ref, y, out, sig) -> None:
 
 
 class AsyncRISE(JointTracker):
-    """RISE tracking of the knee with the input switched between stimulation channels, paper 004 Ch. 4:
+    """RISE tracking of the knee with the input switched between stimulation channels, paper 004
+    Ch. 4:
 
         e1 = q_d - q                                              (4-9)
         e2 = e1' + alpha1 e1                                      (4-10)
@@ -56,17 +57,18 @@ class AsyncRISE(JointTracker):
     follows the interleaving of the ``channels`` (pulsing at ``frequency`` Hz each, at even phases):
     the switch to channel m mod n happens at t_m = m / (n f) - Delta t, and over the transition
     [t_m, t_m + Delta t) the input moves from the old channel to the new one with chi =
-    (1 + cos(omega (t - t_m))) / 2 on the old and 1 - chi on the new, omega = pi / Delta t: eq (4-16)'s
-    odd and even branches, which alternate the roles of the two channels of a switch. So each
-    transition ends exactly at the new channel's pulse, which the stimulator latches at the full V:
-    with pulses (rather than the continuous voltage of the analysis) the blending shapes the
-    recorded channel inputs, not the delivered pulse widths. ``transition`` Delta t (s) must be shorter
-    than one slot 1 / (n f) less a control period (Property 1; paper 004 suggests below one 1/64 s
-    slot). One channel: conventional stimulation, RISE without switching (chi = 0).
+    (1 + cos(omega (t - t_m))) / 2 on the old and 1 - chi on the new, omega = pi / Delta t: eq
+    (4-16)'s odd and even branches, which alternate the roles of the two channels of a switch. So
+    each transition ends exactly at the new channel's pulse, which the stimulator latches at the
+    full V: with pulses (rather than the continuous voltage of the analysis) the blending shapes the
+    recorded channel inputs, not the delivered pulse widths. ``transition`` Delta t (s) must be
+    shorter than one slot 1 / (n f) less a control period (Property 1; paper 004 suggests below one
+    1/64 s slot). One channel: conventional stimulation, RISE without switching (chi = 0).
 
     Gains: ``ks`` (us per rad/s, entering as ks + 1), ``alpha1`` > 1/2, ``alpha2`` > 1 (1/s, the
-    conditions (4-27)), ``beta`` (us/s), ``nu0`` (us). The integral is advanced once per control period
-    with the rectangle rule (as :class:`~fesmj.controllers.RISE`). Kernel: :func:`async_rise`.
+    conditions (4-27)), ``beta`` (us/s), ``nu0`` (us). The integral is advanced once per control
+    period with the rectangle rule (as :class:`~fesmj.controllers.RISE`). Kernel:
+    :func:`async_rise`.
     """
 
     name = "async-rise"

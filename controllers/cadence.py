@@ -2,8 +2,8 @@
 Sec. III-A, eqs 5, 6 and 8), and the desired crank trajectory of its protocol (Sec. V-B).
 
 Per side of the split-crank cycle, one pulse-width command u_h goes to all of that side's muscles
-(eq 2); the stimulation pattern (:class:`fesmj.scenarios.tricycle.crank_windows.CrankWindows`) passes it to each
-muscle inside its crank-angle window only.
+(eq 2); the stimulation pattern (:class:`fesmj.scenarios.tricycle.crank_windows.CrankWindows`)
+passes it to each muscle inside its crank-angle window only.
 """
 
 from __future__ import annotations
@@ -37,12 +37,14 @@ class CadenceRamp(Trajectory):
     """The desired crank angle q_d (rad): from rest at ``start`` (rad) a smooth ramp of the cadence
     to ``cadence_rpm`` over ``ramp`` s, then constant cadence (paper 003 Sec. V-B: "the first 20 s
     consisting of a smooth motor-only ramp to the desired cadence", 50 RPM; the ramp's shape is not
-    given). The cadence follows the quintic smooth step s(x) = 10x^3 - 15x^4 + 6x^5, x = t/T, so q_d,
-    q_d' and q_d'' are continuous:
+    given). The cadence follows the quintic smooth step s(x) = 10x^3 - 15x^4 + 6x^5, x = t/T, so
+    q_d, q_d' and q_d'' are continuous:
 
-        q_d' = omega s(x),  q_d = start + omega T (5x^4/2 - 3x^5 + x^6),  q_d'' = 30 omega x^2 (1-x)^2 / T
+        q_d' = omega s(x),  q_d = start + omega T (5x^4/2 - 3x^5 + x^6),
+        q_d'' = 30 omega x^2 (1-x)^2 / T
 
-    and q_d = start + omega (T/2 + t - T) after the ramp. ``ramp`` = 0: constant cadence from t = 0."""
+    and q_d = start + omega (T/2 + t - T) after the ramp. ``ramp`` = 0: constant cadence from
+    t = 0."""
 
     kernel = staticmethod(cadence_ramp)
 

@@ -1,9 +1,10 @@
-"""Fatigue-compensating NN backstepping control (paper 001: Sharma, Kirsch, Alibeji, Dixon 2017, section 3).
+"""Fatigue-compensating NN backstepping control (paper 001: Sharma, Kirsch, Alibeji, Dixon 2017,
+section 3).
 
-Also holds the pieces the PD + NN baseline of :mod:`fesmj.controllers.pd_nn` shares with it: the weight
-initialisation, the norm-ball projection of the NN update laws and the NN step of the kernels
-(:func:`nn_step`). Paper 001 Table 1 (identified estimates and gains per leg) is in the leg participant
-files, ``[paper.table_1]`` (``Participant.paper["table_1"]``).
+Also holds the pieces the PD + NN baseline of :mod:`fesmj.controllers.pd_nn` shares with it: the
+weight initialisation, the norm-ball projection of the NN update laws and the NN step of the kernels
+(:func:`nn_step`). Paper 001 Table 1 (identified estimates and gains per leg) is in the leg
+participant files, ``[paper.table_1]`` (``Participant.paper["table_1"]``).
 """
 
 from __future__ import annotations
@@ -29,11 +30,11 @@ VIRTUAL_SUBJECT1_RL_GAINS: dict[str, float] = dict(alpha=10.0, ks=0.2, k=6.25)
 def initial_weights(
     seed: int, n_inputs: int, hidden: int, init_scale: float, u_bound: float, w_bound: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Initial NN weights from ``numpy.random.default_rng(seed)``: the input layer U_hat
-    ((n_inputs) x hidden, the first input is the bias "1") uniform in [-init_scale, init_scale], the
-    output layer W_hat ((hidden + 1), first entry the hidden bias unit) zero, so S_hat(0) = 0 and the
-    NN starts as a pure feedback controller. Both are projected into their balls. The controllers
-    copy them into their state (U_hat row-major, then W_hat: :func:`nn_step`'s layout)."""
+    """Initial NN weights from ``numpy.random.default_rng(seed)``: the input layer U_hat ((n_inputs)
+    x hidden, the first input is the bias "1") uniform in [-init_scale, init_scale], the output
+    layer W_hat ((hidden + 1), first entry the hidden bias unit) zero, so S_hat(0) = 0 and the NN
+    starts as a pure feedback controller. Both are projected into their balls. The controllers copy
+    them into their state (U_hat row-major, then W_hat: :func:`nn_step`'s layout)."""
     rng = np.random.default_rng(seed)
     U = rng.uniform(-init_scale, init_scale, size=(n_inputs, hidden))
     W = np.zeros(hidden + 1)
@@ -70,19 +71,20 @@ def nn_step(
     """One control period of the three-layer NN of paper 001 eqs (26)-(27), in place on the flat
     state ``s`` (part of the kernels :func:`fc` and :func:`~fesmj.controllers.pd_nn.pd_nn`).
 
-    ``s[iu + i hidden + j]`` is U_hat[i, j] (``n_inputs`` x ``hidden``, row-major), followed by W_hat
-    (``hidden + 1`` values, first the hidden bias unit) at ``iw = iu + n_inputs hidden``. Returns
-    ``S_hat = W^T sigma(U^T y)`` for the weights at ``t``, then applies one Euler step of the update
-    laws ``W' = Gamma_1 sigma r``, ``U' = Gamma_2 y (sigma'^T W r)^T`` (both from the weights at
-    ``t``) followed by the projections onto ``||W||_F <= w_bound``, ``||U||_F <= u_bound``
-    (:func:`project`), and returns the norms after it: ``(S_hat, ||W||_F, ||U||_F)``.
-    ``sigma(h) = [1, 1 / (1 + exp(-h))]`` (bias unit first) is evaluated as ``(1 + tanh(h / 2)) / 2``
-    (no overflow), so the caller passes the ``n_inputs`` inputs halved, ``y_half = y / 2`` (a tuple
-    or list); ``sigma'`` is ``(1 - tanh^2(h / 2)) / 4``. ``gw_r = gamma_w dt r``, ``gu_r = gamma_u dt r``.
+    ``s[iu + i hidden + j]`` is U_hat[i, j] (``n_inputs`` x ``hidden``, row-major), followed by
+    W_hat (``hidden + 1`` values, first the hidden bias unit) at ``iw = iu + n_inputs hidden``.
+    Returns ``S_hat = W^T sigma(U^T y)`` for the weights at ``t``, then applies one Euler step of
+    the update laws ``W' = Gamma_1 sigma r``, ``U' = Gamma_2 y (sigma'^T W r)^T`` (both from the
+    weights at ``t``) followed by the projections onto ``||W||_F <= w_bound``,
+    ``||U||_F <= u_bound`` (:func:`project`), and returns the norms after it:
+    ``(S_hat, ||W||_F, ||U||_F)``. ``sigma(h) = [1, 1 / (1 + exp(-h))]`` (bias unit first) is
+    evaluated as ``(1 + tanh(h / 2)) / 2`` (no overflow), so the caller passes the ``n_inputs``
+    inputs halved, ``y_half = y / 2`` (a tuple or list); ``sigma'`` is ``(1 - tanh^2(h / 2)) / 4``.
+    ``gw_r = gamma_w dt r``, ``gu_r = gamma_u dt r``.
 
-    Plain loops, one pass over the hidden neurons: column j of U_hat is read (h_j), then updated, and
-    the squared norms are summed as the new weights are written, so the projection costs no extra
-    pass unless it rescales.
+    Plain loops, one pass over the hidden neurons: column j of U_hat is read (h_j), then updated,
+    and the squared norms are summed as the new weights are written, so the projection costs no
+    extra pass unless it rescales.
     """
     iw = iu + n_inputs * hidden
     hu, hw = 0.5 * gu_r, 0.5 * gw_r
@@ -163,7 +165,8 @@ def _check_stimulation_range(v_min_hat: float, v_max_hat: float) -> tuple[float,
 
 class NNWeights:
     """``U`` and ``W`` of a controller whose state ``s`` holds the NN weights from ``nn_offset`` on:
-    U_hat (``nn_inputs`` x ``hidden``, row-major), then W_hat (``hidden`` + 1). Copies, as arrays."""
+    U_hat (``nn_inputs`` x ``hidden``, row-major), then W_hat (``hidden`` + 1). Copies, as
+    arrays."""
 
     nn_offset: int
     nn_inputs: int
@@ -189,12 +192,12 @@ _FC_INPUTS = 7  # y = [1, q, q', q_d'', x_hat, e, r]
 
 
 def fc(p, s, t, ref, y, out, sig) -> None:
-    """Kernel of :class:`FatigueCompensation`: ``p = [alpha, ks, k, w_hat / 2, v_max_hat - v_min_hat,
-    1 / (v_max_hat - v_min_hat), v_min_hat, v_max_hat, T_f_hat, T_r_hat, phi_min_hat, dt,
+    """Kernel of :class:`FatigueCompensation`: ``p = [alpha, ks, k, w_hat / 2, v_max_hat -
+    v_min_hat, 1 / (v_max_hat - v_min_hat), v_min_hat, v_max_hat, T_f_hat, T_r_hat, phi_min_hat, dt,
     1 - exp(-w_hat dt / 2), 1 - exp(-dt / tau_xd), 1 / dt, gamma_w dt, gamma_u dt, w_bound, u_bound,
-    hidden, i_angle, i_velocity]``, ``s = [x_hat, phi_hat, z, started, U_hat (7 x hidden, row-major),
-    W_hat (hidden + 1)]`` (z: the x_d filter, started: 1.0 after its first call); signals (q_d,
-    error, r, x_hat, phi_hat, x_d, e_x, S_hat, W_norm, U_norm, output)."""
+    hidden, i_angle, i_velocity]``, ``s = [x_hat, phi_hat, z, started, U_hat (7 x hidden,
+    row-major), W_hat (hidden + 1)]`` (z: the x_d filter, started: 1.0 after its first call);
+    signals (q_d, error, r, x_hat, phi_hat, x_d, e_x, S_hat, W_norm, U_norm, output)."""
     qd, qd_dot, qd_ddot = ref[0], ref[1], ref[2]
     q, q_dot = y[int(p[20])], y[int(p[21])]
     e = qd - q
@@ -266,38 +269,39 @@ class FatigueCompensation(NNWeights, JointTracker):
     * **Estimators**: sat_hat[v] is applied to the controller's own saturated command v (the
       stimulator's latching at pulse times and its 0.1 mA rounding are not modelled, nor the EMD).
       Both are integrated exactly per control period with their input held, like the plant's
-      :class:`~fesmj.parts.muscle.FirstOrderActivation` and :class:`~fesmj.parts.muscle.RienerFatigue`:
-      ``x_hat <- x_hat + (sat_hat[v] - x_hat)(1 - exp(-w_hat dt / 2))`` and phi_hat by the
-      closed-form solution of (15) with x_hat held (:func:`fesmj.parts.muscle.fatigue.riener_step`, the
-      plant's own step). The recorded x_hat, phi_hat are the values at
-      ``t`` (used for the command at ``t``), advanced after it.
+      :class:`~fesmj.parts.muscle.FirstOrderActivation` and
+      :class:`~fesmj.parts.muscle.RienerFatigue`: ``x_hat <- x_hat + (sat_hat[v] - x_hat)(1 -
+      exp(-w_hat dt / 2))`` and phi_hat by the closed-form solution of (15) with x_hat held
+      (:func:`fesmj.parts.muscle.fatigue.riener_step`, the plant's own step). The recorded x_hat,
+      phi_hat are the values at ``t`` (used for the command at ``t``), advanced after it.
     * **x_d'** contains r' (acceleration; footnote 1 of the paper). It is obtained the way the
-      footnote points to, as in dynamic surface control (Alibeji et al. 2015): x_d is passed
-      through the first-order filter ``tau_xd z' + z = x_d`` (stepped exactly with x_d held) and
+      footnote points to, as in dynamic surface control (Alibeji et al. 2015): x_d is passed through
+      the first-order filter ``tau_xd z' + z = x_d`` (stepped exactly with x_d held) and
       ``x_d' ~= (z(t + dt) - z(t)) / dt = (1 - exp(-dt / tau_xd)) (x_d - z) / dt``, i.e.
       ``(x_d - z) / tau_xd`` for tau_xd >> dt, written so that on a ramp of x_d it converges to the
       exact slope, as ``1 - exp(-t / tau_xd)``. It is a filtered derivative of the whole virtual
       control (so it includes the NN and phi_hat derivatives), with no unfiltered differencing of
       measured signals; z starts at the first x_d after :meth:`reset` (x_d'(0) = 0). Default
-      tau_xd = 10 ms (tuned: 20 ms and more let the error grow on the virtual leg, the lead is needed
-      against the EMD; one encoder count, 0.036 deg, then moves v by about 1 mA for ~tau_xd).
+      tau_xd = 10 ms (tuned: 20 ms and more let the error grow on the virtual leg, the lead is
+      needed against the EMD; one encoder count, 0.036 deg, then moves v by about 1 mA for ~tau_xd).
     * **NN**: three layers, ``hidden`` sigmoid neurons (default 10) plus a bias unit, sigma(h) =
       [1, 1/(1+exp(-h))] evaluated as 0.5 (1 + tanh(h/2)) (no overflow), one output. U_hat is
       7 x hidden (row 0 multiplies the input "1": the thresholds), W_hat has hidden + 1 entries.
       Initial U_hat uniform in [-init_scale, init_scale] from ``numpy.random.default_rng(seed)``,
       W_hat(0) = 0 (S_hat(0) = 0). 10 neurons: 5 does as well on the virtual leg, 20 slightly worse.
-    * **Update laws (27)**: Gamma_1 = gamma_w I, Gamma_2 = gamma_u I (the paper does not give
-      them), integrated with one explicit Euler step per control period using the values at ``t``
-      (both laws from the same W_hat, U_hat). **Projection set**: the paper does not fix it; here
+    * **Update laws (27)**: Gamma_1 = gamma_w I, Gamma_2 = gamma_u I (the paper does not give them),
+      integrated with one explicit Euler step per control period using the values at ``t`` (both
+      laws from the same W_hat, U_hat). **Projection set**: the paper does not fix it; here
       ``||W_hat||_F <= w_bound`` and ``||U_hat||_F <= u_bound``. After each Euler step a weight
-      matrix outside its ball is scaled back onto it (Euclidean projection; with a scalar Gamma it is
-      also the Gamma^-1-weighted projection), so the weights never leave the balls and
-      |S_hat| <= w_bound sqrt(hidden + 1). ``gamma_w = gamma_u = 0`` freezes the NN. ``W_norm``
-      and ``U_norm`` are recorded after the update at ``t``. Defaults (tuned on the virtual leg,
-      where S_hat settles near the 0.2-0.4 of activation that holds the leg up): gamma_w = 0.02,
+      matrix outside its ball is scaled back onto it (Euclidean projection; with a scalar Gamma it
+      is also the Gamma^-1-weighted projection), so the weights never leave the balls and
+      |S_hat| <= w_bound sqrt(hidden + 1). ``gamma_w = gamma_u = 0`` freezes the NN. ``W_norm`` and
+      ``U_norm`` are recorded after the update at ``t``. Defaults (tuned on the virtual leg, where
+      S_hat settles near the 0.2-0.4 of activation that holds the leg up): gamma_w = 0.02,
       gamma_u = 0.005, w_bound = 2 (|S_hat| <= 6.6), u_bound = 20 (U_hat(0) has norm ~5). Since y
       contains e and r, a fast NN acts as extra high-gain feedback: gamma_w >= 0.1 makes the loop
-      oscillate against the EMD and the error grows (30 s RMS 2.9 deg at 0.02, 5.8 at 0.1, 7.4 at 1).
+      oscillate against the EMD and the error grows (30 s RMS 2.9 deg at 0.02, 5.8 at 0.1, 7.4 at
+      1).
 
     Units. Angles in rad, velocities rad/s, q_d'' rad/s^2; x_hat, phi_hat, x_d, S_hat, e_x and
     (w_hat/2)^-1 xi are dimensionless (normalised activation), so ks is per rad/s of r, alpha and
@@ -317,8 +321,8 @@ class FatigueCompensation(NNWeights, JointTracker):
     takes the estimates from a participant's muscle (what a perfect identification would give).
 
     State ``s`` (kernel :func:`fc`): x_hat, phi_hat, the x_d filter state z and a flag for its first
-    call, then U_hat (7 x hidden, row-major) and W_hat (hidden + 1) flattened; :attr:`U` and :attr:`W`
-    show the weights as arrays.
+    call, then U_hat (7 x hidden, row-major) and W_hat (hidden + 1) flattened; :attr:`U` and
+    :attr:`W` show the weights as arrays.
     """
 
     name = "fc"
@@ -418,8 +422,8 @@ class FatigueCompensation(NNWeights, JointTracker):
         **options,
     ) -> FatigueCompensation:
         """The controller with the estimates set to the participant's true muscle parameters
-        (threshold, saturation, activation rate and Riener fatigue); ``options`` override any of them.
-        (Paper 001's identified estimates are the participant file's ``[paper.table_1]``.)"""
+        (threshold, saturation, activation rate and Riener fatigue); ``options`` override any of
+        them. (Paper 001's identified estimates are the participant file's ``[paper.table_1]``.)"""
         p = participant.muscles[muscle]
         estimates = dict(
             w_hat=p["activation_rate"], v_min_hat=p["threshold"], v_max_hat=p["saturation"]

@@ -66,9 +66,9 @@ class PD(JointTracker):
     def normalised(
         cls, reference: Trajectory, kp: float, kd: float, v_min: float, v_max: float, **options
     ) -> PD:
-        """Paper 001's PD: ``u = Kp e + Kd e'`` (dimensionless, Table 1 gains per rad and per rad/s),
-        ``v = (v_max - v_min) u + v_min`` saturated to [v_min, v_max], the output mapping of its
-        eq (34) (zero error stimulates at threshold). ``v_min``, ``v_max``: the estimated
+        """Paper 001's PD: ``u = Kp e + Kd e'`` (dimensionless, Table 1 gains per rad and per
+        rad/s), ``v = (v_max - v_min) u + v_min`` saturated to [v_min, v_max], the output mapping of
+        its eq (34) (zero error stimulates at threshold). ``v_min``, ``v_max``: the estimated
         recruitment threshold and saturation (stimulator units)."""
         span = finite("v_max", v_max) - finite("v_min", v_min)
         if span <= 0.0:

@@ -1,5 +1,6 @@
-"""Paper 001's PD + feedforward NN baseline (Wang et al. 2013; the third set of experiments of paper 001
-section 6, Table 5), with paper 001's output mapping (see :meth:`fesmj.controllers.pd.PD.normalised`)."""
+"""Paper 001's PD + feedforward NN baseline (Wang et al. 2013; the third set of experiments of
+paper 001 section 6, Table 5), with paper 001's output mapping (see
+:meth:`fesmj.controllers.pd.PD.normalised`)."""
 
 from __future__ import annotations
 
@@ -46,7 +47,8 @@ def pd_nn(p, s, t, ref, y, out, sig) -> None:
 class PDNN(NNWeights, PD):
     """PD + feedforward NN (Wang et al. 2013), the baseline of paper 001's third set of experiments:
 
-        u = Kp e + Kd e' + S_ff,     S_ff = W_hat^T sigma(U_hat^T y_d),   y_d = [1, q_d, q_d', q_d'']
+        u = Kp e + Kd e' + S_ff,     S_ff = W_hat^T sigma(U_hat^T y_d),
+        y_d = [1, q_d, q_d', q_d'']
         W_hat' = proj(Gamma_1 sigma_hat r),   U_hat' = proj(Gamma_2 y_d (sigma_hat'^T W_hat r)^T)
         r = e' + alpha e    (alpha = Kp / Kd by default, so that Kp e + Kd e' = Kd r)
         v = Delta_v u + v_min, saturated to [v_min, v_max]       (the mapping of paper 001 eq 34)
@@ -56,8 +58,8 @@ class PDNN(NNWeights, PD):
     structure here is the feedforward NN of that group's NMES work (Sharma et al. 2012, Wang et al.
     2013): a three-layer NN of the *desired* trajectory only (so it is a learned feedforward, not
     feedback), online projection-based updates driven by the filtered error. Everything about the NN
-    is shared with :class:`~fesmj.controllers.fatigue_compensation.FatigueCompensation` (sigmoid hidden
-    layer with a bias unit, ``hidden`` neurons, W_hat(0) = 0 and U_hat(0) uniform in
+    is shared with :class:`~fesmj.controllers.fatigue_compensation.FatigueCompensation` (sigmoid
+    hidden layer with a bias unit, ``hidden`` neurons, W_hat(0) = 0 and U_hat(0) uniform in
     [-init_scale, init_scale] from ``seed``, scalar Gammas, explicit Euler step per control period
     followed by the Frobenius-ball projections ``||W_hat|| <= w_bound``, ``||U_hat|| <= u_bound``).
     ``W_norm`` and ``U_norm`` are recorded after the update at ``t``. Defaults gamma_w = 0.05,

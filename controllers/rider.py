@@ -19,8 +19,8 @@ cadence error of the displayed side, e_w = q_d' - q_x' (rad/s), from ``t_on``:
 (first-order lag ``tau_h``, s, for perception and reaction; the integral stops while E is at a
 bound, anti-windup). E (N m) is the crank torque the rider aims at; he makes it with hip and knee
 torques proportional to their transfer ratios T_j(q) = d theta_j / dq
-(:mod:`fesmj.rig.closed_chain`), so the crank gets E (T_hip^2 + T_knee^2) / <T_hip^2 + T_knee^2>: E on
-average over a revolution, more where the leg can push. Joint torques are clipped to the
+(:mod:`fesmj.rig.closed_chain`), so the crank gets E (T_hip^2 + T_knee^2) / <T_hip^2 + T_knee^2>: E
+on average over a revolution, more where the leg can push. Joint torques are clipped to the
 actuators' ranges by MuJoCo.
 """
 
@@ -116,7 +116,8 @@ class Rider(KernelController):
         self.p, self.s = [], [0.0, 0.0]
 
     def bind(self, rig, period: float) -> None:
-        """Resolve the crank sensors and tabulate each joint's volition gain T_j / <T^2> (rad/rad)."""
+        """Resolve the crank sensors and tabulate each joint's volition gain T_j / <T^2>
+        (rad/rad)."""
         if self.reference is not None:
             self.reference.on_grid(period)
             self.reference_at = self.reference.__call__

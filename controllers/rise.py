@@ -8,8 +8,8 @@ from fesmj.parts.trajectories import Trajectory
 
 
 def rise(p, s, t, ref, y, out, sig) -> None:
-    """Kernel of :class:`RISE`: ``p = [ks + 1, alpha1, alpha2, beta, dt, i_angle, i_velocity, nu0]``,
-    ``s = [integral, e2(0), started]``; signals (q_d, error, e2, integral, output)."""
+    """Kernel of :class:`RISE`: ``p = [ks + 1, alpha1, alpha2, beta, dt, i_angle, i_velocity,
+    nu0]``, ``s = [integral, e2(0), started]``; signals (q_d, error, e2, integral, output)."""
     k, alpha1, alpha2, beta, dt, iq, iv, nu0 = p
     integral, e2_0, started = s
     qd, qd_dot, _ = ref
@@ -34,16 +34,16 @@ class RISE(JointTracker):
         V(t) = (ks + 1) e2(t) - (ks + 1) e2(0)
                + integral_0^t [(ks + 1) alpha2 e2(s) + beta sgn(e2(s))] ds        (22)
 
-    e1' = q_d' - q' uses the velocity sensor; the acceleration-dependent filtered error r of eq (9) is
-    not needed (as in the paper). The integral is advanced once per control period with the
+    e1' = q_d' - q' uses the velocity sensor; the acceleration-dependent filtered error r of eq (9)
+    is not needed (as in the paper). The integral is advanced once per control period with the
     rectangle rule (V at t uses the integrand up to t - dt), and e2(0) is the value at the first
-    call after :meth:`reset`. The integral starts at ``nu0`` (stimulator units, default 0): V(0) =
-    nu0, the "nu(0) = nu0 ... user-defined initial voltage" of the same lab's RISE in paper 004
-    (eq 4-25); nu0 = 0 is eq (22)'s V(0) = 0. Since the integral is V's only state, a start at nu0
-    is the same as stimulating nu0 + V(eq 22): the leg scenarios set nu0 to the leg's recruitment
-    threshold (:mod:`fesmj.scenarios.leg.tracking` says why). Gains: ``ks`` (stimulator units per
-    rad/s, entering as ks + 1), ``alpha1`` (1/s), ``alpha2`` (1/s), ``beta`` (units/s); paper 002
-    gives none (eq 24 bounds beta from below). Kernel: :func:`rise`.
+    call after :meth:`reset`. The integral starts at ``nu0`` (stimulator units, default 0):
+    V(0) = nu0, the "nu(0) = nu0 ... user-defined initial voltage" of the same lab's RISE in
+    paper 004 (eq 4-25); nu0 = 0 is eq (22)'s V(0) = 0. Since the integral is V's only state, a
+    start at nu0 is the same as stimulating nu0 + V(eq 22): the leg scenarios set nu0 to the leg's
+    recruitment threshold (:mod:`fesmj.scenarios.leg.tracking` says why). Gains: ``ks`` (stimulator
+    units per rad/s, entering as ks + 1), ``alpha1`` (1/s), ``alpha2`` (1/s), ``beta`` (units/s);
+    paper 002 gives none (eq 24 bounds beta from below). Kernel: :func:`rise`.
     """
 
     name = "rise"

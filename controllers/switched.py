@@ -1,4 +1,5 @@
-"""Switched sliding-mode tracking with per-channel gains for asynchronous stimulation (paper 004 Ch. 5)."""
+"""Switched sliding-mode tracking with per-channel gains for asynchronous stimulation
+(paper 004 Ch. 5)."""
 
 from __future__ import annotations
 
@@ -11,9 +12,9 @@ from fesmj.parts.trajectories import Trajectory
 
 
 def switched(p, s, t, ref, y, out, sig) -> None:
-    """Kernel of :class:`Switched`: ``p = [alpha0, alpha1, dt, i_angle, i_velocity, n_channels, slot,
-    g_1 .. g_n, k3_1 .. k3_n]`` (g_i = k1_i + k2_i), ``s = [e0]``; signals (q_d, error, e0, e1, e2,
-    channel, output)."""
+    """Kernel of :class:`Switched`: ``p = [alpha0, alpha1, dt, i_angle, i_velocity, n_channels,
+    slot, g_1 .. g_n, k3_1 .. k3_n]`` (g_i = k1_i + k2_i), ``s = [e0]``; signals (q_d, error, e0,
+    e1, e2, channel, output)."""
     alpha0, alpha1, dt, iq, iv, n, slot = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
     nc = int(n)
     qd, qd_dot, _ = ref
@@ -50,13 +51,13 @@ class Switched(JointTracker):
         nu_i = (k1_i + k2_i) e2 + k3_i sgn(e2)                     (5-12)
         V_i = nu_i when sigma(t) = i, else 0                       (5-2)
 
-    with e1' = (q_d' - q') + alpha0 (q_d - q) from the velocity sensor. sigma(t) follows the interleaving
-    of the ``channels`` (``frequency`` Hz each, even phases): channel i is active over its slot
-    [i / (n f), (i + 1) / (n f)) of each period, which starts at its pulse, so every pulse carries
-    that channel's own nu_i (no transition: the common Lyapunov function of Theorem 5.1 allows
-    instant switching). Gains per channel (one value or one per channel): ``k1``, ``k2`` (us per
-    rad/s), ``k3`` (us); ``alpha0``, ``alpha1`` > 1/2 (1/s). The integral is advanced once per control
-    period with the rectangle rule. Kernel: :func:`switched`.
+    with e1' = (q_d' - q') + alpha0 (q_d - q) from the velocity sensor. sigma(t) follows the
+    interleaving of the ``channels`` (``frequency`` Hz each, even phases): channel i is active over
+    its slot [i / (n f), (i + 1) / (n f)) of each period, which starts at its pulse, so every pulse
+    carries that channel's own nu_i (no transition: the common Lyapunov function of Theorem 5.1
+    allows instant switching). Gains per channel (one value or one per channel): ``k1``, ``k2`` (us
+    per rad/s), ``k3`` (us); ``alpha0``, ``alpha1`` > 1/2 (1/s). The integral is advanced once per
+    control period with the rectangle rule. Kernel: :func:`switched`.
     """
 
     name = "switched"
@@ -104,7 +105,7 @@ class Switched(JointTracker):
             float(self.iv),
             float(n),
             1.0 / (n * self.frequency),
-            *(a + b for a, b in zip(self.k1, self.k2)),
+            *(a + b for a, b in zip(self.k1, self.k2, strict=True)),
             *self.k3,
         ]
 

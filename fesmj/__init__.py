@@ -1,6 +1,7 @@
 """fesmj: a MuJoCo-based virtual lab for functional electrical stimulation (FES) experiments.
 
-    rig (MJCF) + virtual participant + stimulator + controllers + protocol -> trial record -> metrics
+    rig (MJCF) + virtual participant + stimulator + controllers + protocol
+        -> trial record -> metrics
 
 The public API, importable from here: one trial as objects (:class:`Simulation` of a :class:`Rig`,
 muscles as motor-unit pools from a :class:`Participant`, a :class:`Stimulator`, a stack of
@@ -42,7 +43,8 @@ __version__ = "0.3.0"
 
 
 def scenario(name: str) -> Scenario:
-    """The scenario registered as ``name`` (``fesmj list`` shows them), e.g. ``scenario("leg-tracking")``."""
+    """The scenario registered as ``name`` (``fesmj list`` shows them), e.g.
+    ``scenario("leg-tracking")``."""
     from fesmj.experiment.registry import resolve
 
     return resolve("scenario", name)

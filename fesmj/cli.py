@@ -1,5 +1,5 @@
-"""``fesmj`` command line: list what exists, run a scenario, sweep a scenario's parameters, calibrate a
-participant."""
+"""``fesmj`` command line: list what exists, run a scenario, sweep a scenario's parameters,
+calibrate a participant."""
 
 from __future__ import annotations
 
@@ -14,7 +14,8 @@ import time
 from fesmj.engine.record import CSV_MAX_ROWS
 from fesmj.errors import FesmjError, ParameterError, UnknownNameError
 from fesmj.experiment.executors import BACKENDS
-from fesmj.experiment.scenario import RERUN_MODES, RunOptions, writable_folder
+from fesmj.experiment.report import writable_folder
+from fesmj.experiment.scenario import RERUN_MODES, RunOptions
 from fesmj.interrupts import Interrupted, handled
 from fesmj.view.viewer import rerun_executable
 
@@ -144,7 +145,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     scenario.participant_names(options)
     result = scenario.run(options)
     print(
-        f"records: {options.out / scenario.name}/<trial>/record.parquet (.json; .csv when short or --csv); "
+        f"records: {options.out / scenario.name}/<trial>/record.parquet "
+        "(.json; .csv when short or --csv); "
         f"metrics: {options.out / scenario.name / 'metrics.json'}"
     )
     for p in result.rrd_paths:
@@ -255,8 +257,9 @@ def _common(p: argparse.ArgumentParser) -> None:
         "--seed",
         type=int,
         default=0,
-        help="seed of the random parts: measurement noise and NN initial weights (fatigue-compensating "
-        "controllers); deterministic scenarios say it changes nothing (default 0)",
+        help="seed of the random parts: measurement noise and NN initial weights "
+        "(fatigue-compensating controllers); deterministic scenarios say it changes nothing "
+        "(default 0)",
     )
     p.add_argument(
         "--executor",
@@ -273,7 +276,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--csv",
         action="store_true",
-        help=f"also write record.csv for long trials (default: only trials of <= {CSV_MAX_ROWS} rows)",
+        help="also write record.csv for long trials "
+        f"(default: only trials of <= {CSV_MAX_ROWS} rows)",
     )
     p.add_argument("--no-figures", action="store_true", help="do not draw the PNG figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -312,9 +316,12 @@ def scenario_help(name: str) -> str | None:
         )
     else:
         lines.append("  participants: one fixed participant")
-    lines.append(
-        f"  duration:     {f'{sc.default_duration:g} s by default (--duration S)' if sc.default_duration else 'fixed by the protocol'}"
+    duration = (
+        f"{sc.default_duration:g} s by default (--duration S)"
+        if sc.default_duration
+        else "fixed by the protocol"
     )
+    lines.append(f"  duration:     {duration}")
     return "\n".join(lines)
 
 
@@ -355,7 +362,8 @@ def build_parser(epilog: str | None = None) -> argparse.ArgumentParser:
         "--set",
         action="append",
         metavar="ADDRESS=V1,V2",
-        help="values of a parameter, e.g. rise.ks=10,16.8 (repeatable: the grid of all combinations)",
+        help="values of a parameter, e.g. rise.ks=10,16.8 "
+        "(repeatable: the grid of all combinations)",
     )
     sweep.add_argument(
         "--out",
@@ -374,8 +382,8 @@ def build_parser(epilog: str | None = None) -> argparse.ArgumentParser:
         "--fit",
         action="append",
         metavar="ADDRESS=LO:HI[@START]",
-        help="a fitted value and its bounds, e.g. participant.muscles.biceps.emd=0.05:0.15 (repeatable; "
-        "start: the participant's value unless @START)",
+        help="a fitted value and its bounds, e.g. participant.muscles.biceps.emd=0.05:0.15 "
+        "(repeatable; start: the participant's value unless @START)",
     )
     cal.add_argument(
         "--target",
@@ -394,7 +402,8 @@ def build_parser(epilog: str | None = None) -> argparse.ArgumentParser:
         "--signal",
         action="append",
         metavar="COLUMN",
-        help="a record column compared with the simulation, e.g. joint/knee_joint/angle (repeatable)",
+        help="a record column compared with the simulation, e.g. joint/knee_joint/angle "
+        "(repeatable)",
     )
     cal.add_argument(
         "--record-sd",
@@ -406,14 +415,15 @@ def build_parser(epilog: str | None = None) -> argparse.ArgumentParser:
         "--method",
         choices=("lsq", "global"),
         default="lsq",
-        help="lsq: bounded least squares (smooth costs; default); global: differential evolution, then "
-        "lsq (rough or quantised costs, e.g. EMD from encoder counts)",
+        help="lsq: bounded least squares (smooth costs; default); global: differential "
+        "evolution, then lsq (rough or quantised costs, e.g. EMD from encoder counts)",
     )
     cal.add_argument(
         "--diff-step",
         type=float,
         default=0.01,
-        help="finite-difference step, a fraction of each bound width (default 0.01; larger for quantised metrics)",
+        help="finite-difference step, a fraction of each bound width "
+        "(default 0.01; larger for quantised metrics)",
     )
     cal.add_argument(
         "--max-evaluations",

@@ -71,7 +71,8 @@ class ControllerOutputError(FesmjError, ValueError):
 
 
 class CalibrationError(FesmjError, RuntimeError):
-    """A calibration cannot proceed (e.g. a target's simulated value is not a number at the start)."""
+    """A calibration cannot proceed (e.g. a target's simulated value is not a number at the
+    start)."""
 
 
 class ComponentError(FesmjError, RuntimeError):
@@ -120,14 +121,15 @@ class SimulationDivergedError(FesmjError, RuntimeError):
     @classmethod
     def non_finite(cls, block, names) -> SimulationDivergedError:
         """The error for a recorded ``block`` (rows x ``names``) holding non-finite values: at its
-        first bad row, naming the first columns that went bad (in record order, i.e. upstream first)."""
+        first bad row, naming the first columns that went bad (in record order, i.e. upstream
+        first)."""
         bad = next(i for i, row in enumerate(block) if not all(math.isfinite(v) for v in row))
-        first = [n for n, v in zip(names, block[bad]) if not math.isfinite(v)]
-        last = dict(zip(names, block[bad - 1])) if bad > 0 else None
+        first = [n for n, v in zip(names, block[bad], strict=True) if not math.isfinite(v)]
+        last = dict(zip(names, block[bad - 1], strict=True)) if bad > 0 else None
         return cls(
             f"non-finite values, first in {', '.join(first[:3])}{' ...' if len(first) > 3 else ''}",
             float(block[bad][0]),
-            dict(zip(names, block[bad])),
+            dict(zip(names, block[bad], strict=True)),
             last,
         )
 

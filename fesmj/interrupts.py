@@ -1,6 +1,6 @@
-"""Signals: SIGINT and SIGTERM end a run cleanly, whether they reach the main process alone (``kill``,
-``timeout``, a job scheduler such as SLURM before it kills a job) or the whole process group (a
-terminal's Ctrl-C).
+"""Signals: SIGINT and SIGTERM end a run cleanly, whether they reach the main process alone
+(``kill``, ``timeout``, a job scheduler such as SLURM before it kills a job) or the whole process
+group (a terminal's Ctrl-C).
 
 * In the main process, :func:`handled` turns the first SIGINT or SIGTERM into :class:`Interrupted`,
   raised where the main thread is (waiting for workers, or inside a serial trial). The scenario
@@ -28,14 +28,15 @@ import sys
 import threading
 import time
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 SAME_EVENT = 1.0  #: s: a signal this soon after the first is the same event, not a second one
 
 
 class Interrupted(SystemExit):
-    """SIGINT or SIGTERM arrived: ``signum``, ``name`` ("SIGINT" / "SIGTERM"), ``code`` 130 / 143."""
+    """SIGINT or SIGTERM arrived: ``signum``, ``name`` ("SIGINT" / "SIGTERM"),
+    ``code`` 130 / 143."""
 
     def __init__(self, signum: int):
         self.signum = int(signum)
@@ -68,8 +69,8 @@ def check() -> None:
 
 
 def _quiet_unraisable(unraisable) -> None:
-    """``sys.unraisablehook`` while signals are handled: a dropped :class:`Interrupted` is not printed
-    (:func:`check` raises it again); anything else goes to Python's own hook."""
+    """``sys.unraisablehook`` while signals are handled: a dropped :class:`Interrupted` is not
+    printed (:func:`check` raises it again); anything else goes to Python's own hook."""
     if not isinstance(unraisable.exc_value, Interrupted):
         sys.__unraisablehook__(unraisable)
 
@@ -95,10 +96,8 @@ class _Handler:
             return
         if self.main and self.received is not None:
             for pid in list(self.children):
-                try:
+                with suppress(OSError):
                     os.kill(pid, signal.SIGKILL)
-                except OSError:
-                    pass
             os._exit(128 + signum)
         self.received, self.at = signum, time.monotonic()
         if self.depth:
@@ -171,8 +170,8 @@ def untrack(pids) -> None:
 
 
 class Guarded:
-    """``fn`` in a worker process: once an interruption has stopped it (its partial record saved), the
-    worker exits at once instead of waiting for more work."""
+    """``fn`` in a worker process: once an interruption has stopped it (its partial record saved),
+    the worker exits at once instead of waiting for more work."""
 
     def __init__(self, fn):
         self.fn = fn

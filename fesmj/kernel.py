@@ -4,14 +4,14 @@ Two kinds of parts keep state:
 
 * **Kernel parts** (every built-in stage, stimulator, measurement and controller) hold their
   parameters in ``p`` and their state in ``s``, flat lists of floats with a documented layout, and
-  are advanced by a *kernel*: a module-level function ``kernel(p, s, *inputs) -> outputs`` that reads
-  only its arguments, writes only ``s`` (state at step k on entry, at step k + 1 on return) and
-  its return value or the output lists it is given. Kernels use nothing but float arithmetic,
-  ``math`` and indexing, so the same function runs on Python lists in the Python loop and on
-  float64 arrays in a compiled or batched loop. Lists, not numpy arrays, back the state in the
-  Python loop because reading and writing a list element costs about 30 ns against 170 ns for a
-  numpy element (measured on these machines). ``params`` and ``state`` expose them as float64
-  arrays; ``set_state`` writes an array back bit for bit (float64 round-trips exactly).
+  are advanced by a *kernel*: a module-level function ``kernel(p, s, *inputs) -> outputs`` that
+  reads only its arguments, writes only ``s`` (state at step k on entry, at step k + 1 on return)
+  and its return value or the output lists it is given. Kernels use nothing but float arithmetic,
+  ``math`` and indexing, so the same function runs on Python lists in the Python loop and on float64
+  arrays in a compiled or batched loop. Lists, not numpy arrays, back the state in the Python loop
+  because reading and writing a list element costs about 30 ns against 170 ns for a numpy element
+  (measured on these machines). ``params`` and ``state`` expose them as float64 arrays;
+  ``set_state`` writes an array back bit for bit (float64 round-trips exactly).
 * **Custom parts** (a user's own stage or controller) keep state in plain attributes; the
   :class:`Stateful` mixin saves and restores them by deep copy.
 
@@ -30,8 +30,8 @@ class Stateful:
     """Mixin giving exact ``get_state`` / ``set_state`` for objects that keep state in attributes.
 
     Attributes named in ``_handles`` (views of MuJoCo arrays or cached bound methods set by
-    ``bind``) are skipped; nested ``Stateful`` attributes are saved and restored in place (so outside
-    references stay valid); everything else is deep-copied.
+    ``bind``) are skipped; nested ``Stateful`` attributes are saved and restored in place (so
+    outside references stay valid); everything else is deep-copied.
     """
 
     _handles: tuple[str, ...] = ()

@@ -23,16 +23,18 @@ and holds everything fesmj knows about the person, while the rig's MJCF holds th
     optimal_pose = { knee_joint = 0.52 }   # joint angles (rad) where the fibres are at l_opt
     [muscles.<actuator>.force_velocity]
     max_velocity = 0.9              # v_max, m/s                      (paper 001 eq 4)
-    [[muscles.<actuator>.pools]]    # optional: motor-unit pools (default: one pool, the whole muscle)
+    [[muscles.<actuator>.pools]]    # optional: motor-unit pools (default: one pool, the whole
+                                    # muscle)
     name = "medial"                 # each pool: a name, its share of max_force, optionally the
     share = 0.5                     # channels that drive it, and any of threshold, saturation,
     channels = ["ch1"]              # emd, activation_rate, twitch, fatigue overriding the muscle's
 
-  Pulse-level muscles (paper 004; :mod:`fesmj.parts.muscle.twitch`, :mod:`fesmj.parts.muscle.pulse_fatigue`):
-  ``twitch = { tauc = 0.02, tau1 = 0.051, tau2 = 0.06, km = 0.103 }`` (s; a muscle or pool key) makes
-  the activation Ding's pulse-driven twitch model (``activation_rate`` is then not needed, ``emd``
-  must be 0); a fatigue table with ``model = "pulse"`` and ``pulses``, ``recovery_time``,
-  ``min_fitness`` (optional ``initial``, ``units``) is the pulse-driven fatigue.
+  Pulse-level muscles (paper 004; :mod:`fesmj.parts.muscle.twitch`,
+  :mod:`fesmj.parts.muscle.pulse_fatigue`): ``twitch = { tauc = 0.02, tau1 = 0.051, tau2 = 0.06,
+  km = 0.103 }`` (s; a muscle or pool key) makes the activation Ding's pulse-driven twitch model
+  (``activation_rate`` is then not needed, ``emd`` must be 0); a fatigue table with
+  ``model = "pulse"`` and ``pulses``, ``recovery_time``, ``min_fitness`` (optional ``initial``,
+  ``units``) is the pulse-driven fatigue.
 
     [joints.<joint>.passive]        # paper 002 eqs 2-3
     k1 = 13.6                       # N m/rad
@@ -44,7 +46,8 @@ and holds everything fesmj knows about the person, while the rig's MJCF holds th
 
     [paper]                         # what the papers report about this participant, by table
     [gains.<controller>]            # controller gains for this participant, with a "source" key
-    [estimates.<name>]              # a lab's identified estimates (e.g. "identified"), with "source"
+    [estimates.<name>]              # a lab's identified estimates (e.g. "identified"), with
+                                    # "source"
 
     [provenance]                    # optional: where each value comes from, by dotted path
     "muscles.biceps.emd" = { kind = "calibrated", source = "fesmj calibrate ...", residual = 0.4 }
@@ -57,9 +60,10 @@ participant's published values, gains and identified estimates from.
 Provenance (``participant.provenance``: dotted path -> table): ``kind`` is one of
 :data:`PROVENANCE_KINDS`: ``paper`` (identified in a paper for this person: paper, table, row),
 ``calibrated`` (fitted by :mod:`fesmj.fit.calibrate` to named targets, with the residual and the
-command), ``literature`` (assumed from the literature: the citation), ``unstated`` (the file gives no
-source: a value to check); ``source`` says which, in words. Optional keys: :data:`PROVENANCE_KEYS`.
-Every path must name a value of the file. Files without the table load as before (empty provenance).
+command), ``literature`` (assumed from the literature: the citation), ``unstated`` (the file gives
+no source: a value to check); ``source`` says which, in words. Optional keys:
+:data:`PROVENANCE_KEYS`. Every path must name a value of the file. Files without the table load as
+before (empty provenance).
 """
 
 from __future__ import annotations
@@ -187,8 +191,8 @@ class Participant:
         self.passive_moments()
 
     def _check_provenance(self) -> None:
-        """Each entry: a table with a known ``kind``, a ``source`` text, only :data:`PROVENANCE_KEYS`,
-        at a dotted path naming a value of this participant."""
+        """Each entry: a table with a known ``kind``, a ``source`` text, only
+        :data:`PROVENANCE_KEYS`, at a dotted path naming a value of this participant."""
         for path, entry in self.provenance.items():
             where = f"provenance.'{path}'"
             _check_keys(where, entry, PROVENANCE_KEYS, required={"kind", "source"})
@@ -211,7 +215,8 @@ class Participant:
 
     def value(self, path: str) -> Any:
         """The value at dotted ``path`` (``muscles.biceps.emd``; tables ``muscles``, ``joints``,
-        ``paper``, ``gains``, ``estimates``); an :class:`UnknownNameError` naming the first missing key."""
+        ``paper``, ``gains``, ``estimates``); an :class:`UnknownNameError` naming the first missing
+        key."""
         keys = str(path).split(".")
         node: Any = {
             k: getattr(self, k) for k in ("muscles", "joints", "paper", "gains", "estimates")
@@ -239,7 +244,7 @@ class Participant:
         if abs(math.fsum(shares) - 1.0) > 1e-9:
             raise ParameterError(f"muscles.{name}.pools share", shares, "shares that sum to 1")
         pools = []
-        for table, share in zip(tables, shares):
+        for table, share in zip(tables, shares, strict=True):
             merged = {k: table.get(k, p.get(k)) for k in _STAGE_KEYS}
             fat = merged["fatigue"]
             pools.append(
@@ -272,7 +277,8 @@ class Participant:
     # ---------------------------------------------------------------- variants
     def with_overrides(self, overrides: Mapping[str, Any]) -> Participant:
         """A copy with values replaced by dotted path, e.g. ``{"muscles.quadriceps.fatigue.initial":
-        0.8}``; every path must exist except a last key that the table allows (the copy is validated)."""
+        0.8}``; every path must exist except a last key that the table allows (the copy is
+        validated)."""
         data = {
             k: copy.deepcopy(getattr(self, k))
             for k in ("muscles", "joints", "paper", "gains", "estimates")
@@ -300,8 +306,8 @@ class Participant:
         )
 
     def gains_for(self, controller: str) -> dict[str, Any]:
-        """This participant's gains for ``controller`` (the ``[gains.<controller>]`` table, without its
-        ``source``)."""
+        """This participant's gains for ``controller`` (the ``[gains.<controller>]`` table, without
+        its ``source``)."""
         if controller not in self.gains:
             raise UnknownNameError(
                 f"gains of participant '{self.name}' for controller", controller, self.gains
@@ -310,7 +316,8 @@ class Participant:
 
 
 def _fatigue_stage(table: Mapping[str, Any]):
-    """The fatigue stage a fatigue table describes: pulse-driven (``model = "pulse"``) or Riener's."""
+    """The fatigue stage a fatigue table describes: pulse-driven (``model = "pulse"``) or
+    Riener's."""
     if table.get("model") == "pulse":
         return PulseFatigue(**{k: v for k, v in table.items() if k != "model"})
     return RienerFatigue(**table)

@@ -1,22 +1,25 @@
-"""Physics checks of the virtual participants against fixed expectations from physiology and the papers.
+"""Physics checks of the virtual participants against fixed expectations from physiology and the
+papers.
 
-Each check is a short protocol run through the same path a user runs (a :class:`~fesmj.experiment.trial.TrialSpec`
-built into a simulation by :func:`fesmj.experiment.trial.build_simulation`) that measures one number the way a
-lab would (a load cell, an encoder, a dynamometer holding the limb) and returns it with the interval
-that physiology or a paper allows (:class:`Check`). The intervals are fixed numbers from the cited
+Each check is a short protocol run through the same path a user runs
+(a :class:`~fesmj.experiment.trial.TrialSpec` built into a simulation by
+:func:`fesmj.experiment.trial.build_simulation`) that measures one number the way a lab would
+(a load cell, an encoder, a dynamometer holding the limb) and returns it with the interval that
+physiology or a paper allows (:class:`Check`). The intervals are fixed numbers from the cited
 sources, never recomputed from the model under test, so that a wrong model (a mutation,
 ``tests/test_mutations.py``) moves the measurement and not the expectation.
 
-Every check takes a ``mutate`` function (``TrialSpec -> TrialSpec``, default: none) applied to each spec
-it runs; the mutation battery passes its mutations through it. Results are cached per (experiment,
-mutation name), so the checks that share one trial run it once.
+Every check takes a ``mutate`` function (``TrialSpec -> TrialSpec``, default: none) applied to each
+spec it runs; the mutation battery passes its mutations through it. Results are cached per
+(experiment, mutation name), so the checks that share one trial run it once.
 
-The checks use fesmj's named spec edits (:data:`fesmj.rig.rig.SPEC_EDITS`: ``lock_joint`` at an angle,
-``set_gravity``, ``scale_mass``, ``scale_joint_inertia``), so every spec stays plain data; the one edit
-only these checks need, the leg without the machine, is registered here as ``checks.free_leg``.
+The checks use fesmj's named spec edits (:data:`fesmj.rig.rig.SPEC_EDITS`: ``lock_joint`` at an
+angle, ``set_gravity``, ``scale_mass``, ``scale_joint_inertia``), so every spec stays plain data;
+the one edit only these checks need, the leg without the machine, is registered here as
+``checks.free_leg``.
 
-This module is not collected by pytest (its name does not start with ``test_``); ``tests/test_physics.py``
-asserts every check on the unmutated code.
+This module is not collected by pytest (its name does not start with ``test_``);
+``tests/test_physics.py`` asserts every check on the unmutated code.
 """
 
 from __future__ import annotations
@@ -58,7 +61,8 @@ class Check:
 
     def __str__(self) -> str:
         return (
-            f"{self.name}: {self.measured:.4g} {self.unit} (allowed {self.low:.4g} .. {self.high:.4g}; "
+            f"{self.name}: {self.measured:.4g} {self.unit} "
+            f"(allowed {self.low:.4g} .. {self.high:.4g}; "
             f"{self.source})"
         )
 
@@ -67,7 +71,7 @@ def identity(spec: TrialSpec) -> TrialSpec:
     return spec
 
 
-# ---------------------------------------------------------------- the one spec edit only the checks need
+# ----------------------------------------------------------- the one spec edit only the checks need
 
 
 def free_leg(spec: mujoco.MjSpec) -> None:
@@ -84,7 +88,7 @@ def free_leg(spec: mujoco.MjSpec) -> None:
 SPEC_EDITS.setdefault("checks.free_leg", free_leg)
 
 
-# ---------------------------------------------------------------- running specs, cached per mutation
+# --------------------------------------------------------------- running specs, cached per mutation
 
 _CACHE: dict[tuple[str, str], Any] = {}
 
@@ -103,7 +107,8 @@ def clear_cache() -> None:
 
 
 def _run(spec: TrialSpec, mutate: Mutate):
-    """Build the (mutated) spec's simulation, run it; the simulation (its rig's data) and the record."""
+    """Build the (mutated) spec's simulation, run it; the simulation (its rig's data) and the
+    record."""
     sim = build_simulation(mutate(spec))
     record = sim.run(spec.duration)
     return sim, record
@@ -130,7 +135,7 @@ def _open_loop(channel: str, trains: list[list[float]]) -> list[dict[str, Any]]:
     ]
 
 
-# ---------------------------------------------------------------- leg, isometric: EMD, fatigue, recovery
+# ----------------------------------------------------------- leg, isometric: EMD, fatigue, recovery
 
 ISO_ON, FATIGUE_END = 0.2, 20.2  #: s: the fatiguing train (its onset is also the EMD step)
 PROBES = (25.2, 120.2)  #: s: 0.5-s probe trains 5 s and 100 s after the fatiguing train
@@ -192,9 +197,9 @@ def leg_torque_onset_delay(mutate: Mutate = identity, participant: str = LEG_PAR
     """Time from the first pulse of a step of 100 mA to the knee torque reaching 5 % of its plateau.
 
     Expectation: the electromechanical delay of electrically evoked contractions is 60-150 ms
-    (paper 000 Remark 2; paper 002 names it among the unmodelled effects of its eq 1), and the activation's
-    rise to 5 % adds at most 15 ms (time constant 2/w <= 0.30 s for w >= 6.7 1/s, paper 001 Table 1), so
-    50 ms (10 ms below the range) to 200 ms."""
+    (paper 000 Remark 2; paper 002 names it among the unmodelled effects of its eq 1), and the
+    activation's rise to 5 % adds at most 15 ms (time constant 2/w <= 0.30 s for w >= 6.7 1/s,
+    paper 001 Table 1), so 50 ms (10 ms below the range) to 200 ms."""
     m = _cached(f"isometric-{participant}", mutate, lambda mu: _isometric(mu, participant))
     return Check(
         "leg torque onset delay",
@@ -210,10 +215,10 @@ def leg_fatigue_rate(mutate: Mutate = identity, participant: str = LEG_PARTICIPA
     """The relative decay rate of the isometric knee torque under constant maximal stimulation,
     ln(tau(1.5 s) / tau(5 s)) / 3.5 s (1/s), 1.5 s and 5 s after the onset of 100 mA.
 
-    Riener's fatigue (paper 001 eq 7) at full activation: phi' = (phi_min - phi) / T_f, so the initial
-    relative rate is (1 - phi_min) / T_f. Paper 001 Table 1's six legs: T_f 19.7-101.7 s, phi_min 0-0.383:
-    the rate lies in (1 - 0.383) / 101.7 = 0.0061 to 1 / 19.7 = 0.051 1/s; allowed 0.8x .. 1.1x of that
-    (the window starts with phi slightly below 1)."""
+    Riener's fatigue (paper 001 eq 7) at full activation: phi' = (phi_min - phi) / T_f, so the
+    initial relative rate is (1 - phi_min) / T_f. Paper 001 Table 1's six legs: T_f 19.7-101.7 s,
+    phi_min 0-0.383: the rate lies in (1 - 0.383) / 101.7 = 0.0061 to 1 / 19.7 = 0.051 1/s; allowed
+    0.8x .. 1.1x of that (the window starts with phi slightly below 1)."""
     m = _cached(f"isometric-{participant}", mutate, lambda mu: _isometric(mu, participant))
     rate = math.log(m["t1.5"] / m["t5"]) / 3.5 if m["t1.5"] > 0 and m["t5"] > 0 else math.nan
     return Check(
@@ -228,8 +233,9 @@ def leg_fatigue_rate(mutate: Mutate = identity, participant: str = LEG_PARTICIPA
 
 def leg_recovery_time(mutate: Mutate = identity, participant: str = LEG_PARTICIPANT) -> Check:
     """The recovery time constant measured with identical 0.5-s probe trains: the torque deficit
-    d = 1 - tau_probe / tau_fresh (each read 0.5 s after its train's onset; the fresh one is the start
-    of the fatiguing train) 5 s and 100 s after a 20-s fatiguing train; T_r = 95 s / ln(d_5 / d_100).
+    d = 1 - tau_probe / tau_fresh (each read 0.5 s after its train's onset; the fresh one is the
+    start of the fatiguing train) 5 s and 100 s after a 20-s fatiguing train;
+    T_r = 95 s / ln(d_5 / d_100).
 
     Riener's recovery (paper 001 eq 7) at zero activation: (1 - phi)' = -(1 - phi) / T_r; paper 001
     Table 1: T_r 72-183 s. Allowed 60-220 s: each probe's own fatigue (under 2 % of the deficits at
@@ -252,8 +258,8 @@ def leg_fatigue_rate_of_table_1(
     mutate: Mutate = identity, participant: str = LEG_PARTICIPANT
 ) -> Check:
     """:func:`leg_fatigue_rate` against this leg's own row of paper 001 Table 1: (1 - phi_min) / T_f
-    from the table, allowed 0.85x .. 1.1x (the measurement window starts 1.5 s into the train, where phi
-    is already slightly below 1: -2 to -8 % on the six legs)."""
+    from the table, allowed 0.85x .. 1.1x (the measurement window starts 1.5 s into the train, where
+    phi is already slightly below 1: -2 to -8 % on the six legs)."""
     row = _table_1(participant)
     expected = (1.0 - row["phi_min_hat"]) / row["T_f_hat"]
     measured = leg_fatigue_rate(mutate, participant).measured
@@ -263,15 +269,18 @@ def leg_fatigue_rate_of_table_1(
         0.85 * expected,
         1.1 * expected,
         "1/s",
-        f"paper 001 Table 1, {participant}: T_f {row['T_f_hat']:g} s, phi_min {row['phi_min_hat']:.3g}",
+        (
+            f"paper 001 Table 1, {participant}: T_f {row['T_f_hat']:g} s, "
+            f"phi_min {row['phi_min_hat']:.3g}"
+        ),
     )
 
 
 def leg_recovery_time_of_table_1(
     mutate: Mutate = identity, participant: str = LEG_PARTICIPANT
 ) -> Check:
-    """:func:`leg_recovery_time` against this leg's own T_r in paper 001 Table 1, allowed 0.9x .. 1.15x
-    (the probes' own fatigue lengthens the estimate: +2 to +4 % on the six legs)."""
+    """:func:`leg_recovery_time` against this leg's own T_r in paper 001 Table 1, allowed
+    0.9x .. 1.15x (the probes' own fatigue lengthens the estimate: +2 to +4 % on the six legs)."""
     row = _table_1(participant)
     measured = leg_recovery_time(mutate, participant).measured
     return Check(
@@ -284,7 +293,7 @@ def leg_recovery_time_of_table_1(
     )
 
 
-# ---------------------------------------------------------------- leg without the machine: gravity, inertia, passive
+# ----------------------------------------------- leg without the machine: gravity, inertia, passive
 
 HORIZONTAL = (
     1.50  #: rad: the released leg's start (86 deg of extension from hanging, near horizontal)
@@ -340,14 +349,16 @@ def _pendulum(mutate: Mutate) -> dict[str, Any]:
 
 
 def leg_gravity_moment(mutate: Mutate = identity) -> Check:
-    """The gravity moment of the relaxed shank and foot held near horizontal: the holding moment (the
-    constraint's) minus the passive knee moment the record reports (N m, positive: the leg falls).
+    """The gravity moment of the relaxed shank and foot held near horizontal: the holding moment
+    (the constraint's) minus the passive knee moment the record reports (N m, positive: the leg
+    falls).
 
     Expectation: m g d with Winter (2009) Table 4.1's foot-and-leg segment (mass 0.061 M, centre of
     mass 0.606 L from the knee, L = 0.246 H) for adults of 50-100 kg and 1.55-1.95 m: 6.9-17.4 N m
     (times sin 86 deg = 0.998)."""
     h = _cached("hold-horizontal", mutate, _held(HORIZONTAL))
-    # at rest: constraint + passive + gravity = 0, the gravity moment (falling, q decreasing) is negative
+    # at rest: constraint + passive + gravity = 0, the gravity moment (falling, q decreasing) is
+    # negative
     return Check(
         "leg gravity moment, horizontal",
         h["hold"] + h["passive"],
@@ -363,7 +374,8 @@ def leg_inertia(mutate: Mutate = identity) -> Check:
     horizontal divided by the angular acceleration in the first 5 ms after release (kg m^2).
 
     Expectation: m k^2 with Winter (2009) Table 4.1's foot-and-leg segment (mass 0.061 M, radius of
-    gyration about the knee 0.735 L, L = 0.246 H), adults of 50-100 kg and 1.55-1.95 m: 0.24-0.76 kg m^2."""
+    gyration about the knee 0.735 L, L = 0.246 H), adults of 50-100 kg and 1.55-1.95 m:
+    0.24-0.76 kg m^2."""
     h = _cached("hold-horizontal", mutate, _held(HORIZONTAL))
     p = _cached("pendulum", mutate, _pendulum)
     k = 5
@@ -394,14 +406,14 @@ def leg_pendulum_period(mutate: Mutate = identity) -> Check:
     """The period of the first swing of the relaxed leg dropped from near horizontal: twice the time
     from the first flexion peak to the next extension peak (s).
 
-    Expectation: in Wartenberg's pendulum test the relaxed lower leg of adults oscillates with a period
-    of about 1.0-1.2 s (a typical healthy trace: 1.10 s for its first three cycles; Stein et al. 1996,
-    Fowler et al. 2000 model it as a gravity pendulum with a weak passive spring); a gravity pendulum
-    with Winter's segment (d / k^2 = 0.606 / (0.735^2 L)) has 2 pi sqrt(k^2 / (g d)) = 1.19-1.34 s for
-    L = 0.38-0.48 m, and the passive knee stiffness shortens it (stiffer in spinal cord injury,
-    Joghtaei et al. 2015): allowed 0.7 s to 1.35 s (the gravity pendulum of the longest adult shank).
-    This bounds the period but cannot catch a doubled inertia by itself (sqrt 2 x 0.87 s = 1.25 s here is
-    still a plausible leg): :func:`leg_inertia` does."""
+    Expectation: in Wartenberg's pendulum test the relaxed lower leg of adults oscillates with a
+    period of about 1.0-1.2 s (a typical healthy trace: 1.10 s for its first three cycles; Stein
+    et al. 1996, Fowler et al. 2000 model it as a gravity pendulum with a weak passive spring); a
+    gravity pendulum with Winter's segment (d / k^2 = 0.606 / (0.735^2 L)) has 2 pi
+    sqrt(k^2 / (g d)) = 1.19-1.34 s for L = 0.38-0.48 m, and the passive knee stiffness shortens it
+    (stiffer in spinal cord injury, Joghtaei et al. 2015): allowed 0.7 s to 1.35 s (the gravity
+    pendulum of the longest adult shank). This bounds the period but cannot catch a doubled inertia
+    by itself (sqrt 2 x 0.87 s = 1.25 s here is still a plausible leg): :func:`leg_inertia` does."""
     p = _cached("pendulum", mutate, _pendulum)
     minima, maxima = _extrema(p)
     period = math.nan
@@ -418,13 +430,15 @@ def leg_pendulum_period(mutate: Mutate = identity) -> Check:
 
 
 def leg_pendulum_damping(mutate: Mutate = identity) -> Check:
-    """The damping ratio of the relaxed leg's pendulum swing from the logarithmic decrement of the first
-    two flexion peaks about the final rest angle, zeta = delta / sqrt(4 pi^2 + delta^2).
+    """The damping ratio of the relaxed leg's pendulum swing from the logarithmic decrement of the
+    first two flexion peaks about the final rest angle, zeta = delta / sqrt(4 pi^2 + delta^2).
 
-    Expectation: a healthy relaxed leg makes 5-8 swings before it stops (successive flexion peaks about
-    0.6 of the previous: zeta ~ 0.07) and SCI legs have a viscosity not different from able-bodied ones
-    (Joghtaei et al. 2015); the virtual legs use the relaxed knee viscosity B3 = 0.41 N m s/rad of
-    Gallasch et al. 2005 (a stimulated knee is more damped, through the muscle's force-velocity curve). Allowed 0.03 (a few swings more) to 0.5 (about one overshoot)."""
+    Expectation: a healthy relaxed leg makes 5-8 swings before it stops (successive flexion peaks
+    about 0.6 of the previous: zeta ~ 0.07) and SCI legs have a viscosity not different from
+    able-bodied ones (Joghtaei et al. 2015); the virtual legs use the relaxed knee viscosity
+    B3 = 0.41 N m s/rad of Gallasch et al. 2005 (a stimulated knee is more damped, through the
+    muscle's force-velocity curve). Allowed 0.03 (a few swings more) to 0.5 (about one
+    overshoot)."""
     p = _cached("pendulum", mutate, _pendulum)
     minima, _ = _extrema(p)
     rest = float(np.mean(p["q"][p["t"] > p["t"][-1] - 1.0]))
@@ -447,14 +461,14 @@ def leg_pendulum_damping(mutate: Mutate = identity) -> Check:
 
 
 def leg_rest_angle(mutate: Mutate = identity) -> Check:
-    """Where the relaxed leg, released from near horizontal, comes to rest (deg of knee flexion, mean of
-    the last second of 8 s).
+    """Where the relaxed leg, released from near horizontal, comes to rest (deg of knee flexion,
+    mean of the last second of 8 s).
 
     Expectation: the seated relaxed shank hangs close to vertical, because its gravity moment (about
-    12 N m/rad of stiffness near hanging, Winter's segment) dominates the passive knee near 90 deg of
-    flexion; with Riener and Edrich (1999)'s passive knee (seated, hip flexed 75-90 deg: about 3.5-4 N m
-    of extension moment at 90 deg of flexion and zero near 50 deg) the rest is 75-90 deg of flexion.
-    Allowed 70-95 deg."""
+    12 N m/rad of stiffness near hanging, Winter's segment) dominates the passive knee near 90 deg
+    of flexion; with Riener and Edrich (1999)'s passive knee (seated, hip flexed 75-90 deg: about
+    3.5-4 N m of extension moment at 90 deg of flexion and zero near 50 deg) the rest is 75-90 deg
+    of flexion. Allowed 70-95 deg."""
     p = _cached("pendulum", mutate, _pendulum)
     rest = float(np.mean(p["q"][p["t"] > p["t"][-1] - 1.0]))
     return Check(
@@ -487,12 +501,12 @@ def leg_passive_hanging(mutate: Mutate = identity) -> Check:
 
 
 def leg_passive_extended(mutate: Mutate = identity) -> Check:
-    """The passive knee moment held at 30 deg of flexion (q = 60 deg), as the record reports it (N m,
-    positive: towards extension).
+    """The passive knee moment held at 30 deg of flexion (q = 60 deg), as the record reports it
+    (N m, positive: towards extension).
 
     Expectation: Riener and Edrich (1999)'s passive knee moment, seated (hip flexed 75-90 deg, ankle
-    neutral), at 30 deg of knee flexion: 6-10 N m of flexion moment (the stretched hamstrings). Allowed
-    -20 .. -1.5 N m."""
+    neutral), at 30 deg of knee flexion: 6-10 N m of flexion moment (the stretched hamstrings).
+    Allowed -20 .. -1.5 N m."""
     h = _cached("hold-30", mutate, _held(math.radians(60.0)))
     return Check(
         "leg passive moment, 30 deg flexion",
@@ -504,7 +518,7 @@ def leg_passive_extended(mutate: Mutate = identity) -> Check:
     )
 
 
-# ---------------------------------------------------------------- arm (horizontal plane): EMD, relaxed drift
+# ------------------------------------------------------- arm (horizontal plane): EMD, relaxed drift
 
 ARM_COUNT = 2.0 * math.pi / 1024  #: rad: paper 000's encoder, 1024 counts per revolution
 ARM_ON = 1.0  #: s: the step's trigger (a pulse time at 20 Hz: no first-pulse wait)
@@ -563,14 +577,16 @@ def _arm_emd(muscle: str) -> Callable[[Mutate], float]:
 
 
 def arm_emd(muscle: str, mutate: Mutate = identity) -> Check:
-    """Paper 000's EMD protocol on S1's relaxed arm: a 20-Hz train at 80 % of the saturation pulse width,
-    from the trigger to the first encoder count (1024 per revolution) in the muscle's direction (ms).
+    """Paper 000's EMD protocol on S1's relaxed arm: a 20-Hz train at 80 % of the saturation pulse
+    width, from the trigger to the first encoder count (1024 per revolution) in the muscle's
+    direction (ms).
 
-    Expectation: paper 000 Table I (S1: biceps 118 ms, triceps 131 ms). The participants' pure delays are
-    calibrated so that paper 000's protocol reproduces Table I (``arm-emd-identification``, within
-    +/- 10 ms); that protocol's trigger falls anywhere in the 50-ms pulse period, here it falls on a
-    pulse, so this measures up to 50 ms less. Allowed -50 .. +20 ms of Table I (measured 90 and 94 ms
-    for S1 when this band was set; with no delay, 39 and 30 ms)."""
+    Expectation: paper 000 Table I (S1: biceps 118 ms, triceps 131 ms). The participants' pure
+    delays are calibrated so that paper 000's protocol reproduces Table I
+    (``arm-emd-identification``, within +/- 10 ms); that protocol's trigger falls anywhere in the
+    50-ms pulse period, here it falls on a pulse, so this measures up to 50 ms less. Allowed
+    -50 .. +20 ms of Table I (measured 90 and 94 ms for S1 when this band was set; with no delay, 39
+    and 30 ms)."""
     paper = float(_arm_participant_table()[f"emd_{muscle}_ms"])
     measured = _cached(f"arm-emd-{muscle}", mutate, _arm_emd(muscle))
     return Check(
@@ -613,13 +629,13 @@ def _arm_relaxed(mutate: Mutate) -> float:
 
 
 def arm_relaxed_drift(mutate: Mutate = identity) -> Check:
-    """The largest excursion of the relaxed, unstimulated arm in the orthosis over 3 s from the home pose
-    (90 deg of flexion), deg.
+    """The largest excursion of the relaxed, unstimulated arm in the orthosis over 3 s from the home
+    pose (90 deg of flexion), deg.
 
-    Expectation: the forearm moves in the horizontal plane (paper 000 Fig. 1: gravity does not act about
-    the elbow), so the only moment on the relaxed elbow is the passive one, which draws it towards its
-    neutral angle: 107 +/- 10 deg included angle (Wiegner and Watts 1986), i.e. 73 +/- 10 deg of flexion,
-    at most 37 deg (2 SD) from the start. Allowed 0-40 deg."""
+    Expectation: the forearm moves in the horizontal plane (paper 000 Fig. 1: gravity does not act
+    about the elbow), so the only moment on the relaxed elbow is the passive one, which draws it
+    towards its neutral angle: 107 +/- 10 deg included angle (Wiegner and Watts 1986), i.e.
+    73 +/- 10 deg of flexion, at most 37 deg (2 SD) from the start. Allowed 0-40 deg."""
     return Check(
         "arm relaxed drift, 3 s",
         _cached("arm-relaxed", mutate, _arm_relaxed),
@@ -674,11 +690,12 @@ def _tricycle(mutate: Mutate) -> float:
 
 
 def tricycle_chain(mutate: Mutate = identity) -> Check:
-    """The largest foot-to-pedal distance over 1 s of the tricycle with 0.6 s of 300-us stimulation of
-    every muscle (mm).
+    """The largest foot-to-pedal distance over 1 s of the tricycle with 0.6 s of 300-us stimulation
+    of every muscle (mm).
 
-    Expectation: the feet are strapped to the pedals (paper 003): each leg and its crank form a closed
-    chain, which the model closes with equality constraints; allowed 0-1 mm (a strap's play)."""
+    Expectation: the feet are strapped to the pedals (paper 003): each leg and its crank form a
+    closed chain, which the model closes with equality constraints; allowed 0-1 mm (a strap's
+    play)."""
     return Check(
         "tricycle closed chain",
         _cached("tricycle", mutate, _tricycle),

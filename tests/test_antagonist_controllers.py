@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 
 from fesmj import ParameterError, load_participant
-from fesmj.controllers.antagonist import PDA, PDDC, estimates_from_table_i, pd_a, pd_dc
+from fesmj.controllers.antagonistic_pair import estimates_from_table_i
+from fesmj.controllers.pd_a import PDA, pd_a
+from fesmj.controllers.pd_dc import PDDC, pd_dc
 from fesmj.models import models_dir
 from fesmj.participant import list_participants
 from fesmj.parts.controller import ControlStack
@@ -25,7 +27,8 @@ GAINS = dict(K=300.0, alpha=3.0, beta=0.2, kappa=8.0, tau=0.125)
 
 
 def fake_rig() -> SimpleNamespace:
-    """What Controller.bind reads from a Rig: sensor indices (no MjModel: the direction check is skipped)."""
+    """What Controller.bind reads from a Rig: sensor indices (no MjModel: the direction check is
+    skipped)."""
     return SimpleNamespace(sensor_index={"elbow_angle": 0, "elbow_velocity": 1}.__getitem__)
 
 
@@ -47,12 +50,15 @@ def random_readings(n: int, seed: int = 0, scale: float = 1.0) -> list[list[floa
     rng = np.random.default_rng(seed)
     return [
         [float(a), float(b)]
-        for a, b in zip(rng.uniform(-0.5, 1.5, n) * scale, rng.uniform(-3, 3, n) * scale)
+        for a, b in zip(
+            rng.uniform(-0.5, 1.5, n) * scale, rng.uniform(-3, 3, n) * scale, strict=True
+        )
     ]
 
 
 def run(ctl, readings, dt: float = DT, k0: int = 0):
-    """compute at t = (k0 + k) dt for each reading; returns (outputs, signals as a dict of arrays)."""
+    """compute at t = (k0 + k) dt for each reading; returns (outputs, signals as a dict of
+    arrays)."""
     outs, sigs = [], []
     for k, r in enumerate(readings):
         outs.append(list(ctl.compute((k0 + k) * dt, r)))
@@ -192,8 +198,9 @@ def test_outputs_are_never_negative_nor_above_saturation(make, subthreshold):
 
 @pytest.mark.parametrize("raises_q, extensor_q", [("triceps", True), ("biceps", False)])
 def test_a_large_e2_drives_only_the_muscle_that_reduces_it(raises_q, extensor_q):
-    """e2 >> 0 (q behind q_d): only the muscle that raises q goes above threshold; e2 << 0 the other.
-    In the paper's convention (eq 1: + T_1 extension, - T_2 flexion) that is the triceps (S1, v_1)."""
+    """e2 >> 0 (q behind q_d): only the muscle that raises q goes above threshold; e2 << 0 the
+    other. In the paper's convention (eq 1: + T_1 extension, - T_2 flexion) that is the triceps
+    (S1, v_1)."""
     th = np.array([LIMITS["thresholds"]["biceps"], LIMITS["thresholds"]["triceps"]])
     up, down = (1, 0) if raises_q == "triceps" else (0, 1)
     for make in (pddc, pda):
@@ -206,7 +213,8 @@ def test_a_large_e2_drives_only_the_muscle_that_reduces_it(raises_q, extensor_q)
             driven, idle = (up, down) if sign > 0 else (down, up)
             assert out[driven] > th[driven] and out[idle] <= th[idle]
             assert ctl.signals[ctl.signal_names.index(f"u_{ctl.outputs[idle]}")] == 0.0
-            # physics: positive e2 asks q to rise; in the paper's q (extension positive) that is the triceps
+            # physics: positive e2 asks q to rise; in the paper's q (extension positive) that is the
+            # triceps
             assert (ctl.outputs[driven] == "triceps") == ((sign > 0) == extensor_q)
 
 
@@ -398,7 +406,8 @@ def _arm_or_skip():
 
 
 def test_pd_dc_tracks_the_paper_sinusoid_on_the_arm_orthosis():
-    """PD-DC, 0-60 deg sinusoid of period 4 s, 8 s, participant S1 with Table I's estimates, 35 Hz."""
+    """PD-DC, 0-60 deg sinusoid of period 4 s, 8 s, participant S1 with Table I's estimates,
+    35 Hz."""
     Simulation, stim, participant = _arm_or_skip()
     ref = Sinusoid(0.0, math.radians(60.0), 4.0)
     ctl = PDDC(ref, **ARM_GAINS, **estimates_from_table_i(participant))
@@ -423,7 +432,8 @@ def test_pd_dc_tracks_the_paper_sinusoid_on_the_arm_orthosis():
 
 
 def test_bind_rejects_the_muscle_that_does_not_raise_the_angle():
-    """arm_orthosis reads q positive towards extension (the paper's convention): the triceps raises q."""
+    """arm_orthosis reads q positive towards extension (the paper's convention): the triceps raises
+    q."""
     Simulation, stim, participant = _arm_or_skip()
     ctl = PDDC(
         Sinusoid(0.0, 1.0, 4.0),

@@ -1,5 +1,6 @@
-"""Paper 000 on the arm orthosis: the scenarios' qualitative results and the identification tolerances,
-on short runs (the full protocols are pinned by the golden regression once registered)."""
+"""Paper 000 on the arm orthosis: the scenarios' qualitative results and the identification
+tolerances, on short runs (the full protocols are pinned by the golden regression once
+registered)."""
 
 from __future__ import annotations
 
@@ -33,7 +34,8 @@ def spec(who: str = "S1", controllers=(), duration: float = 1.0, **fields) -> Tr
 
 
 def test_encoder_velocity_follows_a_ramp_with_the_filter_delay():
-    """s / (tau s + 1)^2 on q = c t: the estimate tends to c (after ~10 tau); one count is a short blip."""
+    """s / (tau s + 1)^2 on q = c t: the estimate tends to c (after ~10 tau); one count is a short
+    blip."""
     est = EncoderVelocity("elbow_angle", 0.01)
     est.bind(0.001)
     values = [est(0.5 * k * 0.001, None) for k in range(300)]
@@ -58,8 +60,8 @@ def test_a_positive_hand_torque_extends_the_elbow_as_a_torque_about_the_elbow_ax
 
 
 def test_the_arm_velocity_is_the_differentiated_encoder():
-    """The controllers read ``sensor/elbow_velocity``: the EncoderVelocity of the encoder reading, close
-    to the true velocity; the PD-DC plot groups survive the port."""
+    """The controllers read ``sensor/elbow_velocity``: the EncoderVelocity of the encoder reading,
+    close to the true velocity; the PD-DC plot groups survive the port."""
     ctl = common.controller("pd-dc", "S1", common.reference())
     sim = build_simulation(spec(controllers=[ctl]))
     record = sim.run(1.0)
@@ -67,8 +69,9 @@ def test_the_arm_velocity_is_the_differentiated_encoder():
     offline = EncoderVelocity("elbow_angle", common.VELOCITY_FILTER_TAU)
     offline.bind(0.001)
     assert np.array_equal(est, [offline(q, None) for q in record["sensor/elbow_angle"]])
-    # close to the true velocity 20 ms earlier (the two 10-ms stages' group delay): with the calibrated
-    # participants the first second accelerates fast enough that the lag alone is 20 % of the signal
+    # close to the true velocity 20 ms earlier (the two 10-ms stages' group delay): with the
+    # calibrated participants the first second accelerates fast enough that the lag alone is 20 % of
+    # the signal
     lag = int(round(2 * common.VELOCITY_FILTER_TAU / 0.001))
     assert np.all(np.isfinite(est)) and rms(est[lag:] - true[:-lag]) < 0.15 * rms(true)
     plots = sim.stack.controllers[0].plot_groups
@@ -91,10 +94,11 @@ def test_table_i_and_the_gains_come_from_the_participant_files():
 @pytest.mark.parametrize("who", common.PARTICIPANTS)
 @pytest.mark.parametrize("name", common.CONTROLLERS)
 def test_the_files_gains_give_the_rmse_their_source_records(name, who):
-    """The 8-s RMSE recorded first in ``[gains.<name>].source`` is what the tuning trial gives with those
-    gains on the current file. (Whether they still pass the tuning's oscillation criterion is not
-    asserted: they were tuned on the delays before the 2026-12-15 refit, and with the refitted ones
-    S1's PD-DC trial oscillates 1.05 deg and S4's 1.86 against the criterion's 1.0; README, "Gains".)"""
+    """The 8-s RMSE recorded first in ``[gains.<name>].source`` is what the tuning trial gives with
+    those gains on the current file. (Whether they still pass the tuning's oscillation criterion is
+    not asserted: they were tuned on the delays before the 2026-12-15 refit, and with the refitted
+    ones S1's PD-DC trial oscillates 1.05 deg and S4's 1.86 against the criterion's 1.0; README,
+    "Gains".)"""
     gains = common.participant(who).gains[name]
     recorded = float(re.search(r"RMSE ([0-9.]+) deg", gains["source"]).group(1))
     m = antagonist_tuning_trial(who, name, common.participant(who).gains_for(name))
@@ -102,9 +106,9 @@ def test_the_files_gains_give_the_rmse_their_source_records(name, who):
 
 
 def test_the_arm_muscles_fatigue_per_recruitment_group():
-    """S1-S4 opt in to the pulse-driven fatigue (fesmj.parts.muscle.pulse_fatigue): each of the 10 recruitment
-    groups of a muscle fatigues with its own pulses, so units the controller has not yet recruited stay
-    fresh (the reserve of paper 000's Fig. 6 before 70 s)."""
+    """S1-S4 opt in to the pulse-driven fatigue (fesmj.parts.muscle.pulse_fatigue): each of the 10
+    recruitment groups of a muscle fatigues with its own pulses, so units the controller has not yet
+    recruited stay fresh (the reserve of paper 000's Fig. 6 before 70 s)."""
     from fesmj.parts.muscle import PulseFatigue
 
     sim = build_simulation(arm_fatigue.spec("pd-dc", "S1", 1.0))
@@ -134,7 +138,8 @@ def test_the_controllers_keep_table_i_while_the_participants_pure_delay_is_calib
 
 @pytest.fixture(scope="module")
 def tracking_rmse():
-    """RMSE (deg) of 12-s trials (3 periods) of the tracking task, per controller and participant."""
+    """RMSE (deg) of 12-s trials (3 periods) of the tracking task, per controller and
+    participant."""
     return {
         (c, who): run_trial(arm_tracking.spec(c, who, 12.0)).metrics["rms_error_deg"]
         for c in common.CONTROLLERS
@@ -154,22 +159,23 @@ def test_pd_dc_tracks_better_than_pd_a_for_every_participant(tracking_rmse, who)
 
 # ---------------------------------------------------------------- arm-disturbance (Table III)
 
-#: S4's PD-DC hold at 60 deg rings with its refitted pure delays (biceps 43.0, triceps 39.5 ms; the gains
-#: were tuned on 29.5 / 31.1 ms): step settling 9.2 s against the paper's 6.3-8.3 s, an extending impulse
-#: deviating the wrong way (models/arm_orthosis/README.md, "S4 and the PD-DC hold"). A known deviation
-#: from section V-D, kept visible: strict, so a change that steadies it has to say so here.
+#: S4's PD-DC hold at 60 deg rings with its refitted pure delays (biceps 43.0, triceps 39.5 ms; the
+#: gains were tuned on 29.5 / 31.1 ms): step settling 9.2 s against the paper's 6.3-8.3 s, an
+#: extending impulse deviating the wrong way (models/arm_orthosis/README.md, "S4 and the PD-DC
+#: hold"). A known deviation from section V-D, kept visible: strict, so a change that steadies it
+#: has to say so here.
 HOLD_RINGS = pytest.mark.xfail(strict=True, reason="S4's PD-DC hold rings with its refitted delays")
 
 
 @pytest.mark.parametrize("who", ["S1", "S2", "S3", pytest.param("S4", marks=HOLD_RINGS)])
 @pytest.mark.parametrize("trial", ["flexor", "extensor"])
 def test_impulses_in_both_directions_are_rejected(trial, who):
-    """Paper 000 section V-D: the controller rejects impulses from both directions and returns to the
-    held angle. Settling (5 % = 3 deg band about the steady angle) within the 10 s before the next
-    impulse: the paper's 3.4-4.2 s hold (0.2-9.3 s for S1-S3 here; S1 rings through the 3-deg band for
-    seconds; S4: :data:`HOLD_RINGS`). Table III's direction
-    (a flexing impulse settles faster) is not asserted: it holds for 3 of 4 participants here and flips
-    with the impulse's size (models/arm_orthosis/README.md)."""
+    """Paper 000 section V-D: the controller rejects impulses from both directions and returns to
+    the held angle. Settling (5 % = 3 deg band about the steady angle) within the 10 s before the
+    next impulse: the paper's 3.4-4.2 s hold (0.2-9.3 s for S1-S3 here; S1 rings through the 3-deg
+    band for seconds; S4: :data:`HOLD_RINGS`). Table III's direction
+    (a flexing impulse settles faster) is not asserted: it holds for 3 of 4 participants here and
+    flips with the impulse's size (models/arm_orthosis/README.md)."""
     sign = arm_disturbance.TRIALS[trial]
     m = run_trial(arm_disturbance.spec("pd-dc", who, trial, 30.0)).metrics
     for i in (1, 2):
@@ -183,7 +189,7 @@ def test_impulses_in_both_directions_are_rejected(trial, who):
     assert m["step_settling_time_s"] <= 8.3  # paper: 6.3-8.3 s
 
 
-# ---------------------------------------------------------------- arm-emd-identification (Table I, EMD)
+# ------------------------------------------------------------ arm-emd-identification (Table I, EMD)
 
 
 @pytest.fixture(scope="module")
@@ -211,9 +217,10 @@ def emd_s1(emd_all):
 def test_emd_protocol_recovers_the_configured_delay_within_its_bias_bound(
     emd_s1, muscle, condition
 ):
-    """Every trial: L + lag <= measured - configured <= L + lag + t_move(1 count) for an arm at rest when
-    the step starts (wider, without knowing L: 0 .. 1/f + 76 ms), and the bias model (first-pulse wait +
-    step-loop lag + the movement to the next count) reproduces the measurement to 1 ms."""
+    """Every trial: L + lag <= measured - configured <= L + lag + t_move(1 count) for an arm at rest
+    when the step starts (wider, without knowing L: 0 .. 1/f + 76 ms), and the bias model
+    (first-pulse wait + step-loop lag + the movement to the next count) reproduces the measurement
+    to 1 ms."""
     m = emd_s1[muscle, condition]
     configured = m["configured_emd_ms"]
     for k in range(1, emd.STEPS + 1):
@@ -230,9 +237,9 @@ def test_emd_protocol_recovers_the_configured_delay_within_its_bias_bound(
 
 @pytest.mark.parametrize("muscle", common.CHANNELS)
 def test_the_first_pulse_waits_spread_over_the_pulse_period(emd_s1, muscle):
-    """The trigger waits decouple the steps from the stimulator's pulse clock: the first-pulse waits L
-    of the 18 single-muscle steps spread over most of 1/f = 50 ms (without the waits the stillness rule
-    gave every step about the same L), and their mean lies near the uniform 25 ms."""
+    """The trigger waits decouple the steps from the stimulator's pulse clock: the first-pulse waits
+    L of the 18 single-muscle steps spread over most of 1/f = 50 ms (without the waits the stillness
+    rule gave every step about the same L), and their mean lies near the uniform 25 ms."""
     m = emd_s1[muscle, "single"]
     L = np.array([m[f"latency_{k}_ms"] for k in range(1, emd.STEPS + 1)])
     assert L.min() >= 0.0 and L.max() < 1e3 / emd.FREQUENCY
@@ -244,7 +251,9 @@ def test_the_first_pulse_waits_spread_over_the_pulse_period(emd_s1, muscle):
 def test_step_protocol_waits_come_from_the_seed_and_bad_values_are_named():
     from fesmj.scenarios.arm.step_protocol import StepProtocol
 
-    make = lambda **kw: StepProtocol("biceps", 300.0, 0.0, 1.0, steps=4, **kw)
+    def make(**kw):
+        return StepProtocol("biceps", 300.0, 0.0, 1.0, steps=4, **kw)
+
     waits = make(trigger_jitter=0.05, seed=[3, 7]).waits
     assert (
         waits
@@ -269,7 +278,7 @@ def test_the_step_protocol_resumes_bit_for_bit_from_a_snapshot():
     assert np.array_equal(first, again) and first[0] == 1.0 and first[-1] == 1.0 and not first.all()
 
 
-# ---------------------------------------------------------------- arm-recruitment-identification (Table I)
+# --------------------------------------------------------- arm-recruitment-identification (Table I)
 
 
 @pytest.mark.parametrize("muscle", common.CHANNELS)
@@ -281,14 +290,16 @@ def test_recruitment_ramp_recovers_threshold_and_saturation(muscle):
     assert m["saturation_3seg_us"] < m["saturation_us"]
 
 
-# ---------------------------------------------------------------- paper 000's claims, with its participants S1-S4
+# -------------------------------------------------- paper 000's claims, with its participants S1-S4
 
 #: Table I EMD tolerance (ms): the brief's +/- 10 ms, single-muscle and co-activated; 30 ms for S2's
-#: biceps, whose Table I values differ by 42 ms (113 single, 155 co-activated), which one pure delay per
-#: muscle cannot give (+/- 21 ms about the middle at best, and the seed-0 trigger waits add 5: +24 / -27) (the model's co-activated - single difference is only mechanical: -9 to +7 ms over
-#: the 8 muscles here, where Table I's is +11 +- 14 ms). The measured mean moves in steps of 5-15 ms
-#: with the delay (the single-muscle steps share one count boundary), so the fit (scenarios/arm/calibrate.py
-#: emd --seeds 4) scans the delay against the mean over four draws of the trigger waits. Calibrated residuals: the participant files and models/arm_orthosis/README.md.
+#: biceps, whose Table I values differ by 42 ms (113 single, 155 co-activated), which one pure delay
+#: per muscle cannot give (+/- 21 ms about the middle at best, and the seed-0 trigger waits add 5:
+#: +24 / -27) (the model's co-activated - single difference is only mechanical: -9 to +7 ms over the
+#: 8 muscles here, where Table I's is +11 +- 14 ms). The measured mean moves in steps of 5-15 ms
+#: with the delay (the single-muscle steps share one count boundary), so the fit
+#: (scenarios/arm/calibrate.py emd --seeds 4) scans the delay against the mean over four draws of
+#: the trigger waits. Calibrated residuals: the participant files and models/arm_orthosis/README.md.
 EMD_TOLERANCE_MS = {"single": 10.0, "co-activation": 10.0}
 EMD_EXCEPTIONS_MS = {("S2", "biceps"): 30.0}
 
@@ -298,10 +309,10 @@ EMD_EXCEPTIONS_MS = {("S2", "biceps"): 30.0}
 def test_table_i_emd_is_what_the_protocol_measures_on_the_calibrated_participants(
     emd_all, who, muscle
 ):
-    """Paper 000 Table I (trigger to the first encoder count), single-muscle and co-activated, within
-    the tolerance of ``EMD_TOLERANCE_MS`` (10 ms unless documented there)."""
+    """Paper 000 Table I (trigger to the first encoder count), single-muscle and co-activated,
+    within the tolerance of ``EMD_TOLERANCE_MS`` (10 ms unless documented there)."""
     table = common.table_i(who)
-    for c, key in zip(emd.CONDITIONS, (f"emd_{muscle}_ms", f"emd_co_{muscle}_ms")):
+    for c, key in zip(emd.CONDITIONS, (f"emd_{muscle}_ms", f"emd_co_{muscle}_ms"), strict=True):
         tol = EMD_EXCEPTIONS_MS.get((who, muscle), EMD_TOLERANCE_MS[c])
         assert emd_all[who, muscle, c]["emd_mean_ms"] == pytest.approx(table[key], abs=tol), (
             c,
@@ -310,10 +321,11 @@ def test_table_i_emd_is_what_the_protocol_measures_on_the_calibrated_participant
 
 
 def test_most_table_i_values_are_within_10_ms_and_emd_is_present_under_co_activation(emd_all):
-    """At least 14 of the 16 Table I values within 10 ms (14 are: all but S2's biceps); and the paper's finding that co-activation does not
-    remove the EMD (section V-A: "the delay in the co-activation cases [is] similar and even bigger"):
-    every co-activated EMD above 50 ms, and on average over the participants not shorter than the
-    single-muscle one by more than the noise (15 ms)."""
+    """At least 14 of the 16 Table I values within 10 ms (14 are: all but S2's biceps); and the
+    paper's finding that co-activation does not remove the EMD (section V-A: "the delay in the
+    co-activation cases [is] similar and even bigger"): every co-activated EMD above 50 ms, and on
+    average over the participants not shorter than the single-muscle one by more than the noise
+    (15 ms)."""
     misses = [
         (who, mu, c)
         for (who, mu, c), m in emd_all.items()
@@ -336,30 +348,31 @@ def fatigue_s1():
 
 
 def test_table_iv_both_muscles_work_with_inputs_near_the_papers(fatigue_s1):
-    """Table IV before 70 s: u_e 0.12 (triceps), u_f 0.14 (biceps). Tolerance 0.04: the strengths were
-    calibrated to within 0.005 (S1, scenarios/arm/calibrate.py inputs) before the delays' last pass and
-    the gains' last tuning, which moved the inputs."""
+    """Table IV before 70 s: u_e 0.12 (triceps), u_f 0.14 (biceps). Tolerance 0.04: the strengths
+    were calibrated to within 0.005 (S1, scenarios/arm/calibrate.py inputs) before the delays' last
+    pass and the gains' last tuning, which moved the inputs."""
     assert fatigue_s1["mean_u_triceps_before"] == pytest.approx(0.12, abs=0.04)
     assert fatigue_s1["mean_u_biceps_before"] == pytest.approx(0.14, abs=0.04)
 
 
 def test_table_iv_direction_tracking_degrades_and_inputs_rise_after_70_s(fatigue_s1):
-    """Table IV's direction: RMSE after 70 s above the RMSE before (by 18 % here, not the paper's 310 %:
-    the participants' fatigue is paper 004's able-bodied cohort's; the calibrated collapse was rejected,
-    models/arm_orthosis/README.md), and both muscles fatigued (fitness below 0.9) at 70 s and at the end.
-    The fitness is sampled at a window's end, where each muscle is somewhere between its work and its
-    rest half-period, so whether it is lower at the end than at 70 s depends on that phase (S1's triceps
-    0.79 -> 0.64 with a 70-ms delay, 0.73 -> 0.78 with 66 ms); not asserted. The mean inputs do not rise
-    here (S1 -9 % / -10 %; paper +75 % / +158 %): with fitness at 0.64-0.87 the fresh units keep the task
-    within reach at the same input; not asserted."""
+    """Table IV's direction: RMSE after 70 s above the RMSE before (by 18 % here, not the
+    paper's 310 %: the participants' fatigue is paper 004's able-bodied cohort's; the calibrated
+    collapse was rejected, models/arm_orthosis/README.md), and both muscles fatigued (fitness below
+    0.9) at 70 s and at the end. The fitness is sampled at a window's end, where each muscle is
+    somewhere between its work and its rest half-period, so whether it is lower at the end than at
+    70 s depends on that phase (S1's triceps 0.79 -> 0.64 with a 70-ms delay, 0.73 -> 0.78 with
+    66 ms); not asserted. The mean inputs do not rise here (S1 -9 % / -10 %; paper +75 % / +158 %):
+    with fitness at 0.64-0.87 the fresh units keep the task within reach at the same input; not
+    asserted."""
     m = fatigue_s1
     assert m["rmse_after_70s_deg"] > 1.05 * m["rmse_before_70s_deg"]
     assert max(m[f"fitness_{mu}_{w}"] for mu in common.CHANNELS for w in ("before", "after")) < 0.9
 
 
 def test_the_tracking_statistics_use_participants_as_the_independent_units():
-    """The paired t-test is over participants (df = n - 1), and the SD over the periods of one trial is
-    labelled as such in Table II's printed table."""
+    """The paired t-test is over participants (df = n - 1), and the SD over the periods of one trial
+    is labelled as such in Table II's printed table."""
     who_all = common.PARTICIPANTS
     metrics = {}
     for i, who in enumerate(who_all):

@@ -163,7 +163,8 @@ def test_protocols_trains_and_sequential_patterns():
 
 
 def test_the_cohort_files_are_what_the_generator_writes():
-    """Every ``downey-*`` participant file is fesmj.scenarios.asynchronous.virtual_legs' output (its paper rows and tuned gains kept)."""
+    """Every ``downey-*`` participant file is fesmj.scenarios.asynchronous.virtual_legs' output (its
+    paper rows and tuned gains kept)."""
     from fesmj.scenarios.asynchronous import virtual_legs
 
     assert virtual_legs.main(["--check"]) == 0

@@ -26,8 +26,8 @@ def test_lower_per_channel_rates_fatigue_later_and_less(tmp_path_factory):
 
 
 def test_ripple_falls_with_rate_and_asynchronous_stimulation_is_stronger(tmp_path_factory):
-    """Tables 3-1, 3-2: ripple A8 > A10 > A12 > A14 > A16 and C20 > C40, A16 and C40 near the volitional
-    1 %; at the same current A16 gives more torque than C40."""
+    """Tables 3-1, 3-2: ripple A8 > A10 > A12 > A14 > A16 and C20 > C40, A16 and C40 near the
+    volitional 1 %; at the same current A16 gives more torque than C40."""
     m = run("async-ripple", "open-loop+downey-ripple-e", tmp_path_factory)
     ripple = {
         p: only(m, p)["ripple_percent"] for p in ("A8", "A10", "A12", "A14", "A16", "C20", "C40")
@@ -50,8 +50,8 @@ def test_channels_differ_in_effectiveness(tmp_path_factory):
 def test_asynchronous_stimulation_tracks_longer_with_the_same_baseline(
     scenario, controller, tmp_path_factory
 ):
-    """Tables 4-1, 4-2, 5-2, 5-3: the successful run time of A16 is longer than C64's, with baseline RMS
-    errors of the same size (both tuned to 5 deg)."""
+    """Tables 4-1, 4-2, 5-2, 5-3: the successful run time of A16 is longer than C64's, with baseline
+    RMS errors of the same size (both tuned to 5 deg)."""
     m = run(scenario, f"{controller}+downey-tracking-b-r", tmp_path_factory)
     c64, a16 = only(m, "C64"), only(m, "A16")
     assert c64["srt_censored"] == 0.0 and a16["srt_s"] > c64["srt_s"]

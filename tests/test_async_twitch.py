@@ -1,5 +1,5 @@
-"""Ding's twitch model as a pool stage (fesmj.parts.muscle.twitch): closed forms, a reference integration,
-the force-frequency relation and the ripple of unfused contractions."""
+"""Ding's twitch model as a pool stage (fesmj.parts.muscle.twitch): closed forms, a reference
+integration, the force-frequency relation and the ripple of unfused contractions."""
 
 from __future__ import annotations
 
@@ -30,8 +30,8 @@ def response(tw: DingTwitch, pulse_steps, n: int, u: float = 1.0) -> tuple[np.nd
 
 
 def reference(tw: DingTwitch, pulses: list[float], end: float) -> np.ndarray:
-    """Ding 2003 eqs (1)-(2), normalised, integrated with solve_ivp (rtol 1e-10) between pulses, at the
-    step ends."""
+    """Ding 2003 eqs (1)-(2), normalised, integrated with solve_ivp (rtol 1e-10) between pulses, at
+    the step ends."""
 
     def rhs(t, y):
         e, cn, x = y
@@ -82,7 +82,7 @@ def test_mean_calcium_of_a_steady_train_is_the_closed_form():
 def test_force_frequency_rises_and_saturates():
     rates = (8, 12, 16, 20, 32, 40, 64, 100)
     mean = [train_response(DING_2003, f, 2.0)[0] for f in rates]
-    assert all(b > a for a, b in zip(mean, mean[1:]))
+    assert all(b > a for a, b in zip(mean, mean[1:], strict=False))
     gains = np.diff(mean) / np.diff(rates)
     assert gains[-1] < 0.1 * gains[0] and mean[-1] < 1.0
     assert mean[-1] == pytest.approx(DingTwitch().fused_force(100.0), rel=0.02)
@@ -90,7 +90,7 @@ def test_force_frequency_rises_and_saturates():
 
 def test_ripple_falls_with_rate_and_low_rates_are_unfused():
     ripple = [train_response({"tauc": 0.011}, f, 2.0)[1] for f in (8, 10, 12, 14, 16, 20, 40)]
-    assert all(b < a for a, b in zip(ripple, ripple[1:]))
+    assert all(b < a for a, b in zip(ripple, ripple[1:], strict=False))
     assert ripple[0] > 0.2 and ripple[-1] < 0.005
 
 

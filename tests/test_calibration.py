@@ -1,6 +1,6 @@
-"""Calibration (fesmj.fit.calibrate): parameters recovered from synthetic records and metrics generated
-with known values, their standard errors covering the truth under noise, the participant file's
-provenance round trip, typed errors for bad input, and ``fesmj calibrate`` end to end.
+"""Calibration (fesmj.fit.calibrate): parameters recovered from synthetic records and metrics
+generated with known values, their standard errors covering the truth under noise, the participant
+file's provenance round trip, typed errors for bad input, and ``fesmj calibrate`` end to end.
 
 Tolerances: a noise-free record replayed through the same protocol has zero residual at the truth,
 so the fit must land within 1e-4 (relative) of it; with 0.5 deg of white noise on 300 samples the
@@ -84,7 +84,7 @@ def write_record(path, template, truth, noise_deg=0.0, seed=1):
         with open(path, "w", newline="") as f:
             w = csv.writer(f)
             w.writerow(columns)
-            w.writerows(zip(*(map(repr, map(float, c)) for c in columns.values())))
+            w.writerows(zip(*(map(repr, map(float, c)) for c in columns.values()), strict=True))
     return path
 
 
@@ -99,11 +99,11 @@ def leg_fit(tmp_path_factory):
 def test_leg_strength_and_activation_rate_recovered_from_a_noise_free_record(leg_fit):
     _, result = leg_fit
     assert result.start_cost > 1e-3  # the start is visibly wrong
-    for p, v in zip(result.parameters, result.values):
+    for p, v in zip(result.parameters, result.values, strict=True):
         assert v == pytest.approx(TRUTH[p.address], rel=1e-4)
     assert result.residuals[0]["rms_error"] < 1e-6  # rad
     assert result.uncertainty == "ok" and result.m == 300
-    for p, v, se in zip(result.parameters, result.values, result.se):
+    for p, v, se in zip(result.parameters, result.values, result.se, strict=True):
         assert abs(v - TRUTH[p.address]) <= 3 * se + 1e-6 * TRUTH[p.address]
     assert result.bound_hit == ["", ""]
 
@@ -114,7 +114,7 @@ def test_noisy_record_fit_and_its_standard_errors_cover_the_truth(tmp_path):
     problem = RecordProblem(template, load_record(path, ["quadriceps"], [ANGLE]))
     result = calibrate(problem, LEG_FIT, [p.start for p in LEG_FIT], make_executor("process", 2))
     assert result.uncertainty == "ok"
-    for p, v, se in zip(result.parameters, result.values, result.se):
+    for p, v, se in zip(result.parameters, result.values, result.se, strict=True):
         truth = TRUTH[p.address]
         assert 0 < se < 0.05 * truth
         assert abs(v - truth) <= 3 * se, (p.address, v, se)
@@ -197,7 +197,7 @@ def test_provenance_round_trip(leg_fit, tmp_path):
     base.write_text(participant_file(template.rig, template.participant).read_text())
     out = write_participant(result, base, tmp_path / "cal" / "leg.toml")
     p = load_participant("leg_extension", out)
-    for par, v in zip(result.parameters, result.values):
+    for par, v in zip(result.parameters, result.values, strict=True):
         assert p.value(par.path) == pytest.approx(v, rel=1e-7)
         entry = p.provenance[par.path]
         assert entry["kind"] == "calibrated" and entry["command"] == result.command
@@ -266,7 +266,7 @@ def test_serial_and_process_executors_give_the_same_residuals(tmp_path):
     points = [np.array([0.2, 0.3]), np.array([0.7, 0.1])]
     serial = _Evaluator(problem, LEG_FIT, make_executor("serial")).batch(points)
     pool = _Evaluator(problem, LEG_FIT, make_executor("process", 2)).batch(points)
-    assert all(np.array_equal(a[1], b[1]) for a, b in zip(serial, pool))
+    assert all(np.array_equal(a[1], b[1]) for a, b in zip(serial, pool, strict=True))
 
 
 @pytest.mark.parametrize(
@@ -296,8 +296,8 @@ def test_a_provenance_path_must_name_a_value(tmp_path):
 
 
 def participant_text() -> str:
-    """The leg's participant file without its own ``[provenance]`` table (its last table), so a test can
-    append one."""
+    """The leg's participant file without its own ``[provenance]`` table (its last table), so a test
+    can append one."""
     return participant_file("leg_extension", LEG).read_text().split("\n[provenance]")[0]
 
 

@@ -172,8 +172,8 @@ def test_bad_loop_values_are_parameter_errors():
 
 
 def test_a_run_option_loop_reaches_the_trials_and_is_undone_after(monkeypatch):
-    """``RunOptions(loop=...)`` (``fesmj run --loop``) sets the loop of every trial of that run, in worker
-    processes too (through FESMJ_LOOP), and leaves the environment as it found it."""
+    """``RunOptions(loop=...)`` (``fesmj run --loop``) sets the loop of every trial of that run, in
+    worker processes too (through FESMJ_LOOP), and leaves the environment as it found it."""
     from fesmj.experiment.executors import loop_environment
 
     monkeypatch.setenv("FESMJ_LOOP", "compiled")
@@ -188,7 +188,8 @@ def test_a_run_option_loop_reaches_the_trials_and_is_undone_after(monkeypatch):
     assert "FESMJ_LOOP" not in os.environ
 
 
-RUN = """
+RUN = (
+    """
 import sys, time
 from fesmj.experiment.scenario import RunOptions
 from fesmj.scenarios.leg.tracking import plan
@@ -199,9 +200,11 @@ sim = build_simulation(spec)
 compiled.set_loop(sim, sys.argv[1])
 sim.run(0.5)
 block = sim._compiled.block if sim._compiled is not None else None
-print("numba" in sys.modules, *((sum(block.stats.cache_misses.values()), sum(block.stats.cache_hits.values()))
-                                if block is not None else (-1, -1)))
 """
+    'print("numba" in sys.modules, *((sum(block.stats.cache_misses.values()), '
+    "sum(block.stats.cache_hits.values()))\n"
+    "                                if block is not None else (-1, -1)))\n"
+)
 
 
 def test_python_loop_imports_no_numba_and_a_cached_structure_does_not_recompile():
@@ -232,7 +235,8 @@ def test_switching_loops_mid_chunk_records_every_step_once():
 @pytest.mark.parametrize("case", ["tricycle-adaptive", "async-rise", "leg-fc"])
 def test_short_auto_calls_run_the_python_loop_and_keep_the_record_bit_identical(case):
     """``auto`` calls of fewer than ``SHORT_RUN`` steps take the Python loop (no compile for them);
-    calls of 1, 3, 4 (``SHORT_RUN``), 7 and 250 steps mixed give the compiled loop's record bit for bit."""
+    calls of 1, 3, 4 (``SHORT_RUN``), 7 and 250 steps mixed give the compiled loop's record bit for
+    bit."""
     spec = spec_of(case, 0.6)
     _, fast = pair(spec)
     mixed = build_simulation(spec)
@@ -255,7 +259,8 @@ def test_short_auto_calls_run_the_python_loop_and_keep_the_record_bit_identical(
 
 def test_the_chunk_buffer_carries_over_between_calls():
     """Successive calls write on into one chunk buffer (each call taking a fresh one kept every
-    call's buffer alive until the chunk's flush: 18 MiB for 600 calls of 4 steps on the tricycle)."""
+    call's buffer alive until the chunk's flush: 18 MiB for 600 calls of 4 steps on the
+    tricycle)."""
     spec = spec_of("leg-rise", 0.3)
     python, fast = pair(spec)
     fast.step(10)
@@ -268,8 +273,9 @@ def test_the_chunk_buffer_carries_over_between_calls():
 
 
 def test_a_stage_swapped_between_runs_is_the_one_that_runs():
-    """A muscle stage replaced after the simulation was built (and bound, as the simulation binds its
-    stages) runs in the compiled loop as in the Python loop: the loop lays the trial out anew."""
+    """A muscle stage replaced after the simulation was built (and bound, as the simulation binds
+    its stages) runs in the compiled loop as in the Python loop: the loop lays the trial out
+    anew."""
     from fesmj.parts.muscle import RienerFatigue
 
     spec = spec_of("leg-rise", 0.5)

@@ -110,7 +110,7 @@ def test_fatigue_stays_within_bounds_and_can_be_switched_off():
     assert off.phi == 1.0
 
 
-# ---------------------------------------------------------------- force-length / force-velocity (001 eqs 3-4)
+# ------------------------------------------------------ force-length / force-velocity (001 eqs 3-4)
 def test_force_length_peaks_at_optimal_length():
     fl = HatzeForceLength(optimal_fiber_length=0.09, width=0.6)
     fl.bind(0.44)
@@ -146,11 +146,12 @@ def test_force_velocity_shape():
     assert f.min() >= 0.0 and fv(-0.5) < 0.05 and fv(0.5) > 1.3
 
 
-# ---------------------------------------------------------------- delay + activation in the loop, both paths
+# ------------------------------------------------------- delay + activation in the loop, both paths
 @pytest.mark.parametrize("native", [True, False])
 def test_delay_is_an_exact_shift_and_activation_follows_closed_form(leg_participant, native):
     """A step of stimulation latched at t_on reaches the activation exactly tau later, and from then
-    on x(t) = u (1 - exp(-w (t - t_on - tau) / 2)) (delay: native MuJoCo history or Python buffer)."""
+    on x(t) = u (1 - exp(-w (t - t_on - tau) / 2)) (delay: native MuJoCo history or Python
+    buffer)."""
     t_on, command = 0.2, 60.0
     # a pulse every physics step, so the command is latched exactly at t_on
     sim = open_loop_leg(
@@ -224,7 +225,7 @@ def test_swapping_a_stage_changes_what_runs(leg_participant, native):
     )
 
 
-# ---------------------------------------------------------------- passive moments and torque balance
+# --------------------------------------------------------------- passive moments and torque balance
 def test_passive_moment_form():
     pm = PassiveJointMoment(k1=13.6, k2=0.6, k3=0.175, B1=0.2, B2=10.0, B3=1.5)
     assert pm.elastic(0.175) == 0.0
@@ -257,8 +258,9 @@ def test_hanging_leg_rests_where_elastic_and_gravity_moments_balance(leg_partici
 
 
 def test_stimulated_leg_rests_where_muscle_passive_and_gravity_torques_balance(leg_participant):
-    """Constant stimulation, fatigue off: at rest F = F_m u f_L(q) (f_V = 1), and the tendon's moment
-    arm times F balances the passive and gravity moments (moment arm from MuJoCo's tendon Jacobian)."""
+    """Constant stimulation, fatigue off: at rest F = F_m u f_L(q) (f_V = 1), and the tendon's
+    moment arm times F balances the passive and gravity moments (moment arm from MuJoCo's tendon
+    Jacobian)."""
     command = 60.0
     sim = Simulation(
         _frictionless_leg(),

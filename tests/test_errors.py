@@ -78,7 +78,8 @@ def test_a_part_that_raises_is_named_with_the_time(leg_participant):
 
 def test_errors_cross_process_boundaries_whole():
     """An error raised in a worker reaches the main process with its type, message and fields (the
-    default Exception pickling calls __init__ with the message alone and breaks the process pool)."""
+    default Exception pickling calls __init__ with the message alone and breaks the process
+    pool)."""
     import pickle
 
     from fesmj.errors import ParameterError, UnknownNameError

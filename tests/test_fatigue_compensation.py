@@ -1,4 +1,5 @@
-"""FatigueCompensation (paper 001 section 3) and the PD / PD + NN baselines with its output mapping."""
+"""FatigueCompensation (paper 001 section 3) and the PD / PD + NN baselines with its output
+mapping."""
 
 from __future__ import annotations
 
@@ -101,7 +102,11 @@ def test_estimators_mirror_the_plant_models_fed_with_the_estimated_recruitment()
     ctl = fc(Sinusoid(0.0, 0.8, 2.0))
     rng = np.random.default_rng(3)
     rows = run(
-        ctl, [[q, qd] for q, qd in zip(rng.uniform(-0.2, 1.0, 4000), rng.uniform(-3, 3, 4000))]
+        ctl,
+        [
+            [q, qd]
+            for q, qd in zip(rng.uniform(-0.2, 1.0, 4000), rng.uniform(-3, 3, 4000), strict=True)
+        ],
     )
     act, fat = (
         FirstOrderActivation(S1["w_hat"]),
@@ -141,7 +146,7 @@ def test_first_command_is_eq_34_with_zero_nn_output():
     expected = (S1["v_max_hat"] - S1["v_min_hat"]) * (xi / (S1["w_hat"] / 2.0)) + S1["v_min_hat"]
     assert S1["v_min_hat"] < expected < S1["v_max_hat"]
     assert v == pytest.approx(expected, rel=1e-14)
-    named = dict(zip(ctl.signal_names, sig))
+    named = dict(zip(ctl.signal_names, sig, strict=True))
     assert named["S_hat"] == 0.0 and named["x_d"] == pytest.approx(x_d, rel=1e-14)
     assert named["e_x"] == pytest.approx(-x_d, rel=1e-14) and named["r"] == pytest.approx(
         r, rel=1e-14
@@ -180,7 +185,9 @@ def test_virtual_control_derivative_is_first_order_filtered():
 
 def test_output_stays_within_estimated_recruitment_range():
     rng = np.random.default_rng(7)
-    readings = [[q, qd] for q, qd in zip(rng.uniform(-1.5, 2.5, 3000), rng.normal(0, 10, 3000))]
+    readings = [
+        [q, qd] for q, qd in zip(rng.uniform(-1.5, 2.5, 3000), rng.normal(0, 10, 3000), strict=True)
+    ]
     controllers = [
         fc(Sinusoid(0.0, 0.8, 2.0)),
         PDNN(Sinusoid(0.0, 0.8, 2.0), 1.9, 0.5, v_min_hat=30.0, v_max_hat=80.0, gamma_w=5.0),
@@ -224,7 +231,7 @@ def test_projection_keeps_weights_in_their_balls_under_adversarial_errors(make):
     for i in range(3000):
         sign = 1.0 if (i // 97) % 2 else -1.0  # long runs of one sign push the weights outwards
         ctl.compute(i * DT, [sign * rng.uniform(5, 50), rng.normal(0, 500)])
-        named = dict(zip(ctl.signal_names, ctl.signals))
+        named = dict(zip(ctl.signal_names, ctl.signals, strict=True))
         assert np.linalg.norm(ctl.W) <= 0.7 * (1 + 1e-12) and np.linalg.norm(ctl.U) <= 3.0 * (
             1 + 1e-12
         )
@@ -333,7 +340,9 @@ def test_get_state_set_state_reproduces_the_following_outputs_bit_for_bit(make):
     ctl = make()
     ctl.bind(fake_rig(), DT)
     rng = np.random.default_rng(1)
-    readings = [[q, qd] for q, qd in zip(rng.uniform(0.0, 0.8, 1500), rng.normal(0, 1, 1500))]
+    readings = [
+        [q, qd] for q, qd in zip(rng.uniform(0.0, 0.8, 1500), rng.normal(0, 1, 1500), strict=True)
+    ]
     run(ctl, readings[:700])
     state = ctl.get_state()
     assert (
@@ -381,11 +390,13 @@ def make_bound(make):
 )
 def test_kernel_is_pure(make):
     """The kernel reads only its arguments and writes only s, out and signals: two calls from copies
-    of the same p, s and inputs give the same outputs, signals and next state, leave p, the reference
-    and the readings alone, and equal what the controller computes."""
+    of the same p, s and inputs give the same outputs, signals and next state, leave p, the
+    reference and the readings alone, and equal what the controller computes."""
     ctl = make_bound(make)
     rng = np.random.default_rng(4)
-    readings = [[q, qd] for q, qd in zip(rng.uniform(-0.5, 1.5, 400), rng.normal(0, 5, 400))]
+    readings = [
+        [q, qd] for q, qd in zip(rng.uniform(-0.5, 1.5, 400), rng.normal(0, 5, 400), strict=True)
+    ]
     run(ctl, readings[:300])
     assert type(ctl).kernel in (fc_kernel, pd_nn)
     assert_kernel_is_pure(ctl, readings, 300, DT)
@@ -405,8 +416,8 @@ def test_state_holds_the_weights_row_major_after_the_estimators():
 
 
 def old_nn_step(U, W, y_half, gw_r, gu_r, w_bound, u_bound, ones):
-    """The numpy NN step of the previous version (git history, controllers/fatigue_compensation.py), the
-    reference for the kernel's :func:`nn_step`."""
+    """The numpy NN step of the previous version (git history, controllers/fatigue_compensation.py),
+    the reference for the kernel's :func:`nn_step`."""
     th = np.tanh(y_half.dot(U))[0]
     s2 = th + ones
     w_out = W[1:]
@@ -437,7 +448,7 @@ def test_kernel_nn_step_equals_the_old_numpy_step(n_inputs, hidden):
         s = (
             [7.0] * offset + U.ravel().tolist() + W.tolist() + [9.0]
         )  # the weights anywhere in a state
-        for step in range(3):  # a few successive steps from the same weights
+        for _step in range(3):  # a few successive steps from the same weights
             expected = old_nn_step(U, W, y_half, gw_r, gu_r, w_bound, u_bound, np.ones(hidden))
             got = nn_step(
                 s, offset, n_inputs, hidden, tuple(y_half[0].tolist()), gw_r, gu_r, w_bound, u_bound
@@ -478,7 +489,7 @@ def test_from_participant_takes_the_muscle_estimates():
     assert ctl.outputs == ("quadriceps",) and ctl.units == "mA"
 
 
-# ---------------------------------------------------------------- closed loop on the leg extension machine
+# --------------------------------------------------------- closed loop on the leg extension machine
 
 
 def leg_trial(controller_factory):

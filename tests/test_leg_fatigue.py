@@ -24,9 +24,9 @@ from fesmj.scenarios.leg.isometric import estimated_fatigue, estimated_fatigue_e
 
 
 def test_the_six_legs_share_all_but_table1_and_strength_with_subject1_rl():
-    """Per leg: Table 1's recruitment, activation and fatigue, and the strength calibrated to the leg's
-    FC currents (tests/test_paper001.py); EMD, force-length, force-velocity and the passive knee are
-    subject1-rl's (paper 001 gives no per-leg passive values: the leg README)."""
+    """Per leg: Table 1's recruitment, activation and fatigue, and the strength calibrated to the
+    leg's FC currents (tests/test_paper001.py); EMD, force-length, force-velocity and the passive
+    knee are subject1-rl's (paper 001 gives no per-leg passive values: the leg README)."""
     assert set(common.LEGS) <= set(list_participants(common.RIG))
     folder = participants_dir(common.RIG)
     base = tomllib.loads((folder / "subject1-rl.toml").read_text())
@@ -61,7 +61,8 @@ def test_scenarios_name_registered_controllers_and_their_legs():
 
 def test_offline_fatigue_estimate_is_the_fc_controllers_own():
     """Table 4's estimate for PD runs the FC's estimator on PD's commands; on an FC trial the same
-    function reproduces the controller's phi_hat (recorded at every step, and its own after the last)."""
+    function reproduces the controller's phi_hat (recorded at every step, and its own after the
+    last)."""
     leg = "subject2-rl"
     spec = common.tracking_trial(
         "test", "fc-check", leg, "fc", "2s", 6.0, 0, phi0=0.8, phi_hat0=0.8
@@ -171,8 +172,8 @@ def test_paired_test_pairs_by_leg_and_by_subject():
 
 
 def test_first_30_s_of_a_2_min_trial_is_trial_1_of_the_30_s_protocol():
-    """Same start, same trial: the 2-min trial's metrics over its first 30 s are trial 1's (run here on
-    40 s, the windows' metrics before 30 s do not depend on the length)."""
+    """Same start, same trial: the 2-min trial's metrics over its first 30 s are trial 1's (run here
+    on 40 s, the windows' metrics before 30 s do not depend on the length)."""
     leg = "subject2-rl"
     long = run_trial(
         common.tracking_trial(

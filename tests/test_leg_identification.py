@@ -1,5 +1,5 @@
-"""leg-identification (paper 001 section 5): the locked rig, the identified model against closed forms,
-and the full protocol recovering a virtual leg's true parameters."""
+"""leg-identification (paper 001 section 5): the locked rig, the identified model against closed
+forms, and the full protocol recovering a virtual leg's true parameters."""
 
 from __future__ import annotations
 
@@ -16,7 +16,8 @@ from fesmj.scenarios.leg import fatigue_common as common
 from fesmj.scenarios.leg import identification as ident
 from fesmj.scenarios.leg import isometric
 
-#: Stated tolerance of the identification: 1 % relative (w, T_f, T_r, v_min, v_max), 0.005 absolute (phi_min).
+#: Stated tolerance of the identification: 1 % relative (w, T_f, T_r, v_min, v_max), 0.005 absolute
+#: (phi_min).
 REL, PHI_ABS = 0.01, 0.005
 LEG = "subject2-rl"  # the fastest-fatiguing leg: the paper's simplifications bias it most
 
@@ -35,8 +36,8 @@ def test_locked_rig_holds_the_knee_and_its_load_cell_reads_the_muscle_torque():
     np.testing.assert_allclose(
         torque[1:], rec["joint/knee_joint/actuator_torque"][:-1], rtol=1e-9, atol=1e-9
     )
-    # 36.9 N m at u = 1 for F_m = 1100 N (models/leg_extension/README), in proportion to the leg's F_m;
-    # 3 %: the 95 mA train reaches u = 1 and x = 1 - exp(-w t / 2) > 0.999 within its 2 s
+    # 36.9 N m at u = 1 for F_m = 1100 N (models/leg_extension/README), in proportion to the leg's
+    # F_m; 3 %: the 95 mA train reaches u = 1 and x = 1 - exp(-w t / 2) > 0.999 within its 2 s
     F_m = load_participant(common.RIG, "subject1-rl").muscles["quadriceps"]["max_force"]
     assert torque.max() == pytest.approx(36.9 * F_m / 1100.0, rel=0.03)
     assert np.all(torque[rec.time < 0.5] == 0.0)
@@ -93,8 +94,8 @@ def test_identification_recovers_the_true_parameters(identified):
 
 
 def test_the_papers_simplifications_bias_the_fits_the_corrections_remove(identified):
-    """Recovery trains fatigue (x != 0): the paper's exponential reads a slower recovery; potentiation
-    leaves phi(0) < 1: the paper's fatigue fit reads a faster T_f."""
+    """Recovery trains fatigue (x != 0): the paper's exponential reads a slower recovery;
+    potentiation leaves phi(0) < 1: the paper's fatigue fit reads a faster T_f."""
     true, paper = ident.true_values(LEG), ident.fitted(identified, "paper_")
     assert paper["T_r"] > 1.5 * true["T_r"]
     assert paper["T_f"] < 0.85 * true["T_f"]
@@ -103,7 +104,8 @@ def test_the_papers_simplifications_bias_the_fits_the_corrections_remove(identif
 
 
 def test_stored_estimates_are_what_the_scenario_identifies(identified):
-    """The leg's ``[estimates.identified]`` (what the trial scenarios use) is this scenario's output for seed 0."""
+    """The leg's ``[estimates.identified]`` (what the trial scenarios use) is this scenario's output
+    for seed 0."""
     stored, fit = (
         load_participant(common.RIG, LEG).estimates["identified"],
         ident.fitted(identified),

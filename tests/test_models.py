@@ -67,7 +67,11 @@ def test_random_in_range_stimulation_gives_no_warnings(rig):
         levels = rng.uniform(0.0, 1.0, size=(101, len(muscles)))
         spans = [participant.muscles[mu]["saturation"] * 1.2 for mu in muscles]
         commands = {
-            mu: (lambda t, i=i: float(levels[int(t / 0.05), i] * spans[i]))
+            mu: (
+                lambda t, i=i, levels=levels, spans=spans: float(
+                    levels[int(t / 0.05), i] * spans[i]
+                )
+            )
             for i, mu in enumerate(muscles)
         }
         stim = Stimulator(

@@ -1,8 +1,8 @@
 """The mutation battery: each mutation removes one piece of physics from the virtual participants or
-the rigs, and at least one physics check (``tests/physics_checks.py``) must fail because of it, while
-the unmutated code passes them all (``tests/test_physics.py``). A test suite that still passes with
-the electromechanical delay, gravity, fatigue, the passive joint moments or the limb's inertia gone
-does not test the physics; this one shows, per mutation, which checks catch it:
+the rigs, and at least one physics check (``tests/physics_checks.py``) must fail because of it,
+while the unmutated code passes them all (``tests/test_physics.py``). A test suite that still passes
+with the electromechanical delay, gravity, fatigue, the passive joint moments or the limb's inertia
+gone does not test the physics; this one shows, per mutation, which checks catch it:
 
     python -m pytest tests/test_mutations.py -s
 
@@ -12,9 +12,10 @@ same public paths a user has:
 * EMD = 0, passive moments off: participant overrides (``TrialSpec.overrides``, what
   ``fesmj sweep --set participant.muscles.quadriceps.emd=0`` sets);
 * fatigue off: ``TrialSpec(fatigue=False)`` (``Simulation(..., fatigue=False)``);
-* gravity off, doubled mass and inertia, doubled joint inertia: spec edits (``TrialSpec.spec_edits``,
-  applied by :class:`fesmj.rig.rig.Rig` to the ``MjSpec`` before compiling): the named edits
-  ``set_gravity``, ``scale_mass`` and ``scale_joint_inertia`` of :data:`fesmj.rig.rig.SPEC_EDITS`.
+* gravity off, doubled mass and inertia, doubled joint inertia: spec edits
+  (``TrialSpec.spec_edits``, applied by :class:`fesmj.rig.rig.Rig` to the ``MjSpec`` before
+  compiling): the named edits ``set_gravity``, ``scale_mass`` and ``scale_joint_inertia`` of
+  :data:`fesmj.rig.rig.SPEC_EDITS`.
 """
 
 from __future__ import annotations
@@ -126,7 +127,8 @@ def test_the_unmutated_code_passes_every_check(results):
 
 
 def test_each_mutation_reaches_the_model():
-    """The mutations change what they say (so a mutation no check catches is a gap in the checks)."""
+    """The mutations change what they say (so a mutation no check catches is a gap in the
+    checks)."""
     base = TrialSpec(
         name="m",
         rig=checks.LEG,
@@ -173,8 +175,8 @@ def test_the_mutation_is_caught(results, mutation):
 
 
 def test_print_the_matrix(results):
-    """The matrix a user sees with ``-s``: each check's measured value, unmutated and under each mutation
-    ('x' where it fails)."""
+    """The matrix a user sees with ``-s``: each check's measured value, unmutated and under each
+    mutation ('x' where it fails)."""
     names = list(checks.CHECKS)
     columns = ["none"] + [m.__name__ for m in MUTATIONS]
     width = max(len(n) for n in names)
@@ -186,7 +188,8 @@ def test_print_the_matrix(results):
             cells.append(f"{r.measured:>13.4g} {'x' if not r.ok else ' '}")
         lines.append(f"{n:<{width}}  " + "  ".join(cells))
     lines.append(
-        "('x': outside the check's allowed interval; units and intervals in tests/physics_checks.py)"
+        "('x': outside the check's allowed interval; units and intervals in "
+        "tests/physics_checks.py)"
     )
     print("\n".join(lines))
     assert all(any(not results[c][n].ok for n in names) for c in columns[1:])

@@ -104,7 +104,8 @@ def test_the_installed_wheel_works_from_any_folder(wheel, tmp_path):
     )
     code = (
         "import fesmj, fesmj.models, sys; from fesmj.cli import main; "
-        "assert fesmj.models.models_dir().is_relative_to(sys.argv[1]), fesmj.models.models_dir(); main(['list'])"
+        "assert fesmj.models.models_dir().is_relative_to(sys.argv[1]), fesmj.models.models_dir(); "
+        "main(['list'])"
     )
     env = {"PYTHONPATH": str(target), "PATH": "/usr/bin:/bin", "MUJOCO_GL": "disable"}
     work = tmp_path / "work"

@@ -1,5 +1,5 @@
-"""Paper 001 (Sharma, Kirsch, Alibeji, Dixon 2017) on its six virtual legs: each claim of its Tables 1-5
-asserted in the paper's direction, with the legs the paper used.
+"""Paper 001 (Sharma, Kirsch, Alibeji, Dixon 2017) on its six virtual legs: each claim of its
+Tables 1-5 asserted in the paper's direction, with the legs the paper used.
 
 One module fixture runs the full 2-min protocol (Tables 3, 4) on all six legs with both controllers
 (12 trials, about 25 s on two cores); its first 30 s are trial 1 of the 30-s protocol (Table 2).
@@ -64,9 +64,9 @@ def test_each_leg_has_its_own_calibrated_strength_in_a_physiological_range():
 
 
 def test_stored_identification_recovers_table1_on_every_leg():
-    """Each leg's [estimates.identified] (leg-identification's fit, seed 0; tests/test_leg_identification
-    reruns one leg) against Table 1: 1 % relative, phi_min 0.005 absolute (the fits' stated tolerance;
-    measured errors are below 0.2 %)."""
+    """Each leg's [estimates.identified] (leg-identification's fit, seed 0;
+    tests/test_leg_identification reruns one leg) against Table 1: 1 % relative, phi_min 0.005
+    absolute (the fits' stated tolerance; measured errors are below 0.2 %)."""
     for leg in LEGS:
         fit = load_participant(common.RIG, leg).estimates["identified"]
         true = ident.true_values(leg)
@@ -105,8 +105,9 @@ def test_table3_errors_and_currents_are_the_papers_size(two_minutes):
 
 
 def test_no_collapse_within_2_min(two_minutes):
-    """Table 3: FC tracks every leg over the whole 2 min (paper 3.2-4.1 deg; < 6 deg here) and does not
-    get worse than over its first 30 s by more than 1 deg (paper: Table 3 - Table 2 from -0.9 to +1.2)."""
+    """Table 3: FC tracks every leg over the whole 2 min (paper 3.2-4.1 deg; < 6 deg here) and does
+    not get worse than over its first 30 s by more than 1 deg (paper: Table 3 - Table 2 from -0.9 to
+    +1.2)."""
     for leg in LEGS:
         fc = trial(two_minutes, "fc", leg)
         assert fc["rms_error_deg"] < 6.0, leg
@@ -114,11 +115,11 @@ def test_no_collapse_within_2_min(two_minutes):
 
 
 def test_pd_sags_with_fatigue_and_fc_does_not(two_minutes):
-    """Section 7: fatigue degrades PD, not FC. Measured as the mean error q_d - q (the leg sagging below
-    the trajectory) from the first to the last 30 s: PD's grows by more than 2 deg on average and on
-    at least 5 of 6 legs; FC's stays within 1 deg (it compensates). (The RMS increase the paper reports,
-    2.3 deg for PD, is not reproduced: on the fresh leg PD overshoots and rings, so its early RMS is
-    already large; the sag is the fatigue.)"""
+    """Section 7: fatigue degrades PD, not FC. Measured as the mean error q_d - q (the leg sagging
+    below the trajectory) from the first to the last 30 s: PD's grows by more than 2 deg on average
+    and on at least 5 of 6 legs; FC's stays within 1 deg (it compensates). (The RMS increase the
+    paper reports, 2.3 deg for PD, is not reproduced: on the fresh leg PD overshoots and rings, so
+    its early RMS is already large; the sag is the fatigue.)"""
     sag = {
         c: [
             trial(two_minutes, c, leg)["mean_error_last_30s_deg"]
@@ -135,10 +136,10 @@ def test_pd_sags_with_fatigue_and_fc_does_not(two_minutes):
 
 
 def test_end_fatigue_is_in_the_papers_range(two_minutes):
-    """Table 4: end estimates 0.41-0.92 over both controllers and six legs. Simulated within 0.12 below
-    and 0.05 above that range (the end phi moves about 0.05 per 10 % of strength, whose SE reaches 20-40 % on the legs
-    whose Tables 2 and 3 disagree), and the estimate equals the true phi to 0.01 (identified estimates
-    within 0.2 % of the truth)."""
+    """Table 4: end estimates 0.41-0.92 over both controllers and six legs. Simulated within 0.12
+    below and 0.05 above that range (the end phi moves about 0.05 per 10 % of strength, whose SE
+    reaches 20-40 % on the legs whose Tables 2 and 3 disagree), and the estimate equals the true phi
+    to 0.01 (identified estimates within 0.2 % of the truth)."""
     for c in ("fc", "pd"):
         for leg in LEGS:
             m = trial(two_minutes, c, leg)
@@ -147,10 +148,10 @@ def test_end_fatigue_is_in_the_papers_range(two_minutes):
 
 
 def test_fc_and_pd_end_fatigue_estimates_do_not_differ(two_minutes):
-    """Table 4: no significant FC - PD difference of the end estimate (paper: Wilcoxon by leg, W = 9).
-    Asserted: the two-sided exact Wilcoxon signed-rank test by leg is not significant at 5 % (with six
-    legs that means not all differences of one sign), and the mean difference lies within the paper's
-    mean +/- SD of its per-leg differences (-0.011 +/- 0.053)."""
+    """Table 4: no significant FC - PD difference of the end estimate (paper: Wilcoxon by leg,
+    W = 9). Asserted: the two-sided exact Wilcoxon signed-rank test by leg is not significant at 5 %
+    (with six legs that means not all differences of one sign), and the mean difference lies within
+    the paper's mean +/- SD of its per-leg differences (-0.011 +/- 0.053)."""
     test = two_minutes[1]["paired/fatigue_estimate_end"]
     assert test["p_legs"] > 0.05 and test["same_sign"] == 0.0, test
     assert abs(test["mean_difference"] - (-0.011)) < 0.053, test

@@ -1,7 +1,7 @@
-"""The virtual participants against physiology and the papers (``tests/physics_checks.py``): each check
-measures one number the way a lab would and asserts it inside the interval its sources give (fixed
-numbers, never recomputed from the model). ``tests/test_mutations.py`` shows that these checks fail
-when the physics they stand for is removed."""
+"""The virtual participants against physiology and the papers (``tests/physics_checks.py``): each
+check measures one number the way a lab would and asserts it inside the interval its sources give
+(fixed numbers, never recomputed from the model). ``tests/test_mutations.py`` shows that these
+checks fail when the physics they stand for is removed."""
 
 from __future__ import annotations
 

@@ -16,7 +16,8 @@ CHANNELS = ("ch1", "ch2", "ch3", "ch4")
 
 
 def four_pools(leg_participant, channels=CHANNELS, **pool) -> Participant:
-    """``leg_participant`` with a quadriceps of four equal pools, pool i driven by ``channels[i]``."""
+    """``leg_participant`` with a quadriceps of four equal pools, pool i driven by
+    ``channels[i]``."""
     muscles = copy.deepcopy(leg_participant.muscles)
     muscles["quadriceps"]["pools"] = [
         {"name": f"p{i + 1}", "share": 0.25, "channels": [c], **pool}
@@ -64,7 +65,10 @@ def test_a_pool_that_gets_no_pulses_does_not_fatigue(leg_participant):
 def test_four_identical_pools_on_one_channel_are_the_single_pool_muscle(leg_participant):
     """Conventional stimulation: one channel named like the muscle drives all its pools; four
     identical quarter pools give the single pool's force (to rounding)."""
-    stim = lambda: Stimulator("amplitude", 30.0, ["quadriceps"], (0.0, 100.0), 0.1)
+
+    def stim():
+        return Stimulator("amplitude", 30.0, ["quadriceps"], (0.0, 100.0), 0.1)
+
     command = {"quadriceps": lambda t: 30.0 + 20.0 * t}
     one = Simulation(LEG, leg_participant, stim(), OpenLoop(command)).run(2.0)
     pooled = four_pools(leg_participant, channels=("quadriceps",) * 4)

@@ -93,7 +93,8 @@ def test_csv_only_for_short_records_unless_asked(tmp_path):
 
 
 def test_a_failed_save_leaves_no_file_that_looks_complete(tmp_path, monkeypatch):
-    """Writing stops half-way (a full disk, a kill): no record.parquet, no record.json, no temporary."""
+    """Writing stops half-way (a full disk, a kill): no record.parquet, no record.json, no
+    temporary."""
     record = TrialRecord({"time": np.arange(20_000) * 1e-3, "x": np.zeros(20_000)})
     calls = []
 

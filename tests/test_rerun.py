@@ -144,11 +144,14 @@ def test_controllers_choose_the_plot_of_their_signals(leg_participant, tmp_path)
 
 FAKE_VIEWERS = {
     # exits before it listens: a viewer that cannot start
-    "exits-at-once": "import sys; print('Error: cannot open the display', file=sys.stderr); sys.exit(1)",
+    "exits-at-once": (
+        "import sys; print('Error: cannot open the display', file=sys.stderr); sys.exit(1)"
+    ),
     # listens, then exits as it opens its window (a viewer without a usable GPU does this)
     "dies-after-listening": (
         "import socket, sys, time; s = socket.socket(); s.setsockopt(socket.SOL_SOCKET, "
-        "socket.SO_REUSEADDR, 1); s.bind(('127.0.0.1', int(sys.argv[sys.argv.index('--port') + 1])));"
+        "socket.SO_REUSEADDR, 1); "
+        "s.bind(('127.0.0.1', int(sys.argv[sys.argv.index('--port') + 1])));"
         " s.listen(); time.sleep(0.2); print('Error: app creation error: no GPU', file=sys.stderr);"
         " sys.exit(1)"
     ),

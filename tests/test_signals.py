@@ -29,12 +29,13 @@ CASES = [
     )
 ]
 
-#: The executors handle the signals whichever loop steps the trials; the Python loop keeps the trials
-#: long enough for a signal to land while some still run (a two-minute fatigue-compensation trial takes
-#: about 2.5 s in it on this machine, 0.45 s compiled).
+#: The executors handle the signals whichever loop steps the trials; the Python loop keeps the
+#: trials long enough for a signal to land while some still run (a two-minute fatigue-compensation
+#: trial takes about 2.5 s in it on this machine, 0.45 s compiled).
 SLOW_LOOP = ("--loop", "python")
-#: s per trial: at 20 s (0.4 s each in the Python loop) a Ray run once had all six trials done by the time
-#: the signal, sent as the first record appeared, took effect, so nothing was left to interrupt
+#: s per trial: at 20 s (0.4 s each in the Python loop) a Ray run once had all six trials done by
+#: the time the signal, sent as the first record appeared, took effect, so nothing was left to
+#: interrupt
 TRIAL_S = 50.0
 ROWS = round(TRIAL_S * 1000)
 
@@ -78,8 +79,8 @@ def finished_records(folder: Path) -> list[Path]:
     "executor,sig,target", CASES, ids=[f"{e}-{signal.Signals(s).name}-{t}" for e, s, t in CASES]
 )
 def test_a_signal_ends_the_run_cleanly_and_keeps_what_finished(tmp_path, executor, sig, target):
-    """Six trials of TRIAL_S on two workers, the signal once the first has finished: the others still
-    run (each takes about 1 s in the Python loop, far longer than the run takes to react)."""
+    """Six trials of TRIAL_S on two workers, the signal once the first has finished: the others
+    still run (each takes about 1 s in the Python loop, far longer than the run takes to react)."""
     cmd = [
         sys.executable,
         "-m",
@@ -133,8 +134,8 @@ def test_a_signal_ends_the_run_cleanly_and_keeps_what_finished(tmp_path, executo
 
 @pytest.mark.parametrize("executor", ["process", "ray"])
 def test_an_interrupted_sweep_writes_the_rows_that_finished(tmp_path, executor):
-    """SIGTERM to a sweep's main process: exit 143, the finished rows written, no process left (12 jobs
-    on 2 workers: the pool's and Ray's chunked tasks, four per worker)."""
+    """SIGTERM to a sweep's main process: exit 143, the finished rows written, no process left
+    (12 jobs on 2 workers: the pool's and Ray's chunked tasks, four per worker)."""
     values = ",".join(f"{1.0 + 0.2 * i:.1f}" for i in range(12))
     cmd = [
         sys.executable,
@@ -247,8 +248,8 @@ def test_ctrl_c_in_a_single_trial_keeps_its_partial_record(tmp_path):
 def test_a_signal_python_dropped_is_raised_at_the_next_check(capfd):
     """A signal landing inside a weakref callback (as inside the import system's module-lock
     callbacks, seen once in CI: the run went on and exited 0): Python drops the raised exception, so
-    the interruption stays undelivered and :func:`fesmj.interrupts.check` (every recorded block, between
-    jobs) raises it; Python's "Exception ignored" print of it is silenced."""
+    the interruption stays undelivered and :func:`fesmj.interrupts.check` (every recorded block,
+    between jobs) raises it; Python's "Exception ignored" print of it is silenced."""
     import weakref
 
     from fesmj.interrupts import Interrupted, check, handled, interrupt_of

@@ -2,7 +2,8 @@
 Ray give the serial results in order, one result at a time, and a failing job stops the pool with
 its error; the pool's workers inherit the first trial's compiled loop from the driver, quietly;
 references are built once per process without changing records; loading the registry imports no
-scipy (a fresh worker's cost). (An interrupted chunked sweep on either backend: tests/test_signals.py.)"""
+scipy (a fresh worker's cost). (An interrupted chunked sweep on either backend:
+tests/test_signals.py.)"""
 
 from __future__ import annotations
 
@@ -65,8 +66,8 @@ def _environment(key):
 
 
 def test_chunked_ray_tasks_give_the_serial_results_one_by_one(monkeypatch):
-    """... and the workers see the driver's FESMJ_* variables as they are at each map (``--loop`` is set
-    for a run after its executor exists, and reaches the workers as FESMJ_LOOP)."""
+    """... and the workers see the driver's FESMJ_* variables as they are at each map (``--loop`` is
+    set for a run after its executor exists, and reaches the workers as FESMJ_LOOP)."""
     import ray
 
     if ray.is_initialized():
@@ -97,10 +98,12 @@ def test_chunked_ray_tasks_give_the_serial_results_one_by_one(monkeypatch):
 
 def test_loading_the_registry_imports_no_scipy():
     """Every fresh worker (a Ray worker, a spawned process) loads the registry on its first trial;
-    scipy.optimize and scipy.signal (about 1 s to import here) are imported only by the fits that use them."""
+    scipy.optimize and scipy.signal (about 1 s to import here) are imported only by the fits that
+    use them."""
     code = (
         "import sys; from fesmj.experiment.registry import preload; preload(); "
-        "print(sorted(m for m in sys.modules if m in ('scipy.optimize', 'scipy.signal', 'scipy.stats')))"
+        "print(sorted(m for m in sys.modules "
+        "if m in ('scipy.optimize', 'scipy.signal', 'scipy.stats')))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == "[]", out.stdout + out.stderr

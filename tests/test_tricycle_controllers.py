@@ -54,8 +54,8 @@ def test_quadriceps_window_is_where_knee_extension_drives_the_crank_forward(rati
     assert np.all(
         left["T_quadriceps_left_tendon"][table] >= 0.5 * left["T_quadriceps_left_tendon"].max()
     )
-    # hamstrings (biarticular): where their hip and knee actions together drive the crank, the peak in
-    # the knee-flexion half of the cycle (the pedal pulled back); gluteals: where the hip extends
+    # hamstrings (biarticular): where their hip and knee actions together drive the crank, the peak
+    # in the knee-flexion half of the cycle (the pedal pulled back); gluteals: where the hip extends
     ham, T_ham = np.array(pattern.tables[1]) > 0.5, left["T_hamstrings_left_tendon"]
     assert np.all(T_ham[ham] > 0.0) and left["T_knee_left"][np.argmax(T_ham)] < 0.0
     glut = np.array(pattern.tables[2]) > 0.5
@@ -63,8 +63,8 @@ def test_quadriceps_window_is_where_knee_extension_drives_the_crank_forward(rati
 
 
 def test_right_windows_are_the_left_ones_shifted_by_pi(rig):
-    """Each leg's window in its own crank angle is the same (symmetric rig); in the left crank's angle
-    (the right crank is pi ahead) the right leg's is the left's shifted by pi."""
+    """Each leg's window in its own crank angle is the same (symmetric rig); in the left crank's
+    angle (the right crank is pi ahead) the right leg's is the left's shifted by pi."""
     channels = [
         f"{m}_{x}" for x in ("left", "right") for m in ("quadriceps", "hamstrings", "gluteals")
     ]
@@ -81,7 +81,8 @@ def test_right_windows_are_the_left_ones_shifted_by_pi(rig):
 
 
 def test_pattern_gates_each_side_at_its_advanced_crank_angle(rig):
-    """Each channel's command is sigma_m(q + 0.1 q') u_h of its side; sigma and q_stim are recorded."""
+    """Each channel's command is sigma_m(q + 0.1 q') u_h of its side; sigma and q_stim are
+    recorded."""
     pattern = CrankWindows(advance=0.1)
     pattern.bind(rig, ["quadriceps_left", "quadriceps_right"])
     ((start, end),) = pattern.intervals()["quadriceps_left"]
@@ -247,8 +248,8 @@ def test_motor_command_is_eq_15_with_the_mirror_mounted_left_motor(rig):
 
 
 def test_adaptation_is_eq_16_with_the_projection(rig):
-    """One step: theta_hat += dt Gamma Y^T psi; a component at a bound that the update would push out
-    stays at the bound; Gamma = 0 (Protocol B) leaves theta_hat unchanged."""
+    """One step: theta_hat += dt Gamma Y^T psi; a component at a bound that the update would push
+    out stays at the bound; Gamma = 0 (Protocol B) leaves theta_hat unchanged."""
     lo, hi = [-1.0] * 8, [1.0] * 8
     theta0 = [0.0, 0.0, 0.0, 1.0, -1.0, 0.0, 0.0, 0.0]
     ctl = motor_controller(rig, theta0=theta0, theta_min=lo, theta_max=hi)
@@ -266,8 +267,8 @@ def test_adaptation_is_eq_16_with_the_projection(rig):
         qd_dot + 0.15 * xi,
         qd_dot - psi + 0.15 * xi,
     )
-    step = [0.002 * g * yi * psi for g, yi in zip(PAPER_GAMMA, Y)]
-    expected = [min(max(t + d, -1.0), 1.0) for t, d in zip(theta0, step)]
+    step = [0.002 * g * yi * psi for g, yi in zip(PAPER_GAMMA, Y, strict=True)]
+    expected = [min(max(t + d, -1.0), 1.0) for t, d in zip(theta0, step, strict=True)]
     for i in (3, 4):  # at the bound: stays there if pushed outward
         if (theta0[i] >= 1.0 and step[i] > 0) or (theta0[i] <= -1.0 and step[i] < 0):
             expected[i] = theta0[i]

@@ -1,5 +1,6 @@
-"""The split-crank tricycle rig (paper 003): closed chains that hold, energy lost only to friction and
-damping, motors of torque B_e i with a current limit, power meters that read the rider's torque."""
+"""The split-crank tricycle rig (paper 003): closed chains that hold, energy lost only to friction
+and damping, motors of torque B_e i with a current limit, power meters that read the rider's
+torque."""
 
 from __future__ import annotations
 
@@ -43,7 +44,8 @@ def test_legs_are_found_from_the_model(model):
 
 
 def test_home_keyframe_is_the_solved_closed_chain(model):
-    """The keyframe was written by ``python -m fesmj.rig.closed_chain --write`` (left crank up, right down)."""
+    """The keyframe was written by ``python -m fesmj.rig.closed_chain --write`` (left crank up,
+    right down)."""
     key = model.key("home").qpos
     assert residuals(model, [key]).max() < 1e-8
     np.testing.assert_allclose(
@@ -65,7 +67,7 @@ def test_closed_chain_holds_under_random_stimulation_and_motor_current():
     commands.update(
         {
             m: (lambda t, i=i: float(30.0 * levels[int(t / 0.05), i] - 15.0))
-            for i, m in zip((6, 7), ("motor_left", "motor_right"))
+            for i, m in zip((6, 7), ("motor_left", "motor_right"), strict=True)
         }
     )
     stim = Stimulator("pulse_width", 60.0, muscles, (20.0, 500.0), 1.0)
@@ -77,12 +79,13 @@ def test_closed_chain_holds_under_random_stimulation_and_motor_current():
 
 
 def test_coasting_loses_energy_only_to_friction_and_damping(model):
-    """From the home pose with the chain's velocities at 5 rad/s of crank, no actuation and no passive
-    tissue, for 2 s: the change of kinetic + potential energy equals the work of the cranks' damping and
-    Coulomb friction and of the closed chains' constraint forces (``qfrc_passive``, ``qfrc_constraint``)
-    up to the integrator's error (semi-implicit Euler, 1 ms), which stays below 1.5 % of the peak
-    kinetic energy per second (0.17 W here); without damping and friction the chains' constraints do
-    almost no work (their softness, under 0.2 % of the peak kinetic energy per second)."""
+    """From the home pose with the chain's velocities at 5 rad/s of crank, no actuation and no
+    passive tissue, for 2 s: the change of kinetic + potential energy equals the work of the cranks'
+    damping and Coulomb friction and of the closed chains' constraint forces (``qfrc_passive``,
+    ``qfrc_constraint``) up to the integrator's error (semi-implicit Euler, 1 ms), which stays below
+    1.5 % of the peak kinetic energy per second (0.17 W here); without damping and friction the
+    chains' constraints do almost no work (their softness, under 0.2 % of the peak kinetic energy
+    per second)."""
     for friction in (True, False):
         m = mujoco.MjModel.from_xml_path(str(scene_path(RIG)))
         m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
@@ -130,9 +133,9 @@ def test_motor_torque_is_b_e_times_current_up_to_the_limit():
 
 
 def test_power_meter_reads_the_weight_of_the_leg_on_a_held_crank():
-    """With the left crank locked at 0 (up) the leg rests on its pedal: the meter's z reads the leg's
-    weight torque on the crank, minus the torque needed to hold the side still (G of the closed chain)
-    less the crank arm's own weight (0.4 kg at 8.5 cm)."""
+    """With the left crank locked at 0 (up) the leg rests on its pedal: the meter's z reads the
+    leg's weight torque on the crank, minus the torque needed to hold the side still (G of the
+    closed chain) less the crank arm's own weight (0.4 kg at 8.5 cm)."""
     rig = Rig(RIG, spec_edits=[("lock_joint", {"joint": "crank_left", "name": "hold"})])
     m, d = rig.model, rig.data
     for _ in range(2000):

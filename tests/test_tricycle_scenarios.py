@@ -40,10 +40,11 @@ def claims(tmp_path_factory) -> dict[str, dict]:
 
 
 def test_power_balance_over_a_trial():
-    """Over 6 s of P4 in Protocol A after a 3-s ramp: the change of kinetic + potential energy equals
-    the work of the motors, muscles and rider torques (``actuator_torque`` x velocity), of the
-    passive joint moments and of the cranks' viscous (0.4 N m s/rad) and Coulomb (2 N m) friction,
-    within 1 % of the work put in (the rest: the integrator and the soft closed chains)."""
+    """Over 6 s of P4 in Protocol A after a 3-s ramp: the change of kinetic + potential energy
+    equals the work of the motors, muscles and rider torques (``actuator_torque`` x velocity), of
+    the passive joint moments and of the cranks' viscous (0.4 N m s/rad) and Coulomb (2 N m)
+    friction, within 1 % of the work put in (the rest: the integrator and the soft closed
+    chains)."""
     rec = run_trial(TrialSpec(**common.trial("test", "balance", "P4", "A", 10.0, t_on=3.0))).record
     m = mujoco.MjModel.from_xml_path(str(scene_path(common.RIG)))
     m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
@@ -126,8 +127,9 @@ def test_stimulation_rises_as_the_muscles_fatigue(claims):
 
 
 def test_volition_takes_over_from_stimulation_and_the_cycle_assists_less(tmp_path_factory, claims):
-    """Protocol C (P4 pedalling towards the displayed cadence): his stimulation is withdrawn, the mean
-    cadence is at or above the desired 50 RPM, and the left motor assists less than in Protocol A."""
+    """Protocol C (P4 pedalling towards the displayed cadence): his stimulation is withdrawn, the
+    mean cadence is at or above the desired 50 RPM, and the left motor assists less than in
+    Protocol A."""
     c = regression_run("tricycle-volition", "adaptive-admittance", tmp_path_factory)["P4-C"]
     a = claims["P4-A"]
     assert c["volition_mean_Nm"] > 0.2

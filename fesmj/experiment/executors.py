@@ -1,16 +1,17 @@
 """Executors: run independent jobs serially, on a pool of processes, or on a Ray cluster.
 
 An executor maps a module-level function over picklable items and returns the results in order:
-``executor.map(fn, items, progress=None, on_result=None)``; ``on_result(i, result)`` sees each result
-as it arrives (so a caller keeps what finished if the run is interrupted). Trials are pure
-functions of their specs (:mod:`fesmj.experiment.trial`), so every backend gives the same results, bit for bit
-(tested).
+``executor.map(fn, items, progress=None, on_result=None)``; ``on_result(i, result)`` sees each
+result as it arrives (so a caller keeps what finished if the run is interrupted). Trials are pure
+functions of their specs (:mod:`fesmj.experiment.trial`), so every backend gives the same results,
+bit for bit (tested).
 
 * :class:`SerialExecutor`: in this process (the only choice with a live Rerun viewer).
 * :class:`ProcessExecutor`: ``concurrent.futures.ProcessPoolExecutor`` with ``workers`` processes,
   forked from this one after it has imported fesmj's components and run the first trial's first
-  0.1 s (:func:`fesmj.experiment.trial.prepare`: the compiled loop loaded), so a worker imports and loads
-  nothing itself; alive for the whole map; items go out in chunks, results come back one by one.
+  0.1 s (:func:`fesmj.experiment.trial.prepare`: the compiled loop loaded), so a worker imports and
+  loads nothing itself; alive for the whole map; items go out in chunks, results come back one by
+  one.
 * :class:`RayExecutor`: Ray tasks (``pip install fesmj[ray]``): ``ray.init()`` starts a local
   instance with ``workers`` CPUs unless ``address`` names a running cluster (``ray start --head``
   on one machine, ``ray start --address HEAD:6379`` on the others, then ``--address HEAD:6379`` or
@@ -21,8 +22,8 @@ functions of their specs (:mod:`fesmj.experiment.trial`), so every backend gives
 
 Measured with ``benchmarks/bench_sweep.py`` (README, "Performance").
 
-Interrupted (SIGINT, SIGTERM: :mod:`fesmj.interrupts`, or any exception), an executor stops: jobs not
-started are cancelled, running ones are told to stop (they save partial records) and given
+Interrupted (SIGINT, SIGTERM: :mod:`fesmj.interrupts`, or any exception), an executor stops: jobs
+not started are cancelled, running ones are told to stop (they save partial records) and given
 :data:`GRACE` seconds, then killed; no worker is left behind. The exception then propagates.
 """
 
@@ -40,9 +41,9 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 from fesmj import interrupts
+from fesmj.errors import ParameterError
 
 log = logging.getLogger("fesmj")
-from fesmj.errors import ParameterError
 
 BACKENDS = ("serial", "process", "ray")
 GRACE = 5.0  #: s a stopped worker gets to save its partial record before it is killed
@@ -95,8 +96,10 @@ class ProcessExecutor:
         from fesmj.experiment.registry import preload
         from fesmj.experiment.trial import prepare
 
-        preload()  # the registry's modules, imported once here, are inherited by every forked worker,
-        prepare(items)  # and so is the compiled loop of the first trial's structure
+        # the registry's modules, imported once here, are inherited by every forked worker, and so
+        # is the compiled loop of the first trial's structure
+        preload()
+        prepare(items)
         context = multiprocessing.get_context("fork")
         reader, writer = context.Pipe(duplex=False)
         lock = context.Lock()
@@ -149,9 +152,10 @@ def _pool_init(writer, lock) -> None:
 
 
 def _pool_chunk(fn, part: Sequence[tuple[int, Any]]) -> None:
-    """In a pool worker: ``fn(item)`` for each ``(i, item)`` of ``part``, each ``(i, result)`` sent to
-    the driver when it is done (a synchronous write: it is in the pipe before the next trial
-    starts, so an interruption cannot lose it). An interruption ends the worker (:class:`~fesmj.interrupts.Guarded`)."""
+    """In a pool worker: ``fn(item)`` for each ``(i, item)`` of ``part``, each ``(i, result)`` sent
+    to the driver when it is done (a synchronous write: it is in the pipe before the next trial
+    starts, so an interruption cannot lose it). An interruption ends the worker
+    (:class:`~fesmj.interrupts.Guarded`)."""
     writer, lock = _RESULTS
 
     def run() -> None:
@@ -180,20 +184,22 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
 
 
 def fesmj_environment() -> dict[str, str]:
-    """fesmj's environment variables (``FESMJ_LOOP``, ``FESMJ_COMPILED_CACHE``, ...) as they are now."""
+    """fesmj's environment variables (``FESMJ_LOOP``, ``FESMJ_COMPILED_CACHE``, ...) as they are
+    now."""
     return {k: v for k, v in os.environ.items() if k.startswith("FESMJ_")}
 
 
 def _ray_chunk(fn, folder: str, c: int, items: Sequence[Any], env: dict[str, str]):
     """``fn(item)`` for each of ``items`` in one Ray task that yields each result as it is done (a
     streaming generator task: the driver sees every result at once, as with one task per item, but
-    pays Ray's scheduling of a task once per chunk). It can be stopped like a process-pool worker: it
-    writes its process id to ``folder/<c>.pid`` and, for the task's duration, lets SIGTERM and SIGINT
-    raise :class:`~fesmj.interrupts.Interrupted` (the trial saves its partial record, the worker exits).
-    The driver signals these processes itself, because Ray's own ``ray.cancel`` races with tasks that
-    are finishing and can crash the driver (a known Ray check failure, "Tried to complete task that
-    was not pending", seen here with Ray 2.61). ``env``: the driver's fesmj environment variables at
-    the map, in force for the chunk (a worker process outlives maps with different ``--loop``)."""
+    pays Ray's scheduling of a task once per chunk). It can be stopped like a process-pool worker:
+    it writes its process id to ``folder/<c>.pid`` and, for the task's duration, lets SIGTERM and
+    SIGINT raise :class:`~fesmj.interrupts.Interrupted` (the trial saves its partial record, the
+    worker exits). The driver signals these processes itself, because Ray's own ``ray.cancel`` races
+    with tasks that are finishing and can crash the driver (a known Ray check failure, "Tried to
+    complete task that was not pending", seen here with Ray 2.61). ``env``: the driver's fesmj
+    environment variables at the map, in force for the chunk (a worker process outlives maps with
+    different ``--loop``)."""
     with open(os.path.join(folder, f"{c}.pid"), "w") as f:
         f.write(str(os.getpid()))
     try:
@@ -219,9 +225,9 @@ def _ray_chunk(fn, folder: str, c: int, items: Sequence[Any], env: dict[str, str
 
 def chunks(n: int, cpus: int, per_cpu: int = 4) -> list[list[int]]:
     """Item indices of the tasks (Ray's, or the process pool's) for ``n`` items on ``cpus`` CPUs or
-    workers: one item per task up to ``per_cpu`` tasks per CPU, beyond that ``per_cpu x cpus`` tasks,
-    each taking every ``per_cpu x cpus``-th item (strided, so a grid whose trials grow along one axis
-    stays balanced)."""
+    workers: one item per task up to ``per_cpu`` tasks per CPU, beyond that ``per_cpu x cpus``
+    tasks, each taking every ``per_cpu x cpus``-th item (strided, so a grid whose trials grow along
+    one axis stays balanced)."""
     tasks = max(1, min(n, per_cpu * max(1, cpus)))
     return [list(range(c, n, tasks)) for c in range(tasks)]
 
@@ -246,7 +252,8 @@ class RayExecutor:
             interrupts.reclaim()
 
     def cpus(self) -> int:
-        """CPUs of the instance or cluster (``workers`` for a local instance this executor started)."""
+        """CPUs of the instance or cluster (``workers`` for a local instance this executor
+        started)."""
         try:
             return max(1, int(self.ray.cluster_resources().get("CPU", self.workers)))
         except Exception:  # an old or partial Ray: fall back on the requested workers
@@ -306,23 +313,20 @@ class RayExecutor:
         pids = []
         for c in unfinished:
             try:
-                pids.append(int(open(os.path.join(folder, f"{c}.pid")).read()))
+                with open(os.path.join(folder, f"{c}.pid")) as f:
+                    pids.append(int(f.read()))
             except (OSError, ValueError):
                 continue
         for pid in pids:
-            try:
+            with contextlib.suppress(OSError):
                 os.kill(pid, signal.SIGTERM)
-            except OSError:
-                pass
         deadline = time.monotonic() + GRACE
         while any(_alive(p) for p in pids) and time.monotonic() < deadline:
             time.sleep(0.05)
         for pid in pids:
             if _alive(pid):
-                try:
+                with contextlib.suppress(OSError):
                     os.kill(pid, signal.SIGKILL)
-                except OSError:
-                    pass
         if self.started:
             try:
                 self.ray.shutdown()

@@ -1,7 +1,8 @@
 """The papers' metrics, computed from trial records (angles in records are rad; results in deg).
 
 Each function here is one idea used by every scenario that needs it; the ones registered with
-:func:`fesmj.experiment.trial.metric` can be named in a :class:`~fesmj.experiment.trial.TrialSpec`'s ``metrics``.
+:func:`fesmj.experiment.trial.metric` can be named in a :class:`~fesmj.experiment.trial.TrialSpec`'s
+``metrics``.
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ def rms(x: np.ndarray) -> float:
 
 
 def mean_sd(values) -> tuple[float, float]:
-    """Mean and sample standard deviation (nan for a single value), as the papers' tables report them."""
+    """Mean and sample standard deviation (nan for a single value), as the papers' tables report
+    them."""
     a = np.asarray(values, dtype=float)
     if not a.size:
         return math.nan, math.nan
@@ -72,7 +74,7 @@ def stimulator_counts(record: TrialRecord, sim) -> dict[str, float]:
     ``_comfort_limited``, ``_device_limited``, ``_below_minimum`` (counts of pulses)."""
     return {
         f"{c}_{k}": float(v)
-        for c, counts in zip(sim.stimulator.channels, sim.stimulator.counts)
+        for c, counts in zip(sim.stimulator.channels, sim.stimulator.counts, strict=True)
         for k, v in counts.items()
     }
 
@@ -110,8 +112,8 @@ def settling_time(
 
 
 def oscillation_deg(record, controller: str, above_hz: float = 1.0) -> float:
-    """RMS (deg) of the Fourier components above ``above_hz`` of ``controller``'s tracking error: the
-    reference and the lag error of tracking it are at 0.25 Hz and its first harmonics; a loop
+    """RMS (deg) of the Fourier components above ``above_hz`` of ``controller``'s tracking error:
+    the reference and the lag error of tracking it are at 0.25 Hz and its first harmonics; a loop
     oscillating through the EMD and activation lag does so at 1.5-3 Hz. (Parseval: the RMS of the
     components above ``above_hz`` is sqrt(2 sum |E_k|^2) / n over the one-sided spectrum.)"""
     e = np.asarray(record[f"controller/{controller}/error"], dtype=float)

@@ -51,7 +51,8 @@ _resolved: dict[tuple[str, str], Any] = {}
 
 @functools.cache
 def _declared(kind: str) -> dict[str, str]:
-    """The entry points of group ``fesmj.<kind>``: name -> ``"module:attr"`` (read once per process)."""
+    """The entry points of group ``fesmj.<kind>``: name -> ``"module:attr"`` (read once per
+    process)."""
     return {ep.name: ep.value for ep in metadata.entry_points(group=f"fesmj.{kind}")}
 
 
@@ -120,8 +121,9 @@ def table(kind: str) -> dict[str, Any]:
 
 
 def factory(name: str) -> Callable[..., Any]:
-    """The class registered as ``name`` (of any kind a component mapping builds); ``"<name>.<method>"``
-    is a classmethod of it (e.g. ``"pd.normalised"``: :meth:`fesmj.controllers.pd.PD.normalised`)."""
+    """The class registered as ``name`` (of any kind a component mapping builds);
+    ``"<name>.<method>"`` is a classmethod of it (e.g. ``"pd.normalised"``:
+    :meth:`fesmj.controllers.pd.PD.normalised`)."""
     base, _, method = name.partition(".")
     for kind in _CLASS_KINDS:
         if base in _references(kind):

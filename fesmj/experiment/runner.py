@@ -1,5 +1,5 @@
-"""Running and saving a scenario's trials: where the Rerun recording goes, the progress bars, and the
-worker-side :class:`Runner` that runs one trial, streams its record to its folder, saves it and
+"""Running and saving a scenario's trials: where the Rerun recording goes, the progress bars, and
+the worker-side :class:`Runner` that runs one trial, streams its record to its folder, saves it and
 draws its figure ``figure.png`` (picklable, so process-pool and Ray workers use it as they are)."""
 
 from __future__ import annotations
@@ -109,8 +109,8 @@ class Runner:
 
 
 def execute(job_and_runner: tuple[Any, Runner]) -> list[tuple[str, dict[str, Any], list[Path]]]:
-    """Worker side of :meth:`fesmj.experiment.scenario.Scenario.run`: run a job (a spec, a chain or a task),
-    save its records, return ``(trial, metrics, rrd paths)`` per trial."""
+    """Worker side of :meth:`fesmj.experiment.scenario.Scenario.run`: run a job (a spec, a chain or
+    a task), save its records, return ``(trial, metrics, rrd paths)`` per trial."""
     job, runner = job_and_runner
     if isinstance(job, TrialSpec):
         results = [runner(job)]
@@ -135,7 +135,10 @@ class ProgressBar:
             return
         self._last = pct
         filled = int(self.width * fraction)
-        line = f"{self.label:28s} [{'#' * filled}{'.' * (self.width - filled)}] {pct:3d}% of {self.seconds:g} s"
+        line = (
+            f"{self.label:28s} [{'#' * filled}{'.' * (self.width - filled)}] {pct:3d}% "
+            f"of {self.seconds:g} s"
+        )
         print(
             ("\r" if self.tty else "") + line,
             end="" if self.tty else "\n",

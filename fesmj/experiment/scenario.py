@@ -1,12 +1,12 @@
 """Scenarios: a paper's protocol as a plan of trials plus a report.
 
 A :class:`Scenario` has two functions: ``plan(options) -> list of jobs`` (each a
-:class:`~fesmj.experiment.trial.TrialSpec`, a :class:`~fesmj.experiment.trial.Chain`, or a :class:`Task` for protocols
-whose later trials depend on fits of earlier ones) and ``report(results, options) -> Report``
-(the printed tables and the ``summary`` rows). :meth:`Scenario.run` runs the jobs through an
-executor (each worker saves its records), prints the tables and writes ``OUT/<scenario>/
-metrics.json`` (strict JSON: ``summary`` row -> metric -> number, and every trial's metrics) and
-``tables.txt``.
+:class:`~fesmj.experiment.trial.TrialSpec`, a :class:`~fesmj.experiment.trial.Chain`, or a
+:class:`Task` for protocols whose later trials depend on fits of earlier ones) and
+``report(results, options) -> Report`` (the printed tables and the ``summary`` rows;
+:mod:`fesmj.experiment.report`). :meth:`Scenario.run` runs the jobs through an executor (each worker
+saves its records), prints the tables and writes ``OUT/<scenario>/metrics.json`` (strict JSON:
+``summary`` row -> metric -> number, and every trial's metrics) and ``tables.txt``.
 """
 
 from __future__ import annotations
@@ -16,14 +16,14 @@ import math
 import sys
 import uuid
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Union
+from typing import Any
 
 from fesmj.engine.compiled import LOOPS
-from fesmj.engine.record import strict_json, write_atomic
 from fesmj.errors import ParameterError, UnknownNameError
 from fesmj.experiment.executors import BACKENDS, loop_environment, make_executor
+from fesmj.experiment.report import Report, ScenarioResult, writable_folder, write_outputs
 from fesmj.experiment.runner import Runner, execute, resolve_rerun
 from fesmj.experiment.trial import MAX_DURATION, Chain, TrialResult, TrialSpec, seed_matters
 from fesmj.interrupts import check as check_signals
@@ -56,7 +56,8 @@ class RunOptions:
     )
 
     def __post_init__(self) -> None:
-        """Check every field (a typed :class:`~fesmj.errors.ParameterError` naming it and its range)."""
+        """Check every field (a typed :class:`~fesmj.errors.ParameterError` naming it and its
+        range)."""
         if self.controller is not None and not (
             isinstance(self.controller, str) and self.controller
         ):
@@ -117,51 +118,23 @@ class RunOptions:
 @dataclass(frozen=True)
 class Task:
     """A job that is not one spec: ``fn(item, runner)`` (module-level, picklable) runs ``n_trials``
-    trials with ``runner(spec) -> TrialResult`` (which saves each record) and returns its results."""
+    trials with ``runner(spec) -> TrialResult`` (which saves each record) and returns its
+    results."""
 
     fn: Callable[[Any, Callable[[TrialSpec], TrialResult]], list[TrialResult]]
     item: Any
     n_trials: int = 1
 
 
-Job = Union[TrialSpec, Chain, Task]
-
-
-@dataclass
-class Comparison:
-    """One chart of a simulated table beside the published one (drawn by :mod:`fesmj.view.figures`):
-    ``rows`` are ``(label, simulated, paper mean or None, paper SD or None)``; ``metric`` names the
-    quantity with its unit (the axis label)."""
-
-    title: str
-    metric: str
-    rows: list[tuple[str, float, float | None, float | None]]
-
-
-@dataclass
-class Report:
-    """What a scenario's report gives: the printed ``tables``, the ``summary`` rows (row -> metric
-    -> number, units in the names) and the ``comparisons`` charted beside the paper."""
-
-    tables: list[str] = field(default_factory=list)
-    summary: dict[str, dict[str, Any]] = field(default_factory=dict)
-    comparisons: list[Comparison] = field(default_factory=list)
-
-
-@dataclass
-class ScenarioResult:
-    metrics: dict[str, dict[str, Any]] = field(default_factory=dict)
-    summary: dict[str, dict[str, Any]] = field(default_factory=dict)
-    tables: list[str] = field(default_factory=list)
-    rrd_paths: list[Path] = field(default_factory=list)
+Job = TrialSpec | Chain | Task
 
 
 @dataclass
 class Scenario:
     """A paper protocol. ``controllers``: the controllers its table compares (``compare=True``: all
-    of them run unless ``--controller`` picks one); ``participants``: who can run it (empty: a single
-    fixed participant), ``default_participants`` who runs by default; ``regression``: the option sets
-    pinned by ``tests/golden/scenarios.json`` (default: each controller)."""
+    of them run unless ``--controller`` picks one); ``participants``: who can run it (empty: a
+    single fixed participant), ``default_participants`` who runs by default; ``regression``: the
+    option sets pinned by ``tests/golden/scenarios.json`` (default: each controller)."""
 
     name: str
     summary: str
@@ -268,8 +241,8 @@ class Scenario:
 
     def run(self, options: RunOptions) -> ScenarioResult:
         """Run the plan, print the report, write ``metrics.json`` and ``tables.txt``. Interrupted
-        (SIGINT, SIGTERM, Ctrl-C: :mod:`fesmj.interrupts`), it stops the executor, writes what finished
-        (:func:`write_interrupted`), says so in one line and re-raises."""
+        (SIGINT, SIGTERM, Ctrl-C: :mod:`fesmj.interrupts`), it stops the executor, writes what
+        finished (:func:`write_interrupted`), says so in one line and re-raises."""
         jobs = self.jobs(options)
         folder = writable_folder(options.out / self.name)
         specs = [
@@ -283,15 +256,16 @@ class Scenario:
             and not any(map(seed_matters, specs))
         ):
             print(
-                f"{self.name}: --seed {options.seed} changes nothing here (no measurement noise, no random initial "
-                "weights: the trials are deterministic)",
+                f"{self.name}: --seed {options.seed} changes nothing here (no measurement noise, "
+                "no random initial weights: the trials are deterministic)",
                 file=sys.stderr,
                 flush=True,
             )
         mode, path, why = resolve_rerun(options.rerun, options.rerun_path, folder, self.name)
         if why:
             print(
-                f"{self.name}: {why}: saving the Rerun recording to {folder}/ instead of spawning a viewer",
+                f"{self.name}: {why}: saving the Rerun recording to {folder}/ instead of "
+                "spawning a viewer",
                 file=sys.stderr,
                 flush=True,
             )
@@ -353,23 +327,6 @@ class Scenario:
                 f"{self.name}: simulated beside {self.paper}",
             )
         return result
-
-
-def writable_folder(folder: Path) -> Path:
-    """``folder``, created if need be; a :class:`ParameterError` on ``out`` if it cannot be written."""
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        probe = folder / f".probe-{uuid.uuid4().hex}"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise ParameterError(
-            "out",
-            str(folder.parent),
-            f"a folder fesmj can create and write "
-            f"({exc.strerror or exc}: {exc.filename or folder})",
-        ) from None
-    return folder
 
 
 def _collect(outputs) -> ScenarioResult:
@@ -438,10 +395,10 @@ def write_interrupted(
         },
     )
     total = max(runner.n_trials, len(result.metrics) + len(unfinished))
+    stopped = f", {len(unfinished)} stopped part-way (records marked partial)" if unfinished else ""
     print(
-        f"{scenario.name}: interrupted by {signal_name}: {len(result.metrics)} of {total} trials finished"
-        f"{f', {len(unfinished)} stopped part-way (records marked partial)' if unfinished else ''}; "
-        f"records and metrics.json in {runner.folder}/",
+        f"{scenario.name}: interrupted by {signal_name}: {len(result.metrics)} of {total} "
+        f"trials finished{stopped}; records and metrics.json in {runner.folder}/",
         file=sys.stderr,
         flush=True,
     )
@@ -462,56 +419,3 @@ def _count(job: Job) -> int:
     return (
         len(job.specs) if isinstance(job, Chain) else (job.n_trials if isinstance(job, Task) else 1)
     )
-
-
-# ---------------------------------------------------------------- reporting
-
-
-def print_table(title: str, header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
-    """Print (and return) a plain-text table; floats with 2 decimals, missing values as '-'."""
-
-    def fmt(v: Any) -> str:
-        if v is None or (isinstance(v, float) and math.isnan(v)):
-            return "-"
-        return f"{v:.2f}" if isinstance(v, float) else str(v)
-
-    cells = [[fmt(v) for v in row] for row in rows]
-    widths = [
-        max(len(h), *(len(r[i]) for r in cells)) if cells else len(h) for i, h in enumerate(header)
-    ]
-    lines = [
-        title,
-        "  ".join(h.ljust(w) for h, w in zip(header, widths)),
-        "  ".join("-" * w for w in widths),
-    ]
-    lines += [
-        "  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
-        for r in cells
-    ]
-    text = "\n".join(lines)
-    print(text)
-    return text
-
-
-def write_outputs(
-    folder: Path,
-    scenario: str,
-    summary: dict[str, dict[str, Any]],
-    trials: dict[str, dict[str, Any]],
-    tables: Sequence[str] = (),
-    extra: dict[str, Any] | None = None,
-) -> Path:
-    """Write ``folder/metrics.json`` (strict JSON: the scenario, its ``summary``, every trial's
-    metrics and ``extra``; ``partial`` is false unless ``extra`` says otherwise) and
-    ``folder/tables.txt`` (the printed tables), each atomically; return the folder."""
-    folder.mkdir(parents=True, exist_ok=True)
-    content = {
-        "scenario": scenario,
-        "partial": False,
-        **(extra or {}),
-        "summary": summary,
-        "trials": trials,
-    }
-    write_atomic(folder / "metrics.json", strict_json(content))
-    write_atomic(folder / "tables.txt", "\n".join(tables) + "\n")
-    return folder

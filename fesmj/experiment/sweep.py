@@ -2,9 +2,9 @@
 
 ``fesmj sweep leg-tracking --participant subject1-rl --set rise.ks=10,16.8 --executor ray`` runs,
 for every participant and every combination of the ``--set`` values, the scenario's trials with
-those values (:meth:`fesmj.experiment.trial.TrialSpec.with_values`), through one executor, and writes one row
-per trial (its labels, parameters and metrics) to ``DIR/sweep.csv`` (and ``sweep.parquet`` when
-pyarrow is installed). Records are not saved: a sweep is about its table.
+those values (:meth:`fesmj.experiment.trial.TrialSpec.with_values`), through one executor, and
+writes one row per trial (its labels, parameters and metrics) to ``DIR/sweep.csv`` (and
+``sweep.parquet`` when pyarrow is installed). Records are not saved: a sweep is about its table.
 """
 
 from __future__ import annotations
@@ -22,7 +22,8 @@ from typing import Any
 from fesmj.engine.record import atomic, write_atomic
 from fesmj.errors import ParameterError
 from fesmj.experiment.executors import loop_environment, make_executor
-from fesmj.experiment.scenario import RunOptions, Scenario, print_table
+from fesmj.experiment.report import print_table
+from fesmj.experiment.scenario import RunOptions, Scenario
 from fesmj.experiment.trial import Chain, TrialSpec, run_chain, run_trial
 from fesmj.interrupts import interrupt_of
 
@@ -45,7 +46,10 @@ def parse_setting(text: str) -> tuple[str, list[Any]]:
 def grid(settings: Mapping[str, Sequence[Any]]) -> list[dict[str, Any]]:
     """Every combination of the settings' values (one empty combination without settings)."""
     keys = list(settings)
-    return [dict(zip(keys, combo)) for combo in itertools.product(*(settings[k] for k in keys))]
+    return [
+        dict(zip(keys, combo, strict=True))
+        for combo in itertools.product(*(settings[k] for k in keys))
+    ]
 
 
 def _run_job(job: TrialSpec | Chain) -> list[dict[str, Any]]:
@@ -80,8 +84,8 @@ def run_sweep(
     out: Path | None = None,
 ) -> list[dict[str, Any]]:
     """The rows of a sweep (see the module docstring), in grid order. Interrupted (SIGINT, SIGTERM:
-    :mod:`fesmj.interrupts`), it writes the rows of the trials that finished to ``out`` (when given),
-    says so in one line and re-raises."""
+    :mod:`fesmj.interrupts`), it writes the rows of the trials that finished to ``out`` (when
+    given), says so in one line and re-raises."""
     labels, jobs = sweep_jobs(scenario, options, settings)
     executor = make_executor(options.executor, options.workers, options.address)
     finished: dict[int, list[dict[str, Any]]] = {}
@@ -104,8 +108,8 @@ def run_sweep(
         if stop is not None and out is not None:
             paths = write_rows(rows(), out)
             print(
-                f"sweep {scenario.name}: interrupted by {stop.name}: {len(finished)} of {len(jobs)} jobs finished; "
-                f"their rows in {paths[0]}",
+                f"sweep {scenario.name}: interrupted by {stop.name}: {len(finished)} of "
+                f"{len(jobs)} jobs finished; their rows in {paths[0]}",
                 file=sys.stderr,
                 flush=True,
             )

@@ -1,10 +1,12 @@
 """Trials as data: a frozen :class:`TrialSpec` says everything a trial depends on, and
 :func:`run_trial` turns it into a :class:`TrialResult` (the record and the metrics), with no file
 side effects. A spec is plain data (JSON-serialisable, picklable), so the same specs run serially,
-on a process pool or on a Ray cluster with bit-identical results (:mod:`fesmj.experiment.executors`).
+on a process pool or on a Ray cluster with bit-identical results
+(:mod:`fesmj.experiment.executors`).
 
 A :class:`Chain` is a series of specs where each trial starts from the state the previous one left
-(a fatigued muscle recovering over a rest), through a named carry rule (a ``carry`` of :mod:`fesmj.experiment.registry`).
+(a fatigued muscle recovering over a rest), through a named carry rule (a ``carry`` of
+:mod:`fesmj.experiment.registry`).
 """
 
 from __future__ import annotations
@@ -28,7 +30,8 @@ from fesmj.parts.events import Event
 from fesmj.parts.stimulator import Stimulator
 
 #: Longest trial accepted (s): six hours, far beyond any published FES protocol (their longest
-#: sessions are tens of minutes); a typo such as ``--duration 1e12`` fails instead of running for ever.
+#: sessions are tens of minutes); a typo such as ``--duration 1e12`` fails instead of running for
+#: ever.
 MAX_DURATION = 6 * 3600.0
 
 
@@ -40,12 +43,12 @@ class TrialSpec:
     TOML path) with ``overrides`` (dotted path -> value, :meth:`Participant.with_overrides`),
     ``duration`` (s), ``stimulator`` (:class:`Stimulator` keyword arguments), ``controllers`` (each
     a component mapping with a ``"name"``: ``{"name": "rise", "type": "rise", "ks": 16.8, ...}``,
-    nested components such as the reference built too, :mod:`fesmj.experiment.registry`), ``measurements``
-    (sensor -> component), ``events`` (:meth:`fesmj.parts.events.Event.from_data`), ``pattern`` and
-    ``routing``, ``spec_edits`` and ``initialize`` (:class:`~fesmj.rig.rig.Rig`), ``timestep``,
-    ``control_period``, ``fatigue``, ``native``, ``seed``, ``metrics`` (``{"type": <metric name>,
-    **params}`` each), and free ``tags`` (labels such as the participant and protocol of a sweep row).
-    Values are normalised to plain JSON data when the spec is made.
+    nested components such as the reference built too, :mod:`fesmj.experiment.registry`),
+    ``measurements`` (sensor -> component), ``events`` (:meth:`fesmj.parts.events.Event.from_data`),
+    ``pattern`` and ``routing``, ``spec_edits`` and ``initialize`` (:class:`~fesmj.rig.rig.Rig`),
+    ``timestep``, ``control_period``, ``fatigue``, ``native``, ``seed``, ``metrics``
+    (``{"type": <metric name>, **params}`` each), and free ``tags`` (labels such as the participant
+    and protocol of a sweep row). Values are normalised to plain JSON data when the spec is made.
     """
 
     name: str
@@ -155,7 +158,8 @@ class TrialResult:
 
 def seed_matters(spec: TrialSpec) -> bool:
     """Whether the spec's outcome depends on a seed: a component anywhere in its controllers takes
-    a ``seed`` (NN initial weights) or a measurement draws noise (``gaussian_noise`` with ``std > 0``)."""
+    a ``seed`` (NN initial weights) or a measurement draws noise (``gaussian_noise`` with
+    ``std > 0``)."""
 
     def draws(data: Any) -> bool:
         if isinstance(data, Mapping):
@@ -173,9 +177,9 @@ def seed_matters(spec: TrialSpec) -> bool:
 
 #: Built references (trajectories) by their data, in this process, at most :data:`REFERENCE_CACHE`:
 #: a sweep's trials share a few references, and one can cost as much to build as a short trial's
-#: steps (paper 002's sum of sinusoids finds its maximum on a 200 001-point grid: about 10 ms, against
-#: 13 ms for the steps of a 2.5 s compiled leg trial). Each simulation gets its own deep copy of the
-#: built object, the same floats as a fresh build, so records do not change (tested).
+#: steps (paper 002's sum of sinusoids finds its maximum on a 200 001-point grid: about 10 ms,
+#: against 13 ms for the steps of a 2.5 s compiled leg trial). Each simulation gets its own deep
+#: copy of the built object, the same floats as a fresh build, so records do not change (tested).
 _REFERENCES: dict[str, Any] = {}
 REFERENCE_CACHE = 64
 
@@ -235,11 +239,12 @@ _PREPARED: set[str] = (
 def prepare(items: Sequence[Any]) -> None:
     """Load in this process what the first trial among ``items`` needs (lazy imports, numba and the
     compiled loop's machine code for its structure: about 1-2.5 s in a fresh process here, against
-    20-40 ms for each trial after it) by running its first 0.1 s, quietly and in memory, so that worker
-    processes forked from this one start warm (:class:`fesmj.experiment.executors.ProcessExecutor`), in every
-    map, instead of each loading it again. Items are specs, chains or tuples whose first element is
-    one (a scenario's ``(job, runner)``); anything else is ignored, and so is a trial that fails to
-    build or run here (its worker reports the error)."""
+    20-40 ms for each trial after it) by running its first 0.1 s, quietly and in memory, so that
+    worker processes forked from this one start warm
+    (:class:`fesmj.experiment.executors.ProcessExecutor`), in every map, instead of each loading it
+    again. Items are specs, chains or tuples whose first element is one (a scenario's
+    ``(job, runner)``); anything else is ignored, and so is a trial that fails to build or run here
+    (its worker reports the error)."""
     for item in list(items)[:1]:
         job = item[0] if isinstance(item, tuple) and item else item
         spec = job.specs[0] if isinstance(job, Chain) else job
@@ -341,8 +346,8 @@ def _reason(exc: BaseException) -> str:
 
 @dataclass(frozen=True)
 class Chain:
-    """Trials run in order, each spec adjusted by the carry rule ``carry`` (a registered ``carry`` name
-    with ``params``) from the result of the one before."""
+    """Trials run in order, each spec adjusted by the carry rule ``carry`` (a registered ``carry``
+    name with ``params``) from the result of the one before."""
 
     specs: tuple[TrialSpec, ...]
     carry: str

@@ -3,26 +3,28 @@ reproduces target metrics (a published table) or a recorded signal (a lab's tria
 participant file in which every value says where it comes from.
 
     fesmj calibrate arm-emd-identification --participant S1 \\
-        --fit participant.muscles.biceps.emd=0.03:0.15 --target S1/biceps/single/measured_emd_ms=118 --out out/cal
+        --fit participant.muscles.biceps.emd=0.03:0.15 \\
+        --target S1/biceps/single/measured_emd_ms=118 --out out/cal
     fesmj calibrate leg-tracking --participant subject1-rl --duration 5 \\
-        --fit participant.muscles.quadriceps.max_force=600:1600 --record lab.csv --signal joint/knee_joint/angle
+        --fit participant.muscles.quadriceps.max_force=600:1600 --record lab.csv \\
+        --signal joint/knee_joint/angle
 
 **Parameters** (:class:`FitParameter`) are addressed as ``fesmj sweep --set`` addresses them,
-``participant.<dotted path>`` (:meth:`fesmj.experiment.trial.TrialSpec.with_values`, an override of the
-participant file), each with bounds ``lower < upper`` and a start (default: the participant's value,
-which must lie inside the bounds).
+``participant.<dotted path>`` (:meth:`fesmj.experiment.trial.TrialSpec.with_values`, an override of
+the participant file), each with bounds ``lower < upper`` and a start (default: the participant's
+value, which must lie inside the bounds).
 
 **Targets.** Either metrics (:class:`MetricTarget`, ``ROW/METRIC=VALUE[+-SD]``): ``ROW`` is a row of
 the scenario's ``summary`` (``metrics.json``, row -> metric -> number) or the name of one of its
-trials (the trial's own metrics); when every target names a trial, only those trials run. Or a record
-(:class:`RecordTarget`): a CSV or Parquet file with a ``time`` column (s), one stimulation column per
-stimulator channel (``stim/<channel>/command``, else ``stim/<channel>``, else ``<channel>``, in the
-stimulator's units) and the compared signal columns, named as fesmj's records name them
-(``joint/knee_joint/angle``, rad; ``joint/knee_joint/actuator_torque``, N m). The protocol is the
-scenario's first trial for the participant (rig, stimulator, spec edits, measurements, events,
-initial state) with its controllers replaced by an open-loop replay of the recorded stimulation
-(zero-order hold between samples, :class:`fesmj.parts.schedules.Trains`) for the record's duration; the
-simulated signal is interpolated at the record's times.
+trials (the trial's own metrics); when every target names a trial, only those trials run. Or a
+record (:class:`RecordTarget`): a CSV or Parquet file with a ``time`` column (s), one stimulation
+column per stimulator channel (``stim/<channel>/command``, else ``stim/<channel>``, else
+``<channel>``, in the stimulator's units) and the compared signal columns, named as fesmj's records
+name them (``joint/knee_joint/angle``, rad; ``joint/knee_joint/actuator_torque``, N m). The protocol
+is the scenario's first trial for the participant (rig, stimulator, spec edits, measurements,
+events, initial state) with its controllers replaced by an open-loop replay of the recorded
+stimulation (zero-order hold between samples, :class:`fesmj.parts.schedules.Trains`) for the
+record's duration; the simulated signal is interpolated at the record's times.
 
 **Residuals and cost.** ``r_i = (simulated_i - target_i) / sd_i`` (``sd`` in the target's units,
 default 1), cost ``C = 1/2 sum r_i^2``. The optimiser works on the normalised parameters
@@ -44,10 +46,10 @@ default 1), cost ``C = 1/2 sum r_i^2``. The optimiser works on the normalised pa
 **Uncertainty** (:func:`uncertainty`): at the solution, with the Jacobian ``J`` of the residuals
 with respect to the parameters (in their units), ``m`` residuals and ``n`` parameters,
 ``s^2 = RSS / (m - n)`` and ``cov = s^2 (J^T J)^-1``, standard errors ``sqrt(diag(cov))`` and
-correlations ``cov_ij / (se_i se_j)``. It is undefined when ``m <= n`` (as many targets as parameters
-fit them exactly: no residual degrees of freedom) or when ``J`` is rank-deficient (a parameter that
-does not change any residual at the solution, e.g. a quantised metric inside one step), and
-unreliable when ``J`` (normalised) is ill-conditioned (condition number above
+correlations ``cov_ij / (se_i se_j)``. It is undefined when ``m <= n`` (as many targets as
+parameters fit them exactly: no residual degrees of freedom) or when ``J`` is rank-deficient (a
+parameter that does not change any residual at the solution, e.g. a quantised metric inside one
+step), and unreliable when ``J`` (normalised) is ill-conditioned (condition number above
 :data:`ILL_CONDITIONED`: strongly correlated parameters); the result says which. A parameter at a
 bound has no meaningful SE (flagged). The SEs assume independent residuals of equal variance: a
 recorded signal sampled faster than its noise decorrelates understates them.
@@ -119,7 +121,7 @@ class _Evaluator:
         return self.lower + np.clip(z, 0.0, 1.0) * self.width
 
     def values(self, z: np.ndarray) -> dict[str, float]:
-        return {p.address: float(v) for p, v in zip(self.parameters, self.x(z))}
+        return {p.address: float(v) for p, v in zip(self.parameters, self.x(z), strict=True)}
 
     def batch(self, zs: Sequence[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray]]:
         """(simulated, residuals) at each point; new points are run in one executor call."""
@@ -137,7 +139,9 @@ class _Evaluator:
             self.trials += len(items)
             self.evaluations += len(todo)
             for k, z in enumerate(todo):
-                sim = self.problem.simulated([o for o, w in zip(outputs, owner) if w == k])
+                sim = self.problem.simulated(
+                    [o for o, w in zip(outputs, owner, strict=True) if w == k]
+                )
                 self.cache[z.tobytes()] = (sim, self.problem.residuals(sim))
         return [self.cache[z.tobytes()] for z in zs]
 
@@ -160,7 +164,9 @@ class _Evaluator:
             steps.append(h)
         out = self.batch([z, *points])
         f0 = self._finite(out[0][1])
-        return np.column_stack([(self._finite(o[1]) - f0) / h for o, h in zip(out[1:], steps)])
+        return np.column_stack(
+            [(self._finite(o[1]) - f0) / h for o, h in zip(out[1:], steps, strict=True)]
+        )
 
     @staticmethod
     def _finite(r: np.ndarray) -> np.ndarray:
@@ -171,8 +177,8 @@ def uncertainty(
     jacobian: np.ndarray, residuals: np.ndarray, width: np.ndarray | None = None
 ) -> tuple[np.ndarray | None, str]:
     """``(cov, status)`` of the parameters from the Jacobian of the residuals with respect to them
-    (their units) at the solution: ``cov = s^2 (J^T J)^-1``, ``s^2 = RSS / (m - n)``. ``cov`` is None
-    when undefined (``m <= n``, or ``J`` rank-deficient); ``status`` says why, or that ``J`` is
+    (their units) at the solution: ``cov = s^2 (J^T J)^-1``, ``s^2 = RSS / (m - n)``. ``cov`` is
+    None when undefined (``m <= n``, or ``J`` rank-deficient); ``status`` says why, or that ``J`` is
     ill-conditioned (condition number of ``J`` scaled by the bound widths ``width`` above
     :data:`ILL_CONDITIONED`), or ``"ok"``."""
     J = np.asarray(jacobian, float)
@@ -204,7 +210,8 @@ def uncertainty(
     if cond > ILL_CONDITIONED:
         return (
             cov,
-            f"ill-conditioned: cond(J) = {cond:.3g} > {ILL_CONDITIONED:g}; SEs unreliable (strongly correlated parameters)",
+            f"ill-conditioned: cond(J) = {cond:.3g} > {ILL_CONDITIONED:g}; SEs unreliable "
+            "(strongly correlated parameters)",
         )
     return cov, "ok"
 
@@ -223,8 +230,9 @@ def calibrate(
 ) -> CalibrationResult:
     """Fit ``parameters`` (starting at ``start``, their units) so that ``problem``'s residuals
     (:class:`MetricProblem`, :class:`RecordProblem`) are least squares; see the module docstring for
-    the methods and the uncertainty. ``executor``: :func:`fesmj.experiment.executors.make_executor` (default
-    serial). ``global``: ``popsize`` and ``generations`` of differential evolution first."""
+    the methods and the uncertainty. ``executor``: :func:`fesmj.experiment.executors.make_executor`
+    (default serial). ``global``: ``popsize`` and ``generations`` of differential evolution
+    first."""
     from fesmj.experiment.executors import SerialExecutor
 
     parameters = _checked(parameters, start, method, diff_step, max_evaluations)
@@ -234,7 +242,7 @@ def calibrate(
     rows0 = problem.rows(sim0)
     bad = [
         row["target"]
-        for row, v in zip(rows0, np.array_split(sim0, len(rows0)))
+        for row, v in zip(rows0, np.array_split(sim0, len(rows0)), strict=True)
         if not np.all(np.isfinite(v))
     ]
     if bad:
@@ -258,9 +266,9 @@ def calibrate(
             ]
     bound_hit = ["lower" if zi <= 1e-6 else "upper" if zi >= 1.0 - 1e-6 else "" for zi in z]
     warnings = [
-        f"{p.address} ended at its {b} bound: the target may need a value outside [{p.lower:g}, {p.upper:g}]; "
-        "its SE is not meaningful"
-        for p, b in zip(parameters, bound_hit)
+        f"{p.address} ended at its {b} bound: the target may need a value outside "
+        f"[{p.lower:g}, {p.upper:g}]; its SE is not meaningful"
+        for p, b in zip(parameters, bound_hit, strict=True)
         if b
     ]
     if ev.penalised:
@@ -309,7 +317,7 @@ def _checked(parameters, start, method, diff_step, max_evaluations) -> list[FitP
         raise ParameterError("--fit", [p.address for p in parameters], "each parameter once")
     if len(start) != len(parameters):
         raise ParameterError("start", list(start), f"{len(parameters)} values, one per parameter")
-    for p, v in zip(parameters, start):
+    for p, v in zip(parameters, start, strict=True):
         if not p.lower <= v <= p.upper:
             raise ParameterError(
                 f"--fit {p.address} start", v, f"inside its bounds [{p.lower:g}, {p.upper:g}]"
@@ -373,7 +381,8 @@ def _search(
 
 
 def _never(z: np.ndarray) -> float:
-    """The cost differential evolution is given; never called: its ``workers`` map computes the costs."""
+    """The cost differential evolution is given; never called: its ``workers`` map computes the
+    costs."""
     raise AssertionError("the population is evaluated by the executor map")
 
 
@@ -392,8 +401,8 @@ def start_values(template: TrialSpec, parameters: Sequence[FitParameter]) -> lis
             raise ParameterError(
                 "--fit",
                 p.address,
-                "participant.muscles.<...> or participant.joints.<...> (the "
-                "participant's physical values; papers' tables, gains and estimates are not fitted)",
+                "participant.muscles.<...> or participant.joints.<...> (the participant's "
+                "physical values; papers' tables, gains and estimates are not fitted)",
             )
         value = participant.value(p.path)
         if not is_number(value):

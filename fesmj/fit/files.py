@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 from fesmj.engine.record import strict_json, write_atomic
 from fesmj.errors import CalibrationError, ParameterError
-from fesmj.experiment.scenario import print_table
+from fesmj.experiment.report import print_table
 from fesmj.fit.problems import is_number
 from fesmj.participant import PROVENANCE_KINDS, load_participant
 
@@ -34,13 +34,13 @@ def print_result(result: CalibrationResult) -> list[str]:
             b or "no",
         )
         for p, s, v, se, b in zip(
-            result.parameters, result.start, result.values, result.se, result.bound_hit
+            result.parameters, result.start, result.values, result.se, result.bound_hit, strict=True
         )
     ]
     tables = [
         print_table(
-            f"\ncalibration ({result.method}): cost {result.start_cost:.6g} -> {result.cost:.6g} over "
-            f"{result.m} residuals, {result.evaluations} points, {result.trials} trials; "
+            f"\ncalibration ({result.method}): cost {result.start_cost:.6g} -> {result.cost:.6g} "
+            f"over {result.m} residuals, {result.evaluations} points, {result.trials} trials; "
             f"uncertainty: {result.uncertainty}",
             ("parameter", "bounds", "start", "fitted", "SE", "bound hit"),
             rows,
@@ -89,7 +89,7 @@ def print_result(result: CalibrationResult) -> list[str]:
                 ("", *names),
                 [
                     (n, *[f"{c:+.3f}" if c is not None else "-" for c in row])
-                    for n, row in zip(names, result.correlation)
+                    for n, row in zip(names, result.correlation, strict=True)
                 ],
             )
         )
@@ -109,7 +109,8 @@ _KEY = re.compile(r'^(\s*)([A-Za-z0-9_\-]+|"[^"]*")\s*=\s*(.*)$')
 
 
 def _split_comment(text: str) -> tuple[str, str]:
-    """(value, comment) of a TOML line's right-hand side (a ``#`` outside strings starts the comment)."""
+    """(value, comment) of a TOML line's right-hand side (a ``#`` outside strings starts the
+    comment)."""
     quote = None
     i = 0
     while i < len(text):
@@ -181,11 +182,11 @@ def _leaves(data: Any, prefix: str = "") -> list[str]:
 
 
 def derived_provenance(text: str, data: Mapping[str, Any], file: str) -> dict[str, dict[str, Any]]:
-    """Provenance of every number under ``muscles`` and ``joints``: the file's ``[provenance]`` entry
-    if it has one, else read from the comment on the value (with its continuation lines):
+    """Provenance of every number under ``muscles`` and ``joints``: the file's ``[provenance]``
+    entry if it has one, else read from the comment on the value (with its continuation lines):
     ``unstated`` without a comment or for a PLACEHOLDER, ``calibrated`` when it says so, ``paper``
-    when it cites a table or a figure, ``literature`` otherwise. A heuristic: the source text says it
-    was read from the comment, and a file's own ``[provenance]`` entries always win."""
+    when it cites a table or a figure, ``literature`` otherwise. A heuristic: the source text says
+    it was read from the comment, and a file's own ``[provenance]`` entries always win."""
     given = dict(data.get("provenance", {}))
     comments = value_comments(text)
     out = {}
@@ -237,8 +238,8 @@ def _toml_key(k: str) -> str:
 
 
 def _set_line_value(lines: list[str], path: str, value: float, note: str, file: str) -> None:
-    """Write ``value`` at dotted ``path`` in place: a ``key = value`` line of its table (or a key of an
-    inline table on such a line), its comment kept after ``note``; a key the table lacks is added
+    """Write ``value`` at dotted ``path`` in place: a ``key = value`` line of its table (or a key of
+    an inline table on such a line), its comment kept after ``note``; a key the table lacks is added
     after the table's header."""
     keys = path.split(".")
     table, key = ".".join(keys[:-1]), keys[-1]
@@ -289,11 +290,11 @@ def _set_line_value(lines: list[str], path: str, value: float, note: str, file: 
 def write_participant(
     result: CalibrationResult, base: str | Path, out: str | Path, rig: str | None = None
 ) -> Path:
-    """Write the participant file ``out``: ``base``'s text (a participant TOML) with the fitted values
-    written in place (their comments kept, a note added), a header comment naming the command, and a
-    ``[provenance]`` table (:func:`derived_provenance` for the values not fitted, ``calibrated`` for
-    the fitted ones: targets, residual, SE, bounds, start, command). The file is loaded back
-    (:func:`fesmj.participant.load_participant`) to check it; returns its path."""
+    """Write the participant file ``out``: ``base``'s text (a participant TOML) with the fitted
+    values written in place (their comments kept, a note added), a header comment naming the
+    command, and a ``[provenance]`` table (:func:`derived_provenance` for the values not fitted,
+    ``calibrated`` for the fitted ones: targets, residual, SE, bounds, start, command). The file is
+    loaded back (:func:`fesmj.participant.load_participant`) to check it; returns its path."""
     base, out = Path(base), Path(out)
     text = base.read_text()
     data = tomllib.loads(text)
@@ -314,10 +315,15 @@ def write_participant(
         del lines[start:end]
     targets = [r["target"] for r in result.residuals]
     summary = "; ".join(_residual_text(r) for r in result.residuals)
-    for p, v, se, b in zip(result.parameters, result.values, result.se, result.bound_hit):
+    for p, v, se, b in zip(
+        result.parameters, result.values, result.se, result.bound_hit, strict=True
+    ):
         old = provenance.get(p.path, {})
         was = _lookup(data, p.path)
-        note = f"calibrated here (was {_toml_value(was) if was is not None else 'not set'}; see [provenance])"
+        note = (
+            f"calibrated here (was {_toml_value(was) if was is not None else 'not set'}; "
+            "see [provenance])"
+        )
         _set_line_value(lines, p.path, v, note, base.name)
         entry: dict[str, Any] = {
             "kind": "calibrated",
@@ -346,14 +352,15 @@ def write_participant(
     ]
     body = "\n".join(header + lines).rstrip() + "\n\n"
     body += (
-        "[provenance]   # dotted path -> {kind = paper | calibrated | literature | unstated, source, ...}: "
+        "[provenance]   # dotted path -> "
+        "{kind = paper | calibrated | literature | unstated, source, ...}: "
         "fesmj.participant\n"
     )
     body += "".join(f"{_toml_key(k)} = {_toml_value(v)}\n" for k, v in provenance.items())
     out.parent.mkdir(parents=True, exist_ok=True)
     write_atomic(out, body)
     loaded = load_participant(rig or "", out)
-    for p, v in zip(result.parameters, result.values):
+    for p, v in zip(result.parameters, result.values, strict=True):
         if abs(float(loaded.value(p.path)) - v) > 1e-6 * max(1.0, abs(v)):
             raise CalibrationError(f"{out}: {p.path} reads back as {loaded.value(p.path)}, not {v}")
     assert all(e["kind"] in PROVENANCE_KINDS for e in loaded.provenance.values())
@@ -372,7 +379,10 @@ def _lookup(data: Mapping[str, Any], path: str) -> Any:
 def _residual_text(r: Mapping[str, Any]) -> str:
     if "samples" in r:
         return f"{r['target']} RMS error {r['rms_error']:.4g} {r['unit']}".rstrip()
-    return f"{r['target']} simulated {r['simulated']:.6g} vs {r['target_value']:.6g} {r['unit']} (residual {r['residual']:+.3g})"
+    return (
+        f"{r['target']} simulated {r['simulated']:.6g} vs {r['target_value']:.6g} {r['unit']} "
+        f"(residual {r['residual']:+.3g})"
+    )
 
 
 def _residual_number(result: CalibrationResult) -> float:

@@ -1,5 +1,5 @@
-"""Calibration targets and their residuals (:mod:`fesmj.fit.calibrate`): metric targets of a scenario
-(:class:`MetricTarget`, :class:`MetricProblem`) and recorded trials replayed open loop
+"""Calibration targets and their residuals (:mod:`fesmj.fit.calibrate`): metric targets of a
+scenario (:class:`MetricTarget`, :class:`MetricProblem`) and recorded trials replayed open loop
 (:class:`RecordTarget`, :func:`load_record`, :func:`replay_spec`, :class:`RecordProblem`). A problem
 gives, for one parameter point, the executor items to run (``items``), the module-level ``worker``
 that runs one item in an executor's process, the simulated values from the workers' outputs
@@ -49,8 +49,8 @@ def _positive(name: str, value: Any) -> float:
 @dataclass(frozen=True)
 class MetricTarget:
     """A metric the protocol should reproduce: ``row`` (a summary row or a trial name), ``metric``,
-    ``value`` (its units, read from the metric's name: ``_ms``, ``_deg``, ...), ``sd`` (the residual's
-    scale, same units)."""
+    ``value`` (its units, read from the metric's name: ``_ms``, ``_deg``, ...), ``sd`` (the
+    residual's scale, same units)."""
 
     row: str
     metric: str
@@ -202,11 +202,12 @@ def load_record(
 
 
 def replay_trains(time: np.ndarray, values: np.ndarray, end: float) -> list[list[float]]:
-    """The recorded command as :class:`~fesmj.parts.schedules.Trains` rows: each run of equal non-zero
-    samples held from its first sample's time to the next change (the last until ``end``)."""
+    """The recorded command as :class:`~fesmj.parts.schedules.Trains` rows: each run of equal
+    non-zero samples held from its first sample's time to the next change (the last until
+    ``end``)."""
     rows: list[list[float]] = []
     edges = list(time[1:]) + [end]
-    for t, t_next, v in zip(time, edges, values):
+    for t, t_next, v in zip(time, edges, values, strict=False):
         if v == 0.0:
             continue
         if rows and rows[-1][1] == t and rows[-1][2] == v:
@@ -217,9 +218,10 @@ def replay_trains(time: np.ndarray, values: np.ndarray, end: float) -> list[list
 
 
 def replay_spec(template: TrialSpec, record: RecordTarget) -> TrialSpec:
-    """``template`` with its controllers replaced by an open-loop replay of ``record``'s stimulation,
-    no pattern, no metrics, the record's duration (its last time plus one sample); everything else
-    (rig, participant, stimulator, spec edits, measurements, events, initial state) kept."""
+    """``template`` with its controllers replaced by an open-loop replay of ``record``'s
+    stimulation, no pattern, no metrics, the record's duration (its last time plus one sample);
+    everything else (rig, participant, stimulator, spec edits, measurements, events, initial state)
+    kept."""
     dt = float(np.median(np.diff(record.time)))
     end = float(record.time[-1] + dt)
     commands = {}
@@ -244,7 +246,7 @@ def stimulator_channels(spec: TrialSpec) -> list[str]:
     return list(Stimulator(**spec.stimulator).channels)
 
 
-# ---------------------------------------------------------------- evaluating (in the executor's workers)
+# ----------------------------------------------------------- evaluating (in the executor's workers)
 
 
 class _Once(logging.Filter):
@@ -280,7 +282,8 @@ def _run_values(values: Mapping[str, Any], spec: TrialSpec):
 
 
 def _evaluate_job(item: tuple[Any, dict[str, Any]]) -> list[tuple[str, dict[str, Any]]]:
-    """Worker: one scenario job (spec, chain or task) with ``values``; ``(trial, metrics)`` per trial."""
+    """Worker: one scenario job (spec, chain or task) with ``values``; ``(trial, metrics)`` per
+    trial."""
     job, values = item
     if isinstance(job, TrialSpec):
         results = [run_trial(job.with_values(values))]
@@ -357,7 +360,9 @@ class MetricProblem:
         return np.array(values, float)
 
     def residuals(self, simulated: np.ndarray) -> np.ndarray:
-        return np.array([(s - t.value) / t.sd for s, t in zip(simulated, self.targets)])
+        return np.array(
+            [(s - t.value) / t.sd for s, t in zip(simulated, self.targets, strict=True)]
+        )
 
     def rows(self, simulated: np.ndarray) -> list[dict[str, Any]]:
         return [
@@ -370,7 +375,7 @@ class MetricProblem:
                 "sd": t.sd,
                 "weighted_residual": float((s - t.value) / t.sd),
             }
-            for s, t in zip(simulated, self.targets)
+            for s, t in zip(simulated, self.targets, strict=True)
         ]
 
 

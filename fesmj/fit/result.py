@@ -72,7 +72,8 @@ class FitParameter:
 
 @dataclass
 class CalibrationResult:
-    """What a fit gives (see :func:`calibrate`); ``to_dict`` is the content of ``calibration.json``."""
+    """What a fit gives (see :func:`calibrate`); ``to_dict`` is the content of
+    ``calibration.json``."""
 
     parameters: list[FitParameter]
     start: list[float]
@@ -98,7 +99,7 @@ class CalibrationResult:
     warnings: list[str] = field(default_factory=list)
 
     def fitted(self) -> dict[str, float]:
-        return {p.address: v for p, v in zip(self.parameters, self.values)}
+        return {p.address: v for p, v in zip(self.parameters, self.values, strict=True)}
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -120,7 +121,7 @@ class CalibrationResult:
                     "bound_hit": b,
                 }
                 for p, s, v, se, b in zip(
-                    self.parameters, self.start, self.values, self.se, self.bound_hit
+                    self.parameters, self.start, self.values, self.se, self.bound_hit, strict=True
                 )
             ],
             "values": self.fitted(),

@@ -1,6 +1,7 @@
 """Gain tuning of any scenario's controller on its first trial (Nelder-Mead).
 
-    python -m fesmj.fit.tuning SCENARIO CONTROLLER [--participant P] [--duration S] [--evaluations N] [--fixed G ...]
+    python -m fesmj.fit.tuning SCENARIO CONTROLLER [--participant P] [--duration S]
+                           [--evaluations N] [--fixed G ...]
                            [--constraint SCENARIO:METRIC<=LIMIT ...]
 
 Each section is self-contained. Both print the gains in the form of the participant files'
@@ -17,11 +18,12 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-# ================================================================ any scenario: Nelder-Mead on one trial
+# =========================================================== any scenario: Nelder-Mead on one trial
 
 
 def parse_constraint(text: str) -> tuple[str, str, float]:
-    """``SCENARIO:METRIC<=LIMIT`` -> (scenario, metric, limit); :class:`~fesmj.errors.ParameterError` otherwise."""
+    """``SCENARIO:METRIC<=LIMIT`` -> (scenario, metric, limit);
+    :class:`~fesmj.errors.ParameterError` otherwise."""
     from fesmj.errors import ParameterError
 
     head, sep, limit = str(text).partition("<=")
@@ -52,18 +54,19 @@ def tune_gains(
     penalty: float = 10.0,
     log: Callable[[str], None] = lambda s: None,
 ) -> tuple[dict[str, float], float]:
-    """Tune ``controller``'s gains on the first trial of ``scenario`` (for ``participant``): Nelder-Mead
-    on the logarithm of the positive numeric gains (so they stay positive; those in ``fixed`` stay
-    put), minimising the trial's ``metric``, from the gains the scenario uses now. Paper 002 tunes
-    RISE by hand on short trials (ks and beta first) and paper 001 "through trial and error"; this is
-    the same search done systematically. A trial that fails (e.g. diverges) costs 90.
+    """Tune ``controller``'s gains on the first trial of ``scenario`` (for ``participant``):
+    Nelder-Mead on the logarithm of the positive numeric gains (so they stay positive; those in
+    ``fixed`` stay put), minimising the trial's ``metric``, from the gains the scenario uses now.
+    Paper 002 tunes RISE by hand on short trials (ks and beta first) and paper 001 "through trial
+    and error"; this is the same search done systematically. A trial that fails (e.g. diverges)
+    costs 90.
 
     ``constraints``: ``(scenario, metric, limit)`` each: the first trial of that scenario (same
     participant, the scenario's duration) runs with the same gains, and every unit by which its
     ``metric`` exceeds ``limit`` (a NaN metric counts as 10) adds ``penalty`` to the cost -- e.g.
-    paper 002's Fig. 7 result (steps held within 1 deg) as a condition on the gains that minimise its
-    Table II RMS. Returns the best gains (4 significant digits) and their cost (the metric when no
-    constraint is violated)."""
+    paper 002's Fig. 7 result (steps held within 1 deg) as a condition on the gains that minimise
+    its Table II RMS. Returns the best gains (4 significant digits) and their cost (the metric when
+    no constraint is violated)."""
     from scipy.optimize import minimize
 
     from fesmj.errors import FesmjError, ParameterError, UnknownNameError
@@ -99,7 +102,7 @@ def tune_gains(
         checks.append((spec, name, key, limit))
 
     def cost(z) -> float:
-        values = {f"{controller}.{k}": float(v) for k, v in zip(names, np.exp(z))}
+        values = {f"{controller}.{k}": float(v) for k, v in zip(names, np.exp(z), strict=True)}
         try:
             value = float(run_trial(base.with_values(values)).metrics[metric])
         except FesmjError:
@@ -130,12 +133,13 @@ def tune_gains(
         method="Nelder-Mead",
         options=dict(maxfev=evaluations, xatol=0.01, fatol=0.005),
     )
-    best = {**gains, **{k: float(f"{v:.4g}") for k, v in zip(names, np.exp(res.x))}}
+    best = {**gains, **{k: float(f"{v:.4g}") for k, v in zip(names, np.exp(res.x), strict=True)}}
     return best, float(res.fun)
 
 
 def gains_main(argv: Sequence[str]) -> int:
-    """``python -m fesmj.fit.tuning SCENARIO CONTROLLER ...``: :func:`tune_gains`, printed as a gains table."""
+    """``python -m fesmj.fit.tuning SCENARIO CONTROLLER ...``: :func:`tune_gains`, printed as a
+    gains table."""
     ap = argparse.ArgumentParser(prog="python -m fesmj.fit.tuning", description=tune_gains.__doc__)
     ap.add_argument("scenario")
     ap.add_argument("controller")

@@ -45,8 +45,8 @@ class Controller(Stateful):
       ``rig.sensor_index(name)``, read ``period``; then :meth:`reset` is called.
     * :meth:`advisories` (optional) returns warnings about a run from ``t0`` to ``t1`` that is legal
       but suspicious (a reference outside the joint's range); the simulation logs and records them.
-    * :meth:`reset` restores the initial state; ``get_state`` / ``set_state`` must capture everything
-      :meth:`law` changes, so a saved trial resumes bit for bit (plain attributes do, see
+    * :meth:`reset` restores the initial state; ``get_state`` / ``set_state`` must capture
+      everything :meth:`law` changes, so a saved trial resumes bit for bit (plain attributes do, see
       :class:`~fesmj.kernel.Stateful`).
 
     ``name`` is the controller's name in its stack (set by the stack; the class attribute is the
@@ -84,7 +84,7 @@ class Controller(Stateful):
         try:
             if len(out) == len(self.outputs) and len(self.signals) == len(self.signal_names):
                 for v in out:
-                    if not v - v == 0.0:
+                    if v - v != 0.0:
                         break
                 else:
                     return out
@@ -111,7 +111,7 @@ class Controller(Stateful):
                 None,
                 t,
             )
-        for name, v in zip(self.outputs, out):
+        for name, v in zip(self.outputs, out, strict=True):
             try:
                 if v - v == 0.0:
                     continue
@@ -172,7 +172,8 @@ class KernelController(Kernel, Controller):
 
 
 class JointTracker(KernelController):
-    """Base of controllers that make one joint follow a :class:`~fesmj.parts.trajectories.Trajectory`.
+    """Base of controllers that make one joint follow a
+    :class:`~fesmj.parts.trajectories.Trajectory`.
 
     A subclass sets ``self.reference``, ``self.angle_sensor`` and ``self.velocity_sensor`` in its
     constructor; :meth:`bind` resolves the sensors to ``self.iq`` and ``self.iv``, puts the
@@ -212,16 +213,17 @@ class JointTracker(KernelController):
         return [
             f"controller '{self.name}': the reference spans {math.degrees(q_min):.1f} to "
             f"{math.degrees(q_max):.1f} deg, beyond the range of joint '{m.joint(j).name}' "
-            f"({math.degrees(low):.1f} to {math.degrees(high):.1f} deg): the limb cannot follow it there"
+            f"({math.degrees(low):.1f} to {math.degrees(high):.1f} deg): the limb cannot "
+            "follow it there"
         ]
 
 
 class OpenLoop(Controller):
     """Plays a fixed command per output: ``commands[output](t)`` (stimulator units, or motor units).
 
-    Each command is a function of time: a :mod:`fesmj.parts.schedules` schedule (data a trial spec can
-    carry) or any callable. Useful for identification protocols and tests (recruitment ramps, step
-    trains, random input). Stateless.
+    Each command is a function of time: a :mod:`fesmj.parts.schedules` schedule (data a trial spec
+    can carry) or any callable. Useful for identification protocols and tests (recruitment ramps,
+    step trains, random input). Stateless.
     """
 
     name = "open-loop"
@@ -231,7 +233,7 @@ class OpenLoop(Controller):
             raise ParameterError("commands", commands, "one command function per output")
         self.outputs = tuple(commands)
         self._functions = [commands[o] for o in self.outputs]
-        for o, f in zip(self.outputs, self._functions):
+        for o, f in zip(self.outputs, self._functions, strict=True):
             if not callable(f):
                 raise ParameterError(f"commands['{o}']", f, "a function of time t (s)")
         self.units = units
@@ -287,7 +289,8 @@ class ControlStack:
         self, rig: Rig, timestep: float, default_period: float, units: str, drivable: Sequence[str]
     ) -> None:
         """Validate and bind every controller; sets ``every`` (physics steps per control period, per
-        controller) and ``sample_every`` (their greatest common divisor: how often sensors are read)."""
+        controller) and ``sample_every`` (their greatest common divisor: how often sensors are
+        read)."""
         owner: dict[str, str] = {}
         self.every = []
         for name, c in self.entries:
@@ -332,8 +335,8 @@ class ControlStack:
         longest = max(self.every, default=1) * timestep
         out = (
             [
-                f"duration {steps * timestep:g} s is shorter than a control period ({longest:g} s): the "
-                "controllers run once at most"
+                f"duration {steps * timestep:g} s is shorter than a control period "
+                f"({longest:g} s): the controllers run once at most"
             ]
             if steps * timestep < longest - 1e-12
             else []
@@ -346,9 +349,9 @@ class ControlStack:
         return [f"controller/{n}/{s}" for n, c in self.entries for s in c.signal_names]
 
     def plot_groups(self) -> dict[str, str]:
-        """Record column -> plot group (:mod:`fesmj.view.plot_groups`): ``controller/<name>/<signal>`` from
-        each controller's ``plot_groups``; a joint tracker's q_d in ``tracking`` (unless it says
-        otherwise) with the sensor of the angle it follows."""
+        """Record column -> plot group (:mod:`fesmj.view.plot_groups`):
+        ``controller/<name>/<signal>`` from each controller's ``plot_groups``; a joint tracker's q_d
+        in ``tracking`` (unless it says otherwise) with the sensor of the angle it follows."""
         out = {}
         for n, c in self.entries:
             groups = {

@@ -29,8 +29,8 @@ Simulation = Any
 
 @dataclass
 class Event:
-    """``name``; ``action(sim)`` (or several ``actions``); ``at`` (s); optional condition ``when(sim)``;
-    ``until`` (s, None: no limit)."""
+    """``name``; ``action(sim)`` (or several ``actions``); ``at`` (s); optional condition
+    ``when(sim)``; ``until`` (s, None: no limit)."""
 
     name: str
     action: Callable[[Simulation], None] | None = None

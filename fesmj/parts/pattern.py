@@ -12,8 +12,8 @@ the signals in ``inputs`` order, ``commands`` (one per channel, in the stimulato
 written in place. ``bind(rig, channels)`` is called once when the simulation is built.
 
 A built-in pattern also has a kernel ``kernel(p, t, readings, values, commands, signals)`` on float
-lists or arrays, with ``p = kernel_params()`` after ``bind`` (the compiled loop, :mod:`fesmj.engine.compiled`,
-calls it; ``apply`` does the same arithmetic).
+lists or arrays, with ``p = kernel_params()`` after ``bind`` (the compiled loop,
+:mod:`fesmj.engine.compiled`, calls it; ``apply`` does the same arithmetic).
 """
 
 from __future__ import annotations

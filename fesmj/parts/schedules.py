@@ -31,8 +31,9 @@ class Constant(Kernel):
 
 
 def last_onset(p: list[float], t: float, stride: int) -> int:
-    """The index of the last train in ``p = [n, on_0, ..., on_1, ...]`` (``stride`` values per train,
-    sorted by onset) whose onset is at or before ``t`` (1e-9 s tolerance), or -1: a binary search."""
+    """The index of the last train in ``p = [n, on_0, ..., on_1, ...]`` (``stride`` values per
+    train, sorted by onset) whose onset is at or before ``t`` (1e-9 s tolerance), or -1: a binary
+    search."""
     lo, hi = 0, int(p[0])
     while lo < hi:  # first train with on > t + 1e-9
         mid = (lo + hi) // 2
@@ -56,8 +57,8 @@ def trains(p: list[float], t: float) -> float:
 class Trains(Kernel):
     """Piecewise-constant trains: ``value`` during each ``[on, off)`` (s), 0 between them.
 
-    ``trains``: ``[[on, off, value], ...]`` (any order; onsets distinct). A staircase of pulse widths,
-    a recruitment series of 1-s trains, a 3-min fatiguing train are all ``Trains``."""
+    ``trains``: ``[[on, off, value], ...]`` (any order; onsets distinct). A staircase of pulse
+    widths, a recruitment series of 1-s trains, a 3-min fatiguing train are all ``Trains``."""
 
     kernel = staticmethod(trains)
 
@@ -68,7 +69,7 @@ class Trains(Kernel):
         )
         if not rows:
             raise ParameterError("trains", trains, "one or more [on, off, value] rows")
-        for (a, b, _), nxt in zip(rows, rows[1:] + [None]):
+        for (a, b, _), nxt in zip(rows, rows[1:] + [None], strict=True):
             if b <= a or (nxt is not None and nxt[0] <= a):
                 raise ParameterError("trains", [a, b], "on < off and distinct onsets")
         self.trains = rows
@@ -84,9 +85,10 @@ class Trains(Kernel):
 
 
 def trapezoids(p: list[float], t: float) -> float:
-    """Kernel of :class:`Trapezoids`: ``p = [n, on_0, rise_0, hold_0, fall_0, value_0, on_1, ...]`` sorted by
-    onset; in the train whose onset is the last at or before ``t`` (1e-9 s tolerance): ``value (t - on) /
-    rise`` while rising, ``value`` while holding, ``value (end - t) / fall`` while falling, else 0."""
+    """Kernel of :class:`Trapezoids`: ``p = [n, on_0, rise_0, hold_0, fall_0, value_0, on_1, ...]``
+    sorted by onset; in the train whose onset is the last at or before ``t`` (1e-9 s tolerance):
+    ``value (t - on) / rise`` while rising, ``value`` while holding, ``value (end - t) / fall``
+    while falling, else 0."""
     i = last_onset(p, t, 5)
     if i < 0:
         return 0.0
@@ -105,9 +107,9 @@ def trapezoids(p: list[float], t: float) -> float:
 
 
 class Trapezoids(Kernel):
-    """Trapezoid amplitude trains (paper 004: 1 s up, 3 s hold, 1 s down; 2-10-2 s): from each ``on``
-    (s) the command ramps linearly from 0 to ``value`` over ``rise`` s, holds it ``hold`` s and ramps back
-    to 0 over ``fall`` s; 0 between trains.
+    """Trapezoid amplitude trains (paper 004: 1 s up, 3 s hold, 1 s down; 2-10-2 s): from each
+    ``on`` (s) the command ramps linearly from 0 to ``value`` over ``rise`` s, holds it ``hold`` s
+    and ramps back to 0 over ``fall`` s; 0 between trains.
 
     ``trains``: ``[[on, rise, hold, fall, value], ...]`` (any order; trains must not overlap).
     :meth:`periodic` builds ``n`` equal trains every ``period`` s."""
@@ -118,13 +120,13 @@ class Trapezoids(Kernel):
         rows = sorted(
             tuple(
                 finite(f"train {k}", v)
-                for k, v in zip(("on", "rise", "hold", "fall", "value"), row)
+                for k, v in zip(("on", "rise", "hold", "fall", "value"), row, strict=False)
             )
             for row in trains
         )
         if not rows or any(len(r) != 5 for r in rows):
             raise ParameterError("trains", trains, "one or more [on, rise, hold, fall, value] rows")
-        for row, nxt in zip(rows, rows[1:] + [None]):
+        for row, nxt in zip(rows, rows[1:] + [None], strict=True):
             on, rise, hold, fall, _ = row
             if min(rise, hold, fall) < 0.0 or rise + hold + fall <= 0.0:
                 raise ParameterError(

@@ -42,7 +42,8 @@ class Encoder(Kernel):
 
 
 def encoder_velocity(p: list[float], s: list[float], q: float) -> float:
-    """Kernel of :class:`EncoderVelocity`: ``p = [dt, a]``, ``s = [q_previous, started, stage1, value]``."""
+    """Kernel of :class:`EncoderVelocity`: ``p = [dt, a]``,
+    ``s = [q_previous, started, stage1, value]``."""
     d = (q - s[0]) / p[0] if s[1] else 0.0
     s[0], s[1] = q, 1.0
     s[2] += (d - s[2]) * p[1]
@@ -54,7 +55,8 @@ class EncoderVelocity(Kernel):
     """Angular velocity from a quantised angle, as a rig without a tachometer gets it:
 
         d_k = (q_k - q_{k-1}) / dt                 backward difference (rad/s)
-        y_k = y_{k-1} + a (d_k - y_{k-1}),  v_k = v_{k-1} + a (y_k - v_{k-1}),  a = 1 - exp(-dt / tau)
+        y_k = y_{k-1} + a (d_k - y_{k-1}),  v_k = v_{k-1} + a (y_k - v_{k-1}),
+        a = 1 - exp(-dt / tau)
 
     i.e. s / (tau s + 1)^2 applied to q: a critically damped second-order low-pass of the derivative
     (-3 dB at 0.644 / (2 pi tau), 10.2 Hz for tau = 10 ms; group delay 2 tau at low frequency). The

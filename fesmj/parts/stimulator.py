@@ -11,12 +11,14 @@ from fesmj.kernel import Kernel
 UNITS = {"amplitude": "mA", "pulse_width": "us"}
 COUNTS = ("pulses", "comfort_limited", "device_limited", "below_minimum")
 
-# state layout: s = [next_pulse_step, next_0..next_{n-1}, index_0.., delivered_0.., counts (4 per channel)]
+# state layout: s = [next_pulse_step, next_0..next_{n-1}, index_0.., delivered_0..,
+#                     counts (4 per channel)]
 # params: p = [pulses per step (f dt), low, high, resolution, comfort_0.., phase_0..]
 
 
 def stimulator_step_of(p: list[float], c: int, n: int, n_channels: int) -> int:
-    """The physics step of pulse ``n`` of channel ``c``: the first step at or after (n + phase_c) / f."""
+    """The physics step of pulse ``n`` of channel ``c``: the first step at or after
+    (n + phase_c) / f."""
     return math.ceil((n + p[4 + n_channels + c]) / p[0] - 1e-9)
 
 
@@ -67,14 +69,15 @@ class Stimulator(Kernel):
     """A multi-channel stimulator with the limits of a real device.
 
     * ``modulation``: the modulated pulse parameter, ``"amplitude"`` (current, mA) or
-      ``"pulse_width"`` (us); the other one is fixed (``fixed_pulse_width`` us / ``fixed_amplitude`` mA,
-      recorded as metadata; the participant's recruitment curve was identified at that setting).
+      ``"pulse_width"`` (us); the other one is fixed (``fixed_pulse_width`` us / ``fixed_amplitude``
+      mA, recorded as metadata; the participant's recruitment curve was identified at that setting).
     * ``frequency`` (Hz): pulses per second on each channel. The command is latched once per pulse
       and held until the next, so what the muscle sees changes only at pulse times.
     * ``channels``: channel names (by default each drives the muscle of the same name).
     * ``device_range`` (low, high): what the device can produce. A positive command below ``low``
       delivers no pulse; commands above ``high`` are clipped.
-    * ``resolution``: the device step (e.g. 2 mA on a RehaStim, 0.1 mA on an FNS-16, 1 us pulse width).
+    * ``resolution``: the device step (e.g. 2 mA on a RehaStim, 0.1 mA on an FNS-16, 1 us pulse
+      width).
     * ``comfort_limit``: the participant's maximum tolerated value (<= ``high``), applied first; one
       value for all channels or one per channel.
     * ``phases``: per-channel offset of the pulse train as a fraction of the period in [0, 1), for
@@ -134,7 +137,7 @@ class Stimulator(Kernel):
         self.comfort_limit = (
             self.comfort_limits[0] if len(set(self.comfort_limits)) == 1 else self.comfort_limits
         )
-        for ch, limit in zip(self.channels, self.comfort_limits):
+        for ch, limit in zip(self.channels, self.comfort_limits, strict=True):
             if 0.0 < limit < self.resolution:
                 raise ParameterError(
                     "resolution",
@@ -193,15 +196,16 @@ class Stimulator(Kernel):
 
     def advisories(self) -> list[str]:
         """Warnings for settings that are legal but suspicious: fewer than 10 resolution steps
-        between the device minimum and a channel's comfort limit (the command is coarsely quantised)."""
+        between the device minimum and a channel's comfort limit (the command is coarsely
+        quantised)."""
         out = []
-        for ch, limit in zip(self.channels, self.comfort_limits):
+        for ch, limit in zip(self.channels, self.comfort_limits, strict=True):
             levels = (limit - self.low) / self.resolution
             if limit > 0.0 and levels < 10.0:
                 out.append(
-                    f"stimulator channel '{ch}': resolution {self.resolution:g} {self.units} leaves "
-                    f"{int(levels)} levels between {self.low:g} and the comfort limit {limit:g} {self.units}; "
-                    "commands are coarsely quantised"
+                    f"stimulator channel '{ch}': resolution {self.resolution:g} {self.units} "
+                    f"leaves {int(levels)} levels between {self.low:g} and the comfort limit "
+                    f"{limit:g} {self.units}; commands are coarsely quantised"
                 )
         return out
 

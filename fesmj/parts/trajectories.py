@@ -75,7 +75,7 @@ class Trajectory(Kernel):
                     q, qd, qdd = self.evaluate((i + np.arange(_BLOCK)) * g)
                     self._start, self._cache, b = (
                         i,
-                        list(zip(q.tolist(), qd.tolist(), qdd.tolist())),
+                        list(zip(q.tolist(), qd.tolist(), qdd.tolist(), strict=True)),
                         0,
                     )
                 return self._cache[b]
@@ -84,7 +84,8 @@ class Trajectory(Kernel):
 
 
 class Sinusoid(Trajectory):
-    """``q_d = c - a cos(2 pi t / T)`` between ``low`` and ``high`` (rad) with period ``period`` (s).
+    """``q_d = c - a cos(2 pi t / T)`` between ``low`` and ``high`` (rad) with period ``period``
+    (s).
 
     Starts at rest at ``low`` (t = 0) and reaches ``high`` at T/2, as the papers' trajectories do.
     """
@@ -113,11 +114,13 @@ class Sinusoid(Trajectory):
 
 
 class SumOfSinusoids(Trajectory):
-    """Sum of equal-amplitude cosines ``-sum_i cos(2 pi t / T_i)``, scaled to span [``low``, ``high``].
+    """Sum of equal-amplitude cosines ``-sum_i cos(2 pi t / T_i)``, scaled to span
+    [``low``, ``high``].
 
     Paper 002's multi-period trajectories: ``periods=(4, 6)`` (two-period, Table II) and
-    ``(2, 4, 6)`` (triple periodic, Table III). Every term starts at its minimum, so q_d(0) = ``low``
-    with zero velocity; the maximum of the sum is found numerically over one common period.
+    ``(2, 4, 6)`` (triple periodic, Table III). Every term starts at its minimum, so
+    q_d(0) = ``low`` with zero velocity; the maximum of the sum is found numerically over one common
+    period.
     """
 
     def __init__(self, low: float, high: float, periods: Sequence[float]):
@@ -149,7 +152,8 @@ class SumOfSinusoids(Trajectory):
 
 
 class Steps(Trajectory):
-    """Piecewise-constant set points: ``values[i]`` (rad) from ``times[i]`` (s) on; derivatives 0."""
+    """Piecewise-constant set points: ``values[i]`` (rad) from ``times[i]`` (s) on; derivatives
+    0."""
 
     def __init__(self, times: Sequence[float], values: Sequence[float]):
         if len(times) != len(values) or not times:

@@ -18,8 +18,8 @@ reduced dynamics are those of paper 003 eq (1) (Lagrange on the constraint manif
 
     M(q) = S^T M_full S,   G(q) = S^T g_full,   V(q, q') = M'(q) q' / 2     (so M' - 2V = 0)
 
-``python -m fesmj.rig.closed_chain [rig] [--crank-left DEG] [--write]`` solves the chains for the given
-crank angles and prints (or writes into the rig's MJCF) the ``home`` keyframe.
+``python -m fesmj.rig.closed_chain [rig] [--crank-left DEG] [--write]`` solves the chains for the
+given crank angles and prints (or writes into the rig's MJCF) the ``home`` keyframe.
 """
 
 from __future__ import annotations
@@ -41,7 +41,8 @@ _ONE_DOF = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
 @dataclass(frozen=True)
 class Leg:
     """One closed chain: the ``connect`` equality ``equality`` between ``foot_site`` and
-    ``pedal_site``; ``joints`` (the leg's 1-DoF joints, proximal first) and ``crank`` (joint names)."""
+    ``pedal_site``; ``joints`` (the leg's 1-DoF joints, proximal first) and ``crank`` (joint
+    names)."""
 
     equality: str
     foot_site: str
@@ -103,7 +104,8 @@ def find_legs(m: mujoco.MjModel) -> list[Leg]:
 
 
 class ClosedChain:
-    """The kinematics of one :class:`Leg` on its own scratch ``MjData`` (the caller's is untouched)."""
+    """The kinematics of one :class:`Leg` on its own scratch ``MjData`` (the caller's is
+    untouched)."""
 
     def __init__(self, model: mujoco.MjModel, leg: Leg):
         self.model, self.leg = model, leg
@@ -156,10 +158,10 @@ class ClosedChain:
         )
 
     def sweep(self, angles: np.ndarray) -> dict[str, np.ndarray]:
-        """For each crank angle (rad, increasing): joint angles ``theta`` (n x joints), transfer ratios
-        ``T`` (n x joints), tendon length derivatives ``dL_dq`` (n x ntendon, m/rad), reduced inertia
-        ``M`` (kg m^2) and gravity torque ``G`` (N m, paper 003 eq 1 sign: the torque needed to hold
-        the side still) -- each solved from the previous angle."""
+        """For each crank angle (rad, increasing): joint angles ``theta`` (n x joints), transfer
+        ratios ``T`` (n x joints), tendon length derivatives ``dL_dq`` (n x ntendon, m/rad), reduced
+        inertia ``M`` (kg m^2) and gravity torque ``G`` (N m, paper 003 eq 1 sign: the torque needed
+        to hold the side still) -- each solved from the previous angle."""
         m, d = self.model, self.data
         n = len(angles)
         out = {
@@ -191,8 +193,8 @@ class ClosedChain:
 def solve_configuration(
     model: mujoco.MjModel, data: mujoco.MjData, cranks: dict[str, float]
 ) -> None:
-    """Set every crank of ``cranks`` (joint name -> angle, rad) and solve each leg for it in ``data``
-    (other coordinates unchanged), then ``mj_forward``."""
+    """Set every crank of ``cranks`` (joint name -> angle, rad) and solve each leg for it in
+    ``data`` (other coordinates unchanged), then ``mj_forward``."""
     for leg in find_legs(model):
         if leg.crank not in cranks:
             continue

@@ -9,8 +9,8 @@ re-applies: a keyframe name, a pose ``{joint: angle}``, or a function ``initiali
 
 Spec edits (``spec_edits``) change the model before it is compiled, as named data that a
 :class:`~fesmj.experiment.trial.TrialSpec` can carry: :func:`set_body_mass`, :func:`lock_joint`,
-:func:`add_joint_torque_sensor`, and for model studies (e.g. the mutation tests) :func:`set_gravity`,
-:func:`scale_mass`, :func:`scale_joint_inertia`.
+:func:`add_joint_torque_sensor`, and for model studies (e.g. the mutation tests)
+:func:`set_gravity`, :func:`scale_mass`, :func:`scale_joint_inertia`.
 
 Sensors are read by name: a scalar sensor by its own name, each component of a vector sensor as
 ``<name>/x`` etc. (:func:`sensor_component_names`; e.g. the tricycle's power meters, ``torque``
@@ -22,7 +22,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Union
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -31,11 +31,12 @@ from fesmj.errors import ModelFileError, ParameterError, UnknownNameError, finit
 from fesmj.models import list_models, scene_path
 
 _MJ_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
-Initializer = Union[None, str, Mapping[str, float], Callable[[mujoco.MjModel, mujoco.MjData], None]]
+Initializer = None | str | Mapping[str, float] | Callable[[mujoco.MjModel, mujoco.MjData], None]
 
 
 def load_spec(model: str | Path | mujoco.MjSpec) -> mujoco.MjSpec:
-    """An editable spec of ``model``: a rig name (``fesmj list``), an MJCF path or a spec (copied)."""
+    """An editable spec of ``model``: a rig name (``fesmj list``), an MJCF path or a spec
+    (copied)."""
     if isinstance(model, mujoco.MjSpec):
         return model.copy()
     path = Path(model)
@@ -55,7 +56,8 @@ def load_spec(model: str | Path | mujoco.MjSpec) -> mujoco.MjSpec:
 
 
 def set_body_mass(spec: mujoco.MjSpec, body: str, mass: float) -> None:
-    """Give ``body`` the mass ``mass`` (kg), scaling its inertia with it (e.g. the weight plates)."""
+    """Give ``body`` the mass ``mass`` (kg), scaling its inertia with it (e.g. the weight
+    plates)."""
     b = spec.body(body)
     if b is None:
         raise UnknownNameError("body", body, [x.name for x in spec.bodies])
@@ -70,10 +72,10 @@ def set_body_mass(spec: mujoco.MjSpec, body: str, mass: float) -> None:
 def lock_joint(
     spec: mujoco.MjSpec, joint: str, name: str = "lock", angle: float | None = None
 ) -> None:
-    """Hold ``joint`` at ``angle`` (rad, in the joint's own coordinate; default its reference position
-    qpos0) with a joint equality constraint (an isometric rig, or a dynamometer holding the limb: the
-    holding moment is the constraint force, ``MjData.qfrc_constraint``). MuJoCo's joint equality holds
-    q - qpos0 at its first coefficient, so that is ``angle - ref``."""
+    """Hold ``joint`` at ``angle`` (rad, in the joint's own coordinate; default its reference
+    position qpos0) with a joint equality constraint (an isometric rig, or a dynamometer holding the
+    limb: the holding moment is the constraint force, ``MjData.qfrc_constraint``). MuJoCo's joint
+    equality holds q - qpos0 at its first coefficient, so that is ``angle - ref``."""
     j = spec.joint(joint)
     if j is None:
         raise UnknownNameError("joint", joint, [x.name for x in spec.joints])
@@ -335,7 +337,8 @@ class Rig:
     # ---------------------------------------------------------------- explicit model edits
     def edit(self, field: str, index: int, value: Any) -> None:
         """Set ``model.<field>[index] = value``: the only way a model changes during a trial.
-        The field's original values are kept, so :meth:`reset` restores them and snapshots hold them."""
+        The field's original values are kept, so :meth:`reset` restores them and snapshots hold
+        them."""
         array = getattr(self.model, field)
         if field not in self._edited:
             self._edited[field] = array.copy()

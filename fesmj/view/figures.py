@@ -2,13 +2,12 @@
 table beside the published one.
 
 * :func:`trial_figure`: one panel per entry of a spec's ``tags["plots"]``, e.g.
-  ``{"title": "knee angle", "columns": ["controller/rise/q_d", "sensor/knee_angle"], "unit": "deg"}``
-  (``unit`` "deg" plots rad in degrees, "deg/s" rad/s in degrees per second; anything else is the
-  axis label as it is), or by default
-  :func:`default_plots`: desired and measured angles, the error, the stimulation, the fatigue, like
-  the tracking figures of the papers.
-* :func:`comparison_figure`: the scenario report's :class:`~fesmj.experiment.scenario.Comparison` charts,
-  simulated values as bars beside the paper's mean with its SD as an error bar.
+  ``{"title": "knee angle", "columns": ["controller/rise/q_d", "sensor/knee_angle"],
+  "unit": "deg"}`` (``unit`` "deg" plots rad in degrees, "deg/s" rad/s in degrees per second;
+  anything else is the axis label as it is), or by default :func:`default_plots`: desired and
+  measured angles, the error, the stimulation, the fatigue, like the tracking figures of the papers.
+* :func:`comparison_figure`: the scenario report's :class:`~fesmj.experiment.report.Comparison`
+  charts, simulated values as bars beside the paper's mean with its SD as an error bar.
 """
 
 from __future__ import annotations
@@ -53,8 +52,8 @@ def _finish(plt, fig, path: Path, title: str) -> Path:
 
 def default_plots(record) -> list[dict[str, Any]]:
     """The panels of a paper's tracking figure found in ``record`` (its ``meta["units"]`` and
-    ``meta["plot_groups"]``, :mod:`fesmj.view.plot_groups`): the tracking group (q_d and the angle it
-    follows, deg; or what a controller puts there, such as cadences), the errors, the delivered
+    ``meta["plot_groups"]``, :mod:`fesmj.view.plot_groups`): the tracking group (q_d and the angle
+    it follows, deg; or what a controller puts there, such as cadences), the errors, the delivered
     stimulation (the stimulator's units), the muscles' fatigue when it changes, motor commands."""
     columns, units, groups = (
         list(record.columns),
@@ -100,7 +99,7 @@ def trial_figure(record, plots: Sequence[Mapping[str, Any]], path: Path, title: 
     )
     step = max(1, record.n_rows() // MAX_POINTS)
     t = np.asarray(record.time)[::step]
-    for ax, plot in zip(axes[:, 0], plots):
+    for ax, plot in zip(axes[:, 0], plots, strict=True):
         unit = plot.get("unit", "")
         scale = SCALES.get(unit, 1.0)
         for column in plot["columns"]:
@@ -119,11 +118,12 @@ def trial_figure(record, plots: Sequence[Mapping[str, Any]], path: Path, title: 
 
 
 def comparison_figure(comparisons: Sequence[Any], path: Path, title: str = "") -> Path:
-    """Every comparison as a bar chart: simulated beside the paper's mean +/- SD (one panel each)."""
+    """Every comparison as a bar chart: simulated beside the paper's mean +/- SD (one panel
+    each)."""
     plt = _pyplot()
     n = len(comparisons)
     fig, axes = plt.subplots(n, 1, figsize=(9, 2.8 * n + 0.6), squeeze=False)
-    for ax, c in zip(axes[:, 0], comparisons):
+    for ax, c in zip(axes[:, 0], comparisons, strict=True):
         labels = [r[0] for r in c.rows]
         x = np.arange(len(labels))
         sim = [np.nan if r[1] is None else float(r[1]) for r in c.rows]

@@ -33,10 +33,10 @@ def signal_group(
     column: str, controller_groups: dict[str, str] | None = None, unit: str = ""
 ) -> str:
     """The plot group (entity ``signals/<group>``) of a record column of SI ``unit``; "" for
-    ``time``. ``controller_groups`` (:meth:`fesmj.parts.controller.ControlStack.plot_groups`, kept in a
-    record's ``meta["plot_groups"]``) overrides: a controller's signals in the plot it names (an
-    estimate next to the true muscle state it estimates), the angle a joint tracker follows beside
-    its q_d."""
+    ``time``. ``controller_groups`` (:meth:`fesmj.parts.controller.ControlStack.plot_groups`, kept
+    in a record's ``meta["plot_groups"]``) overrides: a controller's signals in the plot it names
+    (an estimate next to the true muscle state it estimates), the angle a joint tracker follows
+    beside its q_d."""
     if column == "time":
         return ""
     group = (controller_groups or {}).get(column)

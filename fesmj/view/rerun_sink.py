@@ -1,12 +1,12 @@
 """Rerun streaming: the 3D scene and every recorded signal, sent as columns.
 
-A :class:`RerunSink` attached to a :class:`~fesmj.engine.simulation.Simulation` logs the static geometry
-once, buffers the recorded blocks and every ``send_every`` rows sends every signal at full rate
-(one ``send_columns`` call per plot group, the Arrow arrays built straight from the block) and the
-3D scene at ``pose_rate`` (one call per moving body and per tendon for all the frames of the
-batch). Poses are computed by the sink from the recorded joint positions (the model's whole
-``qpos``) with MuJoCo's ``mj_kinematics`` and ``mj_tendon`` on its own ``MjData``, so the step loop
-does no extra work for the viewer.
+A :class:`RerunSink` attached to a :class:`~fesmj.engine.simulation.Simulation` logs the static
+geometry and the blueprint once (:mod:`fesmj.view.rerun_scene`), buffers the recorded blocks and
+every ``send_every`` rows sends every signal at full rate (one ``send_columns`` call per plot group,
+the Arrow arrays built straight from the block) and the 3D scene at ``pose_rate`` (one call per
+moving body and per tendon for all the frames of the batch). Poses are computed by the sink from the
+recorded joint positions (the model's whole ``qpos``) with MuJoCo's ``mj_kinematics`` and
+``mj_tendon`` on its own ``MjData``, so the step loop does no extra work for the viewer.
 
 Cost, measured with Rerun 0.41 on the project's 2-core machine: a ``log`` call per scalar per step
 costs about 100 us; ``send_columns`` costs about 25 us per call plus, per row of an entity, about
@@ -30,7 +30,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from fesmj.errors import ParameterError
-from fesmj.view.plot_groups import GROUPS, display_unit, signal_group
+from fesmj.view.plot_groups import display_unit, signal_group
+from fesmj.view.rerun_scene import blueprint, body_moves, log_geom, transform
 from fesmj.view.viewer import (
     FLUSH_TIMEOUT,
     display_problem,
@@ -45,7 +46,8 @@ MODES = ("spawn", "save", "web")
 LIVE_INTERVAL = 0.2
 """s of wall time at most between sends to a live viewer (``spawn``, ``web``)."""
 SEND_FLOATS = 2_000_000
-"""Recorded values buffered per send by default (16 MB of float64): a 10 s trial of any rig is one send."""
+"""Recorded values buffered per send by default (16 MB of float64): a 10 s trial of any rig is one
+send."""
 MIN_SEND = 5000
 """Rows per send at least, by default."""
 
@@ -62,7 +64,8 @@ _STRIPS = rr.components.LineStrip3DBatch._ARROW_DATATYPE
 
 
 class _Arrow:
-    """A ready Arrow array as a Rerun component batch (what :class:`rerun.ComponentColumn` takes)."""
+    """A ready Arrow array as a Rerun component batch (what :class:`rerun.ComponentColumn`
+    takes)."""
 
     def __init__(self, array: pa.Array):
         self.array = array
@@ -78,7 +81,8 @@ def _fixed(values: np.ndarray, size: int, type_: pa.DataType) -> pa.Array:
 
 
 def _activation_rgba(act: np.ndarray) -> np.ndarray:
-    """Tendon colour for activation ``act`` in [0, 1]: dark red at rest to bright red, RGBA uint32."""
+    """Tendon colour for activation ``act`` in [0, 1]: dark red at rest to bright red, RGBA
+    uint32."""
     rest = 60.0 * (1.0 - act) + 40.0
     return np.column_stack([80.0 + 175.0 * act, rest, rest, np.full(len(act), 255.0)]).astype(
         np.uint32
@@ -152,7 +156,7 @@ class RerunSink:
                 self.groups.setdefault(g, []).append(i)
                 shown = display_unit(units.get(col, ""))[0]
                 self.group_units[g] = shown if self.group_units.get(g, shown) == shown else ""
-        self._open(self.blueprint(sim))
+        self._open(blueprint(self.model, self.title, self.groups, self.group_units))
         self._log_scene(sim)
         for g, cols in self.groups.items():
             self.rec.log(
@@ -169,10 +173,10 @@ class RerunSink:
             for g, cols in self.groups.items()
         ]
 
-    def _open(self, blueprint: rrb.Blueprint) -> None:
+    def _open(self, layout: rrb.Blueprint) -> None:
         """Connect the stream to its viewer or file. A spawned viewer also gets the recording saved
-        to ``fallback`` (both sinks get every message), so a viewer that dies loses nothing; a viewer
-        that cannot open makes the sink save to ``fallback`` instead, saying why."""
+        to ``fallback`` (both sinks get every message), so a viewer that dies loses nothing; a
+        viewer that cannot open makes the sink save to ``fallback`` instead, saying why."""
         self.viewer = None
         try:
             if self.mode == "spawn":
@@ -185,9 +189,9 @@ class RerunSink:
                     self.fallback.parent.mkdir(parents=True, exist_ok=True)
                     sinks.append(rr.FileSink(self.fallback))
                     self.path = self.fallback
-                self.rec.set_sinks(*sinks, default_blueprint=blueprint)
+                self.rec.set_sinks(*sinks, default_blueprint=layout)
             elif self.mode == "web":
-                self.url = web_viewer(self.bind).connect(self.rec, blueprint)
+                self.url = web_viewer(self.bind).connect(self.rec, layout)
         except Exception as exc:
             if self.fallback is None:
                 raise
@@ -200,49 +204,19 @@ class RerunSink:
             self.mode, self.path, self.viewer = "save", self.fallback, None
         if self.mode == "save":
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self.rec.save(self.path, default_blueprint=blueprint)
+            self.rec.save(self.path, default_blueprint=layout)
 
     @property
     def saved(self) -> Path | None:
         """The ``.rrd`` file this sink writes (saving, or beside a spawned viewer), else None."""
         return self.path if self.mode in ("save", "spawn") else None
 
-    def blueprint(self, sim) -> rrb.Blueprint:
-        """The 3D rig on the left, framed on the model; on the right the tracking plot (q_d and the
-        measured angles, deg) large, the error below it, every other group in one tab bar."""
-        order = [g for g in GROUPS if g in self.groups] + [
-            g for g in self.groups if g not in GROUPS
-        ]
-
-        def plot(g: str) -> rrb.TimeSeriesView:
-            unit = self.group_units.get(g)
-            return rrb.TimeSeriesView(
-                name=f"{g.replace('_', ' ')}{f' ({unit})' if unit else ''}",
-                origin=f"signals/{g}",  # legends where the traces rarely are
-                plot_legend=rrb.PlotLegend(corner="RightBottom" if g == "tracking" else "RightTop"),
-            )
-
-        top = [plot(g) for g in ("tracking", "error") if g in self.groups]
-        rest = [plot(g) for g in order if g not in ("tracking", "error")]
-        right = top + ([rrb.Tabs(*rest)] if rest else [])
-        shares = {1: [1], 2: [3, 2], 3: [3, 2, 3]}.get(len(right), [1] * len(right))
-        scene = rrb.Spatial3DView(
-            name=self.title,
-            origin="world",
-            eye_controls=_eye(self.model),
-            line_grid=rrb.LineGrid3D(visible=False),
-        )
-        return rrb.Blueprint(
-            rrb.Horizontal(scene, rrb.Vertical(*right, row_shares=shares), column_shares=[1, 1]),
-            collapse_panels=True,
-        )
-
     def _log_scene(self, sim) -> None:
         m, rec = self.model, self.rec
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self._moving = []
         for b in range(1, m.nbody):
-            moving = _moves(m, b)
+            moving = body_moves(m, b)
             if moving:
                 self._moving.append(b)
         mujoco.mj_kinematics(m, self.scratch)
@@ -250,11 +224,11 @@ class RerunSink:
             if b not in self._moving:
                 rec.log(
                     f"world/{m.body(b).name}",
-                    _transform(self.scratch.xpos[b], self.scratch.xquat[b]),
+                    transform(self.scratch.xpos[b], self.scratch.xquat[b]),
                     static=True,
                 )
         for g in range(m.ngeom):
-            self.log_geom(g, static=True)
+            log_geom(rec, m, g, static=True)
         self._tendons = [t for t in range(m.ntendon) if m.tendon_num[t] > 1]
         # one colour per tendon follows the activation of the muscle pulling on it (the mean of its
         # pools' activations for a muscle of several pools)
@@ -278,9 +252,8 @@ class RerunSink:
                         self._tendon_activation[t] = cols
         self._body_entities = [f"world/{m.body(b).name}" for b in self._moving]
         self._tendon_entities = [f"world/tendons/{m.tendon(t).name}" for t in self._tendons]
-        for t, entity in zip(
-            self._tendons, self._tendon_entities
-        ):  # width, and colour without a muscle
+        # width, and colour without a muscle
+        for t, entity in zip(self._tendons, self._tendon_entities, strict=True):
             rec.log(
                 entity,
                 rr.LineStrips3D.from_fields(radii=[max(float(m.tendon_width[t]), 0.004)]),
@@ -295,26 +268,8 @@ class RerunSink:
                     static=True,
                 )
 
-    def log_geom(self, g: int, static: bool = False, time: float | None = None) -> None:
-        m, rec = self.model, self.rec
-        body = m.body(int(m.geom_bodyid[g])).name if m.geom_bodyid[g] else "world_body"
-        path = f"world/{body}/{m.geom(g).name or f'geom_{g}'}"
-        if time is not None:
-            rec.set_time("time", duration=time)
-        rgba = m.geom_rgba[g].copy()
-        mat = m.geom_matid[g]
-        if mat >= 0 and np.allclose(rgba, [0.5, 0.5, 0.5, 1.0]):
-            rgba = m.mat_rgba[mat].copy()
-        if m.geom_group[g] > 2 or rgba[3] <= 0.0:
-            rec.log(path, rr.Clear(recursive=False), static=static)
-            return
-        rec.log(path, _transform(m.geom_pos[g], m.geom_quat[g]), static=True)
-        shape = _shape(m, g, (np.clip(rgba, 0, 1) * 255).astype(np.uint8))
-        if shape is not None:
-            rec.log(path, shape, static=static)
-
     def geom_changed(self, time: float, g: int) -> None:
-        self.log_geom(g, time=time)
+        log_geom(self.rec, self.model, g, time=time)
 
     # ------------------------------------------------------------ streaming
     def write(self, block: np.ndarray) -> None:
@@ -400,7 +355,7 @@ class RerunSink:
         if not tendons:
             return
         points = wrap.reshape(n, -1, 3)
-        for t, entity in zip(self._tendons, self._tendon_entities):
+        for t, entity in zip(self._tendons, self._tendon_entities, strict=True):
             lengths = num[:, t]
             first = adr[:, t]
             if (lengths == lengths[0]).all() and (first == first[0]).all():
@@ -428,8 +383,9 @@ class RerunSink:
             rec.send_columns(entity, indexes=times, columns=columns)
 
     def close(self) -> None:
-        """Send what is buffered and flush, waiting at most :data:`~fesmj.view.viewer.FLUSH_TIMEOUT` s (a
-        viewer that died must not hold the run: the error drops this sink, the record is saved)."""
+        """Send what is buffered and flush, waiting at most
+        :data:`~fesmj.view.viewer.FLUSH_TIMEOUT` s (a viewer that died must not hold the run: the
+        error drops this sink, the record is saved)."""
         failure = None
         try:
             self._send()
@@ -456,69 +412,3 @@ class RerunSink:
 def _short(column: str) -> str:
     """A legend label: the column without its kind (``controller/rise/q_d`` -> ``rise/q_d``)."""
     return column.split("/", 1)[1] if "/" in column else column
-
-
-def _eye(m: mujoco.MjModel) -> rrb.EyeControls3D:
-    """A camera on the model's centre from the front-left and a little above, at a distance that
-    fits its extent (MuJoCo's ``stat.center`` and ``stat.extent``), z up."""
-    center, extent = np.asarray(m.stat.center, dtype=float), float(m.stat.extent)
-    direction = np.array([1.0, -1.6, 0.7])
-    return rrb.EyeControls3D(
-        position=center + 1.6 * extent * direction / np.linalg.norm(direction),
-        look_target=center,
-        eye_up=[0.0, 0.0, 1.0],
-    )
-
-
-def _moves(m: mujoco.MjModel, b: int) -> bool:
-    """Whether body ``b`` has a joint on its path to the world (is not welded to it)."""
-    while b > 0:
-        if m.body_jntnum[b] > 0 or m.body_mocapid[b] >= 0:
-            return True
-        b = m.body_parentid[b]
-    return False
-
-
-def _transform(pos, quat_wxyz) -> rr.Transform3D:
-    w, x, y, z = quat_wxyz
-    return rr.Transform3D(
-        translation=np.asarray(pos, dtype=float), quaternion=rr.Quaternion(xyzw=[x, y, z, w])
-    )
-
-
-def _shape(m: mujoco.MjModel, g: int, color: np.ndarray):
-    t, size = m.geom_type[g], m.geom_size[g]
-    T = mujoco.mjtGeom
-    if t == T.mjGEOM_BOX:
-        return rr.Boxes3D(half_sizes=[size], colors=[color], fill_mode="solid")
-    if t == T.mjGEOM_PLANE:
-        hx = size[0] if size[0] > 0 else 5.0
-        hy = size[1] if size[1] > 0 else 5.0
-        return rr.Boxes3D(
-            half_sizes=[[hx, hy, 0.001]],
-            centers=[[0, 0, -0.001]],
-            colors=[color],
-            fill_mode="solid",
-        )
-    if t == T.mjGEOM_SPHERE:
-        return rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], colors=[color], fill_mode="solid")
-    if t == T.mjGEOM_ELLIPSOID:
-        return rr.Ellipsoids3D(half_sizes=[size], colors=[color], fill_mode="solid")
-    if t == T.mjGEOM_CAPSULE:
-        return rr.Capsules3D(
-            lengths=[2 * size[1]], radii=[size[0]], translations=[[0, 0, -size[1]]], colors=[color]
-        )
-    if t == T.mjGEOM_CYLINDER:
-        return rr.Cylinders3D(
-            lengths=[2 * size[1]], radii=[size[0]], colors=[color], fill_mode="solid"
-        )
-    if t == T.mjGEOM_MESH:
-        mid = m.geom_dataid[g]
-        va, vn = m.mesh_vertadr[mid], m.mesh_vertnum[mid]
-        fa, fn = m.mesh_faceadr[mid], m.mesh_facenum[mid]
-        return rr.Mesh3D(
-            vertex_positions=m.mesh_vert[va : va + vn],
-            triangle_indices=m.mesh_face[fa : fa + fn],
-            albedo_factor=color,
-        )
-    return None

@@ -1,4 +1,5 @@
-"""Where a Rerun recording goes: a native viewer (needs a usable display), a file, or the web viewer.
+"""Where a Rerun recording goes: a native viewer (needs a usable display), a file, or the web
+viewer.
 
 * :func:`display_problem` says why no native viewer can open (no ``DISPLAY``, or one nobody
   listens on, e.g. ``DISPLAY=:55``): then a run saves its recording instead, and says why, rather

@@ -1,28 +1,31 @@
-"""arm-disturbance: paper 000 section V-D / Table III / Fig. 5: the elbow regulated at 60 deg (a step of
-the reference from 0 at t = 0), with impulse torques at the hand that flex (one trial) or extend (another
-trial) the elbow, twice each, beside a trial without disturbance.
+"""arm-disturbance: paper 000 section V-D / Table III / Fig. 5: the elbow regulated at 60 deg (a
+step of the reference from 0 at t = 0), with impulse torques at the hand that flex (one trial) or
+extend (another trial) the elbow, twice each, beside a trial without disturbance.
 
-    fesmj run arm-disturbance [--controller pd-dc|pd-a] [--participant S1 ...] [--duration S] [--rerun ...]
+    fesmj run arm-disturbance [--controller pd-dc|pd-a] [--participant S1 ...] [--duration S]
+        [--rerun ...]
 
 The disturbance: "an impulse torque from the tester" at the end effector: a rectangular torque of
-``IMPULSE_TORQUE`` = 1.5 N m about the elbow axis for ``IMPULSE_LENGTH`` = 0.1 s (0.15 N m s, a push of
-about 5 N for 0.1 s at the palm, 0.3 m from the elbow), applied to body ``hand`` about the elbow axis
-(events with the ``joint_axis_torque`` action, ``arm_common.impulse_events``) at ``DISTURBANCES`` = 10
-and 20 s, when the response to the step has settled. It deviates the elbow by about 8-12 deg ("several
-degrees", Fig. 5): flexing (q falls) in the flexor trial, extending (q rises) in the extensor trial.
+``IMPULSE_TORQUE`` = 1.5 N m about the elbow axis for ``IMPULSE_LENGTH`` = 0.1 s (0.15 N m s, a push
+of about 5 N for 0.1 s at the palm, 0.3 m from the elbow), applied to body ``hand`` about the elbow
+axis (events with the ``joint_axis_torque`` action, ``arm_common.impulse_events``) at
+``DISTURBANCES`` = 10 and 20 s, when the response to the step has settled. It deviates the elbow by
+about 8-12 deg ("several degrees", Fig. 5): flexing (q falls) in the flexor trial, extending (q
+rises) in the extensor trial.
 
 Settling time (5 %): the paper does not define its band. Here: the time after the step (or after the
-impulse's onset) from which the measured angle stays within 5 % of the 60-deg step (3 deg) of its own
-steady value (the mean angle over the last 2 s before the next disturbance or the end), the usual
-definition relative to the final value (:func:`fesmj.experiment.metrics.settling_time` with ``target=None``). The
-controllers have no integral action, so they hold the angle with a steady-state error (PD-DC 0.7-1.6
-deg short of 60 on the calibrated participants: the triceps must hold 60 deg against the passive elastic
-moment, e1 = v (1 + K beta tau) / (K alpha)); the error is reported, and so is the settling
-time to within 3 deg of the *reference* (nan when the steady-state error exceeds the band). Table III's
-rows: the step's settling time per trial (over the first 10 s, before any disturbance, so the three
-trials agree: they are the same trial until then) and the mean settling time after the two
-disturbances of a trial (summary rows ``<participant>/<controller>/<trial>``: ``settling_time_s``, the
-step's, and ``settling_time_after_disturbance_s``; rows ``<controller>/<trial>``: their means over the
+impulse's onset) from which the measured angle stays within 5 % of the 60-deg step (3 deg) of its
+own steady value (the mean angle over the last 2 s before the next disturbance or the end), the
+usual definition relative to the final value (:func:`fesmj.experiment.metrics.settling_time` with
+``target=None``). The controllers have no integral action, so they hold the angle with a
+steady-state error (PD-DC 0.7-1.6 deg short of 60 on the calibrated participants: the triceps must
+hold 60 deg against the passive elastic moment, e1 = v (1 + K beta tau) / (K alpha)); the error is
+reported, and so is the settling time to within 3 deg of the *reference* (nan when the steady-state
+error exceeds the band). Table III's rows: the step's settling time per trial (over the first 10 s,
+before any disturbance, so the three trials agree: they are the same trial until then) and the mean
+settling time after the two disturbances of a trial (summary rows
+``<participant>/<controller>/<trial>``: ``settling_time_s``, the step's, and
+``settling_time_after_disturbance_s``; rows ``<controller>/<trial>``: their means over the
 participants run).
 """
 
@@ -33,7 +36,8 @@ import math
 import numpy as np
 
 from fesmj.experiment.metrics import mean_sd, settling_time, steady_value
-from fesmj.experiment.scenario import Comparison, Report, RunOptions, Scenario, print_table
+from fesmj.experiment.report import Comparison, Report, print_table
+from fesmj.experiment.scenario import RunOptions, Scenario
 from fesmj.experiment.trial import TrialSpec
 from fesmj.scenarios.arm import common
 
@@ -48,7 +52,8 @@ LABELS = {
     "flexor": "flexor disturbance (flexes the elbow)",
     "extensor": "extensor disturbance (extends the elbow)",
 }
-#: Paper 000 Table III: settling time of the step (s) and mean settling time after the disturbances (s).
+#: Paper 000 Table III: settling time of the step (s) and mean settling time after the disturbances
+#: (s).
 PAPER_TABLE_III = {"none": (7.9, None), "flexor": (8.3, 3.4), "extensor": (6.3, 4.2)}
 SUMMARY = {
     "settling_time_s": "step_settling_time_s",
@@ -71,9 +76,9 @@ def disturbance_metrics(
     band: float = BAND,
     window: float = STEADY_WINDOW,
 ) -> dict[str, float]:
-    """Settling times (s) of the step and after each disturbance, about the steady angle and about the
-    reference, peak deviations, steady-state errors and the step's overshoot (deg), from the encoder
-    angle (what the experimenter sees)."""
+    """Settling times (s) of the step and after each disturbance, about the steady angle and about
+    the reference, peak deviations, steady-state errors and the step's overshoot (deg), from the
+    encoder angle (what the experimenter sees)."""
     t = record.time
     q = np.asarray(record["sensor/elbow_angle"], dtype=float)
     end = float(t[-1] + (t[1] - t[0]))
@@ -161,17 +166,19 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
                 {k: metrics[trial_name(c, who, trial)][v] for k, v in SUMMARY.items()}
                 for who in who_all
             ]
-            for who, row in zip(who_all, rows):
+            for who, row in zip(who_all, rows, strict=True):
                 out.summary[f"{who}/{c}/{trial}"] = row
             out.summary[f"{c}/{trial}"] = {k: mean_sd([r[k] for r in rows])[0] for k in SUMMARY}
-        # the step: the three trials are the same trial until the first disturbance, so each participant once,
-        # and their mean beside the paper's step of each trial
+        # the step: the three trials are the same trial until the first disturbance, so each
+        # participant once, and their mean beside the paper's step of each trial
         step = {
             trial: [metrics[trial_name(c, who, trial)]["step_settling_time_s"] for who in who_all]
             for trial in TRIALS
         }
         several = len(who_all) > 1
-        rows = [(who, v, None, None) for who, v in zip(who_all, step["none"]) if several]
+        rows = [
+            (who, v, None, None) for who, v in zip(who_all, step["none"], strict=True) if several
+        ]
         rows += [
             (f"mean, {trial}" if several else trial, mean_sd(step[trial])[0], paper, None)
             for trial, (paper, _) in PAPER_TABLE_III.items()
@@ -246,8 +253,10 @@ def table_iii(metrics: dict, names, who_all, duration: float) -> str:
                 )
     return print_table(
         f"\narm-disturbance: regulation at 60 deg (step at t = 0), {IMPULSE_TORQUE:g} N m x "
-        f"{IMPULSE_LENGTH:g} s impulses at the hand at {', '.join(f'{a:g}' for a in DISTURBANCES)} s, "
-        f"{duration:g} s; 5 % (3 deg) settling times about the steady angle (s), beside paper 000 Table III",
+        f"{IMPULSE_LENGTH:g} s impulses at the hand at {', '.join(f'{a:g}' for a in DISTURBANCES)} "
+        "s, "
+        f"{duration:g} s; 5 % (3 deg) settling times about the steady angle (s), beside paper 000 "
+        "Table III",
         (
             "",
             "trial",

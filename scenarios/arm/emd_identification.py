@@ -1,86 +1,91 @@
-"""arm-emd-identification: paper 000 section V-A, Table I (upper half), Fig. 3: the electromechanical delay
-(EMD) of the biceps and the triceps from step stimulation, alone and with the antagonist co-activated.
+"""arm-emd-identification: paper 000 section V-A, Table I (upper half), Fig. 3: the
+electromechanical delay (EMD) of the biceps and the triceps from step stimulation, alone and with
+the antagonist co-activated.
 
     fesmj run arm-emd-identification [--participant S1 ...] [--seed N] [--rerun ...]
 
-Protocol (section V-A): the participant relaxed in the orthosis; a pulse train at 80 % of the muscle's
-saturation pulse width (Table I), 3 s on / 2 s off, three trials per muscle, at **20 Hz** ("the pulse
-train with an amplitude of 10 mA, frequency of 20 Hz and pulse width with 80 % of each subject's
-saturation level"; the current is not modelled, the recruitment curve is the participant's). The
-single-muscle protocol is also run at 35 Hz, the tracking rate (trials ``<participant>-<muscle>-single-35Hz``).
-Co-activation: the antagonist at a constant "10 % of its saturation level" above "its stimulation
-threshold" (pulse width = threshold + 0.1 x saturation, u = 0.15-0.17) from t = 0, the first step after
-4 s (single muscle: after 1 s, from the passive rest angle k3).
+Protocol (section V-A): the participant relaxed in the orthosis; a pulse train at 80 % of the
+muscle's saturation pulse width (Table I), 3 s on / 2 s off, three trials per muscle, at **20 Hz**
+("the pulse train with an amplitude of 10 mA, frequency of 20 Hz and pulse width with 80 % of each
+subject's saturation level"; the current is not modelled, the recruitment curve is the
+participant's). The single-muscle protocol is also run at 35 Hz, the tracking rate (trials
+``<participant>-<muscle>-single-35Hz``). Co-activation: the antagonist at a constant "10 % of its
+saturation level" above "its stimulation threshold" (pulse width = threshold + 0.1 x saturation,
+u = 0.15-0.17) from t = 0, the first step after 4 s (single muscle: after 1 s, from the passive rest
+angle k3).
 
 One deviation: the rest between steps is at least the paper's 2 s *and* until the encoder has not
 changed for ``STILL`` = 1 s (at most ``MAX_OFF`` = 8 s; the registered controller ``step-protocol``,
 :class:`fesmj.scenarios.arm.step_protocol.StepProtocol`). The virtual arm returns from
-a 3-s train slowly (its viscous and tanh friction, 1.5 N m s/rad at low speed, over a 1 N m/rad spring:
-a 1.5-s creep), and after 2 s it still moves by a count every 0.1-0.3 s, which the first count change
-after the next trigger would measure instead of the evoked movement. The rests come out 3-8 s.
-The trigger is not locked to the stimulator's free-running pulse clock: each step begins a wait
-drawn uniformly over one pulse period (50 ms at 20 Hz; seeded by ``--seed`` and the trial) after the
-rest and stillness conditions hold, so the wait for the first pulse ``L`` (below) is uniform over
-the steps, as for an experimenter's trigger. Without it the stillness rule ties every trigger to
-the arm's last count, so the steps shared nearly one phase of the pulse clock: the measured mean
-stood still over 10 ms of pure delay, then jumped by 5-15 ms. (It still moves in steps with the delay,
-through the count boundary: below.)
+a 3-s train slowly (its viscous and tanh friction, 1.5 N m s/rad at low speed, over a 1 N m/rad
+spring: a 1.5-s creep), and after 2 s it still moves by a count every 0.1-0.3 s, which the first
+count change after the next trigger would measure instead of the evoked movement. The rests come out
+3-8 s. The trigger is not locked to the stimulator's free-running pulse clock: each step begins a
+wait drawn uniformly over one pulse period (50 ms at 20 Hz; seeded by ``--seed`` and the trial)
+after the rest and stillness conditions hold, so the wait for the first pulse ``L`` (below) is
+uniform over the steps, as for an experimenter's trigger. Without it the stillness rule ties every
+trigger to the arm's last count, so the steps shared nearly one phase of the pulse clock: the
+measured mean stood still over 10 ms of pure delay, then jumped by 5-15 ms. (It still moves in steps
+with the delay, through the count boundary: below.)
 
-Measurement ("the time difference between the stimulation trigger and an observable finite angle change
-from the encoder"): the encoder count (1024 per revolution, 0.35 deg) is followed from the trigger; the
-EMD is the time of the first count change in the direction the muscle moves the elbow (biceps: q falls,
-triceps: q rises) that is *confirmed* by a second count the same way within ``CONFIRM`` = 100 ms (the
-evoked movement's second count follows its first within 10-75 ms; the creep of a resting arm gives one
-count per second or slower); an unconfirmed change, or one the other way, becomes the new baseline
-(:func:`fesmj.scenarios.arm.step_protocol.detect`).
+Measurement ("the time difference between the stimulation trigger and an observable finite angle
+change from the encoder"): the encoder count (1024 per revolution, 0.35 deg) is followed from the
+trigger; the EMD is the time of the first count change in the direction the muscle moves the elbow
+(biceps: q falls, triceps: q rises) that is *confirmed* by a second count the same way within
+``CONFIRM`` = 100 ms (the evoked movement's second count follows its first within 10-75 ms; the
+creep of a resting arm gives one count per second or slower); an unconfirmed change, or one the
+other way, becomes the new baseline (:func:`fesmj.scenarios.arm.step_protocol.detect`).
 
 Why the measured delay exceeds the configured EMD, and by how much (the bias model, per trial,
 :func:`fesmj.scenarios.arm.step_protocol.emd_metrics`):
 
     measured = EMD_configured + L + lag + t_move(delta)
 
-* ``L``: the wait from the trigger to the first pulse that carries the command (0 <= L < 1 / f: 50 ms
-  at 20 Hz, 28.6 ms at 35 Hz); read from the record (first delivered pulse).
+* ``L``: the wait from the trigger to the first pulse that carries the command (0 <= L < 1 / f:
+  50 ms at 20 Hz, 28.6 ms at 35 Hz); read from the record (first delivered pulse).
 * ``lag``: the step loop, 1 ms (the pulse is written to ``ctrl`` in the step after which the delayed
   activation first rises).
-* ``t_move(delta)``: the force does not jump. The activation rises as x = u (1 - exp(-w t / 2)) (2 / w
-  = 0.2 s), so the angle starts as theta ~ G u w t^3 / (12 J) (G = F_max phi f_L |r| at the rest angle,
-  3-6 N m; u = 0.64-0.74; J = 0.083 kg m^2), and the encoder changes once the angle has crossed the
-  next count boundary, ``delta`` away from where the arm rests (0 < delta <= 1 count): 20-75 ms.
-  Computed by integrating the one-joint model (that torque with first-order activation, the
-  participant's passive moment, J, and whatever else acted at the force onset held constant) from the
-  arm's state at the force onset, and applying the same detection rule to its quantised angle.
+* ``t_move(delta)``: the force does not jump. The activation rises as x = u (1 - exp(-w t / 2))
+  (2 / w = 0.2 s), so the angle starts as theta ~ G u w t^3 / (12 J) (G = F_max phi f_L |r| at the
+  rest angle, 3-6 N m; u = 0.64-0.74; J = 0.083 kg m^2), and the encoder changes once the angle has
+  crossed the next count boundary, ``delta`` away from where the arm rests (0 < delta <= 1 count):
+  20-75 ms. Computed by integrating the one-joint model (that torque with first-order activation,
+  the participant's passive moment, J, and whatever else acted at the force onset held constant)
+  from the arm's state at the force onset, and applying the same detection rule to its quantised
+  angle.
 
-Calibration (``scenarios/arm/calibrate.py emd``): Table I is what this protocol measures on people, so the
-participants' pure delay ``emd`` (and activation rate) are fitted so that the *measured* EMD matches Table
-I, single-muscle and co-activated, per participant and muscle (residuals in the participant files and
-``models/arm_orthosis/README.md``); the controllers keep Table I's values as their estimate, as the paper
-did. The bias model above still explains every step to about 1 ms; ``emd_corrected`` recovers the
-configured pure delay. The fitted pure delays are 25-73 ms (Table I: 97-155 ms): the measured 40-80 ms
-on top are the first-pulse wait, the force build-up and the count. They are fitted to the mean over four
-draws of the trigger waits (seeds 0-3): 13 of the 16 means are within 10 ms of Table I, 14 of 16 for
-seed 0, 12 for each other seed (``models/arm_orthosis/README.md``). A fatigue fast enough for Table IV's
-collapse (pulse fatigue N_f about 124, ``arm-fatigue``) would make the later steps slower (S1 biceps: 80,
-107, 111 ms over the first three, 150-210 ms from the sixth on), which Table I's trials do not show; the
-participants' fatigue is slower (N_f 2000). What the fit cannot do: one pure delay per muscle
-gives co-activated values within about 10 ms of the single ones, so S2's biceps (113 single, 155
-co-activated) stays about 20 ms off in both; the single-muscle steps all start at one distance from the
-next count boundary (the virtual arm rests at the same angle within a fraction of a count), so the mean
-moves in steps of 5-15 ms with the delay and the fit scans for it; the time constant is only weakly
-identified by the co-activated - single difference (the trend over 30-200 ms is about 10 ms, as large as
-the measurement's noise).
+Calibration (``scenarios/arm/calibrate.py emd``): Table I is what this protocol measures on people,
+so the participants' pure delay ``emd`` (and activation rate) are fitted so that the *measured* EMD
+matches Table I, single-muscle and co-activated, per participant and muscle (residuals in the
+participant files and ``models/arm_orthosis/README.md``); the controllers keep Table I's values as
+their estimate, as the paper did. The bias model above still explains every step to about 1 ms;
+``emd_corrected`` recovers the configured pure delay. The fitted pure delays are 25-73 ms (Table I:
+97-155 ms): the measured 40-80 ms on top are the first-pulse wait, the force build-up and the count.
+They are fitted to the mean over four draws of the trigger waits (seeds 0-3): 13 of the 16 means are
+within 10 ms of Table I, 14 of 16 for seed 0, 12 for each other seed
+(``models/arm_orthosis/README.md``). A fatigue fast enough for Table IV's collapse (pulse fatigue
+N_f about 124, ``arm-fatigue``) would make the later steps slower (S1 biceps: 80, 107, 111 ms over
+the first three, 150-210 ms from the sixth on), which Table I's trials do not show; the
+participants' fatigue is slower (N_f 2000). What the fit cannot do: one pure delay per muscle gives
+co-activated values within about 10 ms of the single ones, so S2's biceps (113 single,
+155 co-activated) stays about 20 ms off in both; the single-muscle steps all start at one distance
+from the next count boundary (the virtual arm rests at the same angle within a fraction of a count),
+so the mean moves in steps of 5-15 ms with the delay and the fit scans for it; the time constant is
+only weakly identified by the co-activated - single difference (the trend over 30-200 ms is about
+10 ms, as large as the measurement's noise).
 
-Co-activation: the participants have one EMD per muscle (the co-activated values of ``[paper.table_I]``
-are targets, not muscle parameters), so the virtual co-activated delay differs from the single one only
-mechanically (the co-activated rest angle, stiffness and the muscle's moment arm and fatigue there), not
-physiologically.
+Co-activation: the participants have one EMD per muscle (the co-activated values of
+``[paper.table_I]`` are targets, not muscle parameters), so the virtual co-activated delay differs
+from the single one only mechanically (the co-activated rest angle, stiffness and the muscle's
+moment arm and fatigue there), not physiologically.
 """
 
 from __future__ import annotations
 
 import zlib
 
-from fesmj.experiment.scenario import Comparison, Report, RunOptions, Scenario, print_table
+from fesmj.experiment.report import Comparison, Report, print_table
+from fesmj.experiment.scenario import RunOptions, Scenario
 from fesmj.experiment.trial import TrialSpec
 from fesmj.scenarios.arm import common
 
@@ -91,9 +96,9 @@ ON, OFF, TRIALS = (
     2.0,
     3,
 )  #: s, s, trials per muscle and condition (Table I: mean +/- SD over three)
-#: 3 s on / >= 2 s off steps averaged per trial (the paper averages "all the EMDs along the experiment"
-#: but gives no count; assumed). Six steps of 3 s make a 30-s trial; averaging them reduces the noise of
-#: the first-pulse wait (0-50 ms at 20 Hz) in a trial's value
+#: 3 s on / >= 2 s off steps averaged per trial (the paper averages "all the EMDs along the
+#: experiment" but gives no count; assumed). Six steps of 3 s make a 30-s trial; averaging them
+#: reduces the noise of the first-pulse wait (0-50 ms at 20 Hz) in a trial's value
 STEPS_PER_TRIAL = 6
 STEPS = TRIALS * STEPS_PER_TRIAL  #: steps per muscle and condition, run as one simulation
 STILL = 1.0  #: s without an encoder count change before a step starts
@@ -110,7 +115,8 @@ PROTOCOL = "step-protocol"  #: the controller's name in the trials
 
 
 def pulse_widths(who: str, muscle: str) -> tuple[float, float]:
-    """(step pulse width of ``muscle``, co-activation pulse width of its antagonist), us, from Table I."""
+    """(step pulse width of ``muscle``, co-activation pulse width of its antagonist), us, from
+    Table I."""
     table, antagonist = common.table_i(who), ANTAGONIST[muscle]
     return (
         round(STIM_FRACTION * table[f"saturation_{muscle}_us"]),
@@ -121,9 +127,9 @@ def pulse_widths(who: str, muscle: str) -> tuple[float, float]:
 
 
 def duration(condition: str, frequency: float = FREQUENCY) -> float:
-    """Long enough for ``STEPS`` steps and the search after the last whatever the rests: the first step
-    starts by max(pre, MAX_OFF) + its wait, each later one at most ON + MAX_OFF + its wait after the
-    previous (waits < 1 / ``frequency``)."""
+    """Long enough for ``STEPS`` steps and the search after the last whatever the rests: the first
+    step starts by max(pre, MAX_OFF) + its wait, each later one at most ON + MAX_OFF + its wait
+    after the previous (waits < 1 / ``frequency``)."""
     return max(PRE[condition], MAX_OFF) + (STEPS - 1) * (ON + MAX_OFF) + STEPS / frequency + SEARCH
 
 
@@ -223,16 +229,17 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
             out.summary[f"{who}/{muscle}/single-{ALSO_AT:g}Hz"] = _row(
                 metrics[trial_name(who, muscle, "single", ALSO_AT)]
             )
-    for condition, key in zip(CONDITIONS, ("emd_{}", "emd_co_{}")):
+    for condition, key in zip(CONDITIONS, ("emd_{}", "emd_co_{}"), strict=True):
         out.comparisons.append(
             Comparison(
-                f"EMD, {condition}, {FREQUENCY:g} Hz (paper 000 Table I: mean +/- SD over three trials)",
+                f"EMD, {condition}, {FREQUENCY:g} Hz (paper 000 Table I: mean +/- SD over three "
+                "trials)",
                 "EMD (ms)",
                 common.table_i_rows(
                     who_all,
-                    lambda who, mu: metrics[trial_name(who, mu, condition, FREQUENCY)][
-                        "emd_mean_ms"
-                    ],
+                    lambda who, mu, condition=condition: metrics[
+                        trial_name(who, mu, condition, FREQUENCY)
+                    ]["emd_mean_ms"],
                     f"{key}_ms",
                     f"{key}_sd_ms",
                 ),
@@ -242,9 +249,10 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
 
 
 def _row(m: dict) -> dict[str, float]:
-    """A summary row: the measured EMD (mean and SD over the trials: Table I's columns), the configured
-    pure delay and the bias-model check (rows ``S1/biceps/single`` and the same as ``S1/biceps``: single
-    muscle, Table I's first column; ``S1/biceps/co-activation``; ``S1/biceps/single-35Hz``)."""
+    """A summary row: the measured EMD (mean and SD over the trials: Table I's columns), the
+    configured pure delay and the bias-model check (rows ``S1/biceps/single`` and the same as
+    ``S1/biceps``: single muscle, Table I's first column; ``S1/biceps/co-activation``;
+    ``S1/biceps/single-35Hz``)."""
     return {
         "measured_emd_ms": m["emd_mean_ms"],
         "measured_emd_sd_ms": m["emd_sd_ms"],
@@ -278,9 +286,12 @@ def table_i(metrics: dict, who_all, frequency: float) -> str:
                 )
             )
     return print_table(
-        f"\narm-emd-identification: EMD (ms) at {frequency:g} Hz, 80 % of saturation, 3 s on / >= 2 s off "
-        f"(until still), {TRIALS} trials of {STEPS_PER_TRIAL} steps, first confirmed encoder count (simulated: "
-        f"mean +/- SD over the {TRIALS} trial means, the trials being consecutive groups of steps of one "
+        f"\narm-emd-identification: EMD (ms) at {frequency:g} Hz, 80 % of saturation, 3 s on / >= "
+        "2 s off "
+        f"(until still), {TRIALS} trials of {STEPS_PER_TRIAL} steps, first confirmed encoder count "
+        "(simulated: "
+        f"mean +/- SD over the {TRIALS} trial means, the trials being consecutive groups of steps "
+        "of one "
         "simulation), beside paper 000 Table I (mean +/- SD over its three trials)",
         (
             "participant",
@@ -319,7 +330,8 @@ def bias_table(metrics: dict, who_all, frequency: float) -> str:
                         )
                     )
     return print_table(
-        f"\nbias per step at {frequency:g} Hz (ms): measured - configured = L (first-pulse wait) + lag "
+        f"\nbias per step at {frequency:g} Hz (ms): measured - configured = L (first-pulse wait) + "
+        "lag "
         "(step loop) + t_move(delta) (activation rise and inertia until the angle crosses the next "
         "count, delta counts away); t_move(1 count) bounds it",
         (
@@ -357,7 +369,8 @@ def short_table(metrics: dict, who_all, frequency: float) -> str:
                 )
             )
     return print_table(
-        f"\nthe single-muscle protocol at {frequency:g} Hz (ms): first-pulse waits L < {1e3 / frequency:.1f} ms",
+        f"\nthe single-muscle protocol at {frequency:g} Hz (ms): first-pulse waits L < "
+        f"{1e3 / frequency:.1f} ms",
         (
             "participant",
             "muscle",

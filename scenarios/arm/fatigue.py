@@ -1,33 +1,36 @@
-"""arm-fatigue: paper 000 section V-D / Table IV / Fig. 6: the tracking task (0-60 deg, period 4 s) for
-2 minutes with PD-DC on a fatiguing participant; RMSE and mean normalised input per muscle before
-fatigue sets in (the paper splits at 70 s), after it, and over the whole trial.
+"""arm-fatigue: paper 000 section V-D / Table IV / Fig. 6: the tracking task (0-60 deg, period 4 s)
+for 2 minutes with PD-DC on a fatiguing participant; RMSE and mean normalised input per muscle
+before fatigue sets in (the paper splits at 70 s), after it, and over the whole trial.
 
-    fesmj run arm-fatigue [--controller pd-dc|pd-a] [--participant S1 ...] [--duration S] [--rerun ...]
+    fesmj run arm-fatigue [--controller pd-dc|pd-a] [--participant S1 ...] [--duration S]
+        [--rerun ...]
 
 Default participant S1 (the paper does not say whose trial Fig. 6 is). Set-up and gains as
-``arm-tracking`` (``scenarios/arm/common.py``). Mean u_e / u_f: the controller's normalised inputs of the
-extensor (triceps) and flexor (biceps), eq (17) (the pulse width above threshold over the
-threshold-to-saturation span, as the paper's "normalized FES input" of Fig. 6), averaged over the window;
-the muscles' true fitness phi at 70 s and at the end is reported beside them.
+``arm-tracking`` (``scenarios/arm/common.py``). Mean u_e / u_f: the controller's normalised inputs
+of the extensor (triceps) and flexor (biceps), eq (17) (the pulse width above threshold over the
+threshold-to-saturation span, as the paper's "normalized FES input" of Fig. 6), averaged over the
+window; the muscles' true fitness phi at 70 s and at the end is reported beside them.
 
-Fatigue: the participants' pulse-driven fatigue per recruitment group (``fesmj.parts.muscle.pulse_fatigue``, 10
-groups per muscle: a group fatigues only with the pulses that fire it, so a controller that raises the
-pulse width recruits fresh units, and tracking holds until that reserve is spent), with paper 004's
-able-bodied cohort values (N_f 2000 pulses, T_r 97 s, phi_min 0.1). Earlier the participants had
-Riener's fatigue driven by the whole muscle's activation: at this task's low activations it is
-dominated by recovery and gave no collapse (5.68 / 5.91 deg before / after 70 s).
+Fatigue: the participants' pulse-driven fatigue per recruitment group
+(``fesmj.parts.muscle.pulse_fatigue``, 10 groups per muscle: a group fatigues only with the pulses
+that fire it, so a controller that raises the pulse width recruits fresh units, and tracking holds
+until that reserve is spent), with paper 004's able-bodied cohort values (N_f 2000 pulses, T_r 97 s,
+phi_min 0.1). Earlier the participants had Riener's fatigue driven by the whole muscle's activation:
+at this task's low activations it is dominated by recovery and gave no collapse (5.68 / 5.91 deg
+before / after 70 s).
 
-What the participants show (PD-DC, 2 min; ``fesmj run arm-fatigue``): S1 2.91 / 3.43 deg before / after
-70 s (x 1.18; S2, S3 x 1.14, 1.12; S4 x 0.92, its PD-DC ringing before 70 s), mean inputs before 70 s
-u_e 0.13, u_f 0.15 (S2-S4 0.11-0.18 / 0.12-0.24; Table IV: 0.12 / 0.14), both muscles' fitness
-0.64-0.88 at 70 s and at the end: fatigue
+What the participants show (PD-DC, 2 min; ``fesmj run arm-fatigue``): S1 2.91 / 3.43 deg
+before / after 70 s (x 1.18; S2, S3 x 1.14, 1.12; S4 x 0.92, its PD-DC ringing before 70 s), mean
+inputs before 70 s u_e 0.13, u_f 0.15 (S2-S4 0.11-0.18 / 0.12-0.24; Table IV: 0.12 / 0.14), both
+muscles' fitness 0.64-0.88 at 70 s and at the end: fatigue
 shows, but no collapse. Calibrating the
-fatigue to this table (``scenarios/arm/calibrate.py fatigue``, phi_min 0) gave N_f about 124 (a unit fired
-continuously at 35 Hz loses 1/e of its force in 3.5 s) and still only a ratio of 1.5 with the gains the
-tuning finds (2.2-2.4 with stiffer gains found earlier); that fatigue also lengthened the measured EMD
-step by step in ``arm-emd-identification`` (which Table I does not show) and broke Table III's 30-s holds,
-so it was not adopted (``models/arm_orthosis/README.md``: "Fatigue (Table IV) -- calibrated, and
-rejected"). In this model Table IV's collapse is not reproducible together with Tables I and III.
+fatigue to this table (``scenarios/arm/calibrate.py fatigue``, phi_min 0) gave N_f about 124 (a unit
+fired continuously at 35 Hz loses 1/e of its force in 3.5 s) and still only a ratio of 1.5 with the
+gains the tuning finds (2.2-2.4 with stiffer gains found earlier); that fatigue also lengthened the
+measured EMD step by step in ``arm-emd-identification`` (which Table I does not show) and broke
+Table III's 30-s holds, so it was not adopted (``models/arm_orthosis/README.md``: "Fatigue
+(Table IV) -- calibrated, and rejected"). In this model Table IV's collapse is not reproducible
+together with Tables I and III.
 """
 
 from __future__ import annotations
@@ -37,7 +40,8 @@ import math
 import numpy as np
 
 from fesmj.experiment.metrics import mean_sd, rms
-from fesmj.experiment.scenario import Comparison, Report, RunOptions, Scenario, print_table
+from fesmj.experiment.report import Comparison, Report, print_table
+from fesmj.experiment.scenario import RunOptions, Scenario
 from fesmj.experiment.trial import TrialSpec
 from fesmj.scenarios.arm import common
 
@@ -60,22 +64,24 @@ LABELS = {
 
 
 def rmse_key(window: str, split: float = SPLIT) -> str:
-    """The RMS error of a window: ``rmse_before_70s_deg``, ``rmse_after_70s_deg``, ``rms_error_deg`` (entire)."""
+    """The RMS error of a window: ``rmse_before_70s_deg``, ``rmse_after_70s_deg``, ``rms_error_deg``
+    (entire)."""
     return "rms_error_deg" if window == "entire" else f"rmse_{window}_{split:g}s_deg"
 
 
 def key(what: str, window: str, split: float = SPLIT) -> str:
-    """Metric name of ``what`` (a :data:`LABELS` key) over ``window``: ``mean_u_triceps_before`` etc."""
+    """Metric name of ``what`` (a :data:`LABELS` key) over ``window``: ``mean_u_triceps_before``
+    etc."""
     return rmse_key(window, split) if what == "rmse" else f"{what}_{window}"
 
 
 def fatigue_metrics(
     record, sim, controller: str, split: float = SPLIT, period: float = common.PERIOD
 ) -> dict[str, float]:
-    """Per window (t < ``split``, t >= ``split``, entire): RMS error (deg), mean normalised input u and
-    mean recruitment per muscle, the true fitness at the window's end, the largest angle reached in the
-    window's last period (deg); the increase (%) of the mean inputs after the split, and of the
-    whole-trial RMSE over the first window's."""
+    """Per window (t < ``split``, t >= ``split``, entire): RMS error (deg), mean normalised input u
+    and mean recruitment per muscle, the true fitness at the window's end, the largest angle reached
+    in the window's last period (deg); the increase (%) of the mean inputs after the split, and of
+    the whole-trial RMSE over the first window's."""
     t = record.time
     e = np.asarray(record[f"controller/{controller}/error"], dtype=float)
     q = np.asarray(record["sensor/elbow_angle"], dtype=float)
@@ -140,9 +146,10 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
     out = Report()
     keys = [key(k, w) for k in ("rmse", "mean_u_triceps", "mean_u_biceps") for w in WINDOWS]
     rows = [{k: metrics[f"{c}-{who}"][k] for k in keys} for who in who_all]
-    for who, row in zip(who_all, rows):
+    for who, row in zip(who_all, rows, strict=True):
         out.summary[f"{who}/{c}"] = row
-    # the participants' mean (one deterministic trial each; paper 000 Table IV is one trial of one participant)
+    # the participants' mean (one deterministic trial each; paper 000 Table IV is one trial of one
+    # participant)
     out.summary[c] = {k: mean_sd([r[k] for r in rows])[0] for k in keys}
     for who in who_all:
         out.tables.append(table_iv(metrics[f"{c}-{who}"], c, who, duration))
@@ -154,7 +161,7 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
     ):
         rows = [
             row
-            for w, paper in zip(WINDOWS, PAPER_TABLE_IV[what])
+            for w, paper in zip(WINDOWS, PAPER_TABLE_IV[what], strict=True)
             for row in common.mean_rows(
                 short[w],
                 who_all,
@@ -188,8 +195,10 @@ def table_iv(m: dict, c: str, who: str, duration: float) -> str:
     )
     ratio = m[rmse_key("after")] / m[rmse_key("before")] if m[rmse_key("before")] > 0 else math.nan
     line = (
-        f"RMSE after / before {SPLIT:g} s: {ratio:.2f} (paper 000: {27.4 / 6.68:.2f}); mean input increase after "
-        f"{SPLIT:g} s: triceps {m['mean_u_triceps_increase_pct']:+.0f} %, biceps {m['mean_u_biceps_increase_pct']:+.0f} % "
+        f"RMSE after / before {SPLIT:g} s: {ratio:.2f} (paper 000: {27.4 / 6.68:.2f}); mean input "
+        "increase after "
+        f"{SPLIT:g} s: triceps {m['mean_u_triceps_increase_pct']:+.0f} %, biceps "
+        f"{m['mean_u_biceps_increase_pct']:+.0f} % "
         f"(paper 000: +75 %, +158 %); whole-trial RMSE vs the first {SPLIT:g} s: "
         f"{m['rmse_entire_vs_before_increase_pct']:+.0f} % (paper 000: +130 %)"
     )

@@ -1,40 +1,43 @@
-"""arm-recruitment-identification: paper 000 section V-B, Table I (lower half): each muscle's threshold and
-saturation pulse width from a pulse-width ramp, with the filtered acceleration from the encoder as the
-surrogate of the force.
+"""arm-recruitment-identification: paper 000 section V-B, Table I (lower half): each muscle's
+threshold and saturation pulse width from a pulse-width ramp, with the filtered acceleration from
+the encoder as the surrogate of the force.
 
     fesmj run arm-recruitment-identification [--participant S1 ...] [--seed N] [--rerun ...]
 
 Protocol ("a pulse train of FES with increasing pulse widths was applied to biceps and triceps
 separately. The elbow joint angle and filtered acceleration from the encoder were measured"): per
-muscle, from the passive rest angle, short trains (``TRAIN`` = 0.2 s at 35 Hz, 7 pulses) at pulse widths
-rising from 20 to 500 us in 10 us steps (the RehaStim's range), each followed by ``REST`` = 2 s without
-stimulation, so that each response starts from (near) rest: a ramp of pulse widths delivered as a
-staircase of trains. Response of a train = the peak, in the muscle's direction, of the filtered angular
-acceleration within the train and the 0.2 s after it; the acceleration is the encoder angle (1024 ppr)
-through a zero-phase second-order Butterworth low-pass at 5 Hz (offline, ``filtfilt``), differentiated
-twice. Below threshold the arm does not move and the response is 0. Physics, pulse grid and encoder
-sampling at ``TIMESTEP`` = 2 ms (nothing here needs the 1-kHz loop: the responses are filtered at 5 Hz;
-measured: the fitted breakpoints move by at most 3 us against 1 ms) at half the cost.
+muscle, from the passive rest angle, short trains (``TRAIN`` = 0.2 s at 35 Hz, 7 pulses) at pulse
+widths rising from 20 to 500 us in 10 us steps (the RehaStim's range), each followed by
+``REST`` = 2 s without stimulation, so that each response starts from (near) rest: a ramp of pulse
+widths delivered as a staircase of trains. Response of a train = the peak, in the muscle's
+direction, of the filtered angular acceleration within the train and the 0.2 s after it; the
+acceleration is the encoder angle (1024 ppr) through a zero-phase second-order Butterworth low-pass
+at 5 Hz (offline, ``filtfilt``), differentiated twice. Below threshold the arm does not move and the
+response is 0. Physics, pulse grid and encoder sampling at ``TIMESTEP`` = 2 ms (nothing here needs
+the 1-kHz loop: the responses are filtered at 5 Hz; measured: the fitted breakpoints move by at most
+3 us against 1 ms) at half the cost.
 
-Fits (least squares from a grid of starts, :func:`fesmj.scenarios.arm.step_protocol.fit`), both continuous and
-piecewise linear in the pulse width v:
+Fits (least squares from a grid of starts, :func:`fesmj.scenarios.arm.step_protocol.fit`), both
+continuous and piecewise linear in the pulse width v:
 
-* ``3-segment`` (the textbook recruitment curve, paper 000 eq 8): 0 up to the threshold, a straight rise
-  to the saturation, then a straight line (its slope absorbs the fatigue accumulated along the ramp).
-* ``4-segment`` (the estimate): the same with the rise split at a free interior breakpoint. On a free
-  arm the response is not linear in the recruited fraction: the force-velocity relation, the changing
-  moment arm and force-length, the passive damping and the fatigue along the ramp all make it concave
-  (S1 biceps, 0.5-s trains: 1.2 -> 0.4 rad/s^2 per 10 us from 170 to 400 us), and one straight rise
-  through a concave curve puts its ends inside the true ones (measured on S1-S4: thresholds 3-9 us low,
-  saturations 7-96 us low with the 3-segment fit, ``*_3seg_*``); the second slope absorbs that
-  curvature and the outer breakpoints are the threshold and the saturation (measured: thresholds 1-4 us
-  low, saturations 1-7 us low). Short trains keep the movement, and so the curvature, small (0.5-s
-  trains: 3-segment saturation of S1's biceps 376 us instead of 395 with 0.2 s).
+* ``3-segment`` (the textbook recruitment curve, paper 000 eq 8): 0 up to the threshold, a straight
+  rise to the saturation, then a straight line (its slope absorbs the fatigue accumulated along the
+  ramp).
+* ``4-segment`` (the estimate): the same with the rise split at a free interior breakpoint. On a
+  free arm the response is not linear in the recruited fraction: the force-velocity relation, the
+  changing moment arm and force-length, the passive damping and the fatigue along the ramp all make
+  it concave (S1 biceps, 0.5-s trains: 1.2 -> 0.4 rad/s^2 per 10 us from 170 to 400 us), and one
+  straight rise through a concave curve puts its ends inside the true ones (measured on S1-S4:
+  thresholds 3-9 us low, saturations 7-96 us low with the 3-segment fit, ``*_3seg_*``); the second
+  slope absorbs that curvature and the outer breakpoints are the threshold and the saturation
+  (measured: thresholds 1-4 us low, saturations 1-7 us low). Short trains keep the movement, and so
+  the curvature, small (0.5-s trains: 3-segment saturation of S1's biceps 376 us instead of 395 with
+  0.2 s).
 
 Tolerances (``tests/test_arm_scenarios.py``): threshold within ``THRESHOLD_TOLERANCE`` = 10 us and
 saturation within ``SATURATION_TOLERANCE`` = 20 us of the participant's values (= Table I,
-``[paper.table_I]`` of the participant files; the 10-us step of the ramp and the curvature left by the
-fit bound them).
+``[paper.table_I]`` of the participant files; the 10-us step of the ramp and the curvature left by
+the fit bound them).
 """
 
 from __future__ import annotations
@@ -43,7 +46,8 @@ import math
 
 import numpy as np
 
-from fesmj.experiment.scenario import Comparison, Report, RunOptions, Scenario, print_table
+from fesmj.experiment.report import Comparison, Report, print_table
+from fesmj.experiment.scenario import RunOptions, Scenario
 from fesmj.experiment.trial import TrialSpec
 from fesmj.scenarios.arm import common
 from fesmj.scenarios.arm.step_protocol import DIRECTION, fit, responses
@@ -67,11 +71,13 @@ def duration() -> float:
 
 
 def staircase() -> dict:
-    """``PULSE_WIDTHS[k]`` us during [onset_k, onset_k + TRAIN), onset_k = START + k (TRAIN + REST), as a
-    ``trains`` schedule."""
+    """``PULSE_WIDTHS[k]`` us during [onset_k, onset_k + TRAIN), onset_k = START + k (TRAIN + REST),
+    as a ``trains`` schedule."""
     return {
         "type": "trains",
-        "trains": [[float(on), float(on) + TRAIN, v] for on, v in zip(onsets(), PULSE_WIDTHS)],
+        "trains": [
+            [float(on), float(on) + TRAIN, v] for on, v in zip(onsets(), PULSE_WIDTHS, strict=True)
+        ],
     }
 
 
@@ -176,10 +182,14 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
             )
     out.tables.append(
         print_table(
-            f"\narm-recruitment-identification: pulse-width ramp {PULSE_WIDTHS[0]:g}-{PULSE_WIDTHS[-1]:g} us "
-            f"(10 us steps, {TRAIN:g}-s trains at {common.FREQUENCY:g} Hz every {TRAIN + REST:g} s), peak "
-            f"{FILTER_HZ:g}-Hz filtered encoder acceleration; breakpoints of the 4-segment (estimate) and "
-            "3-segment piecewise-linear fits (us), beside paper 000 Table I (= the participants' values)",
+            "\narm-recruitment-identification: pulse-width ramp "
+            f"{PULSE_WIDTHS[0]:g}-{PULSE_WIDTHS[-1]:g} us "
+            f"(10 us steps, {TRAIN:g}-s trains at {common.FREQUENCY:g} Hz every {TRAIN + REST:g} "
+            "s), peak "
+            f"{FILTER_HZ:g}-Hz filtered encoder acceleration; breakpoints of the 4-segment "
+            "(estimate) and "
+            "3-segment piecewise-linear fits (us), beside paper 000 Table I (= the participants' "
+            "values)",
             (
                 "participant",
                 "muscle",
@@ -202,7 +212,7 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
                 f"{what} (us)",
                 common.table_i_rows(
                     SCENARIO.participant_names(options),
-                    lambda who, mu: metrics[trial_name(who, mu)][f"{what}_us"],
+                    lambda who, mu, what=what: metrics[trial_name(who, mu)][f"{what}_us"],
                     what + "_{}_us",
                 ),
             )

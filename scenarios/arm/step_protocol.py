@@ -40,7 +40,8 @@ def step_protocol(p, s, t, ref, y, out, sig) -> None:
     """Kernel of :class:`StepProtocol`: ``p = [i_angle, agonist output index, level, co_level, pre,
     on, off, still, max_off, steps, wait_1 ... wait_steps]``, ``s = [on, step, since, last_change,
     last_angle, still_at_onset]`` (last_angle NaN before the first sample), signals (stimulating,
-    trial, still_at_onset). Step k begins ``wait_k`` s after the rest and stillness conditions hold."""
+    trial, still_at_onset). Step k begins ``wait_k`` s after the rest and stillness conditions
+    hold."""
     q = y[int(p[0])]
     if q != s[4]:
         s[4], s[3] = q, t
@@ -61,14 +62,14 @@ def step_protocol(p, s, t, ref, y, out, sig) -> None:
 class StepProtocol(KernelController):
     """The experimenter's EMD step protocol as a controller (paper 000 section V-A): ``level`` us on
     ``muscle`` for ``on`` s, then at least ``off`` s off and until the angle reading has not changed
-    for ``still`` s (at most ``max_off`` s), ``steps`` times; the first step after at least ``pre`` s
-    (and the arm still). ``co_level`` us on the other channel throughout (0: single muscle).
+    for ``still`` s (at most ``max_off`` s), ``steps`` times; the first step after at least ``pre``
+    s (and the arm still). ``co_level`` us on the other channel throughout (0: single muscle).
     Signals: ``stimulating`` (1 during a step), ``trial`` (the step's number), ``still_at_onset``
     (1 if the arm was still when the step began). ``trigger_jitter``: each step waits a time drawn
-    uniformly from [0, ``trigger_jitter``) s (numpy's generator seeded with ``seed``, an integer or a
-    list of them) after the rest and stillness conditions hold, since an experimenter's trigger is not
-    locked to the stimulator's free-running pulse clock (the scenario uses one pulse period; default 0:
-    no wait). Kernel: :func:`step_protocol`."""
+    uniformly from [0, ``trigger_jitter``) s (numpy's generator seeded with ``seed``, an integer or
+    a list of them) after the rest and stillness conditions hold, since an experimenter's trigger is
+    not locked to the stimulator's free-running pulse clock (the scenario uses one pulse period;
+    default 0: no wait). Kernel: :func:`step_protocol`."""
 
     name = "step-protocol"
     signal_names = ("stimulating", "trial", "still_at_onset")
@@ -152,11 +153,11 @@ def detect(
     search: float = 1.0,
     confirm: float = 0.1,
 ) -> tuple[float, bool]:
-    """(time (s) from ``onset`` to the first count change in ``direction`` confirmed by a second count
-    the same way within ``confirm`` s, searched for ``search`` s; whether the count had not changed
-    for ``still`` s before the onset). An unconfirmed change, or one the other way, becomes the new
-    baseline (the creep of a resting arm gives one count per second or slower; the evoked movement's
-    second count follows its first within 10-75 ms)."""
+    """(time (s) from ``onset`` to the first count change in ``direction`` confirmed by a second
+    count the same way within ``confirm`` s, searched for ``search`` s; whether the count had not
+    changed for ``still`` s before the onset). An unconfirmed change, or one the other way, becomes
+    the new baseline (the creep of a resting arm gives one count per second or slower; the evoked
+    movement's second count follows its first within 10-75 ms)."""
     i0 = int(np.searchsorted(t, onset - 1e-9))
     was_still = bool(
         np.all(counts[int(np.searchsorted(t, onset - still - 1e-9)) : i0 + 1] == counts[i0])
@@ -341,18 +342,18 @@ def emd_metrics(
     steps_per_trial: int = 1,
 ) -> dict[str, float]:
     """Per step k of a :class:`StepProtocol` trial (``controller``: its name in the trial): the
-    measured EMD ``emd_k_ms`` (:func:`detect` on the angle reading, an encoder of ``counts_per_rev``),
-    the bias terms (``latency_k_ms`` L, ``lag_k_ms``, ``t_move_delta_k_ms``, the bound
-    ``t_move_count_k_ms``), the model's ``expected_k_ms``; over the steps ``emd_mean_ms``,
+    measured EMD ``emd_k_ms`` (:func:`detect` on the angle reading, an encoder of
+    ``counts_per_rev``), the bias terms (``latency_k_ms`` L, ``lag_k_ms``, ``t_move_delta_k_ms``,
+    the bound ``t_move_count_k_ms``), the model's ``expected_k_ms``; over the steps ``emd_mean_ms``,
     ``emd_sd_ms``, ``bias_mean_ms`` (mean measured - configured), ``emd_corrected_mean_ms``
     (measured - (L + lag + t_move), = the configured EMD if the bias model explains the measurement)
     and ``model_residual_max_ms``. ``level``: the step's pulse width (us); ``horizon``: physics
     steps of the model of the first movement.
 
     ``steps_per_trial``: consecutive steps that make one of the experimenter's trials (paper 000
-    section V-A: each trial a repeated 3 s on / 2 s off pattern whose EMDs are averaged, three trials
-    per muscle): ``emd_trial_<j>_ms`` is trial j's mean, ``emd_mean_ms`` the mean over the trials and
-    ``emd_sd_ms`` the SD of the trial means (Table I's SD is over its three trials);
+    section V-A: each trial a repeated 3 s on / 2 s off pattern whose EMDs are averaged, three
+    trials per muscle): ``emd_trial_<j>_ms`` is trial j's mean, ``emd_mean_ms`` the mean over the
+    trials and ``emd_sd_ms`` the SD of the trial means (Table I's SD is over its three trials);
     ``emd_step_sd_ms`` is the SD over single steps. With 1 (the default) a step is a trial."""
     t = record.time
     count = 2.0 * math.pi / counts_per_rev
@@ -397,7 +398,7 @@ def emd_metrics(
     return m
 
 
-# ---------------------------------------------------------------- recruitment from a pulse-width ramp
+# -------------------------------------------------------------- recruitment from a pulse-width ramp
 
 
 def responses(
@@ -425,7 +426,8 @@ def responses(
 
 
 def three_segments(p, v):
-    """0 up to the threshold ``p[0]``, straight to ``p[2]`` at the saturation ``p[1]``, then slope ``p[3]``."""
+    """0 up to the threshold ``p[0]``, straight to ``p[2]`` at the saturation ``p[1]``, then slope
+    ``p[3]``."""
     th, sat, top, slope = p
     return np.interp(v, [th, sat], [0.0, top], left=0.0, right=top) + slope * np.maximum(
         v - sat, 0.0
@@ -433,7 +435,8 @@ def three_segments(p, v):
 
 
 def four_segments(p, v):
-    """As :func:`three_segments` with the rise split at ``(p[1], p[3])``: ``p = [th, mid, sat, y_mid, top, slope]``."""
+    """As :func:`three_segments` with the rise split at ``(p[1], p[3])``:
+    ``p = [th, mid, sat, y_mid, top, slope]``."""
     th, mid, sat, y_mid, top, slope = p
     return np.interp(
         v, [th, mid, sat], [0.0, y_mid, top], left=0.0, right=top
@@ -441,10 +444,11 @@ def four_segments(p, v):
 
 
 def fit(v: np.ndarray, y: np.ndarray, segments: int) -> dict[str, float]:
-    """Continuous piecewise-linear least-squares fit of ``y`` against the pulse width ``v`` (us) with
-    3 (:func:`three_segments`, the textbook recruitment curve, paper 000 eq 8) or 4 segments
+    """Continuous piecewise-linear least-squares fit of ``y`` against the pulse width ``v`` (us)
+    with 3 (:func:`three_segments`, the textbook recruitment curve, paper 000 eq 8) or 4 segments
     (:func:`four_segments`), from a grid of starts (``scipy.optimize.least_squares``, breakpoints
-    kept >= 5 us apart by a penalty); returns ``threshold``, ``saturation`` (us) and ``rms_residual``."""
+    kept >= 5 us apart by a penalty); returns ``threshold``, ``saturation`` (us) and
+    ``rms_residual``."""
     from scipy.optimize import least_squares
 
     if segments not in (3, 4):

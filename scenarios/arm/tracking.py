@@ -1,29 +1,32 @@
-"""arm-tracking: paper 000 section V-C / Table II: PD-DC against PD-A tracking the 0-60 deg sinusoid of
-period 4 s for 8 periods (32 s), participants S1-S4.
+"""arm-tracking: paper 000 section V-C / Table II: PD-DC against PD-A tracking the 0-60 deg sinusoid
+of period 4 s for 8 periods (32 s), participants S1-S4.
 
-    fesmj run arm-tracking [--controller pd-dc|pd-a] [--participant S1 ...] [--duration S] [--rerun ...]
+    fesmj run arm-tracking [--controller pd-dc|pd-a] [--participant S1 ...] [--duration S]
+        [--rerun ...]
 
 Without ``--controller`` both controllers run (Table II compares them). The task is q = 0 -> 60 deg
 (90 -> 30 deg of elbow flexion on this rig), q_d = 30 - 30 cos(2 pi t / 4) deg, from rest at q = 0.
-Set-up, sensing (1024-ppr encoder, velocity differentiated from it), estimates (Table I) and the gains
-per participant (the participant files' ``[gains.pd-a]`` / ``[gains.pd-dc]``, found with the automated
-section V-C procedure, :mod:`fesmj.scenarios.arm.tuning`): ``scenarios/arm/common.py``. Fatigue is on (the
-participants' Riener fatigue; over 32 s it costs the triceps a few per cent).
+Set-up, sensing (1024-ppr encoder, velocity differentiated from it), estimates (Table I) and the
+gains per participant (the participant files' ``[gains.pd-a]`` / ``[gains.pd-dc]``, found with the
+automated section V-C procedure, :mod:`fesmj.scenarios.arm.tuning`): ``scenarios/arm/common.py``.
+Fatigue is on (the participants' Riener fatigue; over 32 s it costs the triceps a few per cent).
 
-Metrics per trial (Table II): ``rms_error_deg`` (RMSE over the trial), ``steady_state_rms_error_deg``
-(SSE = RMS error after 8 s: "the steady-state error is defined as the error that occurs after 8 seconds
-of the trial"), ``max_steady_state_error_deg`` (max SSE = the largest |error| after 8 s), deg; their SD
-over the trial's periods (per-period values: RMSE over each of the 8 periods, ``rms_error_period_<k>_deg``,
-SSE and max SSE over each period after 8 s) stands where the paper has its SD over trials. That SD is
-over the periods of *one deterministic trial*, not over trials (a simulated trial is deterministic,
-repeating it gives the same numbers); it measures how much the error varies from period to period
-(the start-up from rest, fatigue), not trial-to-trial variability. Also the mean normalised input u of
-each muscle (eq 17, the controller's estimate; Table IV's "mean u") and the mean delivered pulse width.
-The comparison gives the per-participant average, the reductions PD-DC vs PD-A of the averages (as the
-paper's 17.3 %, 25.6 %, 28.6 %) and a paired t-test over the participants (n = 4 independent units, one
-deterministic trial each per controller; the paper's test was over its trials, p < 1e-5). The periods
-of one trial are not independent (consecutive periods share the state the previous one left), so no
-test uses them as units; the printed tables name their SD column "SD over periods (one trial)".
+Metrics per trial (Table II): ``rms_error_deg`` (RMSE over the trial),
+``steady_state_rms_error_deg`` (SSE = RMS error after 8 s: "the steady-state error is defined as the
+error that occurs after 8 seconds of the trial"), ``max_steady_state_error_deg`` (max SSE = the
+largest |error| after 8 s), deg; their SD over the trial's periods (per-period values: RMSE over
+each of the 8 periods, ``rms_error_period_<k>_deg``, SSE and max SSE over each period after 8 s)
+stands where the paper has its SD over trials. That SD is over the periods of *one deterministic
+trial*, not over trials (a simulated trial is deterministic, repeating it gives the same numbers);
+it measures how much the error varies from period to period (the start-up from rest, fatigue), not
+trial-to-trial variability. Also the mean normalised input u of each muscle (eq 17, the controller's
+estimate; Table IV's "mean u") and the mean delivered pulse width. The comparison gives the
+per-participant average, the reductions PD-DC vs PD-A of the averages (as the paper's 17.3 %,
+25.6 %, 28.6 %) and a paired t-test over the participants (n = 4 independent units, one
+deterministic trial each per controller; the paper's test was over its trials, p < 1e-5). The
+periods of one trial are not independent (consecutive periods share the state the previous one
+left), so no test uses them as units; the printed tables name their SD column "SD over periods (one
+trial)".
 """
 
 from __future__ import annotations
@@ -33,13 +36,15 @@ import math
 import numpy as np
 
 from fesmj.experiment.metrics import mean_sd, rms, tracking_metrics
-from fesmj.experiment.scenario import Comparison, Report, RunOptions, Scenario, print_table
+from fesmj.experiment.report import Comparison, Report, print_table
+from fesmj.experiment.scenario import RunOptions, Scenario
 from fesmj.experiment.trial import TrialSpec
 from fesmj.scenarios.arm import common
 
 STEADY_AFTER = 8.0
 
-#: Paper 000 Table II, mean and SD per participant and the average: (RMSE, SSE, max SSE) x (PD-A, PD-DC), deg.
+#: Paper 000 Table II, mean and SD per participant and the average: (RMSE, SSE, max SSE) x (PD-A,
+#: PD-DC), deg.
 PAPER_TABLE_II = {
     "S1": {
         "pd-a": ((8.28, 1.96), (7.72, 1.68), (23.81, 2.77)),
@@ -64,8 +69,8 @@ PAPER_TABLE_II = {
 }
 METRICS = ("rms_error_deg", "steady_state_rms_error_deg", "max_steady_state_error_deg")
 #: Paper 000 section V-C: reductions of RMSE, SSE and max SSE by PD-DC against PD-A (%).
-PAPER_REDUCTIONS = dict(zip(METRICS, (17.3, 25.6, 28.6)))
-LABELS = dict(zip(METRICS, ("RMSE", "SSE", "max SSE")))
+PAPER_REDUCTIONS = dict(zip(METRICS, (17.3, 25.6, 28.6), strict=True))
+LABELS = dict(zip(METRICS, ("RMSE", "SSE", "max SSE"), strict=True))
 
 
 def trial_name(controller: str, who: str) -> str:
@@ -73,14 +78,16 @@ def trial_name(controller: str, who: str) -> str:
 
 
 def sd_key(key: str) -> str:
-    """The name of the SD over periods of metric ``key`` (``rms_error_deg`` -> ``rms_error_sd_over_periods_deg``)."""
+    """The name of the SD over periods of metric ``key`` (``rms_error_deg`` ->
+    ``rms_error_sd_over_periods_deg``)."""
     return f"{key[:-4]}_sd_over_periods_deg"
 
 
 def per_period(
     record, error: str, period: float = common.PERIOD, steady_after: float = STEADY_AFTER
 ):
-    """RMSE of each whole period; SSE and max |error| of each whole period after ``steady_after`` (deg)."""
+    """RMSE of each whole period; SSE and max |error| of each whole period after ``steady_after``
+    (deg)."""
     t, e = record.time, np.asarray(record[error], dtype=float)
     length = float(t[-1] + (t[1] - t[0])) if len(t) > 1 else 0.0  # the trial's duration
     n_periods = int(math.floor(length / period + 1e-6))
@@ -97,13 +104,13 @@ def per_period(
 def arm_tracking_metrics(
     record, sim, controller: str, period: float = common.PERIOD, steady_after: float = STEADY_AFTER
 ) -> dict[str, float]:
-    """Table II's metrics (deg) of ``controller``'s error, their SD over the periods of the trial, each
-    period's RMSE, the mean normalised inputs and pulse widths, the fitness at the end."""
+    """Table II's metrics (deg) of ``controller``'s error, their SD over the periods of the trial,
+    each period's RMSE, the mean normalised inputs and pulse widths, the fitness at the end."""
     error = f"controller/{controller}/error"
     errors = tracking_metrics(record, error, steady_after=steady_after)
     per_rmse, per_sse, per_max = per_period(record, error, period, steady_after)
     m = {key: errors[key] for key in METRICS}
-    for key, values in zip(METRICS, (per_rmse, per_sse, per_max)):
+    for key, values in zip(METRICS, (per_rmse, per_sse, per_max), strict=True):
         m[sd_key(key)] = mean_sd(values)[1] if values else math.nan
     m.update({f"rms_error_period_{k}_deg": v for k, v in enumerate(per_rmse, 1)})
     for muscle in common.CHANNELS:
@@ -167,7 +174,7 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
             values = [metrics[trial_name(c, who)][key] for who in who_all]
             rows += [
                 (f"{c.upper()} {who}", v, *PAPER_TABLE_II[who][c][i])
-                for who, v in zip(who_all, values)
+                for who, v in zip(who_all, values, strict=True)
             ]
             rows.append((f"{c.upper()} mean", mean_sd(values)[0], *PAPER_TABLE_II["average"][c][i]))
         out.comparisons.append(
@@ -264,7 +271,8 @@ def table_ii(metrics: dict, names, who_all, duration: float) -> str:
     )
     return print_table(
         f"\narm-tracking: 0-60 deg sinusoid, period 4 s, {duration:g} s; SSE and max SSE after "
-        f"{STEADY_AFTER:g} s (deg). Simulated: one deterministic trial per participant and controller "
+        f"{STEADY_AFTER:g} s (deg). Simulated: one deterministic trial per participant and "
+        "controller "
         "(its SD over the trial's periods in its own column: not a spread over trials); average: "
         "mean +/- SD over participants. Paper 000 Table II: mean +/- SD over trials",
         header,
@@ -293,8 +301,10 @@ def gains_table(names, who_all) -> str:
         + (["PD-DC K", "PD-DC alpha", "PD-DC beta", "PD-DC kappa"] if "pd-dc" in names else [])
     )
     return print_table(
-        "\ngains (K us per rad/s, alpha 1/s, beta rad/s per us s, kappa s/rad): the participant files' "
-        "[gains.pd-a] / [gains.pd-dc], from the automated section V-C tuning (fesmj.scenarios.arm.tuning.tune_antagonist; "
+        "\ngains (K us per rad/s, alpha 1/s, beta rad/s per us s, kappa s/rad): the participant "
+        "files' "
+        "[gains.pd-a] / [gains.pd-dc], from the automated section V-C tuning "
+        "(fesmj.scenarios.arm.tuning.tune_antagonist; "
         "python -m fesmj.scenarios.arm.calibrate tune)",
         header,
         rows,
@@ -302,7 +312,8 @@ def gains_table(names, who_all) -> str:
 
 
 def comparison(metrics: dict, who_all) -> str:
-    """Reductions of the averages (%), per-participant reductions and a paired t-test on period RMSEs."""
+    """Reductions of the averages (%), per-participant reductions and a paired t-test on period
+    RMSEs."""
     from scipy.stats import ttest_rel
 
     rows = []
@@ -310,7 +321,9 @@ def comparison(metrics: dict, who_all) -> str:
         a = np.array([metrics[trial_name("pd-a", w)][key] for w in who_all])
         d = np.array([metrics[trial_name("pd-dc", w)][key] for w in who_all])
         reduction = 100.0 * (a.mean() - d.mean()) / a.mean()
-        per = " ".join(f"{w} {100.0 * (x - y) / x:.1f}" for w, x, y in zip(who_all, a, d))
+        per = " ".join(
+            f"{w} {100.0 * (x - y) / x:.1f}" for w, x, y in zip(who_all, a, d, strict=True)
+        )
         rows.append((LABELS[key], f"{reduction:.1f}", f"{PAPER_REDUCTIONS[key]:.1f}", per))
     text = print_table(
         "\nPD-DC vs PD-A: reduction of the participant average (%), and per participant (%)",
@@ -322,9 +335,12 @@ def comparison(metrics: dict, who_all) -> str:
     if len(a) > 1:
         test = ttest_rel(d, a)
         line = (
-            f"paired t-test, PD-DC vs PD-A trial RMSE over {len(a)} participants (the independent units; one "
-            f"deterministic trial per participant and controller): mean difference {float(np.mean(d - a)):+.2f} "
-            f"deg, t = {float(test.statistic):.2f}, p = {float(test.pvalue):.2g}, df = {len(a) - 1} "
+            f"paired t-test, PD-DC vs PD-A trial RMSE over {len(a)} participants (the independent "
+            "units; one "
+            "deterministic trial per participant and controller): mean difference "
+            f"{float(np.mean(d - a)):+.2f} "
+            f"deg, t = {float(test.statistic):.2f}, p = {float(test.pvalue):.2g}, df = "
+            f"{len(a) - 1} "
             f"(paper 000: p < 1e-5 over its trials)"
         )
     else:

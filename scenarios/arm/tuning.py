@@ -47,9 +47,9 @@ ANTAGONIST_RULES = AntagonistRules()
 def antagonist_tuning_trial(
     who: str, name: str, gains: dict[str, float], rules: AntagonistRules = ANTAGONIST_RULES
 ) -> dict[str, float]:
-    """One tuning trial (a :class:`~fesmj.experiment.trial.TrialSpec` of the arm tracking task, ``rules.trial``
-    s, fatigue on, seed 0): RMSE, oscillation and overshoot (deg); inf for PD-DC gains with
-    K beta dt >= 1 (its e_z loop diverges, :class:`~fesmj.controllers.PDDC`)."""
+    """One tuning trial (a :class:`~fesmj.experiment.trial.TrialSpec` of the arm tracking task,
+    ``rules.trial`` s, fatigue on, seed 0): RMSE, oscillation and overshoot (deg); inf for PD-DC
+    gains with K beta dt >= 1 (its e_z loop diverges, :class:`~fesmj.controllers.PDDC`)."""
     from fesmj.experiment.metrics import rms
     from fesmj.experiment.trial import TrialSpec, run_trial
     from fesmj.scenarios.arm import common as arm
@@ -86,7 +86,8 @@ class _Trials:
         if key not in self.cache:
             m = self.cache[key] = antagonist_tuning_trial(self.who, name, g, self.rules)
             self.log(
-                f"  {self.who} {name} {g}: RMSE {m['rmse']:.2f}, oscillation {m['oscillation']:.2f}, "
+                f"  {self.who} {name} {g}: RMSE {m['rmse']:.2f}, oscillation "
+                f"{m['oscillation']:.2f}, "
                 f"overshoot {m['overshoot']:.2f} deg"
             )
         return self.cache[key]
@@ -100,9 +101,9 @@ class _Trials:
 
 
 def _tune_pda(trial: _Trials, max_passes: int) -> tuple[float, dict[str, float]]:
-    """PD-A: per pass, alpha up to the last value before the trial oscillates, then a K scan (K up while
-    the trial does not oscillate and its RMSE stays within ``worse`` of the best; keep the best K);
-    passes repeat while they lower the RMSE. Returns (RMSE, gains)."""
+    """PD-A: per pass, alpha up to the last value before the trial oscillates, then a K scan (K up
+    while the trial does not oscillate and its RMSE stays within ``worse`` of the best; keep the
+    best K); passes repeat while they lower the RMSE. Returns (RMSE, gains)."""
     r = trial.rules
     g, best = dict(K=r.K0, alpha=1.0), None
     for _ in range(max_passes):
@@ -136,8 +137,8 @@ def _tune_pda(trial: _Trials, max_passes: int) -> tuple[float, dict[str, float]]
 
 
 def _tame(trial: _Trials, g: dict[str, float]):
-    """Raise beta (from ``beta0``) until the PD-DC trial neither oscillates nor overshoots by more than
-    ``overshoot_deg``: (gains, metrics), or (None, None) once K beta dt reaches 1."""
+    """Raise beta (from ``beta0``) until the PD-DC trial neither oscillates nor overshoots by more
+    than ``overshoot_deg``: (gains, metrics), or (None, None) once K beta dt reaches 1."""
     r = trial.rules
     b = max(g["beta"], r.beta0)
     while g["K"] * b * r.dt < 1.0:
@@ -151,10 +152,11 @@ def _tame(trial: _Trials, g: dict[str, float]):
 def _tune_pddc(
     trial: _Trials, pda: dict[str, float], max_passes: int
 ) -> tuple[float, dict[str, float]]:
-    """PD-DC from PD-A's gains, beta 0, kappa ``kappa``: per pass, alpha up to the first value at which
-    the trial oscillates, beta up until it is tame (:func:`_tame`), then K up, taming beta again at each
-    K, while the RMSE stays within ``worse`` of the best; passes repeat while they lower the RMSE.
-    Returns (RMSE, gains) (nan and PD-A's gains without compensation if no pass works)."""
+    """PD-DC from PD-A's gains, beta 0, kappa ``kappa``: per pass, alpha up to the first value at
+    which the trial oscillates, beta up until it is tame (:func:`_tame`), then K up, taming beta
+    again at each K, while the RMSE stays within ``worse`` of the best; passes repeat while they
+    lower the RMSE. Returns (RMSE, gains) (nan and PD-A's gains without compensation if no pass
+    works)."""
     r = trial.rules
     g, best_dc = dict(pda, beta=0.0, kappa=r.kappa), None
     for _ in range(max_passes):
@@ -186,33 +188,34 @@ def tune_antagonist(
     max_passes: int = 6,
     rules: AntagonistRules = ANTAGONIST_RULES,
 ) -> dict[str, Any]:
-    """Section V-C's tuning procedure, automated, on ``rules.trial``-s trials of the tracking task for
-    arm participant ``who``: returns ``{"pd-a": gains, "pd-dc": gains, "rmse": {...}, "trials": n}``.
+    """Section V-C's tuning procedure, automated, on ``rules.trial``-s trials of the tracking task
+    for arm participant ``who``: returns
+    ``{"pd-a": gains, "pd-dc": gains, "rmse": {...}, "trials": n}``.
 
-    A trial *oscillates* when :func:`oscillation_deg` > ``rules.oscillation_deg`` (well-tuned trials:
-    0.4-0.8 deg, visibly ringing ones 1.2-1.8, limit cycles 2.5-5); gains go up by factors of
-    ``rules.step``.
+    A trial *oscillates* when :func:`oscillation_deg` > ``rules.oscillation_deg`` (well-tuned
+    trials: 0.4-0.8 deg, visibly ringing ones 1.2-1.8, limit cycles 2.5-5); gains go up by factors
+    of ``rules.step``.
 
     PD-A ("K and beta were firstly set to be zero and alpha was increased until the output elbow
     angle oscillated. Then K was gradually increased until the output was acceptably near its
     reference"): K = ``K0`` (K = 0 would stimulate nothing), alpha = 1 (:func:`_tune_pda`).
     PD-DC ("we tuned the PD-DC controller starting with the previous control gains. We gradually
-    increased alpha to make the output oscillate and increased the delay compensation gain beta to lower
-    the overshoot. Finally gain K was increased to achieve a good tracking result"): from PD-A's K and
-    alpha (:func:`_tune_pddc`). Both repeat passes ("the gains needed only minor tuning" on the second
-    day) while a pass lowers the RMSE, and keep the best pass.
+    increased alpha to make the output oscillate and increased the delay compensation gain beta to
+    lower the overshoot. Finally gain K was increased to achieve a good tracking result"): from
+    PD-A's K and alpha (:func:`_tune_pddc`). Both repeat passes ("the gains needed only minor
+    tuning" on the second day) while a pass lowers the RMSE, and keep the best pass.
 
     Choices this procedure needs that the paper does not give, and what they do (measured on the 8-s
     trials): K0 -- PD-A's best gains lie on a ridge K alpha = 250-300 us/rad (its stability limit
-    through the EMD, activation and velocity-filter lags) and an axis-wise search stops where it first
-    meets the ridge: from K0 = 20 PD-A ends at K 20, alpha 11.6-14.5 (RMSE 6.6-7.3 deg), from K0 = 50
-    at K 50, alpha 4.8-7.4 (5.7-6.6 deg), within 0.2-0.6 deg of PD-A's optimum over K and alpha
-    (Nelder-Mead from two starts: 5.4-6.4 deg), so PD-A is not handicapped. Re-raising beta inside the
-    K scan: without it the first pass's smallest overshoot-free beta (0.01-0.04) leaves K beta tau
-    well below 1, every higher K oscillates, and PD-DC gains only 7-16 % on PD-A; with it PD-DC
-    reaches K 100-240, beta 0.12-0.15 (RMSE 4.7-5.3 deg; its Nelder-Mead optimum: 4.1-5.2 deg), beta
-    of the order of Omega / J (eq 23: saturated torque / span / J = 0.17 rad/s^2 per us for the triceps,
-    0.17-0.31 for the biceps)."""
+    through the EMD, activation and velocity-filter lags) and an axis-wise search stops where it
+    first meets the ridge: from K0 = 20 PD-A ends at K 20, alpha 11.6-14.5 (RMSE 6.6-7.3 deg), from
+    K0 = 50 at K 50, alpha 4.8-7.4 (5.7-6.6 deg), within 0.2-0.6 deg of PD-A's optimum over K and
+    alpha (Nelder-Mead from two starts: 5.4-6.4 deg), so PD-A is not handicapped. Re-raising beta
+    inside the K scan: without it the first pass's smallest overshoot-free beta (0.01-0.04) leaves K
+    beta tau well below 1, every higher K oscillates, and PD-DC gains only 7-16 % on PD-A; with it
+    PD-DC reaches K 100-240, beta 0.12-0.15 (RMSE 4.7-5.3 deg; its Nelder-Mead optimum:
+    4.1-5.2 deg), beta of the order of Omega / J (eq 23: saturated torque / span / J = 0.17 rad/s^2
+    per us for the triceps, 0.17-0.31 for the biceps)."""
     trial = _Trials(who, rules, log)
     pda_rmse, pda = _tune_pda(trial, max_passes)
     dc_rmse, pddc = _tune_pddc(trial, pda, max_passes)
@@ -237,7 +240,8 @@ def gains_toml(who: str, result: dict[str, Any], rules: AntagonistRules = ANTAGO
     """The ``[gains.pd-a]`` / ``[gains.pd-dc]`` tables of participant ``who``'s file for a
     :func:`tune_antagonist` result."""
     source = (
-        f'"fesmj tuning of paper 000 section V-C (fesmj.scenarios.arm.tuning.tune_antagonist, {rules.trial:g}-s trials): '
+        '"fesmj tuning of paper 000 section V-C (fesmj.scenarios.arm.tuning.tune_antagonist, '
+        f"{rules.trial:g}-s trials): "
         f"{rules.trial:g}-s RMSE"
     )
     a, d = result["pd-a"], result["pd-dc"]
@@ -249,7 +253,8 @@ def gains_toml(who: str, result: dict[str, Any], rules: AntagonistRules = ANTAGO
             f"K = {a['K']!r}",
             f"alpha = {a['alpha']!r}",
             "",
-            "[gains.pd-dc]     # K us per rad/s, alpha 1/s, beta rad/s per us s, kappa s/rad (kappa not tuned)",
+            "[gains.pd-dc]     # K us per rad/s, alpha 1/s, beta rad/s per us s, kappa s/rad "
+            "(kappa not tuned)",
             f'source = {source} {result["rmse"]["pd-dc"]:.2f} deg"',
             f"K = {d['K']!r}",
             f"alpha = {d['alpha']!r}",
@@ -261,8 +266,9 @@ def gains_toml(who: str, result: dict[str, Any], rules: AntagonistRules = ANTAGO
 
 
 def antagonist_main(argv: Sequence[str]) -> int:
-    """``python -m fesmj.scenarios.arm.tuning [S1 ...]``: tune each participant (one job per participant
-    through :func:`fesmj.experiment.executors.make_executor`) and print its gains tables."""
+    """``python -m fesmj.scenarios.arm.tuning [S1 ...]``: tune each participant (one job per
+    participant through :func:`fesmj.experiment.executors.make_executor`) and print its gains
+    tables."""
     from fesmj.experiment.executors import BACKENDS, make_executor
     from fesmj.scenarios.arm import common as arm
 
@@ -285,7 +291,7 @@ def antagonist_main(argv: Sequence[str]) -> int:
         _tune_antagonist_logged, names
     )
     print(f"\n# rules: {asdict(ANTAGONIST_RULES)}")
-    for who, r in zip(names, results):
+    for who, r in zip(names, results, strict=True):
         print(f"\n{gains_toml(who, r)}")
     return 0
 

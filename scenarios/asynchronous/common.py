@@ -1,11 +1,14 @@
-"""Paper 004 (Downey 2015, asynchronous stimulation) on the leg extension machine: what its scenarios
-share (``async-fatigue``, ``async-ripple``, ``async-recruitment``, ``async-rise``, ``async-switched``).
+"""Paper 004 (Downey 2015, asynchronous stimulation) on the leg extension machine: what its
+scenarios share (``async-fatigue``, ``async-ripple``, ``async-recruitment``, ``async-rise``,
+``async-switched``).
 
-Legs: the virtual cohorts of :mod:`fesmj.scenarios.asynchronous.virtual_legs` (``downey-*`` participants): pulse-level
-quadriceps of six motor-unit pools, each trial configuring the pools' recruitment for its
-electrodes and units (:func:`fesmj.scenarios.asynchronous.multichannel.pool_tables`, the participant override
-``muscles.quadriceps.pools``). Stimulation: the RehaStim (:mod:`fesmj.scenarios.asynchronous.multichannel`), protocols
-``A<f>`` / ``C<f>``; every trial takes one stimulation signal, fanned out to its channels.
+Legs: the virtual cohorts of :mod:`fesmj.scenarios.asynchronous.virtual_legs` (``downey-*``
+participants): pulse-level quadriceps of six motor-unit pools, each trial configuring the pools'
+recruitment for its electrodes and units
+(:func:`fesmj.scenarios.asynchronous.multichannel.pool_tables`, the participant override
+``muscles.quadriceps.pools``). Stimulation: the RehaStim
+(:mod:`fesmj.scenarios.asynchronous.multichannel`), protocols ``A<f>`` / ``C<f>``; every trial takes
+one stimulation signal, fanned out to its channels.
 
 Isometric rig (Chs. 2, 3 and 5's recruitment curves, :data:`ISOMETRIC_EDITS`): the unloaded machine
 with the knee locked at 90 deg of flexion, the shank hanging: paper 004 section 2.1.2 puts "the
@@ -29,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from fesmj.experiment.metrics import mean_sd
-from fesmj.experiment.scenario import print_table
+from fesmj.experiment.report import print_table
 from fesmj.experiment.trial import TrialSpec
 from fesmj.participant import load_participant
 from fesmj.scenarios.asynchronous import multichannel as asy
@@ -49,7 +52,8 @@ UNITS = {"amplitude": "mA", "pulse_width": "us"}
 
 
 def legs(cohort: str) -> tuple[str, ...]:
-    """The participant names of a cohort of :data:`fesmj.scenarios.asynchronous.virtual_legs.COHORTS`."""
+    """The participant names of a cohort of
+    :data:`fesmj.scenarios.asynchronous.virtual_legs.COHORTS`."""
     return tuple(stem for stem, _ in COHORTS[cohort].legs())
 
 
@@ -118,8 +122,9 @@ def isometric_trial(
     channels: Sequence[str] | None = None,
     tags: Mapping[str, Any] | None = None,
 ) -> TrialSpec:
-    """One open-loop trial on the isometric rig: ``schedule`` (a schedule component) is the stimulation
-    signal of protocol ``p`` (or of the ``channels`` given, each alone: a recruitment curve)."""
+    """One open-loop trial on the isometric rig: ``schedule`` (a schedule component) is the
+    stimulation signal of protocol ``p`` (or of the ``channels`` given, each alone: a recruitment
+    curve)."""
     stim = asy.stimulator(p, modulation, fixed)
     pattern = asy.pattern(p)
     if channels is not None:
@@ -159,7 +164,8 @@ def isometric_trial(
 def trapezoids(
     value: float, n: int, period: float, rise: float, hold: float, fall: float, start: float = 0.0
 ) -> dict[str, Any]:
-    """``n`` trapezoid trains of ``value`` every ``period`` s from ``start`` (a ``trapezoids`` schedule)."""
+    """``n`` trapezoid trains of ``value`` every ``period`` s from ``start`` (a ``trapezoids``
+    schedule)."""
     return {
         "type": "trapezoids",
         "trains": [[start + i * period, rise, hold, fall, float(value)] for i in range(n)],
@@ -167,10 +173,10 @@ def trapezoids(
 
 
 def match_on_grid(f, target: float, step: float, top: float, nearest: bool = True) -> float:
-    """The multiple of ``step`` in (0, ``top``] whose increasing ``f`` comes nearest ``target`` (with
-    ``nearest`` False: the first at which f reaches it), ``top`` if even ``f(top)`` falls short; by the
-    Illinois variant of regula falsi from f(0) = 0 (f is close to piecewise linear here: a few calls
-    instead of bisection's six)."""
+    """The multiple of ``step`` in (0, ``top``] whose increasing ``f`` comes nearest ``target``
+    (with ``nearest`` False: the first at which f reaches it), ``top`` if even ``f(top)`` falls
+    short; by the Illinois variant of regula falsi from f(0) = 0 (f is close to piecewise linear
+    here: a few calls instead of bisection's six)."""
     cache: dict[float, float] = {0.0: 0.0}
 
     def value(x: float) -> float:
@@ -230,11 +236,12 @@ def contractions(
     start: float = 0.0,
     criterion: float = 0.8,
 ) -> dict[str, float]:
-    """Paper 004 section 2.1.6 on ``n`` trapezoid contractions every ``period`` s: each contraction's
-    torque is its mean over the plateau (``rise`` to ``rise + hold`` s after its onset); ``fatigue_time_s``
-    is the time from the first contraction to the first below ``criterion`` of the first (multiples
-    of ``period``; ``n period`` when none is: censored, as the paper's 300 s); ``fatigue_index`` the
-    mean of the last three over the first. Also ``first_torque_Nm`` and ``final_torque_Nm``."""
+    """Paper 004 section 2.1.6 on ``n`` trapezoid contractions every ``period`` s: each
+    contraction's torque is its mean over the plateau (``rise`` to ``rise + hold`` s after its
+    onset); ``fatigue_time_s`` is the time from the first contraction to the first below
+    ``criterion`` of the first (multiples of ``period``; ``n period`` when none is: censored, as the
+    paper's 300 s); ``fatigue_index`` the mean of the last three over the first. Also
+    ``first_torque_Nm`` and ``final_torque_Nm``."""
     onsets = [start + i * period for i in range(n)]
     torque = window_means(
         record.time, record[TORQUE], [(a + rise, a + rise + hold) for a in onsets]
@@ -252,10 +259,11 @@ def contractions(
 def ripple(
     record, sim, on: float, rise: float, hold: float, margin: float = 1.0
 ) -> dict[str, float]:
-    """Paper 004 section 3.1's RMS ripple of the hold of one trapezoid train (the paper does not say how
-    it separates ripple from the contraction): the torque over the hold less ``margin`` s at each end,
-    its least-squares line removed (the slow drift of potentiation and fatigue over the hold);
-    ``ripple_percent`` = 100 RMS(residual) / mean torque over the window, ``mean_torque_Nm`` that mean."""
+    """Paper 004 section 3.1's RMS ripple of the hold of one trapezoid train (the paper does not say
+    how it separates ripple from the contraction): the torque over the hold less ``margin`` s at
+    each end, its least-squares line removed (the slow drift of potentiation and fatigue over the
+    hold); ``ripple_percent`` = 100 RMS(residual) / mean torque over the window, ``mean_torque_Nm``
+    that mean."""
     t, x = record.time, np.asarray(record[TORQUE], dtype=float)
     m = (t >= on + rise + margin - 1e-9) & (t < on + rise + hold - margin - 1e-9)
     tw, xw = t[m], x[m]
@@ -270,9 +278,10 @@ def ripple(
 
 
 def control_effectiveness(record, sim, channel: str, stop: float = 25.0) -> dict[str, float]:
-    """Paper 004 section 5.4.5 on a pulse-width ramp of ``channel``: the ramp up to the first sample at
-    ``stop`` N m (or its end), and :func:`fesmj.scenarios.asynchronous.virtual_legs.effectiveness` of torque against the
-    delivered pulse width (``effectiveness_Nm_per_us``); ``ramp_torque_Nm`` is the torque it ends at."""
+    """Paper 004 section 5.4.5 on a pulse-width ramp of ``channel``: the ramp up to the first sample
+    at ``stop`` N m (or its end), and
+    :func:`fesmj.scenarios.asynchronous.virtual_legs.effectiveness` of torque against the delivered
+    pulse width (``effectiveness_Nm_per_us``); ``ramp_torque_Nm`` is the torque it ends at."""
     pw, torque = np.asarray(record[f"stim/{channel}/delivered"]), np.asarray(record[TORQUE])
     end = int(np.argmax(torque >= stop)) + 1 if np.any(torque >= stop) else len(torque)
     return {
@@ -284,12 +293,12 @@ def control_effectiveness(record, sim, channel: str, stop: float = 25.0) -> dict
 def successful_run_time(
     record, sim, controller: str, period: float = 2.0, rise_deg: float = 3.0, start: float = 2.0
 ) -> dict[str, float]:
-    """Paper 004 sections 4.4.6 and 5.4.6: the RMS tracking error over a moving 2-s window; steady state
-    begins where it "begins to flatten": with the RMS over consecutive whole periods (``period`` s,
-    from ``start``), the end of the first period whose RMS is not below the previous one's; the
-    baseline is the previous period's RMS (``baseline_rms_deg``). ``srt_s`` is the time from that onset
-    until the moving (trailing 2-s) RMS first exceeds baseline + ``rise_deg``; if it never does,
-    the time to the end of the trial, with ``srt_censored`` 1."""
+    """Paper 004 sections 4.4.6 and 5.4.6: the RMS tracking error over a moving 2-s window; steady
+    state begins where it "begins to flatten": with the RMS over consecutive whole periods
+    (``period`` s, from ``start``), the end of the first period whose RMS is not below the previous
+    one's; the baseline is the previous period's RMS (``baseline_rms_deg``). ``srt_s`` is the time
+    from that onset until the moving (trailing 2-s) RMS first exceeds baseline + ``rise_deg``; if it
+    never does, the time to the end of the trial, with ``srt_censored`` 1."""
     t, e = (
         record.time,
         np.degrees(np.asarray(record[f"controller/{controller}/error"], dtype=float)),
@@ -332,8 +341,9 @@ def paper_cell(values: Sequence[float] | None, stat: str = "mean") -> str:
 def side_by_side(
     title: str, rows: Sequence[tuple[str, Sequence[float], Sequence[float]]], stat: str = "mean"
 ) -> str:
-    """Print a table of simulated beside published values: each row (label, simulated values over the legs
-    run, the paper's values of the same legs: their rows in the participant files), summarised alike."""
+    """Print a table of simulated beside published values: each row (label, simulated values over
+    the legs run, the paper's values of the same legs: their rows in the participant files),
+    summarised alike."""
     head = (
         "",
         f"simulated ({'median [25th, 75th]' if stat == 'median' else 'mean +/- SD'})",

@@ -4,13 +4,14 @@ high-frequency asynchronous (A8, A16) and conventional (C32, C64) stimulation, T
     fesmj run async-fatigue [--participant downey-sci-a-l ...] [--duration S] [--rerun ...]
 
 Legs: the SCI cohort ``downey-sci-*`` and the able-bodied cohort ``downey-ab-*`` (eight legs each;
-:mod:`fesmj.scenarios.asynchronous.virtual_legs`); ``--participant`` picks legs of either (one cohort: its legs'
-names). Isometric rig of :mod:`.async_common` (knee locked at 90 deg flexion).
+:mod:`fesmj.scenarios.asynchronous.virtual_legs`); ``--participant`` picks legs of either (one
+cohort: its legs' names). Isometric rig of :mod:`.async_common` (knee locked at 90 deg flexion).
 
-Protocol per leg (one :class:`~fesmj.experiment.scenario.Task`: later steps depend on measured torques):
+Protocol per leg (one :class:`~fesmj.experiment.scenario.Task`: later steps depend on measured
+torques):
 
-1. desired torque (section 2.1.4), from C64 contractions (5-s trains: 1 s up, 3 s hold, 1 s down) on a
-   rested muscle: SCI 20 N m if the torque at 100 mA reaches it, else 75 % of the torque at 100 mA
+1. desired torque (section 2.1.4), from C64 contractions (5-s trains: 1 s up, 3 s hold, 1 s down) on
+   a rested muscle: SCI 20 N m if the torque at 100 mA reaches it, else 75 % of the torque at 100 mA
    (the paper's plateau criterion is not modelled: torque never plateaus below saturation here);
    able-bodied 10 % of the MVC (the leg's ``[estimates.lab]``), else 75 % of the torque at 126 mA;
 2. per protocol, the current (RehaStim, 2 mA steps, at most 126 mA) whose first contraction comes
@@ -26,8 +27,9 @@ Metrics per trial (``<leg>-<protocol>``): ``async_contractions`` (plateau torque
 (regression cases); the fatigue time is then censored at the duration.
 
 Summary rows: ``<cohort>/<protocol>`` (cohort ``sci`` or ``able-bodied``, mean over the
-legs run) and ``<protocol>`` (mean over all legs run), each with ``fatigue_time_s`` and ``fatigue_index``.
-The paper's per-leg rows are each leg's ``[paper.table_2_2]`` .. ``[paper.table_2_5]``.
+legs run) and ``<protocol>`` (mean over all legs run), each with ``fatigue_time_s`` and
+``fatigue_index``. The paper's per-leg rows are each leg's ``[paper.table_2_2]`` ..
+``[paper.table_2_5]``.
 """
 
 from __future__ import annotations
@@ -35,7 +37,8 @@ from __future__ import annotations
 from typing import Any
 
 from fesmj.experiment.metrics import mean_sd
-from fesmj.experiment.scenario import Comparison, Report, RunOptions, Scenario, Task, print_table
+from fesmj.experiment.report import Comparison, Report, print_table
+from fesmj.experiment.scenario import RunOptions, Scenario, Task
 from fesmj.experiment.trial import TrialResult, run_trial
 from fesmj.participant import load_participant
 from fesmj.scenarios.asynchronous import common
@@ -107,7 +110,8 @@ def matched_current(leg: str, protocol: str, target: float, seed: int) -> float:
 
 
 def fatigue_leg(item: dict[str, Any], runner) -> list[TrialResult]:
-    """One leg: desired torque, then per protocol the matched current and the fatigue trial (saved)."""
+    """One leg: desired torque, then per protocol the matched current and the fatigue trial
+    (saved)."""
     leg, n, seed = item["leg"], item["contractions"], item["seed"]
     target = desired_torque(leg, seed)
     out = []

@@ -1,11 +1,11 @@
 """Asynchronous and conventional stimulation of one quadriceps (paper 004, Downey 2015): protocols,
 the RehaStim's limits, electrode recruitment in the trial's units, and sequential patterns.
 
-**Protocols** (paper 004 section 2.1.3, Fig. 1-1): ``A<f>`` is asynchronous stimulation, four channels
-``ch1`` .. ``ch4`` at f Hz each, their pulses interleaved at even phases 0, 1/4, 1/2, 3/4 of the
-period (composite rate 4 f); ``C<f>`` is conventional stimulation, one channel ``quadriceps`` at f Hz
-driving every pool of the muscle through one large pair of electrodes. :func:`protocol` parses the
-names (A8 ... A16, C20 ... C64 and any other rate).
+**Protocols** (paper 004 section 2.1.3, Fig. 1-1): ``A<f>`` is asynchronous stimulation, four
+channels ``ch1`` .. ``ch4`` at f Hz each, their pulses interleaved at even phases
+0, 1/4, 1/2, 3/4 of the period (composite rate 4 f); ``C<f>`` is conventional stimulation, one
+channel ``quadriceps`` at f Hz driving every pool of the muscle through one large pair of
+electrodes. :func:`protocol` parses the names (A8 ... A16, C20 ... C64 and any other rate).
 
 **Device** (RehaStim, Hasomed; paper 004 Remark 4.3): pulse width 20-500 us in 1 us steps, current
 0-126 mA in 2 mA steps (:data:`REHASTIM`); a command below 20 us delivers no pulse.
@@ -16,9 +16,9 @@ reference pulse width :data:`REFERENCE_PULSE_WIDTH_US` (350 us, paper 004 Ch. 3)
 of the shared proximal electrode), the muscle's are those of the conventional electrode, which
 recruits every pool. Recruitment follows Weiss's law of excitation (threshold charge linear in
 pulse width): a unit of rheobase I_rh fires when ``I pw / (pw + c) >= I_rh``, with c the chronaxie
-:data:`CHRONAXIE_US` (Mogyoros, Kiernan and Burke 1996, Brain 119:439, strength-duration time constant
-of human motor axons, about 0.4 ms). So a pool's range in mA at pulse width pw is the reference
-range times ``(pw + c) / pw * pw_ref / (pw_ref + c)``, and in us at current I it runs from
+:data:`CHRONAXIE_US` (Mogyoros, Kiernan and Burke 1996, Brain 119:439, strength-duration time
+constant of human motor axons, about 0.4 ms). So a pool's range in mA at pulse width pw is the
+reference range times ``(pw + c) / pw * pw_ref / (pw_ref + c)``, and in us at current I it runs from
 ``c s / (I - s)`` at each end s of its rheobase range (linear between, the chord of the concave
 curve; paper 004 also treats pulse-width recruitment as linear, section 5.4.5). A pool whose
 saturation the current cannot reach saturates on the chord through its recruitment at 500 us.
@@ -56,7 +56,8 @@ REHASTIM = {
 
 @dataclass(frozen=True)
 class Protocol:
-    """A stimulation protocol: ``name`` (``A16``), ``asynchronous``, ``frequency`` per channel (Hz)."""
+    """A stimulation protocol: ``name`` (``A16``), ``asynchronous``, ``frequency`` per channel
+    (Hz)."""
 
     name: str
     asynchronous: bool
@@ -72,7 +73,8 @@ class Protocol:
 
 
 def protocol(name: str) -> Protocol:
-    """``A<f>`` (asynchronous, four interleaved channels at f Hz) or ``C<f>`` (conventional) as a :class:`Protocol`."""
+    """``A<f>`` (asynchronous, four interleaved channels at f Hz) or ``C<f>`` (conventional) as a
+    :class:`Protocol`."""
     m = re.fullmatch(r"([AC])(\d+(?:\.\d+)?)", str(name))
     if not m or float(m.group(2)) <= 0.0:
         raise ParameterError(
@@ -84,9 +86,9 @@ def protocol(name: str) -> Protocol:
 def stimulator(
     p: Protocol, modulation: str, fixed: float, comfort_limit: float | None = None
 ) -> dict[str, Any]:
-    """The RehaStim's :class:`~fesmj.parts.stimulator.Stimulator` keyword arguments for protocol ``p``:
-    ``modulation`` ``"amplitude"`` (mA, at the fixed pulse width ``fixed`` us) or ``"pulse_width"``
-    (us, at the fixed current ``fixed`` mA)."""
+    """The RehaStim's :class:`~fesmj.parts.stimulator.Stimulator` keyword arguments for protocol
+    ``p``: ``modulation`` ``"amplitude"`` (mA, at the fixed pulse width ``fixed`` us) or
+    ``"pulse_width"`` (us, at the fixed current ``fixed`` mA)."""
     if modulation not in REHASTIM:
         raise ParameterError("modulation", modulation, " or ".join(REHASTIM))
     kw: dict[str, Any] = {
@@ -120,7 +122,8 @@ def routing(p: Protocol) -> dict[str, Any]:
 
 
 def rheobase(current_ma: float, pulse_width_us: float = REFERENCE_PULSE_WIDTH_US) -> float:
-    """The rheobase (mA) of a unit that fires at ``current_ma`` with ``pulse_width_us`` (Weiss's law)."""
+    """The rheobase (mA) of a unit that fires at ``current_ma`` with ``pulse_width_us`` (Weiss's
+    law)."""
     return current_ma * pulse_width_us / (pulse_width_us + CHRONAXIE_US)
 
 
@@ -184,7 +187,8 @@ def pool_tables(
 
 
 def sequential(p, t, readings, values, commands, signals) -> None:
-    """Kernel of :class:`Sequential`: ``p = [on_time]``; channel ``int((t + 1e-9) / on_time) mod n`` takes the signal."""
+    """Kernel of :class:`Sequential`: ``p = [on_time]``; channel ``int((t + 1e-9) / on_time) mod n``
+    takes the signal."""
     n = len(commands)
     active = int((t + 1e-9) / p[0]) % n
     for c in range(n):
@@ -192,9 +196,9 @@ def sequential(p, t, readings, values, commands, signals) -> None:
 
 
 class Sequential(Pattern):
-    """Sequential stimulation (paper 004 Fig. 1-1): the signal ``stimulation`` goes to one channel at a
-    time, each for ``on_time`` s in turn (channel i during ``[i T, (i + 1) T)`` modulo ``n T``), the
-    others get 0; with a stimulator at rate f every channel then averages f / n."""
+    """Sequential stimulation (paper 004 Fig. 1-1): the signal ``stimulation`` goes to one channel
+    at a time, each for ``on_time`` s in turn (channel i during ``[i T, (i + 1) T)`` modulo
+    ``n T``), the others get 0; with a stimulator at rate f every channel then averages f / n."""
 
     def __init__(self, on_time: float):
         self.on_time = positive("on_time", on_time)

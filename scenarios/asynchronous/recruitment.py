@@ -3,29 +3,32 @@ asynchronous channel and of conventional stimulation, Table 5-1.
 
     fesmj run async-recruitment [--participant downey-tracking-a-l ...] [--rerun ...]
 
-Legs: the eight tracking legs ``downey-tracking-*`` (:mod:`fesmj.scenarios.asynchronous.virtual_legs`); isometric rig of
-:mod:`.async_common`. Per leg and channel (each asynchronous channel alone, then the conventional
-one), on a rested muscle: pulses at 64 Hz and 70 mA, the pulse width ramped from the RehaStim's
-20 us by 1 us per pulse (64 us/s: the paper gives the 1 us step, not its rate) to 500 us; the ramp
-counts up to the first 25 N m (section 5.4.5: "until the torque reached 25 N m"; the paper's other
-stop, mild discomfort, is not modelled). Effectiveness: :func:`~.async_common.control_effectiveness`.
+Legs: the eight tracking legs ``downey-tracking-*``
+(:mod:`fesmj.scenarios.asynchronous.virtual_legs`); isometric rig of :mod:`.async_common`. Per leg
+and channel (each asynchronous channel alone, then the conventional one), on a rested muscle: pulses
+at 64 Hz and 70 mA, the pulse width ramped from the RehaStim's 20 us by 1 us per pulse (64 us/s: the
+paper gives the 1 us step, not its rate) to 500 us; the ramp counts up to the first 25 N m
+(section 5.4.5: "until the torque reached 25 N m"; the paper's other stop, mild discomfort, is not
+modelled). Effectiveness: :func:`~.async_common.control_effectiveness`.
 
 The tracking legs were generated to match their own rows of Table 5-1 (on the static recruitment
-curve, :func:`fesmj.scenarios.asynchronous.virtual_legs.fit_table_5_1`); this scenario measures them the paper's way, with
-twitch dynamics, fatigue during the ramp and load-cell noise, so it checks the chain, and the
-remaining differences are the dynamics' (and where a leg's strength cannot give a channel its
-published slope: the generator caps the coupling, see the model README).
+curve, :func:`fesmj.scenarios.asynchronous.virtual_legs.fit_table_5_1`); this scenario measures them
+the paper's way, with twitch dynamics, fatigue during the ramp and load-cell noise, so it checks the
+chain, and the remaining differences are the dynamics' (and where a leg's strength cannot give a
+channel its published slope: the generator caps the coupling, see the model README).
 
 Metrics per trial (``<leg>-<channel>``, channels ``conventional``, ``ch1`` .. ``ch4``):
 ``effectiveness_Nm_per_us``, ``ramp_torque_Nm``. Summary rows: ``<channel>`` (median
-over the legs run) with ``effectiveness_Nm_per_us``. The paper's rows: each leg's ``[paper.table_5_1]``.
+over the legs run) with ``effectiveness_Nm_per_us``. The paper's rows: each leg's
+``[paper.table_5_1]``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from fesmj.experiment.scenario import Comparison, Report, RunOptions, Scenario, print_table
+from fesmj.experiment.report import Comparison, Report, print_table
+from fesmj.experiment.scenario import RunOptions, Scenario
 from fesmj.experiment.trial import TrialSpec
 from fesmj.participant import load_participant
 from fesmj.scenarios.asynchronous import common

@@ -3,22 +3,24 @@ conventional (C20, C40) stimulation at one current, Tables 3-1 and 3-2.
 
     fesmj run async-ripple [--participant downey-ripple-a ...] [--rerun ...]
 
-Legs: the twelve able-bodied legs ``downey-ripple-a`` ... ``-l`` (:mod:`fesmj.scenarios.asynchronous.virtual_legs`), one per
-subject; isometric rig of :mod:`.async_common`.
+Legs: the twelve able-bodied legs ``downey-ripple-a`` ... ``-l``
+(:mod:`fesmj.scenarios.asynchronous.virtual_legs`), one per subject; isometric rig of
+:mod:`.async_common`.
 
-Protocol per leg (one :class:`~fesmj.experiment.scenario.Task`): the current is the first on the RehaStim's 2 mA
-grid at which an A16 contraction reaches 20 % of the leg's MVC, or the leg's comfort limit if that
-comes first (section 3.1; both in the leg's ``[estimates.lab]``; found with rested-muscle probes,
-not saved); then, each on a rested muscle (the paper randomised the order and rested 2 min
-between), one train per protocol at that current with 350 us pulses: 2 s ramp up, 10 s hold, 2 s
-ramp down. Ripple and mean torque are :func:`~.async_common.ripple` over the hold less 1 s at each
-end (linear detrending; the load cell's 0.1 N m of noise is part of the measurement, as in the
-paper's transducer). The volitional contractions V100, V50, V25 are not simulated (fesmj has no
+Protocol per leg (one :class:`~fesmj.experiment.scenario.Task`): the current is the first on the
+RehaStim's 2 mA grid at which an A16 contraction reaches 20 % of the leg's MVC, or the leg's comfort
+limit if that comes first (section 3.1; both in the leg's ``[estimates.lab]``; found with
+rested-muscle probes, not saved); then, each on a rested muscle (the paper randomised the order and
+rested 2 min between), one train per protocol at that current with 350 us pulses: 2 s ramp up, 10 s
+hold, 2 s ramp down. Ripple and mean torque are :func:`~.async_common.ripple` over the hold less 1 s
+at each end (linear detrending; the load cell's 0.1 N m of noise is part of the measurement, as in
+the paper's transducer). The volitional contractions V100, V50, V25 are not simulated (fesmj has no
 voluntary drive); their published ripple is printed for reference.
 
 Metrics per trial (``<leg>-<protocol>``): ``ripple_percent``, ``mean_torque_Nm``, ``current_mA``.
 Summary rows: ``<protocol>`` (mean over the legs run) with ``ripple_percent`` and
-``mean_torque_Nm``. The paper's per-leg rows are each leg's ``[paper.table_3_1]``, ``[paper.table_3_2]``.
+``mean_torque_Nm``. The paper's per-leg rows are each leg's ``[paper.table_3_1]``,
+``[paper.table_3_2]``.
 """
 
 from __future__ import annotations
@@ -26,7 +28,8 @@ from __future__ import annotations
 from typing import Any
 
 from fesmj.experiment.metrics import mean_sd
-from fesmj.experiment.scenario import Comparison, Report, RunOptions, Scenario, Task, print_table
+from fesmj.experiment.report import Comparison, Report, print_table
+from fesmj.experiment.scenario import RunOptions, Scenario, Task
 from fesmj.experiment.trial import TrialResult, run_trial
 from fesmj.participant import load_participant
 from fesmj.scenarios.asynchronous import common
@@ -58,8 +61,8 @@ def train_spec(leg: str, protocol: str, current: float, seed: int, name: str | N
 
 
 def chosen_current(leg: str, seed: int) -> float:
-    """Section 3.1: the first current (2 mA steps) at which A16 reaches 20 % MVC, or the comfort limit
-    (probes of the A16 train on a rested muscle, not saved)."""
+    """Section 3.1: the first current (2 mA steps) at which A16 reaches 20 % MVC, or the comfort
+    limit (probes of the A16 train on a rested muscle, not saved)."""
     lab = load_participant(common.RIG, leg).estimates["lab"]
 
     def torque(i: float) -> float:
@@ -139,7 +142,8 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
                     common.label(leg),
                     f"{metrics[f'{leg}-A16']['current_mA']:.0f}",
                     *(
-                        f"{metrics[f'{leg}-{p}']['ripple_percent']:.2f} / {papers[leg]['table_3_1'][p]:.2f}"
+                        f"{metrics[f'{leg}-{p}']['ripple_percent']:.2f} / "
+                        f"{papers[leg]['table_3_1'][p]:.2f}"
                         for p in PROTOCOLS
                     ),
                 )

@@ -3,8 +3,8 @@ asynchronous (A16) and conventional (C64) stimulation until tracking fails, Tabl
 
     fesmj run async-rise [--participant downey-tracking-a-l ...] [--duration S] [--rerun ...]
 
-Controller: :class:`~fesmj.controllers.AsyncRISE` (eqs 4-9, 4-10, 4-15, 4-16, 4-24, 4-25), pulse width
-per channel. Everything else (legs, rig, trajectory, gains and currents, SRT) is
+Controller: :class:`~fesmj.controllers.AsyncRISE` (eqs 4-9, 4-10, 4-15, 4-16, 4-24, 4-25), pulse
+width per channel. Everything else (legs, rig, trajectory, gains and currents, SRT) is
 :mod:`.async_tracking`'s. ``--duration`` sets every trial's length (default 150 s for C64, 300 s for
 A16; an SRT not reached by then is censored). The paper's rows: each leg's ``[paper.table_4_1]``,
 ``[paper.table_4_2]``.
@@ -12,7 +12,8 @@ A16; an SRT not reached by then is censored). The paper's rows: each leg's ``[pa
 
 from __future__ import annotations
 
-from fesmj.experiment.scenario import Report, RunOptions, Scenario
+from fesmj.experiment.report import Report
+from fesmj.experiment.scenario import RunOptions, Scenario
 from fesmj.scenarios.asynchronous import common, tracking
 
 CONTROLLER = "async-rise"

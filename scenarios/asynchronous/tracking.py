@@ -1,17 +1,21 @@
 """What ``async-rise`` (paper 004 Ch. 4) and ``async-switched`` (Ch. 5) share: knee tracking on the
-leg extension machine with asynchronous (A16) or conventional (C64) stimulation until tracking fails.
+leg extension machine with asynchronous (A16) or conventional (C64) stimulation until tracking
+fails.
 
-Legs: the eight tracking legs ``downey-tracking-*`` (:mod:`fesmj.scenarios.asynchronous.virtual_legs`), the unloaded machine
-(the papers name no load), knee free, encoder 10 000 counts per revolution, control and physics at
-1 kHz. Desired trajectory (sections 4.4.5, 5.4.6): a sinusoid from 5 to 50 deg with a 2-s period,
+Legs: the eight tracking legs ``downey-tracking-*``
+(:mod:`fesmj.scenarios.asynchronous.virtual_legs`), the unloaded machine (the papers name no load),
+knee free, encoder 10 000 counts per revolution, control and physics at 1 kHz. Desired trajectory
+(sections 4.4.5, 5.4.6): a sinusoid from 5 to 50 deg with a 2-s period,
 ``q_d = 27.5 deg - 22.5 deg cos(pi t)``. Stimulation: pulse width modulated by the controller on the
-RehaStim, current and frequency fixed (Remark 4.3): A16 (four channels at 16 Hz, interleaved) or C64.
+RehaStim, current and frequency fixed (Remark 4.3): A16 (four channels at 16 Hz, interleaved) or
+C64.
 
-Gains: each leg's ``[gains.async-rise]`` / ``[gains.switched]`` (``fesmj.scenarios.asynchronous.tuning``): the
-paper reports none and tuned them per leg and protocol towards a 5-deg RMS error ("the control gains
-(other than the general scaling factor k_s) were the same for both", section 4.4.5 footnote; "targeting
-5 degrees of RMS error", section 5.4.6); here the shape of the gains is common and one scale per leg
-and protocol is tuned to a 5-deg baseline.
+Gains: each leg's ``[gains.async-rise]`` / ``[gains.switched]``
+(``fesmj.scenarios.asynchronous.tuning``): the paper reports none and tuned them per leg and
+protocol towards a 5-deg RMS error ("the control gains (other than the general scaling factor k_s)
+were the same for both", section 4.4.5 footnote; "targeting 5 degrees of RMS error", section 5.4.6);
+here the shape of the gains is common and one scale per leg and protocol is tuned to a 5-deg
+baseline.
 
 Metrics: ``async_srt`` (:func:`~.async_common.successful_run_time`: ``srt_s``, ``baseline_rms_deg``,
 ``onset_s``, ``srt_censored``), the tracking metrics and the stimulator counts. Trial names
@@ -26,7 +30,8 @@ from typing import Any
 
 import numpy as np
 
-from fesmj.experiment.scenario import Comparison, Report, RunOptions, print_table
+from fesmj.experiment.report import Comparison, Report, print_table
+from fesmj.experiment.scenario import RunOptions
 from fesmj.experiment.trial import TrialSpec
 from fesmj.participant import load_participant
 from fesmj.scenarios.asynchronous import common
@@ -54,9 +59,9 @@ def controller(
     scale: float | None = None,
     shape: dict[str, float] | None = None,
 ) -> dict[str, Any]:
-    """The tracking controller ``name`` ("async-rise" or "switched") of ``leg`` for ``protocol`` as a
-    component; ``scale`` and ``shape`` replace the leg's tuned scale (``ks`` or ``k``) and the other
-    gains (tuning)."""
+    """The tracking controller ``name`` ("async-rise" or "switched") of ``leg`` for ``protocol`` as
+    a component; ``scale`` and ``shape`` replace the leg's tuned scale (``ks`` or ``k``) and the
+    other gains (tuning)."""
     p = asy.protocol(protocol)
     g = dict(shape) if shape is not None else gains(leg, name)
     base = {
@@ -101,9 +106,10 @@ def channel_weights(leg: str) -> list[float]:
 
 
 def current(leg: str, name: str, protocol: str) -> float:
-    """mA: the leg's tuned current for the protocol (``current_mA_<protocol>`` of its gains; the rule of
-    section 4.4.5, :mod:`fesmj.scenarios.asynchronous.tuning`). Paper 004 reports the means of its own: 65 (A16) and
-    85 mA (C64) in Ch. 4; 70 mA for both in Ch. 5 (90 mA for subject B's conventional stimulation)."""
+    """mA: the leg's tuned current for the protocol (``current_mA_<protocol>`` of its gains; the
+    rule of section 4.4.5, :mod:`fesmj.scenarios.asynchronous.tuning`). Paper 004 reports the means
+    of its own: 65 (A16) and 85 mA (C64) in Ch. 4; 70 mA for both in Ch. 5 (90 mA for subject B's
+    conventional stimulation)."""
     return float(gains(leg, name)[f"current_mA_{protocol}"])
 
 
@@ -118,8 +124,8 @@ def tracking_trial(
     current_mA: float | None = None,
     shape: dict[str, float] | None = None,
 ) -> TrialSpec:
-    """A tracking trial of controller ``name`` on ``leg`` with ``protocol`` (the leg's tuned gains and
-    current unless ``scale``, ``current_mA``, ``shape`` are given: tuning)."""
+    """A tracking trial of controller ``name`` on ``leg`` with ``protocol`` (the leg's tuned gains
+    and current unless ``scale``, ``current_mA``, ``shape`` are given: tuning)."""
     p = asy.protocol(protocol)
     amps = current(leg, name, protocol) if current_mA is None else current_mA
     metrics = [
@@ -163,7 +169,8 @@ def plan(scenario: str, name: str, options: RunOptions, legs) -> list[TrialSpec]
 def report(
     scenario: str, name: str, tables: tuple[str, str], metrics: dict[str, dict], legs
 ) -> Report:
-    """The SRT and baseline tables beside ``tables`` (the paper's, e.g. ("table_4_1", "table_4_2"))."""
+    """The SRT and baseline tables beside ``tables`` (the paper's, e.g. ("table_4_1",
+    "table_4_2"))."""
     papers = {leg: load_participant(common.RIG, leg).paper for leg in legs}
     out = Report()
     for title, key, table in (

@@ -1,6 +1,7 @@
 """Gains and currents of paper 004's tracking controllers on the virtual tracking legs.
 
-    python -m fesmj.scenarios.asynchronous.tuning [async-rise|switched ...] [--participant P ...] [--executor E] [--workers N]
+    python -m fesmj.scenarios.asynchronous.tuning [async-rise|switched ...] [--participant P ...]
+        [--executor E] [--workers N]
 
 Paper 004 reports no gains: they "were adjusted in pretrial tests" with the 2-s moving RMS error
 (section 4.4.5), "targeting 5 degrees of RMS error" (section 5.4.6), the same for both protocols but
@@ -10,15 +11,15 @@ for the scaling factor k_s (section 4.4.5, footnote 4). Here, per leg and protoc
   beta, nu0 = 0, Delta t 5 ms; switched: alpha0, alpha1 > 1/2, k2 = k1, k3; the switched
   controller's per-channel gains are scaled by the inverse of each channel's effectiveness,
   :func:`fesmj.scenarios.asynchronous.tracking.channel_weights`);
-* one scale (RISE's ks, the switched controller's k) is found by bisection (on its logarithm) so that
-  the baseline RMS error of a :data:`~fesmj.scenarios.asynchronous.tracking.TUNING_DURATION`-s trial is
-  5 deg (:data:`~fesmj.scenarios.asynchronous.tracking.BASELINE_TARGET`);
+* one scale (RISE's ks, the switched controller's k) is found by bisection (on its logarithm) so
+  that the baseline RMS error of a :data:`~fesmj.scenarios.asynchronous.tracking.TUNING_DURATION`-s
+  trial is 5 deg (:data:`~fesmj.scenarios.asynchronous.tracking.BASELINE_TARGET`);
 * the current is the lowest of the RehaStim's 2 mA grid at which, with that scale, the largest
   delivered pulse width after the onset of steady tracking stays within :data:`PULSE_WIDTH_LIMIT` of
   the device's 500 us: section 4.4.5's rule ("small enough so that there is a sufficient range of
   pulsewidth values corresponding to the desired range of motion ... large enough so that the
-  pulsewidth does not saturate"); paper 004 reports the means that rule gave (65 mA A16, 85 mA C64 in
-  Ch. 4) and fixed 70 mA in Ch. 5.
+  pulsewidth does not saturate"); paper 004 reports the means that rule gave (65 mA A16, 85 mA C64
+  in Ch. 4) and fixed 70 mA in Ch. 5.
 
 The results are written into each leg's ``[gains.async-rise]`` / ``[gains.switched]`` (the rest of
 the file is kept), with their source; then regenerate the golden values.
@@ -48,7 +49,8 @@ CURRENTS = [2.0 * i for i in range(5, 64)]  #: mA: 10 ... 126
 def trial_metrics(
     controller: str, leg: str, protocol: str, current: float, scale: float
 ) -> dict[str, float]:
-    """Baseline RMS (deg) and the largest delivered pulse width after the onset (us) of a tuning trial."""
+    """Baseline RMS (deg) and the largest delivered pulse width after the onset (us) of a tuning
+    trial."""
     import numpy as np
 
     from fesmj.experiment.trial import run_trial
@@ -74,7 +76,8 @@ def trial_metrics(
 def tune_scale(
     controller: str, leg: str, protocol: str, current: float, steps: int = 9
 ) -> tuple[float, dict]:
-    """The scale giving the 5-deg baseline at ``current`` (the baseline falls as the scale grows)."""
+    """The scale giving the 5-deg baseline at ``current`` (the baseline falls as the scale
+    grows)."""
     from fesmj.scenarios.asynchronous.tracking import BASELINE_TARGET
 
     lo, hi = SCALE_RANGE
@@ -136,8 +139,10 @@ def write_gains(results: Sequence[dict[str, Any]]) -> None:
             table[f"{SCALE[ctl]}_{r['protocol']}"] = r["scale"]
             table[f"current_mA_{r['protocol']}"] = r["current_mA"]
             table["source"] = (
-                "python -m fesmj.scenarios.asynchronous.tuning: the scale to a 5-deg baseline RMS, the lowest "
-                "2 mA current whose largest pulse stays within 90 % of 500 us (tuning trials of 24 s)"
+                "python -m fesmj.scenarios.asynchronous.tuning: the scale to a 5-deg baseline RMS, "
+                "the lowest "
+                "2 mA current whose largest pulse stays within 90 % of 500 us (tuning trials of 24 "
+                "s)"
             )
         path.write_text(to_toml(data))
 
@@ -161,8 +166,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     results = make_executor(args.executor, args.workers, None).map(tune_leg, items)
     for r in results:
         print(
-            f"{r['controller']:10s} {r['leg']:22s} {r['protocol']}: {r['current_mA']:.0f} mA, {SCALE[r['controller']]} "
-            f"{r['scale']:g}, baseline {r['baseline_rms_deg']:.2f} deg, largest pulse {r['peak_us']:.0f} us"
+            f"{r['controller']:10s} {r['leg']:22s} {r['protocol']}: {r['current_mA']:.0f} mA, "
+            f"{SCALE[r['controller']]} "
+            f"{r['scale']:g}, baseline {r['baseline_rms_deg']:.2f} deg, largest pulse "
+            f"{r['peak_us']:.0f} us"
         )
     write_gains(results)
     return 0

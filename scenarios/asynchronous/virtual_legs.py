@@ -9,19 +9,21 @@ writes (or, with ``--check``, compares) ``models/leg_extension/participants/down
   (8 legs, Chs. 4 and 5).
 
 Every leg is a quadriceps of six motor-unit pools (distal pools ``d1`` .. ``d4`` under the four
-asynchronous channels' distal electrodes, overlap pools ``o13``, ``o24`` under the proximal electrodes
-that channels 1 and 3, 2 and 4 share; paper 004 Fig. 2-2) with Ding's twitch model and pulse-driven
-fatigue (:mod:`fesmj.parts.muscle`). Per leg, drawn from lognormal distributions (median, log-SD) whose
-values and sources are in :data:`COHORTS` and the model README (section "Paper 004 cohorts"):
-twitch time constants, fatigue constants, strength, the conventional electrode's recruitment, each
-electrode's coupling (how many times lower its thresholds are than the conventional electrode's,
-with the per-channel spread of paper 004 Table 5-1) and, where a protocol needs them, the MVC and
-the comfort limit (``[estimates.lab]``). The tracking legs are instead fitted to their own row of
-Table 5-1 (:func:`fit_table_5_1`). Forces, twitch and recruitment are fixed by these numbers; the
-force-length, force-velocity and passive knee values are ``subject1-rl``'s (the papers give none).
+asynchronous channels' distal electrodes, overlap pools ``o13``, ``o24`` under the proximal
+electrodes that channels 1 and 3, 2 and 4 share; paper 004 Fig. 2-2) with Ding's twitch model and
+pulse-driven fatigue (:mod:`fesmj.parts.muscle`). Per leg, drawn from lognormal distributions
+(median, log-SD) whose values and sources are in :data:`COHORTS` and the model README
+(section "Paper 004 cohorts"): twitch time constants, fatigue constants, strength, the conventional
+electrode's recruitment, each electrode's coupling (how many times lower its thresholds are than the
+conventional electrode's, with the per-channel spread of paper 004 Table 5-1) and, where a protocol
+needs them, the MVC and the comfort limit (``[estimates.lab]``). The tracking legs are instead
+fitted to their own row of Table 5-1 (:func:`fit_table_5_1`). Forces, twitch and recruitment are
+fixed by these numbers; the force-length, force-velocity and passive knee values are
+``subject1-rl``'s (the papers give none).
 
 A file's ``[paper.*]`` tables (the paper's rows for that leg) and ``[gains.*]`` tables (tuned by
-:mod:`fesmj.scenarios.asynchronous.tuning`) are kept when it is rewritten; everything else is generated.
+:mod:`fesmj.scenarios.asynchronous.tuning`) are kept when it is rewritten; everything else is
+generated.
 """
 
 from __future__ import annotations
@@ -42,23 +44,18 @@ from fesmj.scenarios.asynchronous.multichannel import CHANNELS, recruitment_rang
 RIG = "leg_extension"
 SIDES = ("l", "r")
 OVERLAP_SHARE = 0.05  #: share of the muscle in each overlap pool (module docstring; README)
-SATURATION_RATIO = (
-    80.0 / 30.0
-)  #: saturation / threshold of a recruitment curve (paper 001 Table 1, Subject 1 RL)
-#: median distal coupling of the drawn cohorts: the geometric mean of the tracking legs' fitted couplings
-#: (2.0724 when this value was set; kept fixed so that refitting the tracking legs does not redraw the others)
+#: saturation / threshold of a recruitment curve (paper 001 Table 1, Subject 1 RL)
+SATURATION_RATIO = 80.0 / 30.0
+#: median distal coupling of the drawn cohorts: the geometric mean of the tracking legs' fitted
+#: couplings (2.0724 when this value was set; kept fixed so that refitting the tracking legs does
+#: not redraw the others)
 BASE_COUPLING = 2.07
-PROXIMAL_DENSITY = (
-    5.25 / 7.0
-)  #: current density under a proximal (2 x 3.5 in) vs a distal (1.5 x 3.5 in) electrode
-TORQUE_PER_NEWTON = (
-    0.0403160 * 0.833166
-)  #: m: moment arm x f_L of the quadriceps at the locked knee (q = 0)
-RECRUITMENT_TEST = {
-    "current_mA": 70.0,
-    "frequency": 64.0,
-    "stop_Nm": 25.0,
-}  #: paper 004 section 5.4.5
+#: current density under a proximal (2 x 3.5 in) vs a distal (1.5 x 3.5 in) electrode
+PROXIMAL_DENSITY = 5.25 / 7.0
+#: m: moment arm x f_L of the quadriceps at the locked knee (q = 0)
+TORQUE_PER_NEWTON = 0.0403160 * 0.833166
+#: paper 004 section 5.4.5
+RECRUITMENT_TEST = {"current_mA": 70.0, "frequency": 64.0, "stop_Nm": 25.0}
 #: subject1-rl's force-length, force-velocity and passive knee as they were when these cohorts were
 #: drawn and their tracking gains tuned (the papers give none of these). The paper-001/002 legs have
 #: since moved to the relaxed knee viscosity B3 = 0.41 N m s/rad (Gallasch et al. 2005); these keep
@@ -93,13 +90,10 @@ class Cohort:
     sources: dict[str, str] = field(default_factory=dict)
 
     def legs(self) -> list[tuple[str, str]]:
-        return [
-            (
-                f"{self.prefix}-{lab.lower().replace(' - ', '-').replace('left', 'l').replace('right', 'r')}",
-                lab,
-            )
-            for lab in self.labels
-        ]
+        def stem(lab: str) -> str:
+            return lab.lower().replace(" - ", "-").replace("left", "l").replace("right", "r")
+
+        return [(f"{self.prefix}-{stem(lab)}", lab) for lab in self.labels]
 
 
 def _subject_legs(subjects: str = "ABCD") -> tuple[str, ...]:
@@ -120,13 +114,20 @@ SCI_TWITCH = {
 AB_FATIGUE = {"pulses": (2000.0, 0.45), "recovery_time": (97.0, 0.3), "min_fitness": (0.1, 0.0)}
 SCI_FATIGUE = {"pulses": (840.0, 0.35), "recovery_time": (238.0, 0.3), "min_fitness": (0.23, 0.0)}
 SOURCES = {
-    "twitch": "AB: Ding et al. 2003 (cocofest DingModelFrequency) with tau_c 11 ms (Ding et al. 2007's fitted "
-    "value), calibrated to paper 004 Table 3-1 (C20 ripple) and Table 3-2 (A8 / A16 torque); "
-    "SCI: Ding et al. 2007 (cocofest DingModelPulseWidthFrequency); log-SD 0.15 (tau_c), 0.1",
-    "fatigue": "fitted to the cohort means of paper 004 Tables 2-2..2-5 (fatigue time and index of A8, A16, C32, "
-    "C64) with the pulse-fatigue model; log-SD from the tables' relative SDs",
-    "recruitment": "conventional threshold: paper 001 Table 1 range (30-80 mA); couplings: paper 004 Table 5-1's "
-    "channel / conventional ratios (per-channel median and log-SD 0.41)",
+    "twitch": (
+        "AB: Ding et al. 2003 (cocofest DingModelFrequency) with tau_c 11 ms (Ding et al. 2007's "
+        "fitted value), calibrated to paper 004 Table 3-1 (C20 ripple) and Table 3-2 (A8 / A16 "
+        "torque); SCI: Ding et al. 2007 (cocofest DingModelPulseWidthFrequency); log-SD 0.15 "
+        "(tau_c), 0.1"
+    ),
+    "fatigue": (
+        "fitted to the cohort means of paper 004 Tables 2-2..2-5 (fatigue time and index of A8, "
+        "A16, C32, C64) with the pulse-fatigue model; log-SD from the tables' relative SDs"
+    ),
+    "recruitment": (
+        "conventional threshold: paper 001 Table 1 range (30-80 mA); couplings: paper 004 Table "
+        "5-1's channel / conventional ratios (per-channel median and log-SD 0.41)"
+    ),
 }
 COHORTS = {
     "sci": Cohort(
@@ -188,7 +189,8 @@ def _sig(x: float, digits: int = 5) -> float:
 def pools(
     distal: list[tuple[float, float]], overlap: list[tuple[float, float]]
 ) -> list[dict[str, Any]]:
-    """The six pool tables: distal (threshold, saturation) in mA at 350 us for d1..d4, overlap for o13, o24."""
+    """The six pool tables: distal (threshold, saturation) in mA at 350 us for d1..d4, overlap for
+    o13, o24."""
     share = (1.0 - 2.0 * OVERLAP_SHARE) / 4.0
     out = [
         {
@@ -200,7 +202,7 @@ def pools(
         }
         for i, (lo, hi) in enumerate(distal)
     ]
-    for name, (a, b), (lo, hi) in zip(("o13", "o24"), ((0, 2), (1, 3)), overlap):
+    for name, (a, b), (lo, hi) in zip(("o13", "o24"), ((0, 2), (1, 3)), overlap, strict=True):
         out.append(
             {
                 "name": name,
@@ -214,18 +216,19 @@ def pools(
 
 
 def electrode_ranges(threshold: float, couplings: list[float]) -> tuple[list, list]:
-    """Distal and overlap (threshold, saturation) in mA at 350 us from the conventional threshold and
-    the four distal couplings; an overlap pool's coupling is the geometric mean of its two channels'
-    times the proximal electrode's relative current density."""
+    """Distal and overlap (threshold, saturation) in mA at 350 us from the conventional threshold
+    and the four distal couplings; an overlap pool's coupling is the geometric mean of its two
+    channels' times the proximal electrode's relative current density."""
     rng = [(threshold / k, threshold * SATURATION_RATIO / k) for k in couplings]
     over = [math.sqrt(couplings[a] * couplings[b]) * PROXIMAL_DENSITY for a, b in ((0, 2), (1, 3))]
     return rng, [(threshold / k, threshold * SATURATION_RATIO / k) for k in over]
 
 
 def effectiveness(pulse_width: np.ndarray, torque: np.ndarray) -> float:
-    """Paper 004 section 5.4.5's control effectiveness (N m/us) of a pulse-width ramp: the slope of the
-    line fitted to the part of the recruitment curve between 10 % and 90 % of the ramp's final torque
-    (the ramp stops at 25 N m or 500 us; the paper says "the linear slope of the recruitment curve")."""
+    """Paper 004 section 5.4.5's control effectiveness (N m/us) of a pulse-width ramp: the slope of
+    the line fitted to the part of the recruitment curve between 10 % and 90 % of the ramp's final
+    torque (the ramp stops at 25 N m or 500 us; the paper says "the linear slope of the recruitment
+    curve")."""
     top = float(torque[-1])
     m = (torque >= 0.1 * top) & (torque <= 0.9 * top)
     if m.sum() < 2:
@@ -273,12 +276,12 @@ def _bisect(f, lo: float, hi: float, n: int = 60) -> float:
 
 
 def fit_table_5_1(muscle: dict[str, Any], row: dict[str, float], x64: float) -> dict[str, Any]:
-    """A tracking leg fitted to its row of Table 5-1 (``conventional``, ``ch1`` .. ``ch4``, N m/us), its
-    strength given: the conventional threshold from the conventional effectiveness (a higher threshold
-    spreads recruitment over more microseconds at 70 mA), then each distal coupling from its channel's
-    (the overlap couplings follow; iterated to a fixed point). A coupling stays below the value that
-    puts its channel's threshold under the device's 20 us (where a ramp from 20 us would start
-    recruited)."""
+    """A tracking leg fitted to its row of Table 5-1 (``conventional``, ``ch1`` .. ``ch4``, N m/us),
+    its strength given: the conventional threshold from the conventional effectiveness (a higher
+    threshold spreads recruitment over more microseconds at 70 mA), then each distal coupling from
+    its channel's (the overlap couplings follow; iterated to a fixed point). A coupling stays below
+    the value that puts its channel's threshold under the device's 20 us (where a ramp from 20 us
+    would start recruited)."""
     m = dict(muscle)
     couplings = [1.0] * 4
 
@@ -290,9 +293,8 @@ def fit_table_5_1(muscle: dict[str, Any], row: dict[str, float], x64: float) -> 
     threshold = _sig(_bisect(conv, 5.0, 140.0))
     m["threshold"], m["saturation"] = threshold, _sig(threshold * SATURATION_RATIO)
     i_test = RECRUITMENT_TEST["current_mA"]
-    top = rheobase(threshold) / rheobase(
-        i_test, 21.0
-    )  # the coupling with a 21 us threshold at 70 mA
+    # the coupling with a 21 us threshold at 70 mA
+    top = rheobase(threshold) / rheobase(i_test, 21.0)
     for _ in range(12):
         for i, c in enumerate(CHANNELS):
 
@@ -320,8 +322,8 @@ def draw_leg(
     row: dict[str, float] | None,
 ) -> tuple[dict[str, Any], dict[str, float]]:
     """One leg's muscle table and lab measurements (MVC, comfort limit). Draw order, per leg: twitch
-    (sorted keys), fatigue (sorted keys), conventional threshold, coupling offsets of ch1..ch4, strength,
-    comfort limit (each only where the cohort has it)."""
+    (sorted keys), fatigue (sorted keys), conventional threshold, coupling offsets of ch1..ch4,
+    strength, comfort limit (each only where the cohort has it)."""
     twitch = {k: _sig(_draw(rng, *cohort.twitch[k])) for k in sorted(cohort.twitch)}
     fatigue = {
         "model": "pulse",
@@ -359,9 +361,9 @@ def draw_leg(
 def generate(
     name: str, existing: dict[str, dict[str, Any]], spread: tuple[list[float], float, float]
 ) -> dict[str, dict]:
-    """The participant data of cohort ``name``, leg file stem -> TOML data (``existing``: the current
-    files' data, whose ``paper`` and ``gains`` tables are kept and whose Table 5-1 rows fit the
-    tracking legs)."""
+    """The participant data of cohort ``name``, leg file stem -> TOML data (``existing``: the
+    current files' data, whose ``paper`` and ``gains`` tables are kept and whose Table 5-1 rows fit
+    the tracking legs)."""
     cohort = COHORTS[name]
     rng = np.random.default_rng(cohort.seed)
     out = {}
@@ -371,10 +373,15 @@ def generate(
         muscle, lab = draw_leg(cohort, rng, spread, row)
         data: dict[str, Any] = {
             "description": f"Virtual {cohort.description}: subject-leg {label}",
-            "source": f"Generated by python -m fesmj.scenarios.asynchronous.virtual_legs (cohort '{name}', seed {cohort.seed}) from the "
-            f"distributions of fesmj.scenarios.asynchronous.virtual_legs.COHORTS, documented with their sources in "
-            f"models/leg_extension/README.md (Paper 004 cohorts). Twitch: {cohort.sources['twitch']}. "
-            f"Fatigue: {cohort.sources['fatigue']}. Recruitment: {cohort.sources['recruitment']}.",
+            "source": (
+                "Generated by python -m fesmj.scenarios.asynchronous.virtual_legs "
+                f"(cohort '{name}', seed {cohort.seed}) from the distributions of "
+                "fesmj.scenarios.asynchronous.virtual_legs.COHORTS, documented with their sources "
+                "in models/leg_extension/README.md (Paper 004 cohorts). "
+                f"Twitch: {cohort.sources['twitch']}. "
+                f"Fatigue: {cohort.sources['fatigue']}. "
+                f"Recruitment: {cohort.sources['recruitment']}."
+            ),
             "muscles": {"quadriceps": muscle},
             "joints": {"knee_joint": {"passive": dict(SHARED["passive"])}},
         }
@@ -383,7 +390,9 @@ def generate(
         if lab:
             data["estimates"] = {
                 "lab": {
-                    "source": "drawn (fesmj.scenarios.asynchronous.virtual_legs): what the lab measures",
+                    "source": (
+                        "drawn (fesmj.scenarios.asynchronous.virtual_legs): what the lab measures"
+                    ),
                     **lab,
                 }
             }
@@ -399,8 +408,8 @@ def read_existing() -> dict[str, dict[str, Any]]:
 
 
 def generate_all(existing: dict[str, dict[str, Any]]) -> dict[str, dict]:
-    """Every cohort: the tracking legs fitted to Table 5-1; the others' distal couplings have the median
-    :data:`BASE_COUPLING` and Table 5-1's per-channel log-ratios and spread about it."""
+    """Every cohort: the tracking legs fitted to Table 5-1; the others' distal couplings have the
+    median :data:`BASE_COUPLING` and Table 5-1's per-channel log-ratios and spread about it."""
     rows = [
         existing[s]["paper"]["table_5_1"] for s, _ in COHORTS["tracking"].legs() if s in existing
     ]
@@ -440,8 +449,9 @@ def _is_array(v: Any) -> bool:
 
 
 def to_toml(data: dict[str, Any], path: tuple[str, ...] = (), header: bool = True) -> str:
-    """TOML text of ``data``: scalars and lists (the small tables of :data:`INLINE` inline) under the
-    table's header, then its tables as sections, then its lists of tables as arrays of tables."""
+    """TOML text of ``data``: scalars and lists (the small tables of :data:`INLINE` inline) under
+    the table's header, then its tables as sections, then its lists of tables as arrays of
+    tables."""
     blocks = []
     scalars = [
         f"{k} = {_value(v)}" for k, v in data.items() if not _is_table(k, v) and not _is_array(v)

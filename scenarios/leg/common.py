@@ -46,9 +46,9 @@ TITLE = "leg extension machine"
 
 
 def trajectories() -> dict[str, dict[str, Any]]:
-    """Paper 002's desired trajectories as components. The paper gives periods, not ranges: 10-50 deg
-    is used (the hanging leg rests near 3 deg, where gravity barely pulls it down), and 10-75 deg for
-    the "higher range of motion of 65 deg"."""
+    """Paper 002's desired trajectories as components. The paper gives periods, not ranges:
+    10-50 deg is used (the hanging leg rests near 3 deg, where gravity barely pulls it down), and
+    10-75 deg for the "higher range of motion of 65 deg"."""
     return {
         "two-period": {"type": "sum_of_sinusoids", "low": LOW, "high": HIGH, "periods": [4.0, 6.0]},
         "constant-6s": {"type": "sinusoid", "low": LOW, "high": HIGH, "period": 6.0},
@@ -70,9 +70,9 @@ def trajectories() -> dict[str, dict[str, Any]]:
 
 def controller(name: str, participant: str, reference: dict[str, Any]) -> dict[str, Any]:
     """The controller ``name`` for ``participant`` as a component: RISE with the participant's (or
-    the reference participant's) ``[gains.rise]``; PD as paper 001's, with the leg's Table 1 gains on
-    its recruitment range; any other registered controller with the participant's ``[gains.<name>]``
-    if it has them (its constructor takes the reference first)."""
+    the reference participant's) ``[gains.rise]``; PD as paper 001's, with the leg's Table 1 gains
+    on its recruitment range; any other registered controller with the participant's
+    ``[gains.<name>]`` if it has them (its constructor takes the reference first)."""
     p = load_participant(RIG, participant)
     if name == "pd":
         table, q = p.paper["table_1"], p.muscles["quadriceps"]
@@ -119,7 +119,8 @@ def trial(
     metrics: list[dict[str, Any]],
     **fields: Any,
 ) -> dict[str, Any]:
-    """The keyword arguments of a :class:`~fesmj.experiment.trial.TrialSpec` for one trial on the machine."""
+    """The keyword arguments of a :class:`~fesmj.experiment.trial.TrialSpec` for one trial on the
+    machine."""
     return dict(
         name=name,
         scenario=scenario,
@@ -137,7 +138,8 @@ def trial(
 
 
 def tracking(controller_name: str, steady_after: float = 4.0) -> dict[str, Any]:
-    """The tracking metrics (:func:`fesmj.experiment.metrics.tracking_metrics`) of a trial on the machine."""
+    """The tracking metrics (:func:`fesmj.experiment.metrics.tracking_metrics`) of a trial on the
+    machine."""
     return {
         "type": "tracking",
         "error": f"controller/{controller_name}/error",
@@ -153,10 +155,13 @@ def leg_label(leg: str) -> str:
 
 
 def mean_rows(prefix: str, legs, values, paper: tuple) -> list[tuple]:
-    """:class:`~fesmj.experiment.scenario.Comparison` rows beside a published value that is not per leg (``paper``:
-    mean and SD, either None): one leg, its value (labelled ``prefix``, or the leg); several, one row
-    per leg (no paper value) and their mean beside it."""
+    """:class:`~fesmj.experiment.report.Comparison` rows beside a published value that is not per
+    leg (``paper``: mean and SD, either None): one leg, its value (labelled ``prefix``, or the leg);
+    several, one row per leg (no paper value) and their mean beside it."""
     if len(values) == 1:
         return [(prefix or leg_label(legs[0]), values[0], *paper)]
-    rows = [(f"{prefix} {leg_label(leg)}".strip(), v, None, None) for leg, v in zip(legs, values)]
+    rows = [
+        (f"{prefix} {leg_label(leg)}".strip(), v, None, None)
+        for leg, v in zip(legs, values, strict=True)
+    ]
     return rows + [(f"{prefix} mean".strip(), mean_sd(values)[0], *paper)]

@@ -1,13 +1,14 @@
 """leg-fatigue-2min: paper 001's second set of experiments (Tables 3 and 4): one 2-minute trial per
 leg of the 0-45 deg sinusoid of period 2 s, FC and PD, each on a rested leg.
 
-    fesmj run leg-fatigue-2min [--controller fc|pd] [--participant NAME ...] [--duration S] [--seed N] [--rerun ...]
+    fesmj run leg-fatigue-2min [--controller fc|pd] [--participant NAME ...] [--duration S]
+        [--seed N] [--rerun ...]
 
 Without ``--controller`` both run. Metrics per trial: RMS error and RMS current (Table 3:
 ``rms_error_deg``, ``stimulation_rms_mA``), the fatigue estimate phi_hat at the end (Table 4,
-``fatigue_estimate_end``: the FC controller's own; for PD the same estimator run on PD's commands, as
-the paper's Table 4 has one for PD too), the true fatigue state at the end (``fatigue_end``), and the
-RMS error over the first 30 s (``rms_error_first_30s_deg``; identical to trial 1 of
+``fatigue_estimate_end``: the FC controller's own; for PD the same estimator run on PD's commands,
+as the paper's Table 4 has one for PD too), the true fatigue state at the end (``fatigue_end``), and
+the RMS error over the first 30 s (``rms_error_first_30s_deg``; identical to trial 1 of
 ``leg-fatigue-30s``: same start, same trial) to show how much each controller degrades over the 2
 minutes, with the RMS current over the first 30 s (``stimulation_rms_first_30s_mA``: Table 2's
 current, the strength calibration's second target, see the leg README) and the mean error q_d - q in
@@ -28,10 +29,14 @@ gains overshoots and rings near the leg's 1 Hz pendulum frequency (a third to a 
 power at 0.8-2 Hz in the first 30 s), which costs activation too. FC - PD, end phi_hat, mean +/- SD
 over the six legs (measured, 2-min trials, seed 0):
 
-    knee viscosity B3 1.5, subject 1's strength on every leg (the audit):  -0.080 +/- 0.068, 6 of 6 lower, W = 0, p = 0.031
-    B3 0.41 (relaxed knee), subject 1's strength:                          -0.049 +/- 0.083, 4 of 6 lower, W = 5
-    B3 0.41, each leg's strength calibrated to its FC currents:            -0.050 +/- 0.052, 5 of 6 lower, W = 2, p = 0.094
-    paper 001 Table 4:                                                     -0.011 +/- 0.053, 3 of 6 lower, W = 9, p = 0.84
+    knee viscosity B3 1.5, subject 1's strength on every leg (the audit):
+        -0.080 +/- 0.068, 6 of 6 lower, W = 0, p = 0.031
+    B3 0.41 (relaxed knee), subject 1's strength:
+        -0.049 +/- 0.083, 4 of 6 lower, W = 5
+    B3 0.41, each leg's strength calibrated to its FC currents:
+        -0.050 +/- 0.052, 5 of 6 lower, W = 2, p = 0.094
+    paper 001 Table 4:
+        -0.011 +/- 0.053, 3 of 6 lower, W = 9, p = 0.84
 
 so no significant difference at 5 % by leg, as the paper concludes, though FC is lower more
 consistently than in the paper (the model's mechanism above); by subject (n = 3) no test can be
@@ -43,7 +48,8 @@ six values (0.635); the PD mean 0.646 and the difference mean -0.011 are.
 from __future__ import annotations
 
 from fesmj.experiment.metrics import mean_sd
-from fesmj.experiment.scenario import Report, RunOptions, Scenario, print_table
+from fesmj.experiment.report import Report, print_table
+from fesmj.experiment.scenario import RunOptions, Scenario
 from fesmj.experiment.trial import TrialSpec
 from fesmj.scenarios.leg import fatigue_common as common
 from fesmj.scenarios.leg.fatigue_30s import PAPER_TABLE_2, paper_cells
@@ -72,8 +78,8 @@ PAPER_TABLE_3 = {
         "stimulation_rms_mA": (37.2, 37.9, 37.9, 41.3, 36.4, 41.0, 38.6, 2.06),
     },
 }
-#: Paper 001 Table 4: the fatigue state estimate at the end of the 2-min trials (mean, SD as printed;
-#: the printed FC mean 0.533 is not the mean of its six values, 0.635).
+#: Paper 001 Table 4: the fatigue state estimate at the end of the 2-min trials (mean, SD as
+#: printed; the printed FC mean 0.533 is not the mean of its six values, 0.635).
 PAPER_TABLE_4 = {
     "fc": (0.617, 0.705, 0.549, 0.406, 0.919, 0.614, 0.533, 0.171),
     "pd": (0.719, 0.704, 0.579, 0.408, 0.860, 0.605, 0.646, 0.153),
@@ -107,7 +113,7 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
     for c in names:
         trials = [metrics[trial_name(c, leg)] for leg in legs]
         out.summary.update(
-            {f"{leg}/{c}": {k: m[k] for k in SUMMARY} for leg, m in zip(legs, trials)}
+            {f"{leg}/{c}": {k: m[k] for k in SUMMARY} for leg, m in zip(legs, trials, strict=True)}
         )
         out.summary[c] = common.mean_over(trials, SUMMARY)
 
@@ -213,7 +219,8 @@ def _fatigue_table(out: Report, metrics, names, legs, cells, header) -> list[flo
 
 
 def _sag_table(out: Report, names, legs, cells, header, duration: float) -> None:
-    """RMS error over the first 30 s and the whole trial, and the mean error (sag) in the first and last 30 s."""
+    """RMS error over the first 30 s and the whole trial, and the mean error (sag) in the first and
+    last 30 s."""
     rows = []
     for c in names:
         first, whole = cells(c, "rms_error_first_30s_deg"), cells(c, "rms_error_deg")
@@ -223,14 +230,16 @@ def _sag_table(out: Report, names, legs, cells, header, duration: float) -> None
             (
                 "",
                 "  increase",
-                *(b - a for a, b in zip(first[:-2], whole[:-2])),
+                *(b - a for a, b in zip(first[:-2], whole[:-2], strict=True)),
                 whole[-2] - first[-2],
                 None,
             )
         )
         paper = [
             b - a
-            for a, b in zip(PAPER_TABLE_2[c]["rms_error_deg"], PAPER_TABLE_3[c]["rms_error_deg"])
+            for a, b in zip(
+                PAPER_TABLE_2[c]["rms_error_deg"], PAPER_TABLE_3[c]["rms_error_deg"], strict=True
+            )
         ]
         rows.append(
             (
@@ -259,7 +268,8 @@ def _sag_table(out: Report, names, legs, cells, header, duration: float) -> None
 
 
 def _paired_table(out: Report, metrics, legs) -> None:
-    """Paired FC - PD tests over the legs run (and by subject), with paper 001's footnoted results."""
+    """Paired FC - PD tests over the legs run (and by subject), with paper 001's footnoted
+    results."""
     rows = []
     for key, label, paper in (
         ("rms_error_deg", "RMS error FC - PD [deg]", "W = 0 (footnote 4: significant)"),
@@ -273,7 +283,8 @@ def _paired_table(out: Report, metrics, legs) -> None:
         rows.append(("", "  paper 001 (by leg, n = 6)", paper, ""))
     out.tables.append(
         print_table(
-            "\npaired FC - PD over the legs run (paper 001 pairs the six legs; they are three subjects' two legs, "
+            "\npaired FC - PD over the legs run (paper 001 pairs the six legs; they are three "
+            "subjects' two legs, "
             "so only the by-subject test treats independent units; deterministic virtual legs)",
             ("comparison", "statistic", "value", ""),
             rows,

@@ -1,31 +1,33 @@
 """leg-fatigue-30s: paper 001's first set of experiments (Table 2): five 30-s trials per leg of the
 0-45 deg sinusoid of period 2 s, with the fatigue-compensating controller (FC) and with PD.
 
-    fesmj run leg-fatigue-30s [--controller fc|pd] [--participant NAME ...] [--duration S] [--seed N] [--rerun ...]
+    fesmj run leg-fatigue-30s [--controller fc|pd] [--participant NAME ...] [--duration S]
+        [--seed N] [--rerun ...]
 
-Without ``--controller`` both run (the table compares them). Metrics per trial: RMS error, steady-state
-RMS error ignoring the first two periods (t >= 4 s), RMS of the delivered current (Table 2:
-``rms_error_deg``, ``steady_state_rms_error_deg``, ``stimulation_rms_mA``), and the true and
-estimated fatigue state at the start and end (``fatigue_start``, ``fatigue_end``,
-``fatigue_estimate_start``, ``fatigue_estimate_end``). Summary rows: ``<leg>/<controller>`` the means
-over the five trials, ``<controller>`` their mean over the legs run.
+Without ``--controller`` both run (the table compares them). Metrics per trial: RMS error,
+steady-state RMS error ignoring the first two periods (t >= 4 s), RMS of the delivered current
+(Table 2: ``rms_error_deg``, ``steady_state_rms_error_deg``, ``stimulation_rms_mA``), and the true
+and estimated fatigue state at the start and end (``fatigue_start``, ``fatigue_end``,
+``fatigue_estimate_start``, ``fatigue_estimate_end``). Summary rows: ``<leg>/<controller>`` the
+means over the five trials, ``<controller>`` their mean over the legs run.
 
 What distinguishes the five trials: the fatigue they leave. Each controller's five trials on a leg
-are one session (a :class:`~fesmj.experiment.trial.Chain`) that starts rested (the paper gave 5 min after
-tuning) with a rest of ``REST_BETWEEN_TRIALS`` = 3 min between trials (the paper gives none; 3 min
-is the rest it took as enough between its identification procedures). Each trial starts where the
-previous one left the muscle's fitness, recovered over the rest (x = 0, true T_r); the FC's fatigue
-estimate phi_hat is carried the same way with its estimate T_r_hat, so the controller knows the leg
-is not rested; its NN restarts from the same seeded weights (``--seed``) every trial. There is no
-other randomness (the encoder quantises, it adds no noise), so a run is deterministic for a given
-seed; the five trials of a session run in order, the sessions (controller x leg) on the executor's
-workers, with the same results as a serial run.
+are one session (a :class:`~fesmj.experiment.trial.Chain`) that starts rested (the paper gave 5 min
+after tuning) with a rest of ``REST_BETWEEN_TRIALS`` = 3 min between trials (the paper gives none;
+3 min is the rest it took as enough between its identification procedures). Each trial starts where
+the previous one left the muscle's fitness, recovered over the rest (x = 0, true T_r); the FC's
+fatigue estimate phi_hat is carried the same way with its estimate T_r_hat, so the controller knows
+the leg is not rested; its NN restarts from the same seeded weights (``--seed``) every trial. There
+is no other randomness (the encoder quantises, it adds no noise), so a run is deterministic for a
+given seed; the five trials of a session run in order, the sessions (controller x leg) on the
+executor's workers, with the same results as a serial run.
 """
 
 from __future__ import annotations
 
 from fesmj.experiment.metrics import mean_sd
-from fesmj.experiment.scenario import Report, RunOptions, Scenario, print_table
+from fesmj.experiment.report import Report, print_table
+from fesmj.experiment.scenario import RunOptions, Scenario
 from fesmj.experiment.trial import Chain
 from fesmj.scenarios.leg import fatigue_common as common
 
@@ -102,7 +104,8 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
             rows.append(("", "  paper 001", *paper_cells(PAPER_TABLE_2, c, metric, legs)))
     out.tables.append(
         print_table(
-            f"\nleg-fatigue-30s: means over {TRIALS} trials of {duration:g} s (0-45 deg, period 2 s, "
+            f"\nleg-fatigue-30s: means over {TRIALS} trials of {duration:g} s (0-45 deg, period 2 "
+            "s, "
             f"{REST_BETWEEN_TRIALS:g} s rests), simulated beside paper 001 Table 2 "
             f"(paper's mean and SD over all six legs)",
             header,
@@ -143,8 +146,10 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
         )
         out.tables.append(
             print_table(
-                f"\npaired FC - PD of the per-leg means over the {TRIALS} trials (the trials of a leg share its fatigue "
-                "history and are deterministic here, not independent replicates; the legs are three subjects' two legs)",
+                f"\npaired FC - PD of the per-leg means over the {TRIALS} trials (the trials of a "
+                "leg share its fatigue "
+                "history and are deterministic here, not independent replicates; the legs are "
+                "three subjects' two legs)",
                 ("comparison", "statistic", "value", ""),
                 rows,
             )
@@ -153,7 +158,8 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
     for metric in METRICS:
         out.comparisons.append(
             common.comparison(
-                f"means over {TRIALS} trials of {duration:g} s (paper 001 Table 2; mean and SD of its six legs)",
+                f"means over {TRIALS} trials of {duration:g} s (paper 001 Table 2; mean and SD of "
+                "its six legs)",
                 LABELS[metric],
                 legs,
                 [

@@ -1,10 +1,11 @@
-"""Paper 001 (Sharma, Kirsch, Alibeji, Dixon 2017) on the leg extension machine: what its scenarios share
-(``leg-identification``, ``leg-fatigue-30s``, ``leg-fatigue-2min``, ``leg-fatigue-bandwidth``).
+"""Paper 001 (Sharma, Kirsch, Alibeji, Dixon 2017) on the leg extension machine: what its scenarios
+share (``leg-identification``, ``leg-fatigue-30s``, ``leg-fatigue-2min``,
+``leg-fatigue-bandwidth``).
 
-Legs: the six virtual participants of Table 1 (``models/leg_extension/participants/subject{1,2,3}-{rl,ll}``),
-whose recruitment, activation and fatigue are Table 1's values, whose strength (F_m) is calibrated to
-each leg's FC currents in Tables 2 and 3 (``models/leg_extension/README.md``, "Paper 001"), and the
-rest as ``subject1-rl``.
+Legs: the six virtual participants of Table 1
+(``models/leg_extension/participants/subject{1,2,3}-{rl,ll}``), whose recruitment, activation and
+fatigue are Table 1's values, whose strength (F_m) is calibrated to each leg's FC currents in
+Tables 2 and 3 (``models/leg_extension/README.md``, "Paper 001"), and the rest as ``subject1-rl``.
 
 Rig: the leg extension machine **without weight plates** (:data:`SPEC_EDITS`). Paper 001 names no
 load on the lever (paper 002's 4.5 kg is what the model carries by default), and its results rule
@@ -15,8 +16,8 @@ every leg), while the paper tracked them with 3.9-4.1 deg and estimated phi = 0.
 (Tables 3, 4). Without the plates the simulated errors, currents and end fatigue states are of the
 paper's size.
 
-Stimulation (paper 001 section 5): current amplitude at 35 Hz with 400 us pulses, FNS-16: 0-100 mA in
-0.1 mA steps, no comfort limit below the device's (the controllers saturate at v_max_hat). Knee
+Stimulation (paper 001 section 5): current amplitude at 35 Hz with 400 us pulses, FNS-16: 0-100 mA
+in 0.1 mA steps, no comfort limit below the device's (the controllers saturate at v_max_hat). Knee
 encoder 10 000 counts per revolution, control and physics at 1 kHz, as ``scenarios/leg/common.py``.
 
 Gains (per leg, :func:`gains`): paper 001 Table 1's FC gains (alpha, ks, k) and PD gains (Kp, Kd,
@@ -38,17 +39,17 @@ legs and hurt Subject 1 LL, but the gains are the paper's, not tuned to the virt
     subject3-ll    11.01 / 9.44  3.96 / 3.67   3.10 / 2.34   4.83 / 3.91
 
 Controller estimates (w_hat, T_f_hat, T_r_hat, phi_min_hat, v_min_hat, v_max_hat): the trial
-scenarios use the identified ones, each leg's ``[estimates.identified]`` (what ``leg-identification``
-fits with seed 0, stored so that the trials need not re-identify; ``tests/test_leg_identification.py``
-checks a leg reproduces them); :func:`estimates` with ``source="true"`` gives the participant's true
-values (a perfect identification).
+scenarios use the identified ones, each leg's ``[estimates.identified]`` (what
+``leg-identification`` fits with seed 0, stored so that the trials need not re-identify;
+``tests/test_leg_identification.py`` checks a leg reproduces them); :func:`estimates` with
+``source="true"`` gives the participant's true values (a perfect identification).
 
-Trials are :class:`~fesmj.experiment.trial.TrialSpec` data (:func:`tracking_trial`): the muscle's fitness
-starting at ``phi0`` (the participant override ``muscles.quadriceps.fatigue.initial``), the
-controller's estimate at ``phi_hat0``, NN weights seeded by ``--seed``. Metrics: the tracking metrics
-and the fatigue state (:func:`fatigue_state`). A session (:func:`session`) is a
-:class:`~fesmj.experiment.trial.Chain` of trials with rests between them (carry rule ``leg_fatigue_rest``,
-:func:`carry_rest`). Records go to ``OUT/<scenario>/<trial>/``.
+Trials are :class:`~fesmj.experiment.trial.TrialSpec` data (:func:`tracking_trial`): the muscle's
+fitness starting at ``phi0`` (the participant override ``muscles.quadriceps.fatigue.initial``), the
+controller's estimate at ``phi_hat0``, NN weights seeded by ``--seed``. Metrics: the tracking
+metrics and the fatigue state (:func:`fatigue_state`). A session (:func:`session`) is a
+:class:`~fesmj.experiment.trial.Chain` of trials with rests between them (carry rule
+``leg_fatigue_rest``, :func:`carry_rest`). Records go to ``OUT/<scenario>/<trial>/``.
 """
 
 from __future__ import annotations
@@ -61,7 +62,7 @@ from typing import Any
 import numpy as np
 
 from fesmj.experiment.metrics import mean_sd, rms
-from fesmj.experiment.scenario import Comparison, print_table
+from fesmj.experiment.report import Comparison, print_table
 from fesmj.experiment.trial import Chain, TrialResult, TrialSpec
 from fesmj.participant import Participant, load_participant
 from fesmj.parts.muscle.fatigue import recovered
@@ -105,13 +106,15 @@ def reference(trajectory: str) -> dict[str, Any]:
 
 
 def gains(leg: str, controller: str) -> dict[str, float]:
-    """Paper 001 Table 1's gains of ``controller`` for ``leg`` (the participant's ``[paper.table_1]``)."""
+    """Paper 001 Table 1's gains of ``controller`` for ``leg`` (the participant's
+    ``[paper.table_1]``)."""
     table = load_participant(RIG, leg).paper["table_1"]
     return {k: table[k] for k in GAIN_NAMES[controller]}
 
 
 def true_estimates(participant: Participant) -> dict[str, float]:
-    """The participant's true muscle parameters as controller estimates (a perfect identification)."""
+    """The participant's true muscle parameters as controller estimates (a perfect
+    identification)."""
     q = participant.muscles["quadriceps"]
     f = q["fatigue"]
     return dict(
@@ -125,8 +128,9 @@ def true_estimates(participant: Participant) -> dict[str, float]:
 
 
 def estimates(leg: str, source: str = "identified") -> dict[str, float]:
-    """The controllers' estimates for ``leg``: ``"identified"`` (its ``[estimates.identified]``, what
-    the trial scenarios use; phi_min kept >= 1e-9, as eq 15 needs a positive estimate) or ``"true"``."""
+    """The controllers' estimates for ``leg``: ``"identified"`` (its ``[estimates.identified]``,
+    what the trial scenarios use; phi_min kept >= 1e-9, as eq 15 needs a positive estimate) or
+    ``"true"``."""
     p = load_participant(RIG, leg)
     if source == "true":
         return true_estimates(p)
@@ -149,7 +153,8 @@ def controller(
     phi_hat0: float = 1.0,
     seed: int = 0,
 ) -> dict[str, Any]:
-    """Controller ``name`` ("fc", "pd", "pd-nn") as a component, with ``leg``'s gains and the estimates ``est``."""
+    """Controller ``name`` ("fc", "pd", "pd-nn") as a component, with ``leg``'s gains and the
+    estimates ``est``."""
     g = gains(leg, name)
     if name == "fc":
         return {
@@ -195,9 +200,10 @@ def tracking_trial(
     phi_hat0: float = 1.0,
     first: float | None = None,
 ) -> TrialSpec:
-    """One tracking trial on the unloaded machine with the identified estimates. Metrics: the tracking
-    metrics (:func:`fesmj.experiment.metrics.tracking_metrics`; steady state after the first two periods, the
-    RMS error over the first ``first`` s if given) and :func:`fatigue_state`."""
+    """One tracking trial on the unloaded machine with the identified estimates. Metrics: the
+    tracking metrics (:func:`fesmj.experiment.metrics.tracking_metrics`; steady state after the
+    first two periods, the RMS error over the first ``first`` s if given) and
+    :func:`fatigue_state`."""
     est = estimates(leg)
     period = TRAJECTORIES[trajectory][2]
     tracking = {
@@ -277,9 +283,10 @@ def fatigue_state(
 def stimulation_first(record, sim, first: float, controller: str) -> dict[str, float]:
     """Over the first and the last ``first`` s of the trial: ``stimulation_rms_first_<first>s_mA``,
     the RMS of the delivered current before ``first`` s (the first 30 s of a 2-min trial are trial 1
-    of the 30-s protocol: Table 2's current beside Table 3's), and ``mean_error_first_<first>s_deg``,
-    ``mean_error_last_<first>s_deg``, the mean tracking error q_d - q (positive: the leg below the
-    desired angle, i.e. too little torque) in the two windows: how much the leg sags as it fatigues."""
+    of the 30-s protocol: Table 2's current beside Table 3's), and
+    ``mean_error_first_<first>s_deg``, ``mean_error_last_<first>s_deg``, the mean tracking error
+    q_d - q (positive: the leg below the desired angle, i.e. too little torque) in the two windows:
+    how much the leg sags as it fatigues."""
     t = record.time
     early, late = t < first - 1e-9, t >= t[-1] - first + 1e-9
     v = np.asarray(record["stim/quadriceps/delivered"], dtype=float)[early]
@@ -299,8 +306,8 @@ def carry_rest(previous: TrialResult, spec: TrialSpec, rest: float) -> TrialSpec
     """The next trial of a session after ``rest`` s without stimulation (x = 0 in eq 7): the muscle
     starts at ``recovered(previous fatigue_end, rest, T_r)`` (the true T_r, with the spec's
     participant overrides) and the fatigue estimate (the FC's phi_hat0, and the offline estimator's
-    start) at ``recovered(previous fatigue_estimate_end, rest, T_r_hat)`` (the FC's T_r_hat, else the
-    metric's estimates); an NN restarts from its seeded weights."""
+    start) at ``recovered(previous fatigue_estimate_end, rest, T_r_hat)`` (the FC's T_r_hat, else
+    the metric's estimates); an NN restarts from its seeded weights."""
     participant = load_participant(spec.rig, spec.participant).with_overrides(spec.overrides)
     T_r = participant.muscles["quadriceps"]["fatigue"]["recovery_time"]
     phi = recovered(previous.metrics["fatigue_end"], rest, T_r)
@@ -322,12 +329,14 @@ def carry_rest(previous: TrialResult, spec: TrialSpec, rest: float) -> TrialSpec
 
 
 def session(specs: Sequence[TrialSpec], rest: float) -> Chain:
-    """Trials one after the other on the same leg with ``rest`` s between them (:func:`carry_rest`)."""
+    """Trials one after the other on the same leg with ``rest`` s between them
+    (:func:`carry_rest`)."""
     return Chain(tuple(specs), REST_CARRY, {"rest": rest})
 
 
 def mean_over(rows: Sequence[Mapping[str, float]], keys: Sequence[str]) -> dict[str, float]:
-    """The mean of each metric in ``keys`` over ``rows`` (trials, or legs; as the tables print it)."""
+    """The mean of each metric in ``keys`` over ``rows`` (trials, or legs; as the tables print
+    it)."""
     return {k: mean_sd([r[k] for r in rows])[0] for k in keys}
 
 
@@ -356,15 +365,16 @@ def paired_test(legs: Sequence[str], a: Sequence[float], b: Sequence[float]) -> 
     """Paired comparison of ``a`` and ``b`` (one value per leg): the mean and SD of ``a - b`` over
     the legs, and a two-sided exact Wilcoxon signed-rank test twice:
 
-    * paired by leg, as paper 001 does it (``W_legs``, ``p_legs``, ``n_legs``). The six legs are three
-      subjects' two legs, so they are not independent units: the p-value is optimistic;
+    * paired by leg, as paper 001 does it (``W_legs``, ``p_legs``, ``n_legs``). The six legs are
+      three subjects' two legs, so they are not independent units: the p-value is optimistic;
     * paired by subject (each subject's mean over its legs: the independent units; ``W_subjects``,
-      ``p_subjects``, ``n_subjects``). With three subjects the smallest possible two-sided p is 0.25:
-      no difference can be significant, which is what paper 001's data support at the subject level.
+      ``p_subjects``, ``n_subjects``). With three subjects the smallest possible two-sided p is
+      0.25: no difference can be significant, which is what paper 001's data support at the subject
+      level.
 
     ``same_sign``: 1.0 if every leg's difference has the same sign (the only way W = 0 at n = 6,
-    i.e. p = 0.031). The virtual legs are deterministic (no trial-to-trial noise): a p-value here says
-    how consistent the direction is over legs, not that a population effect was measured."""
+    i.e. p = 0.031). The virtual legs are deterministic (no trial-to-trial noise): a p-value here
+    says how consistent the direction is over legs, not that a population effect was measured."""
     from scipy.stats import wilcoxon
 
     d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
@@ -419,7 +429,7 @@ def comparison(title: str, metric: str, legs: Sequence[str], series) -> Comparis
     for label, values, paper in series:
         rows += [
             (f"{label}, {leg_label(leg)}", v, paper[LEGS.index(leg)], None)
-            for leg, v in zip(legs, values)
+            for leg, v in zip(legs, values, strict=True)
         ]
         rows.append((f"{label}, mean", mean_sd(values)[0], paper[6], paper[7]))
     return Comparison(title, metric, rows)

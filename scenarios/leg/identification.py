@@ -1,6 +1,7 @@
 """leg-identification: paper 001 section 5 (Sharma et al. 2017), the isometric identification of the
 recruitment curve (v_min, v_max), the activation rate w and the Riener fatigue (T_f, phi_min, T_r)
-of each leg of Table 1, on the leg extension machine locked at 90 deg of knee flexion with a load cell.
+of each leg of Table 1, on the leg extension machine locked at 90 deg of knee flexion with a load
+cell.
 
     fesmj run leg-identification [--participant NAME ...] [--seed N] [--rerun ...]
 
@@ -34,10 +35,11 @@ The protocol, three sessions ("days"), each on a rested muscle (a fresh simulati
    the trains only fatigue it); then 3 min at v_sat; then 1-s trains every 10 s (30, the first 10 s
    after the end of the 3 min) for the recovery.
 
-The later days depend on fits of the earlier ones, so each leg is one :class:`~fesmj.experiment.scenario.Task`
-(:func:`identify_leg`). Fits (:mod:`fesmj.scenarios.leg.isometric`, whose docstring explains them):
-first as the paper does them, then corrected for the biases its assumptions leave on these virtual
-legs (both are printed; the corrected ones are the estimates).
+The later days depend on fits of the earlier ones, so each leg is one
+:class:`~fesmj.experiment.scenario.Task` (:func:`identify_leg`). Fits
+(:mod:`fesmj.scenarios.leg.isometric`, whose docstring explains them): first as the paper does them,
+then corrected for the biases its assumptions leave on these virtual legs (both are printed; the
+corrected ones are the estimates).
 
 Estimates for the trial scenarios: each leg's ``[estimates.identified]`` in its participant file
 holds the corrected estimates this scenario prints for seed 0 (the last table prints them in that
@@ -59,7 +61,8 @@ from typing import Any
 import numpy as np
 
 from fesmj.errors import ParameterError
-from fesmj.experiment.scenario import Comparison, Report, RunOptions, Scenario, Task, print_table
+from fesmj.experiment.report import Comparison, Report, print_table
+from fesmj.experiment.scenario import RunOptions, Scenario, Task
 from fesmj.experiment.trial import TrialResult, TrialSpec
 from fesmj.participant import load_participant
 from fesmj.scenarios.leg import fatigue_common as common
@@ -109,7 +112,10 @@ def recruitment_onsets() -> list[float]:
 
 
 def recruitment_trains() -> list[list[float]]:
-    return [[on, on + TRAIN, v] for on, v in zip(recruitment_onsets(), RECRUITMENT_AMPLITUDES)]
+    return [
+        [on, on + TRAIN, v]
+        for on, v in zip(recruitment_onsets(), RECRUITMENT_AMPLITUDES, strict=True)
+    ]
 
 
 def step_trains(v_sat: float) -> list[list[float]]:
@@ -200,7 +206,8 @@ def identify_leg(item: dict[str, Any], runner) -> list[TrialResult]:
     paper, est, passes = identify(days, protocol)
     if not v_sat > est.v_max:
         raise RuntimeError(
-            f"stimulation at 'saturation' ({v_sat} mA) is below the identified v_max ({est.v_max:.1f} mA)"
+            f"stimulation at 'saturation' ({v_sat} mA) is below the identified v_max "
+            f"({est.v_max:.1f} mA)"
         )
     out: dict[str, Any] = {NAMES[k]: getattr(est, k) for k in PARAMETERS}
     out.update({f"paper_{NAMES[k]}": getattr(paper, k) for k in PARAMETERS})
@@ -236,7 +243,8 @@ def true_values(leg: str) -> dict[str, float]:
 
 
 def fitted(metrics: dict[str, Any], prefix: str = "") -> dict[str, float]:
-    """The parameters of a leg's metrics by :data:`PARAMETERS` name (``prefix="paper_"``: the paper's fits)."""
+    """The parameters of a leg's metrics by :data:`PARAMETERS` name (``prefix="paper_"``: the
+    paper's fits)."""
     return {k: metrics[prefix + NAMES[k]] for k in PARAMETERS}
 
 
@@ -334,7 +342,8 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
             [(LABELS[k], *(error(leg, k) for leg in legs)) for k in PARAMETERS],
         ),
         print_table(
-            "\nthe paper's fits (phi(0) = 1, x = 0 between recovery trains, no fatigue during the step and the "
+            "\nthe paper's fits (phi(0) = 1, x = 0 between recovery trains, no fatigue during the "
+            "step and the "
             "recruitment series): fitted (error)",
             header,
             [
@@ -356,7 +365,8 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
             [(label, *(f"{m[leg][key]:.4g}" for leg in legs)) for label, key in DETAILS],
         ),
         print_table(
-            f"\nestimates for the controllers: each participant file's [estimates.identified] (seed 0's; "
+            "\nestimates for the controllers: each participant file's [estimates.identified] "
+            "(seed 0's; "
             f"this run: seed {options.seed})",
             header,
             [(k, *(f"{fitted(m[leg])[k]:.6g}" for leg in legs)) for k in PARAMETERS],

@@ -2,8 +2,9 @@
 Sharma, Kirsch, Alibeji, Dixon 2017), and the offline run of the fatigue-compensation controller's
 estimator on a command sequence.
 
-The identified model is paper 001's: recruitment ``sat[v] = clip((v - v_min) / (v_max - v_min), 0, 1)``
-(eq 6), activation ``2 x' = -w x + w sat[v(t - d)]`` (eq 5, with a delay d), Riener fatigue
+The identified model is paper 001's: recruitment
+``sat[v] = clip((v - v_min) / (v_max - v_min), 0, 1)`` (eq 6), activation
+``2 x' = -w x + w sat[v(t - d)]`` (eq 5, with a delay d), Riener fatigue
 ``phi' = (phi_min - phi) x / T_f + (1 - phi)(1 - x) / T_r`` (eq 7), and, the joint being locked
 (f_L, f_V constant), torque ``A phi x`` with A the unfatigued saturated torque (N m). The data are
 three sessions ("days", each on a rested muscle; :class:`Day`): a recruitment series of trains, a
@@ -47,8 +48,9 @@ from fesmj.parts.muscle.fatigue import riener_trajectory
 
 
 def least_squares(*args, **kwargs):
-    """``scipy.optimize.least_squares``, imported on first use (scipy costs about 1 s to import, which
-    every fresh worker process of a sweep would otherwise pay when the registry loads this module)."""
+    """``scipy.optimize.least_squares``, imported on first use (scipy costs about 1 s to import,
+    which every fresh worker process of a sweep would otherwise pay when the registry loads this
+    module)."""
     from scipy.optimize import least_squares as fit
 
     return fit(*args, **kwargs)
@@ -335,7 +337,8 @@ def identify(
 
     est = replace(paper, fit_rms={})
     passes = 0
-    for passes in range(1, max_passes + 1):
+    for n in range(1, max_passes + 1):
+        passes = n
         before = est.vector()
         _, phi_step = model_states(step, est)
         est.A, est.w, est.delay, rms_b = fit_step(step, est, phi_step)
@@ -356,7 +359,7 @@ def identify(
     return paper, est, passes
 
 
-# ---------------------------------------------------------------- the FC controller's estimator, offline
+# ----------------------------------------------------------- the FC controller's estimator, offline
 
 
 def estimated_fatigue(
@@ -396,7 +399,8 @@ def estimated_fatigue_end(
 def _estimator(
     v: np.ndarray, dt: float, est: Mapping[str, float], phi_hat0: float, x_hat0: float
 ) -> tuple[np.ndarray, float, float]:
-    """(phi_hat at each command and after the last, x_hat after the last, phi_hat after the last)."""
+    """(phi_hat at each command and after the last, x_hat after the last, phi_hat after the
+    last)."""
     sat = np.clip((v - est["v_min_hat"]) / (est["v_max_hat"] - est["v_min_hat"]), 0.0, 1.0)
     a = 1.0 - math.exp(-0.5 * est["w_hat"] * dt)
     x = np.empty(len(v) + 1)

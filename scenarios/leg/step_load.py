@@ -5,15 +5,16 @@ the angles; at 40 deg with 9 kg this fatigued virtual leg saturates.)
 
 The extra plate sits where the first does, 0.35 m along the lever (the paper says only "attached to
 the weight bar"): at 20 deg it adds 4.5 x 9.81 x 0.35 x sin 20 deg = 5.3 N m, a step of load the
-integral of RISE must take up. On the reference leg ``subject3-rl`` (its ``[gains.rise]``) the load is
-added at 28.3 s (paper: "between 23 and 24 s"; its step-down time is not given), every set point is
-held within 1 deg (mean |error| 0.51-0.94 deg) and the maximum |error| after the load is 4.0 deg
+integral of RISE must take up. On the reference leg ``subject3-rl`` (its ``[gains.rise]``) the load
+is added at 28.3 s (paper: "between 23 and 24 s"; its step-down time is not given), every set point
+is held within 1 deg (mean |error| 0.51-0.94 deg) and the maximum |error| after the load is 4.0 deg
 (paper: 3 deg). The hold at 20 deg is close to a RISE limit cycle through the EMD: gains tuned
 without the 1-deg condition, or the knee viscosity moved within its literature range, make it ring
 about +/- 1 deg there (then the limb may never "settle" by the criterion below, a 1.5-deg band for
 2 s centred where the window began, and no load is added).
 
-    fesmj run leg-step-load [--controller rise|pd] [--participant NAME ...] [--duration S] [--rerun ...]
+    fesmj run leg-step-load [--controller rise|pd] [--participant NAME ...] [--duration S]
+        [--rerun ...]
 """
 
 from __future__ import annotations
@@ -23,14 +24,16 @@ import math
 import numpy as np
 
 from fesmj.experiment.metrics import mean_sd, settling_time
-from fesmj.experiment.scenario import Comparison, Report, RunOptions, Scenario, print_table
+from fesmj.experiment.report import Comparison, Report, print_table
+from fesmj.experiment.scenario import RunOptions, Scenario
 from fesmj.experiment.trial import TrialSpec
 from fesmj.scenarios.leg import common
 
 HIGH, LOW = math.radians(35.0), math.radians(20.0)
 STEP_DOWN, STEP_UP = 12.0, 32.0
 LOAD, ADDED = 4.5, 4.5
-#: Paper 002 Fig. 7 (text): steady-state error within +/- 1 deg, maximum error 3 deg when the load was added.
+#: Paper 002 Fig. 7 (text): steady-state error within +/- 1 deg, maximum error 3 deg when the load
+#: was added.
 PAPER = {"steady_state_error_deg": 1.0, "max_error_after_load_deg": 3.0}
 ROWS = (
     ("load added at (s)", "load_added_at_s", "between 23 and 24"),
@@ -45,7 +48,8 @@ ROWS = (
 
 
 def load_event() -> dict:
-    """+4.5 kg on the weight bar (and the second plate shown) once the knee has settled after the step down."""
+    """+4.5 kg on the weight bar (and the second plate shown) once the knee has settled after the
+    step down."""
     return {
         "name": "+4.5 kg on the weight bar",
         "at": STEP_DOWN + 0.5,
@@ -123,13 +127,14 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
     who_all = SCENARIO.participant_names(options)
     for c in SCENARIO.controller_names(options):
         trials = [metrics[trial_name(c, who)] for who in who_all]
-        for who, m in zip(who_all, trials):
+        for who, m in zip(who_all, trials, strict=True):
             out.summary[f"{who}/{c}"] = {k: m[k] for _, k, _ in ROWS}
         out.summary[c] = {k: mean_sd([m[k] for m in trials])[0] for _, k, _ in ROWS}
         rows = [(label, *(m[key] for m in trials), paper) for label, key, paper in ROWS]
         out.tables.append(
             print_table(
-                f"\nleg-step-load: {c.upper()}, steps 35 -> 20 -> 35 deg, +4.5 kg once settled, {duration:g} s",
+                f"\nleg-step-load: {c.upper()}, steps 35 -> 20 -> 35 deg, +4.5 kg once settled, "
+                f"{duration:g} s",
                 ("metric", *who_all, "paper 002 Fig. 7"),
                 rows,
             )
@@ -144,7 +149,8 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
         )
         out.comparisons.append(
             Comparison(
-                f"{c.upper()}, {who}: steady state before each change, max after the load (paper, RISE: within 1, "
+                f"{c.upper()}, {who}: steady state before each change, max after the load (paper, "
+                "RISE: within 1, "
                 "max 3 deg)",
                 "|error| (deg)",
                 [

@@ -1,6 +1,7 @@
 """leg-tracking: RISE (or PD) on paper 002's two-period trajectory (Table II protocol).
 
-    fesmj run leg-tracking [--controller rise|pd] [--participant NAME ...] [--duration S] [--rerun ...]
+    fesmj run leg-tracking [--controller rise|pd] [--participant NAME ...] [--duration S]
+        [--rerun ...]
 
 Default participant: the reference leg ``subject3-rl`` (the leg RISE was tuned on; the leg README
 says why this leg); ``--participant`` (repeatable) runs others: with several, the summary row
@@ -14,9 +15,9 @@ wave with a fixed pulse width of 100 us and fixed frequency of 30 Hz"; eq (22) m
 ``F = eta(t) V(t)``, takes eta "nonzero, positive" for every V, and its error system (13) divides by
 Omega = zeta eta cos a (eq 12, "positive"): the model has no recruitment threshold. A stimulator
 does: below the threshold (30 mA on ``subject1-rl``) the muscle gives no force, eta = 0, and RISE
-from V = 0 spends its first 1.5 s integrating up to it (the audit's 80 % of the squared error). fesmj
-therefore reads V as the amplitude above the threshold: the stimulation is nu0 + V(t) with nu0 the
-leg's recruitment threshold as the lab measures it (``[estimates.identified] v_min``,
+from V = 0 spends its first 1.5 s integrating up to it (the audit's 80 % of the squared error).
+fesmj therefore reads V as the amplitude above the threshold: the stimulation is nu0 + V(t) with nu0
+the leg's recruitment threshold as the lab measures it (``[estimates.identified] v_min``,
 :func:`~fesmj.scenarios.leg.common.rise_start`), which is the eq-(6) plant on the stimulator; the
 same lab writes RISE this way later, "nu(0) = nu0 ... a user-defined initial voltage" (paper 004
 eq 4-25), and maps its paper-001 controllers onto [v_min, v_max] (paper 001 eq 34). nu0 = 0 (the
@@ -25,22 +26,23 @@ literal eq 22) is one setting away: ``--set rise.nu0=0`` in a sweep.
 **Which interval the RMS covers.** Paper 002 does not say. It defines only the maximum steady-state
 error, "the maximum absolute value of error that occurs after 4 s of the trial" (section V-B), and
 does not give Table II's trial length. Its Table I ("conducted for 15 s on a dual period trajectory
-of 4 and 6 s") reports 4.26-4.35 deg, above every one of Table II's ten legs (2.00-3.47 deg): what an
-RMS over the whole trial, start-up included, gives on trials shorter than Table II's. So the RMS here
-is over the whole trial from t = 0 (``rms_error_deg``), 30 s (the paper's length is not given), and
-the RMS after 4 s is reported beside it (``steady_state_rms_error_deg``).
+of 4 and 6 s") reports 4.26-4.35 deg, above every one of Table II's ten legs (2.00-3.47 deg): what
+an RMS over the whole trial, start-up included, gives on trials shorter than Table II's. So the RMS
+here is over the whole trial from t = 0 (``rms_error_deg``), 30 s (the paper's length is not given),
+and the RMS after 4 s is reported beside it (``steady_state_rms_error_deg``).
 
 Measured (``fesmj run leg-tracking``): on the reference leg ``subject3-rl`` (RISE tuned there), 30-s
 RMS 3.21 deg (paper 2.75 +/- 0.53), maximum steady-state error 5.06 deg (paper 4.25-7.55), RMS over
 the first 15 s 3.97 deg (Table I: 4.26-4.35; Table I > Table II holds); with nu0 = 0 and the same
-gains, 30-s RMS 4.59 deg (after 4 s: 2.33 against 2.23). Six legs, one set of gains: 4.17 +/- 1.11 deg
-(the leg README says why the mean lies above the paper's spread).
+gains, 30-s RMS 4.59 deg (after 4 s: 2.33 against 2.23). Six legs, one set of gains:
+4.17 +/- 1.11 deg (the leg README says why the mean lies above the paper's spread).
 """
 
 from __future__ import annotations
 
 from fesmj.experiment.metrics import mean_sd
-from fesmj.experiment.scenario import Comparison, Report, RunOptions, Scenario, print_table
+from fesmj.experiment.report import Comparison, Report, print_table
+from fesmj.experiment.scenario import RunOptions, Scenario
 from fesmj.experiment.trial import TrialSpec
 from fesmj.scenarios.leg import (
     common,
@@ -87,23 +89,27 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
     for c in SCENARIO.controller_names(options):
         who_all = SCENARIO.participant_names(options)
         trials = [metrics[trial_name(c, who)] for who in who_all]
-        for who, m in zip(who_all, trials):
+        for who, m in zip(who_all, trials, strict=True):
             out.summary[f"{who}/{c}"] = {k: m[k] for _, k in ROWS}
         out.summary[c] = {k: mean_sd([m[k] for m in trials])[0] for _, k in ROWS}
         rows = []
         for label, key in ROWS:
-            paper = "%.2f +/- %.2f" % PAPER_TABLE_II[key] if key in PAPER_TABLE_II else None
+            paper = (
+                "{:.2f} +/- {:.2f}".format(*PAPER_TABLE_II[key]) if key in PAPER_TABLE_II else None
+            )
             rows.append((label, *(m[key] for m in trials), paper))
         out.tables.append(
             print_table(
-                f"\nleg-tracking: {c.upper()} on the two-period trajectory (4 s + 6 s, 10-50 deg), {duration:g} s",
+                f"\nleg-tracking: {c.upper()} on the two-period trajectory (4 s + 6 s, 10-50 deg), "
+                f"{duration:g} s",
                 ("metric", *who_all, "paper 002 Table II (RISE, mean +/- sd)"),
                 rows,
             )
         )
-        for who, m in zip(who_all, trials):
+        for who, m in zip(who_all, trials, strict=True):
             line = (
-                f"stimulator ({who}, {c}): {m['quadriceps_pulses']:.0f} pulses, {m['quadriceps_comfort_limited']:.0f} "
+                f"stimulator ({who}, {c}): {m['quadriceps_pulses']:.0f} pulses, "
+                f"{m['quadriceps_comfort_limited']:.0f} "
                 f"comfort-limited, {m['quadriceps_device_limited']:.0f} device-limited, "
                 f"{m['quadriceps_below_minimum']:.0f} below minimum"
             )
@@ -115,7 +121,8 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
         ):
             out.comparisons.append(
                 Comparison(
-                    f"{c.upper()}, two-period trajectory, {duration:g} s (paper 002 Table II: RISE, mean +/- SD of 5 subjects)",
+                    f"{c.upper()}, two-period trajectory, {duration:g} s (paper 002 Table II: "
+                    "RISE, mean +/- SD of 5 subjects)",
                     metric,
                     common.mean_rows("", who_all, [m[key] for m in trials], PAPER_TABLE_II[key]),
                 )

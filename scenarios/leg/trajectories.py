@@ -1,7 +1,8 @@
 """leg-trajectories: the four trajectories of paper 002 Table III (constant 6 s, constant 2 s,
 triple periodic 2/4/6 s, triple periodic with a 65 deg range).
 
-    fesmj run leg-trajectories [--controller rise|pd] [--participant NAME ...] [--duration S] [--rerun ...]
+    fesmj run leg-trajectories [--controller rise|pd] [--participant NAME ...] [--duration S]
+        [--rerun ...]
 
 The paper gives the periods, not the ranges (10-50 deg here; 10-75 deg for the "higher range of
 motion of 65 deg"), nor the trials' length (30 s here); RMS over the whole trial and the maximum
@@ -9,19 +10,21 @@ motion of 65 deg"), nor the trials' length (30 s here); RMS over the whole trial
 Table III holds (constant 6 s 3.57 < triple 4.25 < constant 2 s 7.23 < higher range 8.97 deg; paper
 2.88, 3.27, 4.11, 5.46), and of the maximum steady-state error ordering (paper 6.13 < 7.82 < 10.67 <
 12.48) the part triple 7.91 < constant 2 s 13.08 < higher range 22.11 does; constant 6 s (8.47) >
-triple does not. Why: the 6-s trajectory's maximum after 4 s comes from its second period (t = 7.4 s)
-while RISE's integral, which carries the gravity-balancing stimulation, is still converging: the
-largest |error| per 2-s window falls from 8.5 deg (6-8 s) to 3.2 deg (28-30 s); taken after 24 s it
-is 5.8 deg, below the triple's 7.8. The "after 4 s" of the paper's definition is shorter than one 6-s
-period, so for a slow trajectory its maximum measures how fast RISE converges as much as its steady
-state; a paper leg that converged within one period would give the paper's order. The higher range
-lies partly beyond what this leg's quadriceps can hold against gravity and the 4.5 kg.
+triple does not. Why: the 6-s trajectory's maximum after 4 s comes from its second period
+(t = 7.4 s) while RISE's integral, which carries the gravity-balancing stimulation, is still
+converging: the largest |error| per 2-s window falls from 8.5 deg (6-8 s) to 3.2 deg (28-30 s);
+taken after 24 s it is 5.8 deg, below the triple's 7.8. The "after 4 s" of the paper's definition is
+shorter than one 6-s period, so for a slow trajectory its maximum measures how fast RISE converges
+as much as its steady state; a paper leg that converged within one period would give the paper's
+order. The higher range lies partly beyond what this leg's quadriceps can hold against gravity and
+the 4.5 kg.
 """
 
 from __future__ import annotations
 
 from fesmj.experiment.metrics import mean_sd
-from fesmj.experiment.scenario import Comparison, Report, RunOptions, Scenario, print_table
+from fesmj.experiment.report import Comparison, Report, print_table
+from fesmj.experiment.scenario import RunOptions, Scenario
 from fesmj.experiment.trial import TrialSpec
 from fesmj.scenarios.leg import (
     common,
@@ -75,7 +78,7 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
     for c in SCENARIO.controller_names(options):
         for traj in PAPER_TABLE_III:
             trials = [metrics[trial_name(c, who, traj)] for who in who_all]
-            for who, m in zip(who_all, trials):
+            for who, m in zip(who_all, trials, strict=True):
                 out.summary[f"{who}/{c}/{traj}"] = {k: m[k] for k in METRICS}
             out.summary[f"{c}/{traj}"] = {k: mean_sd([m[k] for m in trials])[0] for k in METRICS}
         for who in who_all:
@@ -94,7 +97,8 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
                 )
             out.tables.append(
                 print_table(
-                    f"\nleg-trajectories: {c.upper()}, {duration:g} s per trajectory, participant {who}",
+                    f"\nleg-trajectories: {c.upper()}, {duration:g} s per trajectory, participant "
+                    f"{who}",
                     (
                         "trajectory",
                         "RMS sim",

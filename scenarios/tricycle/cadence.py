@@ -22,7 +22,8 @@ the stimulation), the reduction ``admitted_cadence_error_sd_reduction_pct`` in t
 from __future__ import annotations
 
 from fesmj.experiment.metrics import mean_sd
-from fesmj.experiment.scenario import Comparison, Report, RunOptions, Scenario, print_table
+from fesmj.experiment.report import Comparison, Report, print_table
+from fesmj.experiment.scenario import RunOptions, Scenario
 from fesmj.experiment.trial import TrialSpec
 from fesmj.scenarios.tricycle import common
 
@@ -160,15 +161,19 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
             mean_sd([metrics[trial_name(w, protocol)][s] for w in who_all])[0]
             for _, _, _, s in COLUMNS
         ]
-        rows.append(["mean", protocol, "simulated"] + [cell(a, s) for a, s in zip(means, sds)])
+        rows.append(
+            ["mean", protocol, "simulated"] + [cell(a, s) for a, s in zip(means, sds, strict=True)]
+        )
         rows.append(
             ["", "", "paper 003"] + [cell(*PAPER_MEAN[protocol][k]) for _, k, _, _ in COLUMNS]
         )
     out = Report(
         tables=[
             print_table(
-                f"\ntricycle-cadence: paper 003 Table I, mean +/- SD over 20-{SCENARIO.duration(options):g} s "
-                "(simulated: over the samples of one trial; mean row: means of the participants' means and SDs)",
+                "\ntricycle-cadence: paper 003 Table I, mean +/- SD over "
+                f"20-{SCENARIO.duration(options):g} s "
+                "(simulated: over the samples of one trial; mean row: means of the participants' "
+                "means and SDs)",
                 header,
                 rows,
             )
@@ -208,7 +213,8 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
 
 
 def comparisons(metrics: dict, who_all) -> list[Comparison]:
-    """Charts: the SD of xi' per participant and protocol, and the mean cadence, beside the paper's."""
+    """Charts: the SD of xi' per participant and protocol, and the mean cadence, beside the
+    paper's."""
     sd_rows, cad_rows = [], []
     for who in who_all:
         for protocol in PROTOCOLS:

@@ -3,9 +3,9 @@ scenarios (``tricycle-cadence``: Protocols A and B; ``tricycle-volition``: Proto
 
 Rig and riders: ``models/split_crank_tricycle`` (its README has every value and its source), virtual
 riders P1-P4 (Sec. V-B) whose published values (condition, stimulated muscles, comfort limits,
-tau_d, the Table I rows) are each participant file's ``[paper.methods]`` and ``[paper.table_I.<protocol>]``
-and whose controller gains are its ``[gains.cadence]`` / ``[gains.adaptive-admittance]`` /
-``[gains.rider]``.
+tau_d, the Table I rows) are each participant file's ``[paper.methods]`` and
+``[paper.table_I.<protocol>]`` and whose controller gains are its ``[gains.cadence]`` /
+``[gains.adaptive-admittance]`` / ``[gains.rider]``.
 
 Protocol (Sec. V-B): 180 s; the first 20 s (``T_ON``) a smooth motor-only ramp to 50 RPM, then the
 cadence controllers (eq 8, one per side, :class:`~fesmj.controllers.cadence.Cadence`) stimulate
@@ -77,7 +77,8 @@ def methods(name: str) -> dict[str, Any]:
 
 
 def paper_row(name: str, protocol: str) -> dict[str, float]:
-    """Paper 003 Table I row of participant ``name`` under ``protocol`` (``[paper.table_I.<protocol>]``)."""
+    """Paper 003 Table I row of participant ``name`` under ``protocol``
+    (``[paper.table_I.<protocol>]``)."""
     return dict(participant(name).paper["table_I"][protocol])
 
 
@@ -88,7 +89,8 @@ def channels(name: str) -> list[str]:
 
 
 def stimulator(name: str) -> dict[str, Any]:
-    """The RehaStim as :class:`~fesmj.parts.stimulator.Stimulator` keywords, with the comfort limits rho."""
+    """The RehaStim as :class:`~fesmj.parts.stimulator.Stimulator` keywords, with the comfort limits
+    rho."""
     info, chans = methods(name), channels(name)
     return {
         "modulation": "pulse_width",
@@ -115,8 +117,8 @@ def measurements() -> dict[str, Any]:
 
 
 def reference(side: str = "left", ramp: float = T_ON) -> dict[str, Any]:
-    """The desired crank angle of ``side``: the ramp to 50 RPM over ``ramp`` s from its ``home`` angle
-    (left 0, right pi)."""
+    """The desired crank angle of ``side``: the ramp to 50 RPM over ``ramp`` s from its ``home``
+    angle (left 0, right pi)."""
     return {
         "type": "cadence-ramp",
         "cadence_rpm": CADENCE_RPM,
@@ -134,8 +136,8 @@ def theta0() -> tuple[float, ...]:
 
 
 def cadence_gains(name: str) -> dict[str, float]:
-    """Eq (8)'s gains for participant ``name`` with rho the highest comfort limit of its channels (the
-    stimulator holds each channel to its own)."""
+    """Eq (8)'s gains for participant ``name`` with rho the highest comfort limit of its channels
+    (the stimulator holds each channel to its own)."""
     g = participant(name).gains_for("cadence")
     return {**g, "rho": max(stimulator(name)["comfort_limit"])}
 
@@ -196,7 +198,8 @@ def trial(
     t_on: float = T_ON,
     **fields: Any,
 ) -> dict[str, Any]:
-    """The keyword arguments of a :class:`~fesmj.experiment.trial.TrialSpec` for one protocol of one rider."""
+    """The keyword arguments of a :class:`~fesmj.experiment.trial.TrialSpec` for one protocol of one
+    rider."""
     tags = {"participant": who, "protocol": protocol, "title": TITLE, "plots": PLOTS}
     return dict(
         name=name,
@@ -301,7 +304,8 @@ def table_i_metrics(record, sim, start: float = T_ON) -> dict[str, float]:
 
 def stimulation_metrics(record, sim, start: float) -> dict[str, float]:
     """Per side: the mean command u_h (us) over the first and the last 40 s after ``start``, the
-    fraction of the time the command is at its limit rho, and the fitness of each muscle at the end."""
+    fraction of the time the command is at its limit rho, and the fitness of each muscle at the
+    end."""
     t = record.time
     out: dict[str, float] = {}
     end = float(t[-1])

@@ -13,8 +13,8 @@ i.e. the muscle's moment arm at each joint it spans times that joint's transfer 
 
 evaluated at the advanced angle q_stim = q + ``advance`` q' (Sec. V-B: ``advance`` = 0.1 s
 compensates the electromechanical delay; 30 deg at 50 RPM). Each leg's windows come from its own
-chain and its own crank angle; on a symmetric rig with the cranks pi apart (q_R = q_L + pi) the right
-leg's windows are the left's shifted by pi in the left crank's angle (and equal in its own).
+chain and its own crank angle; on a symmetric rig with the cranks pi apart (q_R = q_L + pi) the
+right leg's windows are the left's shifted by pi in the left crank's angle (and equal in its own).
 
 The pattern's inputs are one stimulation signal per crank (paper 003 eq 2: one u_h per side, sent to
 all of that side's muscles): ``signals`` maps each crank joint to its signal (default
@@ -50,9 +50,10 @@ def crank_windows(
     commands: list[float],
     signals: list[float],
 ) -> None:
-    """Kernel of :class:`CrankWindows`: ``p = [advance, cells / 2 pi]``; ``tables[c]`` the 0/1 window
-    of channel c on the grid; ``legs``: per crank ``(i_angle, i_velocity, input index, channels)``.
-    Writes each channel's command and the signals (sigma per channel, then q_stim per leg)."""
+    """Kernel of :class:`CrankWindows`: ``p = [advance, cells / 2 pi]``; ``tables[c]`` the
+    0/1 window of channel c on the grid; ``legs``: per crank
+    ``(i_angle, i_velocity, input index, channels)``. Writes each channel's command and the signals
+    (sigma per channel, then q_stim per leg)."""
     advance, scale = p[0], p[1]
     n_channels = len(commands)
     for k, (iq, iv, iu, channels) in enumerate(legs):
@@ -115,7 +116,8 @@ def transfer_ratios(model, cells: int = CELLS) -> dict[str, dict[str, np.ndarray
 
 
 def window_table(ratio: np.ndarray, threshold: float) -> np.ndarray:
-    """0/1 cells where ``ratio`` >= ``threshold`` max(ratio) (all 0 if the muscle never drives the crank)."""
+    """0/1 cells where ``ratio`` >= ``threshold`` max(ratio) (all 0 if the muscle never drives the
+    crank)."""
     peak = float(np.max(ratio))
     if peak <= 0.0:
         return np.zeros(len(ratio))
@@ -123,7 +125,8 @@ def window_table(ratio: np.ndarray, threshold: float) -> np.ndarray:
 
 
 def intervals(table: np.ndarray) -> list[tuple[float, float]]:
-    """The window's intervals ``(start, end)`` in degrees (end may be below start: wraps through 360)."""
+    """The window's intervals ``(start, end)`` in degrees (end may be below start: wraps through
+    360)."""
     n = len(table)
     on = table > 0.5
     if on.all():
@@ -156,9 +159,9 @@ class CrankWindows(Pattern):
 
     ``threshold``: fraction of each muscle's peak transfer ratio that opens its window (default 0.5,
     half the peak); ``advance`` (s): q_stim = q + advance q' (default 0.1, paper 003 Sec. V-B);
-    ``signals``: crank joint -> input signal; ``angle_sensors`` / ``velocity_sensors``: crank joint ->
-    sensor (default ``<crank>_angle`` / ``<crank>_velocity``); ``windows``: channel -> intervals in
-    degrees, replacing the computed window.
+    ``signals``: crank joint -> input signal; ``angle_sensors`` / ``velocity_sensors``: crank
+    joint -> sensor (default ``<crank>_angle`` / ``<crank>_velocity``); ``windows``:
+    channel -> intervals in degrees, replacing the computed window.
     """
 
     def __init__(
@@ -233,7 +236,7 @@ class CrankWindows(Pattern):
 
     def intervals(self) -> dict[str, list[tuple[float, float]]]:
         """Each channel's window as intervals in degrees of its own crank's angle."""
-        return {c: intervals(np.array(t)) for c, t in zip(self.channels, self.tables)}
+        return {c: intervals(np.array(t)) for c, t in zip(self.channels, self.tables, strict=True)}
 
     kernel = staticmethod(crank_windows_flat)
 

@@ -2,13 +2,16 @@
 ``python -m fesmj.scenarios.tricycle.rider`` to print them; the participant files and the rig's
 README quote the results).
 
-* **Passive hip and knee moments** (paper 002 eqs 2-3 form, :class:`fesmj.rig.passive.PassiveJointMoment`):
-  the elastic part fitted, along the rig's closed chain (every crank angle), to the healthy
-  passive moments of Riener and Edrich (1999, J Biomech 32:539-544; angles in degrees, flexion
-  positive, moments flexing positive, ankle held at 0 deg by the orthosis):
+* **Passive hip and knee moments** (paper 002 eqs 2-3 form,
+  :class:`fesmj.rig.passive.PassiveJointMoment`): the elastic part fitted, along the rig's closed
+  chain (every crank angle), to the healthy passive moments of Riener and Edrich (1999, J Biomech
+  32:539-544; angles in degrees, flexion positive, moments flexing positive, ankle held at 0 deg by
+  the orthosis):
 
-      M_hip  = exp(1.4655 - 0.0034 phi_K - 0.0750 phi_H) - exp(1.3403 - 0.0226 phi_K + 0.0305 phi_H) + 8.072
-      M_knee = exp(1.800 - 0.0352 phi_K + 0.0217 phi_H) - exp(-3.971 + 0.0495 phi_K - 0.0128 phi_H) - 4.820
+      M_hip  = exp(1.4655 - 0.0034 phi_K - 0.0750 phi_H)
+               - exp(1.3403 - 0.0226 phi_K + 0.0305 phi_H) + 8.072
+      M_knee = exp(1.800 - 0.0352 phi_K + 0.0217 phi_H)
+               - exp(-3.971 + 0.0495 phi_K - 0.0128 phi_H) - 4.820
 
   (their knee term exp(2.220 - 0.150 phi_K) is below 0.04 N m over the cycling range, 37-117 deg,
   and left out). fesmj's form is one-joint: the fit absorbs the other joint's coupling along the
@@ -16,7 +19,8 @@ README quote the results).
 * **B_m (the cadence controller's lower bound of the muscles' control effectiveness, Property 4)**:
   the smallest crank torque per microsecond, over the FES region, of the unfatigued, fully
   activated, isometric muscles whose windows are open: sum_m sigma_m(q) T_m(q) F_m f_L,m(q) /
-  (v_sat,m - v_th,m) (N m/us), with T_m the transfer ratio of :mod:`fesmj.scenarios.tricycle.crank_windows`.
+  (v_sat,m - v_th,m) (N m/us), with T_m the transfer ratio of
+  :mod:`fesmj.scenarios.tricycle.crank_windows`.
 """
 
 from __future__ import annotations
@@ -36,7 +40,8 @@ from fesmj.scenarios.tricycle.crank_windows import transfer_ratios, window_table
 
 
 def riener_edrich(phi_h: np.ndarray, phi_k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Passive elastic (hip, knee) flexing moments, N m, of Riener and Edrich (1999), angles in deg."""
+    """Passive elastic (hip, knee) flexing moments, N m, of Riener and Edrich (1999), angles in
+    deg."""
     hip = (
         np.exp(1.4655 - 0.0034 * phi_k - 0.0750 * phi_h)
         - np.exp(1.3403 - 0.0226 * phi_k + 0.0305 * phi_h)
@@ -54,9 +59,9 @@ def fit_passive(model: mujoco.MjModel, crank: str = "crank_left") -> dict[str, d
     """k1 (N m/rad), k2 (1/rad), k3 (rad) of the leg's hip and knee (q = 90 deg - flexion, rad) such
     that their extending moments, carried to the crank by the transfer ratios, give the crank the
     torque of :func:`riener_edrich` along the chain's path (least squares over the revolution, both
-    joints together: only that torque acts on the one-DoF chain), with a small weight on each joint's
-    own misfit so that each joint stays close to its own moment. Also each joint's RMS misfit and the
-    RMS misfit of the crank torque (N m)."""
+    joints together: only that torque acts on the one-DoF chain), with a small weight on each
+    joint's own misfit so that each joint stays close to its own moment. Also each joint's RMS
+    misfit and the RMS misfit of the crank torque (N m)."""
     leg = next(x for x in find_legs(model) if x.crank == crank)
     sweep = ClosedChain(model, leg).sweep(np.radians(np.arange(0.0, 360.0, 2.0)))
     theta, T = sweep["theta"], sweep["T"]
@@ -123,7 +128,8 @@ def effectiveness_lower_bound(name: str, threshold: float = 0.5) -> dict[str, fl
 
 
 def _force_length(model: mujoco.MjModel, actuator: str, mu: dict) -> np.ndarray:
-    """f_L of the muscle at every crank angle of the grid (rigid tendon, Hatze, fesmj.parts.muscle.force)."""
+    """f_L of the muscle at every crank angle of the grid (rigid tendon, Hatze,
+    fesmj.parts.muscle.force)."""
     aid = model.actuator(actuator).id
     leg = next(x for x in find_legs(model) if actuator.endswith(x.side))
     chain = ClosedChain(model, leg)
@@ -133,7 +139,7 @@ def _force_length(model: mujoco.MjModel, actuator: str, mu: dict) -> np.ndarray:
     l_opt_path = optimal_path_length(model, aid, fl["optimal_pose"])
     d = mujoco.MjData(model)
     lengths = []
-    for q, th in zip(angles, theta):
+    for q, th in zip(angles, theta, strict=True):
         d.qpos[chain.qadr], d.qpos[chain.crank_qadr] = th, q
         mujoco.mj_fwdPosition(model, d)
         lengths.append(float(d.actuator_length[aid]))
@@ -144,7 +150,8 @@ def _force_length(model: mujoco.MjModel, actuator: str, mu: dict) -> np.ndarray:
 def main() -> None:
     model = mujoco.MjModel.from_xml_path(str(scene_path(common.RIG)))
     print(
-        "passive elastic moments fitted to Riener and Edrich (1999) along the chain (paper 002 form):"
+        "passive elastic moments fitted to Riener and Edrich (1999) along the chain (paper 002 "
+        "form):"
     )
     for joint, k in fit_passive(model).items():
         values = (
@@ -153,7 +160,8 @@ def main() -> None:
             else ""
         )
         print(
-            f"  {joint}: {values}RMS misfit {k['rms_misfit_Nm']:.2f} N m of a {k['range_Nm']:.1f} N m range"
+            f"  {joint}: {values}RMS misfit {k['rms_misfit_Nm']:.2f} N m of a {k['range_Nm']:.1f} "
+            "N m range"
         )
     print("B_m, the lower bound of the muscles' control effectiveness at the crank (N m/us):")
     for who in sys.argv[1:] or common.PARTICIPANTS:

@@ -9,7 +9,8 @@ along the leg's transfer ratios; its gains are P4's ``[gains.rider]``), on top o
 cadence and admittance controllers are Protocol A's. When his torque exceeds tau_d the admitted
 trajectory speeds up and the cycle resists (u_e less assisting), and his stimulation is withdrawn
 (the cadence error turns negative). Table I's row C is P4's ``[paper.table_I.C]``; the printed
-table also shows the paper's row A (the simulated A is ``fesmj run tricycle-cadence --participant P4``).
+table also shows the paper's row A (the simulated A is
+``fesmj run tricycle-cadence --participant P4``).
 
 Summary row: ``P4/C`` (Table I's metrics, the rider's mean volitional torque).
 """
@@ -18,7 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from fesmj.experiment.scenario import Comparison, Report, RunOptions, Scenario, print_table
+from fesmj.experiment.report import Comparison, Report, print_table
+from fesmj.experiment.scenario import RunOptions, Scenario
 from fesmj.experiment.trial import TrialSpec
 from fesmj.scenarios.tricycle import cadence, common
 
@@ -57,9 +59,12 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
     out = Report(
         tables=[
             print_table(
-                f"\ntricycle-volition: paper 003 Table I, P4, Protocol C (volition), mean +/- SD over 20-"
-                f"{SCENARIO.duration(options):g} s; simulated volitional crank torque {c['volition_mean_Nm']:.2f} +/- "
-                f"{c['volition_sd_Nm']:.2f} N m, stimulation {c['stimulation_mean_us_first_40s_left']:.1f} -> "
+                "\ntricycle-volition: paper 003 Table I, P4, Protocol C (volition), mean +/- SD "
+                "over 20-"
+                f"{SCENARIO.duration(options):g} s; simulated volitional crank torque "
+                f"{c['volition_mean_Nm']:.2f} +/- "
+                f"{c['volition_sd_Nm']:.2f} N m, stimulation "
+                f"{c['stimulation_mean_us_first_40s_left']:.1f} -> "
                 f"{c['stimulation_mean_us_last_40s_left']:.1f} us (left, first and last 40 s)",
                 header,
                 rows,

@@ -2,12 +2,13 @@
 
 Each stage is its own component (one module each) with its equation in its docstring and a kernel
 (:mod:`fesmj.kernel`); a :class:`Pool` chains the stages of one group of motor units and a
-:class:`Muscle` sums its pools on one MuJoCo actuator (:mod:`fesmj.parts.muscle.pool`). Replace any stage
-of a pool by your own object with the same methods (the stage's contract is in its class
+:class:`Muscle` sums its pools on one MuJoCo actuator (:mod:`fesmj.parts.muscle.pool`). Replace any
+stage of a pool by your own object with the same methods (the stage's contract is in its class
 docstring: ``delay.step(u)``, ``activation.x`` / ``advance(u)``, ``fatigue.phi`` / ``advance(x)``,
-``bind(dt)``); the simulation decides when it is built how each pool runs. Pulse-level pools
-(paper 004) use Ding's twitch model (:class:`DingTwitch`) as activation and :class:`PulseFatigue`:
-both also get every pulse of the pool's channels (``pulse_driven`` stages, :mod:`fesmj.parts.muscle.pool`).
+``bind(dt)``); the simulation decides when it is built how each pool runs. Pulse-level pools (paper
+004) use Ding's twitch model (:class:`DingTwitch`) as activation and :class:`PulseFatigue`: both
+also get every pulse of the pool's channels (``pulse_driven`` stages,
+:mod:`fesmj.parts.muscle.pool`).
 """
 
 from fesmj.parts.muscle.activation import FirstOrderActivation

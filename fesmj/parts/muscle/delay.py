@@ -47,7 +47,8 @@ class ElectromechanicalDelay(Kernel):
         return round(self.tau / dt)
 
     def bind(self, dt: float) -> None:
-        """Size the ring buffer for the physics step ``dt`` and clear it (no stimulation before t = 0)."""
+        """Size the ring buffer for the physics step ``dt`` and clear it (no stimulation before
+        t = 0)."""
         n = self.steps(dt)
         self.p[:] = [float(n)]
         self.s[:] = [0.0] * (n + 1)
@@ -59,9 +60,10 @@ class ElectromechanicalDelay(Kernel):
         return delay_step(self.p, self.s, u)
 
     def configure_native(self, actuator: mujoco.MjsActuator, dt: float) -> None:
-        # MuJoCo reads the history at t - delay with zero-order hold. Asking for exactly n * dt would
-        # land on a sample time, where the accumulated rounding of d.time picks sample n or n + 1 at
-        # random; half a step less selects sample n every time (test_components checks the shift).
+        # MuJoCo reads the history at t - delay with zero-order hold. Asking for exactly n * dt
+        # would land on a sample time, where the accumulated rounding of d.time picks sample n or
+        # n + 1 at random; half a step less selects sample n every time (test_components checks
+        # the shift).
         n = self.steps(dt)
         actuator.delay = (n - 0.5) * dt if n else 0.0
         actuator.nsample = n + 2 if n else 0

@@ -14,8 +14,9 @@ def riener_fatigue(p: list[float], s: list[float], x: float) -> float:
     """Kernel of :class:`RienerFatigue`: return phi at this step, advance it one exact step of paper
     001 eq (7) with the activation ``x`` held. ``p = [T_f, T_r, phi_min, dt]``, ``s = [phi]``.
 
-    For fixed x the equation is linear in phi, ``phi' = a - b phi`` with ``b = x / T_f + (1 - x) / T_r``
-    and ``a = phi_min x / T_f + (1 - x) / T_r``, so ``phi <- a / b + (phi - a / b) exp(-b dt)``."""
+    For fixed x the equation is linear in phi, ``phi' = a - b phi`` with
+    ``b = x / T_f + (1 - x) / T_r`` and ``a = phi_min x / T_f + (1 - x) / T_r``, so
+    ``phi <- a / b + (phi - a / b) exp(-b dt)``."""
     fatigue_time, recovery_time, min_fitness, dt = p
     phi = s[0]
     kf = x / fatigue_time
@@ -29,9 +30,9 @@ def riener_fatigue(p: list[float], s: list[float], x: float) -> float:
 def riener_step(
     phi: float, x: float, dt: float, fatigue_time: float, recovery_time: float, min_fitness: float
 ) -> float:
-    """phi after one step of :func:`riener_fatigue` from ``phi`` (the same formula, for callers whose
-    parameters are not a fatigue kernel's lists: the fatigue-compensation controller's estimator,
-    paper 001 eq 15, is eq 7 with estimated parameters)."""
+    """phi after one step of :func:`riener_fatigue` from ``phi`` (the same formula, for callers
+    whose parameters are not a fatigue kernel's lists: the fatigue-compensation controller's
+    estimator, paper 001 eq 15, is eq 7 with estimated parameters)."""
     s = [phi]
     riener_fatigue([fatigue_time, recovery_time, min_fitness, dt], s, x)
     return s[0]
@@ -45,11 +46,11 @@ def riener_trajectory(
     min_fitness: float,
     phi0: float,
 ) -> np.ndarray:
-    """phi at every sample of eq (7) driven by ``x`` held over each interval, from ``phi[0] = phi0``:
-    :func:`riener_step` in closed form over a whole sequence (for fits and offline estimates),
-    ``phi[k+1] = E_k phi[k] + F_k`` with ``E_k = exp(-b_k dt)``, ``F_k = (1 - E_k) s_k``, solved in
-    blocks of 2048 samples by cumulative products (no Python loop over samples; equal to the step
-    to 1e-10 relative, ``tests/test_components.py``)."""
+    """phi at every sample of eq (7) driven by ``x`` held over each interval, from
+    ``phi[0] = phi0``: :func:`riener_step` in closed form over a whole sequence (for fits and
+    offline estimates), ``phi[k+1] = E_k phi[k] + F_k`` with ``E_k = exp(-b_k dt)``,
+    ``F_k = (1 - E_k) s_k``, solved in blocks of 2048 samples by cumulative products (no Python loop
+    over samples; equal to the step to 1e-10 relative, ``tests/test_components.py``)."""
     x = np.asarray(x, dtype=float)
     kf, kr = x / fatigue_time, (1.0 - x) / recovery_time
     b = kf + kr
@@ -66,7 +67,8 @@ def riener_trajectory(
 
 
 def recovered(phi: float, rest: float, recovery_time: float) -> float:
-    """Fitness after ``rest`` seconds without stimulation (x = 0 in eq 7): ``1 - (1 - phi) exp(-rest / T_r)``."""
+    """Fitness after ``rest`` seconds without stimulation (x = 0 in eq 7):
+    ``1 - (1 - phi) exp(-rest / T_r)``."""
     return 1.0 - (1.0 - phi) * math.exp(-rest / recovery_time)
 
 
@@ -75,9 +77,9 @@ class RienerFatigue(Kernel):
 
         phi' = (phi_min - phi) x / T_f + (1 - phi) (1 - x) / T_r
 
-    ``fatigue_time`` T_f (s), ``recovery_time`` T_r (s), ``min_fitness`` phi_min, ``initial`` phi(0).
-    Under constant x = 1: ``phi(t) = phi_min - (phi_min - phi0) exp(-t / T_f)``; under x = 0:
-    ``phi(t) = 1 + (phi0 - 1) exp(-t / T_r)`` (001 section 2.1). Integrated exactly for
+    ``fatigue_time`` T_f (s), ``recovery_time`` T_r (s), ``min_fitness`` phi_min, ``initial``
+    phi(0). Under constant x = 1: ``phi(t) = phi_min - (phi_min - phi0) exp(-t / T_f)``; under
+    x = 0: ``phi(t) = 1 + (phi0 - 1) exp(-t / T_r)`` (001 section 2.1). Integrated exactly for
     piecewise-constant x (:func:`riener_step`).
     """
 

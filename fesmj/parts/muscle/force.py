@@ -1,4 +1,5 @@
-"""Contraction: force-length and force-velocity factors of the muscle force F = phi F_m f_L f_V x."""
+"""Contraction: force-length and force-velocity factors of the muscle force
+F = phi F_m f_L f_V x."""
 
 from __future__ import annotations
 
@@ -6,6 +7,17 @@ import math
 
 from fesmj.errors import finite, positive
 from fesmj.kernel import Kernel
+
+
+def pool_force(max_force: float, phi: float, f_l: float, f_v: float, x: float) -> float:
+    """The force of one motor-unit pool (N), the one place the muscle force is composed:
+
+        F_p = F_p,max phi f_L(L) f_V(L') x      (paper 001 eq 2; a muscle sums it over its pools)
+
+    ``max_force`` F_p,max (N), ``phi`` fitness in (0, 1], ``f_l`` / ``f_v`` the muscle's
+    force-length and force-velocity factors, ``x`` the activation in [0, 1]. Both step loops call
+    it, in this order of multiplication (records are bit-identical between them)."""
+    return max_force * phi * f_l * f_v * x
 
 
 def hatze_force_length(p: list[float], path_length: float) -> float:
@@ -58,8 +70,8 @@ class HappeeForceVelocity(Kernel):
         f_V = max(0, d1 atan(d2 v + d3) + d4),   v = (fibre lengthening velocity) / v_max
 
     ``v`` < 0 while shortening (concentric). The default d1..d4 were fitted (least squares over
-    v in [-1, 1], with f_V(0) = 1 imposed) to Hill's hyperbola with a/F0 = 0.25 for shortening and an
-    eccentric plateau of 1.5: f_V(-1) = 0.03, f_V(-0.3) = 0.30, f_V(0) = 1, f_V(+1) = 1.45.
+    v in [-1, 1], with f_V(0) = 1 imposed) to Hill's hyperbola with a/F0 = 0.25 for shortening and
+    an eccentric plateau of 1.5: f_V(-1) = 0.03, f_V(-0.3) = 0.30, f_V(0) = 1, f_V(+1) = 1.45.
     ``max_velocity`` v_max (m/s of fibre; about 10 optimal fibre lengths per second, Zajac 1989).
     Stateless.
     """

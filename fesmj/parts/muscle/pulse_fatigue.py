@@ -1,32 +1,34 @@
-"""Pulse-driven fatigue: each motor unit of a pool fatigues with the pulses that fire it and recovers
-between them, so that a pool's fatigue follows its own channel's rate and recruited fraction.
+"""Pulse-driven fatigue: each motor unit of a pool fatigues with the pulses that fire it and
+recovers between them, so that a pool's fatigue follows its own channel's rate and recruited
+fraction.
 
-The pool's units are split into ``units`` equal groups by recruitment threshold (group b, b = 0 .. K-1,
-holds the units with thresholds in [b / K, (b + 1) / K) of the pool's recruitment range), each with a
-fitness phi_b in [phi_min, 1]. A pulse recruiting the fraction u of the pool fires r_b = clip(K u - b, 0, 1)
-of group b, and between pulses every group recovers at a rate slowed by its own activation (the
-Riener form, paper 001 eq 7: fatigue with the activation, recovery with 1 - activation; here the
-fatigue term is impulsive, one step per pulse):
+The pool's units are split into ``units`` equal groups by recruitment threshold (group b,
+b = 0 .. K-1, holds the units with thresholds in [b / K, (b + 1) / K) of the pool's recruitment
+range), each with a fitness phi_b in [phi_min, 1]. A pulse recruiting the fraction u of the pool
+fires r_b = clip(K u - b, 0, 1) of group b, and between pulses every group recovers at a rate
+slowed by its own activation (the Riener form, paper 001 eq 7: fatigue with the activation,
+recovery with 1 - activation; here the fatigue term is impulsive, one step per pulse):
 
     at a pulse:       phi_b <- phi_min + (phi_b - phi_min) exp(-r_b / N_f)
-    between pulses:   phi_b' = (1 - phi_b) (1 - r'_b a) / T_r    (exact over the interval, a its mean)
+    between pulses:   phi_b' = (1 - phi_b) (1 - r'_b a) / T_r
+                      (exact over the interval, a its mean)
 
 N_f (``pulses``) is the number of pulses that bring a fully fired group 1/e of the way to phi_min;
-T_r (``recovery_time``, s) the recovery time constant of a resting unit; r'_b the part of group b the
-pool recruits (its input, the largest fraction any of its channels recruits) and a = x / u the
+T_r (``recovery_time``, s) the recovery time constant of a resting unit; r'_b the part of group b
+the pool recruits (its input, the largest fraction any of its channels recruits) and a = x / u the
 activation of a recruited unit (the pool's normalised force x over its recruited fraction u, e.g.
 the twitch's fused fraction at the unit's rate). So a unit's fatigue rate is proportional to the
 rate at which it is fired and does not depend on how many other units are recruited (paper 004
 section 2.1.5.2 reasons the same way: "the relative drop in force should be consistent across
 stimulation intensities"); a group that gets no pulse only recovers; a unit resting between its
-channel's pulses recovers, fully between contractions and in part between its own unfused
-twitches (blood flow and metabolite clearance are impeded while it contracts). At a constant rate f
-and activation a, a fired group tends to ``(1 - a + phi_min b) / (1 - a + b)`` with ``b = f T_r / N_f``.
+channel's pulses recovers, fully between contractions and in part between its own unfused twitches
+(blood flow and metabolite clearance are impeded while it contracts). At a constant rate f and
+activation a, a fired group tends to ``(1 - a + phi_min b) / (1 - a + b)`` with ``b = f T_r / N_f``.
 
 The stage's ``phi`` (the value the pool multiplies its force by) is the fitness of the units the
-pool recruits, ``sum_b r'_b phi_b / sum_b r'_b`` with r'_b for the pool's input (the largest fraction
-any of its channels recruits), evaluated at each pulse; with nothing recruited it is the fitness of
-the units recruited last. Pulse kernel :func:`pulse_fatigue_pulse`; the per-step kernel
+pool recruits, ``sum_b r'_b phi_b / sum_b r'_b`` with r'_b for the pool's input (the largest
+fraction any of its channels recruits), evaluated at each pulse; with nothing recruited it is the
+fitness of the units recruited last. Pulse kernel :func:`pulse_fatigue_pulse`; the per-step kernel
 :func:`pulse_fatigue` returns phi and counts steps (the time since the last pulse).
 """
 
@@ -39,8 +41,9 @@ from fesmj.kernel import Kernel
 
 
 def pulse_fatigue(p: list[float], s: list[float], x: float) -> float:
-    """Kernel of :class:`PulseFatigue` (per physics step): return phi; count the step and sum the pool's
-    activation ``x`` since the last pulse. ``p = [K, exp(-1 / N_f), 1 / N_f, phi_min, T_r, dt]``,
+    """Kernel of :class:`PulseFatigue` (per physics step): return phi; count the step and sum the
+    pool's activation ``x`` since the last pulse.
+    ``p = [K, exp(-1 / N_f), 1 / N_f, phi_min, T_r, dt]``,
     ``s = [phi, steps since the last pulse, u_ref, sum of x since, phi_0, ..., phi_{K-1}]``."""
     s[1] += 1.0
     s[3] += x
@@ -48,8 +51,8 @@ def pulse_fatigue(p: list[float], s: list[float], x: float) -> float:
 
 
 def pulse_fatigue_pulse(p: list[float], s: list[float], u_pulse: float, u_pool: float) -> None:
-    """Pulse kernel of :class:`PulseFatigue`: recover every group over the interval since the last pulse,
-    fatigue the groups this pulse fires (``u_pulse`` of the pool), update phi for the pool's
+    """Pulse kernel of :class:`PulseFatigue`: recover every group over the interval since the last
+    pulse, fatigue the groups this pulse fires (``u_pulse`` of the pool), update phi for the pool's
     recruited units (``u_pool``; the last nonzero one when it is 0)."""
     n, one_pulse, inv_pulses, floor = int(p[0]), p[1], p[2], p[3]
     if s[1] > 0.0:
@@ -77,8 +80,8 @@ def pulse_fatigue_pulse(p: list[float], s: list[float], u_pulse: float, u_pool: 
 
 
 def _recover(p: list[float], s: list[float], n: int) -> None:
-    """Recovery of every group over the interval since the last pulse (``s[1]`` steps), slowed in the
-    groups recruited over it (by ``s[2]``) by their mean activation (module docstring)."""
+    """Recovery of every group over the interval since the last pulse (``s[1]`` steps), slowed in
+    the groups recruited over it (by ``s[2]``) by their mean activation (module docstring)."""
     span = s[1] * p[5]
     level = s[2] * n
     a = s[3] / (s[1] * s[2]) if s[2] > 0.0 else 0.0
@@ -103,8 +106,8 @@ class PulseFatigue(Kernel):
     """Pulse-driven fatigue with recovery of a pool's units in ``units`` recruitment groups (module
     docstring): ``pulses`` N_f (pulses per 1/e of a fully fired group's way to phi_min),
     ``recovery_time`` T_r (s), ``min_fitness`` phi_min, ``initial`` every group's fitness at t = 0.
-    Pulse-driven: :meth:`pulse` at every pulse of the pool's channels (also those delivering nothing:
-    the groups recover), :meth:`advance` every step."""
+    Pulse-driven: :meth:`pulse` at every pulse of the pool's channels (also those delivering
+    nothing: the groups recover), :meth:`advance` every step."""
 
     pulse_driven = True
     param_names = (
@@ -181,9 +184,9 @@ class PulseFatigue(Kernel):
         pulse_fatigue_pulse(self.p, self.s, u_pulse, u_pool)
 
     def steady_fitness(self, frequency: float, activation: float = 0.0) -> float:
-        """A fully fired group's fitness after a long train at ``frequency`` (Hz) with a recruited unit's
-        mean ``activation`` a: ``(1 - a + phi_min b) / (1 - a + b)``, ``b = f T_r / N_f`` (the continuous
-        limit of the module's equations, for f much larger than 1 / T_r)."""
+        """A fully fired group's fitness after a long train at ``frequency`` (Hz) with a recruited
+        unit's mean ``activation`` a: ``(1 - a + phi_min b) / (1 - a + b)``, ``b = f T_r / N_f``
+        (the continuous limit of the module's equations, for f much larger than 1 / T_r)."""
         b = positive("frequency", frequency) * self.recovery_time / self.pulses
         a = activation
         return (1.0 - a + self.min_fitness * b) / (1.0 - a + b)

@@ -42,5 +42,6 @@ class LinearRecruitment(Kernel):
         return linear_recruitment(self.p, v)
 
     def inverse(self, u: float) -> float:
-        """Stimulation that recruits the fraction ``u`` (0 < u <= 1): ``v_min + u (v_max - v_min)``."""
+        """Stimulation that recruits the fraction ``u`` (0 < u <= 1):
+        ``v_min + u (v_max - v_min)``."""
         return self.threshold + u * (self.saturation - self.threshold)

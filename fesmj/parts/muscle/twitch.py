@@ -1,4 +1,5 @@
-"""Pulse-level force: Ding's twitch model as a pool's activation, so that force depends on pulse timing.
+"""Pulse-level force: Ding's twitch model as a pool's activation, so that force depends on pulse
+timing.
 
 Ding, Wexler and Binder-Macleod (2003, J Electromyogr Kinesiol 13:575-588), eqs (1) and (2), as
 pyomeca's cocofest implements and documents them (``cocofest/models/ding2003/ding2003.py``,
@@ -13,9 +14,10 @@ as one state, E(t) = sum_i R_i exp(-(t - t_i) / tau_c), which decays as exp(-t /
 R_i at each pulse (exactly cocofest's sum, without its truncation to the last 20 pulses).
 
 **Recruitment** (Ding et al. 2007, Muscle Nerve 36:214, the pulse-duration model cocofest implements
-as ``DingModelPulseWidthFrequency``: A is scaled by a recruitment factor held between pulses): the drive
-of (2) is ``A u m`` with u the fraction of the pool recruited, latched at the last pulse that recruited
-any unit. In steady state F is linear in u (recruitment adds units, it does not change their calcium).
+as ``DingModelPulseWidthFrequency``: A is scaled by a recruitment factor held between pulses): the
+drive of (2) is ``A u m`` with u the fraction of the pool recruited, latched at the last pulse that
+recruited any unit. In steady state F is linear in u (recruitment adds units, it does not change
+their calcium).
 
 **Normalisation.** A only scales F, so the stage returns x = F / (A (tau_1 + tau_2)), the force as a
 fraction of the calcium-saturated force (m = 1); the pool multiplies it by its ``max_force``
@@ -23,14 +25,15 @@ fraction of the calcium-saturated force (m = 1); the pool multiplies it by its `
 m = C_N / (K_m + C_N): ``x' = u m / (tau_1 + tau_2) - x / (tau_1 + tau_2 m)``.
 
 **Integration** over a physics step h (pulses fall on step starts): E and C_N exactly
-(``C_N(h) = (C_N + E h / tau_c) exp(-h / tau_c)``, ``E(h) = E exp(-h / tau_c)``); x exactly for m frozen
-at its midpoint value (second order in h; ``tests/test_async_twitch.py`` checks it against a tight
-reference integration of (1)-(2)).
+(``C_N(h) = (C_N + E h / tau_c) exp(-h / tau_c)``, ``E(h) = E exp(-h / tau_c)``); x exactly for m
+frozen at its midpoint value (second order in h; ``tests/test_async_twitch.py`` checks it against a
+tight reference integration of (1)-(2)).
 
-Defaults (cocofest ``DingModelFrequency``, from Ding et al. 2003; seconds, not Ding's ms): tau_c = 0.020 s,
-tau_1 = 0.050957 s, tau_2 = 0.060 s (cocofest: "close value from Ding's experimentation"), K_m = 0.103,
-R_0 - K_m = 1.04 (A_rest = 3009 N/s = Ding's 3.009 N/ms drops out of x). Ding et al. 2007's SCI values
-(cocofest ``DingModelPulseWidthFrequency``) are in :data:`DING_2007_SCI`.
+Defaults (cocofest ``DingModelFrequency``, from Ding et al. 2003; seconds, not Ding's ms):
+tau_c = 0.020 s, tau_1 = 0.050957 s, tau_2 = 0.060 s (cocofest: "close value from Ding's
+experimentation"), K_m = 0.103, R_0 - K_m = 1.04 (A_rest = 3009 N/s = Ding's 3.009 N/ms drops out of
+x). Ding et al. 2007's SCI values (cocofest ``DingModelPulseWidthFrequency``) are in
+:data:`DING_2007_SCI`.
 
 The pool calls :func:`ding_twitch_pulse` at each pulse of its channels (the stage is
 ``pulse_driven``) and :func:`ding_twitch` every physics step. The model counts time from the pulse,
@@ -47,17 +50,19 @@ from fesmj.kernel import Kernel
 
 #: Ding et al. (2003) for able-bodied quadriceps, as cocofest's ``DingModelFrequency`` defaults (s).
 DING_2003 = {"tauc": 0.020, "tau1": 0.050957, "tau2": 0.060, "km": 0.103, "r0_offset": 1.04}
-#: Ding et al. (2007) for quadriceps after spinal cord injury, cocofest's ``DingModelPulseWidthFrequency`` (s).
+#: Ding et al. (2007) for quadriceps after spinal cord injury, cocofest's
+#: ``DingModelPulseWidthFrequency`` (s).
 DING_2007_SCI = {"tauc": 0.011, "tau1": 0.060601, "tau2": 0.001, "km": 0.137, "r0_offset": 1.04}
 
 _REST = 1e-12  # below this E, C_N and x are zero for all purposes (the rest shortcut)
 
 
 def ding_twitch(p: list[float], s: list[float], u: float) -> float:
-    """Kernel of :class:`DingTwitch` (per physics step): return x at this step and advance E, C_N and x
-    by one step (module docstring). ``u`` (the pool's latched input) is not used: the drive is the
-    fraction latched by the last recruiting pulse (``s[3]``).
-    ``p = [exp(-h / tau_c), exp(-h / 2 tau_c), h / tau_c, h, K_m, tau_1, tau_2, 1 / (tau_1 + tau_2), R_0 - 1, tau_c]``,
+    """Kernel of :class:`DingTwitch` (per physics step): return x at this step and advance E, C_N
+    and x by one step (module docstring). ``u`` (the pool's latched input) is not used: the drive is
+    the fraction latched by the last recruiting pulse (``s[3]``).
+    ``p = [exp(-h / tau_c), exp(-h / 2 tau_c), h / tau_c, h, K_m, tau_1, tau_2,
+    1 / (tau_1 + tau_2), R_0 - 1, tau_c]``,
     ``s = [E, C_N, x, u_drive, steps since the last recruiting pulse, pulsed]``."""
     e, cn, x, u = s[0], s[1], s[2], s[3]
     s[4] += 1.0
@@ -75,9 +80,9 @@ def ding_twitch(p: list[float], s: list[float], u: float) -> float:
 
 
 def ding_twitch_pulse(p: list[float], s: list[float], u_pulse: float, u_pool: float) -> None:
-    """Pulse kernel of :class:`DingTwitch`: a pulse recruiting ``u_pulse`` of the pool (``u_pool``: the
-    pool's input after it) adds ``R_i`` to E and latches the drive; a pulse that recruits nothing
-    changes nothing (no unit fires)."""
+    """Pulse kernel of :class:`DingTwitch`: a pulse recruiting ``u_pulse`` of the pool (``u_pool``:
+    the pool's input after it) adds ``R_i`` to E and latches the drive; a pulse that recruits
+    nothing changes nothing (no unit fires)."""
     if u_pulse <= 0.0:
         return
     r = 1.0 + p[8] * math.exp(-s[4] * p[3] / p[9]) if s[5] else 1.0
@@ -88,8 +93,8 @@ def ding_twitch_pulse(p: list[float], s: list[float], u_pulse: float, u_pool: fl
 
 
 class DingTwitch(Kernel):
-    """Ding's twitch model as a pool's activation stage (module docstring): ``x`` in [0, 1), the pool's
-    force as a fraction of its calcium-saturated force.
+    """Ding's twitch model as a pool's activation stage (module docstring): ``x`` in [0, 1), the
+    pool's force as a fraction of its calcium-saturated force.
 
     ``tauc`` tau_c (s, Ca2+ time constant), ``tau1`` tau_1 (s, force decay without cross-bridges),
     ``tau2`` tau_2 (s, added by bound cross-bridges), ``km`` K_m (sensitivity of force to C_N),
@@ -163,12 +168,13 @@ class DingTwitch(Kernel):
 
     # ------------------------------------------------------------ closed forms (tests, calibration)
     def single_twitch_calcium(self, t: float) -> float:
-        """C_N(t) after one pulse at t = 0 from rest: ``(t / tau_c) exp(-t / tau_c)`` (peak 1/e at tau_c)."""
+        """C_N(t) after one pulse at t = 0 from rest: ``(t / tau_c) exp(-t / tau_c)`` (peak 1/e at
+        tau_c)."""
         return (t / self.tauc) * math.exp(-t / self.tauc) if t > 0.0 else 0.0
 
     def mean_calcium(self, frequency: float) -> float:
-        """Mean of C_N over a period of a steady train at ``frequency`` (Hz): each pulse adds R tau_c to
-        the integral of C_N (eq 1 is linear in C_N), so the mean is ``R f tau_c`` with
+        """Mean of C_N over a period of a steady train at ``frequency`` (Hz): each pulse adds R
+        tau_c to the integral of C_N (eq 1 is linear in C_N), so the mean is ``R f tau_c`` with
         ``R = 1 + (R_0 - 1) exp(-1 / (f tau_c))``."""
         f = positive("frequency", frequency)
         return (1.0 + (self.r0 - 1.0) * math.exp(-1.0 / (f * self.tauc))) * f * self.tauc
@@ -189,10 +195,10 @@ def train_response(
     dt: float = 0.001,
     settle: float = 1.0,
 ) -> tuple[float, float]:
-    """Steady response of one fully recruited pool with twitch ``params`` (``DingTwitch`` keywords) to
-    a train at ``frequency`` (Hz; pulse n at the first step at or after n / f, as the stimulator
-    places them): (mean x, RMS of x about its mean as a fraction of the mean) over the whole
-    periods after ``settle`` s. For calibration and tests; no MuJoCo involved."""
+    """Steady response of one fully recruited pool with twitch ``params`` (``DingTwitch`` keywords)
+    to a train at ``frequency`` (Hz; pulse n at the first step at or after n / f, as the stimulator
+    places them): (mean x, RMS of x about its mean as a fraction of the mean) over the whole periods
+    after ``settle`` s. For calibration and tests; no MuJoCo involved."""
     tw = DingTwitch(**(params or {}))
     tw.bind(dt)
     n_steps = round(duration / dt)
