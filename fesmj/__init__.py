@@ -12,8 +12,9 @@ behind them (``fesmj.rig``, ``fesmj.parts``, ``fesmj.engine``, ``fesmj.view``,
 ``fesmj.experiment``, ``fesmj.fit``) and how they fit: ``docs/architecture.md``.
 """
 
+from fesmj.engine.checkpoint import Snapshot
 from fesmj.engine.record import TrialRecord
-from fesmj.engine.simulation import Simulation, Snapshot
+from fesmj.engine.simulation import Simulation
 from fesmj.errors import (
     CalibrationError,
     ComponentError,

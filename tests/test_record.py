@@ -41,7 +41,7 @@ def test_a_streamed_record_holds_at_most_one_row_group_in_memory(leg_participant
     streamed = open_loop_leg(leg_participant, ramp, record_to=tmp_path / "part")
     streamed.add_sink(watch)
     record = streamed.run(40.0)
-    assert watch.most <= ROW_GROUP + streamed._chunk
+    assert watch.most <= ROW_GROUP + streamed.plan.chunk
     assert isinstance(record.columns, ParquetColumns) and record.n_rows() == 40_000
     assert (
         sum(pq.ParquetFile(p).metadata.num_row_groups for p in record.columns.files)

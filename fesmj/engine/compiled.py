@@ -2,14 +2,15 @@
 
 For a :class:`~fesmj.engine.simulation.Simulation` whose every part is built in (each has a kernel,
 :mod:`fesmj.kernel`), :class:`CompiledLoop` generates the Python source of one *block function* for
-the trial's structure (:mod:`fesmj.engine.compiled_source`: a few lines per part, each calling its kernel on
-float64 views of its ``p`` and ``s``), writes it to ``FESMJ_COMPILED_CACHE`` (default
+the trial's structure (:mod:`fesmj.engine.compiled_source`: a few lines per part, each calling its
+kernel on float64 views of its ``p`` and ``s``), writes it to ``FESMJ_COMPILED_CACHE`` (default
 ``~/.cache/fesmj/compiled``; named by a hash of the source and of fesmj's code) and compiles it with
 ``numba.njit(cache=True)``: a later run of the structure, in any process, loads the machine code
 (``benchmarks/bench_loop.py --compile-cost``: about 4 s to compile the leg's, 0.4 s to load it). It
 calls MuJoCo's ``mj_step1`` / ``mj_step2`` directly (an LLVM declaration of the C symbol, resolved
 against ``libmujoco`` at load time, so the machine code caches too) and runs the step of
-:func:`fesmj.engine.python_loop.run_steps` with the same floating-point operations: bit-identical records.
+:func:`fesmj.engine.python_loop.run_steps` with the same floating-point operations: bit-identical
+records.
 
 The block returns to Python only at the recorder's chunk boundaries (divergence checks, sinks,
 progress), at the end of a ``step``/``run`` call and at protocol events: it stops after the sensors
@@ -19,8 +20,9 @@ where the Python loop evaluates it (any other condition: blocks of one step whil
 parts' ``p``/``s`` lists stay the source of truth between calls (snapshots, the Python loop): each
 call copies them into two float64 arrays and writes the state back; a part swapped between calls
 gets a new layout. References come from each trajectory's numpy ``evaluate`` on the controller's
-grid (what :meth:`Trajectory.__call__` serves; the scalar kernels differ by an ulp), and Gaussian measurement noise is drawn before each block from the trial's
-generator in the Python loop's order (``rng.standard_normal(n)`` equals ``n`` scalar draws).
+grid (what :meth:`Trajectory.__call__` serves; the scalar kernels differ by an ulp), and Gaussian
+measurement noise is drawn before each block from the trial's generator in the Python loop's order
+(``rng.standard_normal(n)`` equals ``n`` scalar draws).
 """
 
 from __future__ import annotations
@@ -32,18 +34,21 @@ from typing import Any
 
 import numpy as np
 
+from fesmj.engine.checkpoint import flush
 from fesmj.errors import ControllerOutputError, ParameterError
 
 LOOPS = ("auto", "python", "compiled")
 _JITTED: dict[Any, Any] = {}
 _BLOCKS: dict[str, Any] = {}  # source hash -> compiled block function (this process)
 REF_CACHE = 4096  # reference samples evaluated at once per controller
-SHORT_RUN = 4  #: steps: shorter auto calls run the Python loop (compiled set-up per call: bench_loop.py --short-calls)
+#: steps: shorter auto calls run the Python loop (compiled set-up per call:
+#: bench_loop.py --short-calls)
+SHORT_RUN = 4
 
 
 def check_loop(loop: str | None) -> str:
-    """``loop`` checked; None: ``$FESMJ_LOOP`` (how ``fesmj run --loop`` reaches every trial, also in
-    worker processes) or ``"auto"``."""
+    """``loop`` checked; None: ``$FESMJ_LOOP`` (how ``fesmj run --loop`` reaches every trial, also
+    in worker processes) or ``"auto"``."""
     import os
 
     name = "loop"
@@ -59,7 +64,7 @@ def choose(sim, loop: str) -> CompiledLoop | None:
     is built in and numba is installed, else warns once naming the part that blocks it."""
     if check_loop(loop) == "python":
         return None
-    from fesmj.engine.compiled_source import blocker
+    from fesmj.engine.compiled_parts import blocker
 
     why = blocker(sim) or (None if importlib.util.find_spec("numba") else "numba is not installed")
     if why is None:
@@ -81,7 +86,7 @@ def set_loop(sim, loop: str | None) -> None:
 
 def part_ids(sim) -> tuple[int, ...]:
     """The identities of a simulation's parts (a swapped part changes them)."""
-    return tuple(map(id, sim.parts().values())) + tuple(id(fn) for _, _, fn in sim._passive)
+    return tuple(map(id, sim.parts().values())) + tuple(id(fn) for _, _, fn in sim.plan.passive)
 
 
 def advance(sim, n: int, progress=None) -> None:
@@ -97,19 +102,20 @@ def advance(sim, n: int, progress=None) -> None:
             if sim.loop == "compiled":
                 raise
             sim.warn(
-                f"running the Python step loop: the compiled loop failed to build ({type(exc).__name__}: "
-                f"{str(exc).splitlines()[0] if str(exc) else ''})"
+                "running the Python step loop: the compiled loop failed to build "
+                f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})"
             )
             compiled = sim._compiled = None
     if compiled is not None:
-        k0 = sim._k
+        k0 = sim.state.k
         compiled.run(n, None if progress is None else lambda k: progress((k - k0) / n))
         return
     from fesmj.engine.python_loop import run_steps
 
     done = 0
     while done < n:
-        step = min(sim._chunk - (sim._k % sim._chunk), n - done)
+        chunk = sim.plan.chunk
+        step = min(chunk - (sim.state.k % chunk), n - done)
         run_steps(sim, step)
         done += step
         if progress is not None:
@@ -119,8 +125,8 @@ def advance(sim, n: int, progress=None) -> None:
 # ---------------------------------------------------------------- numba pieces (imported lazily)
 def jit(fn):
     """``numba.njit`` of a kernel, the plain functions it calls registered with ``register_jitable``
-    (kernels and modules unchanged). Not cached on their own (numba would check only each kernel's own
-    file, not its helpers' in other modules): the block's cache holds their machine code."""
+    (kernels and modules unchanged). Not cached on their own (numba would check only each kernel's
+    own file, not its helpers' in other modules): the block's cache holds their machine code."""
     if fn not in _JITTED:
         import numba
 
@@ -185,7 +191,8 @@ def exact_sum(a) -> float:
 
 
 def _install_fsum() -> None:
-    """Teach numba ``math.fsum`` of a float64 array (kernels re-sum ring buffers exactly with it)."""
+    """Teach numba ``math.fsum`` of a float64 array (kernels re-sum ring buffers exactly with
+    it)."""
     if "fsum" in _JITTED:
         return
     from numba import types as nt
@@ -202,7 +209,8 @@ def _install_fsum() -> None:
 
 
 def _mujoco_call(name: str):
-    """A numba intrinsic ``name(model_address, data_address)`` calling MuJoCo's C function directly."""
+    """A numba intrinsic ``name(model_address, data_address)`` calling MuJoCo's C function
+    directly."""
     from llvmlite import ir
     from numba import types as nt
     from numba.core import cgutils
@@ -224,7 +232,8 @@ def _mujoco_call(name: str):
 
 
 def mujoco_calls():
-    """``(mj_step1, mj_step2, mj_step)`` for numba code (libmujoco loaded into LLVM's symbol table)."""
+    """``(mj_step1, mj_step2, mj_step)`` for numba code (libmujoco loaded into LLVM's symbol
+    table)."""
     if "mj" not in _JITTED:
         import glob
         import os
@@ -258,6 +267,7 @@ def load_block(source: str, digest: str):
     import sys
 
     spec = importlib.util.spec_from_file_location(f"fesmj_block_{digest}", path)
+    assert spec is not None and spec.loader is not None  # a .py file path always has both
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # numba's cache finds the module by name when it loads
     spec.loader.exec_module(module)
@@ -278,7 +288,7 @@ class CompiledLoop:
         self._sim = weakref.ref(sim)
         self.parts = part_ids(sim)
         self.layout = Layout(sim)
-        self.block = None
+        self.block: Any = None  # the compiled block function, once compile() has run
         self._ref_base = np.full(max(len(self.layout.refs), 1), -(1 << 40), dtype=np.int64)
         self._refs = np.zeros((3 * max(len(self.layout.refs), 1), REF_CACHE))
         self._buffer, self._fill = None, 0
@@ -296,7 +306,7 @@ class CompiledLoop:
         """Make the reference cache cover the control steps in ``[k0, k1)``; return how many steps
         from k0 it covers (at least one control period)."""
         room = k1 - k0
-        for j, (ctl, every, traj) in enumerate(self.layout.refs):
+        for j, (_ctl, every, traj) in enumerate(self.layout.refs):
             first, last = -(-k0 // every), (k1 - 1) // every
             if last < first:
                 continue
@@ -314,7 +324,7 @@ class CompiledLoop:
         n = self.layout.n_noise
         if not n:
             return self._no_noise
-        se = self.sim.stack.sample_every
+        se = self.sim.plan.sample_every
         first = k + 1 if resume else k
         count = (stop - 1) // se - (-(-first // se)) + 1 if stop > first else 0
         return self.sim.rng.standard_normal(max(count, 0) * n)
@@ -322,7 +332,7 @@ class CompiledLoop:
     def _rows(self) -> np.ndarray:
         if self._buffer is None or self._fill >= len(self._buffer):
             self._buffer, self._fill, self._fill_start = (
-                np.empty((self.sim._chunk, self.layout.n_columns)),
+                np.empty((self.sim.plan.chunk, self.layout.n_columns)),
                 0,
                 0,
             )
@@ -334,7 +344,8 @@ class CompiledLoop:
         self._fill_start = self._fill
 
     def run(self, n: int, progress=None) -> None:
-        """Advance the simulation ``n`` physics steps (flushing at chunk boundaries, firing events)."""
+        """Advance the simulation ``n`` physics steps (flushing at chunk boundaries, firing
+        events)."""
         self.compile()
         self._no_noise, self._no_conditions = np.zeros(1), np.zeros(2, dtype=np.int64)
         sim, lay = self.sim, self.layout
@@ -343,10 +354,12 @@ class CompiledLoop:
             self._fill
         )  # the chunk buffer carries on (a short call does not take one)
         P, S = lay.load_params(), lay.load_state()
-        I = np.zeros(4, dtype=np.int64)
+        # the block's exit: [0] the step it stopped at, [2] why (0 stop reached, 1 an event may
+        # fire, 2 a non-finite controller output, 3 a non-finite command), [3] which one
+        EXIT = np.zeros(4, dtype=np.int64)
         m, d = sim.model._address, sim.data._address
         views = lay.views(sim.data)
-        chunk, k, end, resume = sim._chunk, sim._k, sim._k + n, 0
+        chunk, k, end, resume = sim.plan.chunk, sim.state.k, sim.state.k + n, 0
         try:
             while k < end:
                 stop = min(end, (k // chunk + 1) * chunk)
@@ -368,7 +381,7 @@ class CompiledLoop:
                     resume,
                     P,
                     S,
-                    I,
+                    EXIT,
                     self._refs,
                     self._ref_base,
                     noise,
@@ -379,7 +392,7 @@ class CompiledLoop:
                     self._conditions(),
                     *views[1:],
                 )
-                k, status = int(I[0]), int(I[2])
+                k, status = int(EXIT[0]), int(EXIT[2])
                 if (
                     status == 1 and k != ev and drawn is not None
                 ):  # a condition held early: give back the
@@ -392,13 +405,13 @@ class CompiledLoop:
                         sim.fire_events(k * sim.timestep)
                         P, S, resume = lay.load_params(), lay.load_state(), 1
                         continue
-                    self._raise(status, int(I[3]), k, S)
+                    self._raise(status, int(EXIT[3]), k, S)
                 resume = 0
                 if k % chunk == 0 or self._fill >= len(rows):
                     self._hand_rows()
                     if k % chunk == 0:
                         lay.store_state(S, k)  # sinks and progress see the trial as it is now
-                        sim._flush()
+                        flush(sim)
                         if progress is not None:
                             progress(k)
             if progress is not None and end % chunk:
@@ -416,15 +429,13 @@ class CompiledLoop:
             return self._no_conditions
         out = np.empty(2 * len(lay.conditions), dtype=np.int64)
         for j, i in enumerate(lay.conditions):
-            if i not in sim._pending:
+            if i not in sim.state.pending:
                 out[2 * j : 2 * j + 2] = (1 << 62, -1)
                 continue
             ev = sim.events[i]
-            first = self._first_sample(0, lambda t: t + 1e-12 >= ev.at, ev.at)
+            first = self._first_sample(0, ev.due, ev.at)
             after = (
-                self._first_sample(0, lambda t: t > ev.until, ev.until)
-                if math.isfinite(ev.until)
-                else 1 << 62
+                self._first_sample(0, ev.expired, ev.until) if math.isfinite(ev.until) else 1 << 62
             )
             out[2 * j : 2 * j + 2] = (first, after - 1)
         return out
@@ -432,7 +443,7 @@ class CompiledLoop:
     def _first_sample(self, k: int, holds, near: float, stop: int = 1 << 62) -> int:
         """The first sensor-sample step >= k whose time t makes ``holds(t)`` true (searched from
         a little before ``near`` s), or ``stop``."""
-        se, dt = self.sim.stack.sample_every, self.sim.timestep
+        se, dt = self.sim.plan.sample_every, self.sim.timestep
         lo = max(k, -(-max(int(near / dt) - 2 * se, 0) // se) * se) if math.isfinite(near) else k
         lo = -(-lo // se) * se
         while lo < stop and not holds(lo * dt):
@@ -443,21 +454,21 @@ class CompiledLoop:
         """The first sensor-sample step in ``[k, stop)`` where a pending event may fire (its ``at``
         has come or its ``until`` has passed), or -1; ``resume``: step k's events already fired."""
         sim = self.sim
-        if not sim._pending:
+        if not sim.state.pending:
             return -1
-        se = sim.stack.sample_every
+        se = sim.plan.sample_every
         k = k + 1 if resume else k
         k = -(-k // se) * se
         best = -1
-        for i in sim._pending:
+        for i in sim.state.pending:
             ev = sim.events[i]
             if (
                 i in self.layout.conditions
             ):  # checked in the block; Python only drops it after until
-                lo = self._first_sample(k, lambda t: t > ev.until, ev.until, stop)
+                lo = self._first_sample(k, ev.expired, ev.until, stop)
             else:
                 lo = self._first_sample(
-                    k, lambda t: t + 1e-12 >= ev.at or t > ev.until, min(ev.at, ev.until), stop
+                    k, lambda t, ev=ev: ev.due(t) or ev.expired(t), min(ev.at, ev.until), stop
                 )
             if lo < stop and (best < 0 or lo < best):
                 best = lo
@@ -468,7 +479,7 @@ class CompiledLoop:
         if status == 2:
             ctl = sim.stack.controllers[which]
             raise ctl._output_error(t, list(ctl._out))
-        command = sim._commands[which]
+        command = sim.plan.commands[which]
         raise ControllerOutputError(
             f"the command for stimulator channel '{sim.stimulator.channels[which]}' is {command}"
         )

@@ -1,16 +1,8 @@
-"""The Python step loop of :class:`~fesmj.engine.simulation.Simulation`.
-
-One physics step k (t = k dt):
-
-1. ``mj_step1``: positions, velocities, sensors of the current state;
-2. every ``sample_every`` steps: read the sensors through their measurement models, fire due
-   events, run each controller whose period has come (its outputs go to the stimulation signals or
-   the motors' ``ctrl``), then the stimulation pattern turns the signals into channel commands;
-3. at the stimulator's pulse times: latch each pulsing channel's command, apply the device limits
-   and hand the delivered value to the pools the channel drives (recruitment);
-4. every muscle advances its pools and writes its tension into ``ctrl``; the passive joint moments
-   go into ``qfrc_applied``;
-5. ``mj_step2``: actuation and integration; the step's row is recorded.
+"""The Python step loop of :class:`~fesmj.engine.simulation.Simulation`: the reference
+implementation of its :class:`~fesmj.engine.plan.StepPlan` (what one physics step runs, in which
+order, is written there), and the loop for every trial with a part that has no kernel. The compiled
+loop (:mod:`fesmj.engine.compiled`) runs the same plan with the same floating-point operations:
+records are bit-identical between them.
 """
 
 from __future__ import annotations
@@ -19,6 +11,8 @@ from typing import TYPE_CHECKING
 
 import mujoco
 
+from fesmj.engine.checkpoint import flush
+from fesmj.engine.plan import ControllerSlot
 from fesmj.rig.passive import PassiveJointMoment, passive_moment
 
 if TYPE_CHECKING:
@@ -31,42 +25,47 @@ def run_steps(sim: Simulation, n: int) -> None:
     One function of about 90 lines on purpose: it is the hot loop, and every attribute it needs is
     bound to a local before the loop (a local read costs a fraction of an attribute lookup, and a
     function call per stage would cost more than the stage's arithmetic)."""
+    plan, state = sim.plan, sim.state
     m, d = sim.rig.model, sim.rig.data
     step1, step2 = mujoco.mj_step1, mujoco.mj_step2
-    dt, rng = sim.timestep, sim.rng
-    stim = sim.stimulator
+    dt, rng = plan.timestep, sim.rng
+    stim = plan.stimulator
     stim_s = stim.s
-    due, deliver, targets = stim.due, stim.deliver, sim._targets
+    due, deliver, targets = stim.due, stim.deliver, plan.targets
     delivered = stim.delivered  # kept here, updated at pulses (a slice per step costs more)
-    stack, pattern = sim.stack, sim.pattern
-    ctls = [(c, every, _writer(sim, c)) for c, every in zip(stack.controllers, stack.every)]
-    single = ctls[0][0] if len(ctls) == 1 else None
-    sample_every = stack.sample_every
+    pattern = plan.pattern
+    values, commands, motor_values = plan.values, plan.commands, plan.motor_values
+    ctls = [
+        (s.controller, s.every, None if s.in_order else _writer(s, values, motor_values))
+        for s in plan.controllers
+    ]
+    controllers = [s.controller for s in plan.controllers]
+    single = controllers[0] if len(controllers) == 1 else None
+    sample_every = plan.sample_every
     # the common case: one controller every physics step, its outputs the pattern's inputs in order
     every_step = (
-        single.compute if single is not None and stack.every == [1] and ctls[0][2] is None else None
+        single.compute
+        if single is not None and plan.controllers[0].every == 1 and plan.controllers[0].in_order
+        else None
     )
-    values, commands, motor_values = sim._values, sim._commands, sim._motor_values
-    motors = [(m.actuator(a).id, i) for i, a in enumerate(sim.motor_names)]
+    motors = plan.motors
     direct = pattern.direct
-    measures = sim._measures
-    updates = [mu.update for mu in sim.muscles]
+    measures = plan.measurements
+    updates = [mu.update for mu in plan.muscles]
     one_muscle = updates[0] if len(updates) == 1 else None
-    native = any(p.native for mu in sim.muscles for p in mu.pools)
+    native = any(p.native for mu in plan.muscles for p in mu.pools)
     passive = [
         (dof, qa, fn.p if type(fn) is PassiveJointMoment else None, fn)
-        for dof, qa, fn in sim._passive
+        for dof, qa, fn in plan.passive
     ]
     sensordata, qpos, qvel, act = d.sensordata, d.qpos, d.qvel, d.act
     length, velocity = d.actuator_length, d.actuator_velocity
     qfrc_applied, qfrc_actuator, ctrl = d.qfrc_applied, d.qfrc_actuator, d.ctrl
-    record, chunk = sim.recorder.rows.append, sim._chunk
-    readings, pending = sim._readings, sim._pending
-    signals = (
-        single.signals if single is not None else [x for c in stack.controllers for x in c.signals]
-    )
+    record, chunk = sim.recorder.rows.append, plan.chunk
+    readings, pending = state.readings, state.pending
+    signals = single.signals if single is not None else [x for c in controllers for x in c.signals]
     psignals = pattern.signals
-    k, stop = sim._k, sim._k + n
+    k, stop = state.k, state.k + n
     try:
         while k < stop:
             t = k * dt
@@ -77,7 +76,7 @@ def run_steps(sim: Simulation, n: int) -> None:
                     for i, fn, src in measures:
                         readings[i] = fn(readings[src], rng)
                 if pending:
-                    sim._k, sim._readings = k, readings
+                    state.k, state.readings = k, readings
                     sim.fire_events(t)
                 if every_step is not None:
                     values[:] = every_step(t, readings)
@@ -91,7 +90,7 @@ def run_steps(sim: Simulation, n: int) -> None:
                 if single is not None:
                     signals = single.signals
                 elif ctls:
-                    signals = [x for c in stack.controllers for x in c.signals]
+                    signals = [x for c in controllers for x in c.signals]
                 if motors:
                     for aid, i in motors:
                         ctrl[aid] = motor_values[i]
@@ -136,28 +135,20 @@ def run_steps(sim: Simulation, n: int) -> None:
             )
             k += 1
             if k % chunk == 0:
-                sim._k, sim._readings = k, readings
-                sim._flush()
+                state.k, state.readings = k, readings
+                flush(sim)
     finally:  # also when a part raises: the time is that of the step it raised in
-        sim._k, sim._readings = k, readings
+        state.k, state.readings = k, readings
 
 
-def _writer(sim: Simulation, controller):
-    """``write(outputs)``: put a controller's outputs where they go (stimulation signals or motors);
-    None when they are the stimulation signals in order."""
-    values, motor_values = sim._values, sim._motor_values
-    inputs, motors = list(sim.pattern.inputs), sim.motor_names
-    slots = [
-        (values, inputs.index(o)) if o in inputs else (motor_values, motors.index(o))
-        for o in controller.outputs
-    ]
-    if len(slots) == len(values) and all(
-        target is values and i == j for j, (target, i) in enumerate(slots)
-    ):
-        return None  # the outputs are the signals, in order: the loop copies them in one slice
+def _writer(slot: ControllerSlot, values: list[float], motor_values: list[float]):
+    """``write(outputs)``: put a controller's outputs where its slot says (the pattern's input
+    signals or the motors' values)."""
+    slots = [(values if kind == "signal" else motor_values, i) for kind, i in slot.outputs]
 
     def write(out) -> None:
-        for (target, i), v in zip(slots, out):
+        # out: what compute returned (Controller.compute checks its length, an override may not)
+        for (target, i), v in zip(slots, out, strict=False):
             target[i] = v
 
     return write

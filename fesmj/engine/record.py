@@ -109,11 +109,11 @@ class TrialRecord:
     def save(
         self, directory: str | Path, stem: str = "record", csv: bool | None = None
     ) -> dict[str, Path]:
-        """Write ``<stem>.parquet``, ``<stem>.csv`` (with ``csv=True``, or by default when the record
-        has at most :data:`CSV_MAX_ROWS` rows) and, last, ``<stem>.json`` (meta, events, metrics)
-        into ``directory``, each atomically (a temporary name, then a rename), streaming row groups
-        (memory stays flat); a folder whose ``.json`` is present holds the whole record, and
-        ``meta["partial"]`` says whether the trial ran to its end. Returns the paths."""
+        """Write ``<stem>.parquet``, ``<stem>.csv`` (with ``csv=True``, or by default when the
+        record has at most :data:`CSV_MAX_ROWS` rows) and, last, ``<stem>.json`` (meta, events,
+        metrics) into ``directory``, each atomically (a temporary name, then a rename), streaming
+        row groups (memory stays flat); a folder whose ``.json`` is present holds the whole record,
+        and ``meta["partial"]`` says whether the trial ran to its end. Returns the paths."""
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
         names = list(self.columns)
@@ -216,7 +216,8 @@ def plain(value: Any) -> Any:
 
 
 def strict_json(value: Any) -> str:
-    """``value`` as strict JSON text (no ``NaN`` tokens: :func:`plain`), indented, with a final newline."""
+    """``value`` as strict JSON text (no ``NaN`` tokens: :func:`plain`), indented, with a final
+    newline."""
     return json.dumps(plain(value), indent=2, allow_nan=False) + "\n"
 
 
@@ -238,9 +239,8 @@ class Recorder:
         self.chunk = chunk
         self.rows: list[tuple[float, ...]] = []  # rows of the Python loop
         self.pending: list[np.ndarray] = []  # row arrays of the compiled loop (and rows converted)
-        self.blocks: list[
-            np.ndarray
-        ] = []  # in memory: the record; streaming: the row group being filled
+        # in memory: the record; streaming: the row group being filled
+        self.blocks: list[np.ndarray] = []
         self.n_flushed = 0
         self.stream = None if stream is None else Path(stream)
         self.parts: list[Path] = []
@@ -251,13 +251,15 @@ class Recorder:
         return self.n_flushed + len(self.rows) + sum(len(a) for a in self.pending)
 
     def convert_rows(self) -> None:
-        """Move the Python loop's buffered row tuples into an array block (before array rows follow)."""
+        """Move the Python loop's buffered row tuples into an array block (before array rows
+        follow)."""
         if self.rows:
             self.pending.append(np.array(self.rows, dtype=np.float64))
             self.rows.clear()
 
     def add_rows(self, rows: np.ndarray) -> None:
-        """Append rows written into an array (the compiled loop's block); the array is kept, not copied."""
+        """Append rows written into an array (the compiled loop's block); the array is kept, not
+        copied."""
         self.convert_rows()
         if len(rows):
             self.pending.append(rows)
@@ -279,6 +281,7 @@ class Recorder:
         if not self.blocks:
             return
         if self._writer is None:
+            assert self.stream is not None  # _write runs only for a streaming recorder
             self.parts.append(
                 self.stream.with_name(f"{self.stream.name}.{len(self.parts)}.parquet")
             )

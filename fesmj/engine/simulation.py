@@ -1,14 +1,16 @@
 """One virtual experiment: a rig, a participant's muscles, a stimulator, a stimulation pattern and a
 stack of controllers, stepped together with recording, events, sinks and exact save / restore.
 
-Why a Python loop around ``mj_step1``/``mj_step2`` (figures: ``benchmarks/bench_loop.py``):
-MuJoCo's ``mjcb_*`` callbacks are process-global (they fire for every model in the process and
-break model compilation while set), and a Python callback adds microseconds per call on top of the
-same work. Splitting the step instead gives the controllers the sensors of the *current* state
-(``mj_step1`` computes positions, velocities and sensors), lets the muscles write this step's
-tensions into ``d.ctrl``, and then ``mj_step2`` applies actuation and integrates. Each :class:`Simulation`
-owns its rig and sets no global state, so any number coexist in one process. The data flow of one
-step: ``docs/architecture.md``; the loops: :mod:`fesmj.engine.python_loop` and :mod:`fesmj.engine.compiled`.
+Why a Python loop around ``mj_step1``/``mj_step2`` (figures: ``benchmarks/bench_loop.py``): MuJoCo's
+``mjcb_*`` callbacks are process-global (they fire for every model in the process and break model
+compilation while set), and a Python callback adds microseconds per call on top of the same work.
+Splitting the step instead gives the controllers the sensors of the *current* state (``mj_step1``
+computes positions, velocities and sensors), lets the muscles write this step's tensions into
+``d.ctrl``, and then ``mj_step2`` applies actuation and integrates. Each :class:`Simulation` owns
+its rig and sets no global state, so any number coexist in one process. The data flow of one step:
+``docs/architecture.md``; the loops: :mod:`fesmj.engine.python_loop` and
+:mod:`fesmj.engine.compiled`; the checks at every recorded block and save / restore:
+:mod:`fesmj.engine.checkpoint`.
 """
 
 from __future__ import annotations
@@ -16,26 +18,26 @@ from __future__ import annotations
 import logging
 import weakref
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import mujoco
 import numpy as np
 
+from fesmj.engine import checkpoint
+from fesmj.engine.checkpoint import Snapshot
 from fesmj.engine.compiled import advance, check_loop, choose
+from fesmj.engine.plan import LoopState, build_plan
 from fesmj.engine.record import Recorder, TrialRecord
 from fesmj.errors import (
     ComponentError,
     FesmjError,
     ParameterError,
-    SimulationDivergedError,
     UnknownNameError,
     culprit,
     positive,
     whole_multiple,
 )
-from fesmj.interrupts import check as check_signals
 from fesmj.kernel import part_state, restore_part
 from fesmj.participant import Participant
 from fesmj.parts.controller import Controller, ControlStack
@@ -45,21 +47,9 @@ from fesmj.parts.muscle.pool import NATIVE_BY_DEFAULT, check_stages
 from fesmj.parts.muscle.routing import route
 from fesmj.parts.pattern import Direct, Pattern, check_pattern
 from fesmj.parts.stimulator import Stimulator
-from fesmj.rig.rig import Initializer, Rig, RigSnapshot
+from fesmj.rig.rig import Initializer, Rig
 
 log = logging.getLogger("fesmj")
-
-
-@dataclass(frozen=True)
-class Snapshot:
-    """Everything needed to resume a trial bit for bit (see :meth:`Simulation.snapshot`)."""
-
-    step: int
-    rig: RigSnapshot
-    parts: dict[str, Any]
-    rng_state: dict[str, Any]
-    n_rows: int
-    loop: dict[str, Any]
 
 
 class Simulation:
@@ -89,9 +79,10 @@ class Simulation:
         sinks are fed once per block, so a warning is located within ``chunk`` steps.
     record_to: stream the record to Parquet files with this path prefix as the trial runs (memory
         stays flat; :class:`~fesmj.engine.record.Recorder`) instead of keeping it in memory.
-    loop: ``"auto"`` (the compiled loop, :mod:`fesmj.engine.compiled`, when every part has a kernel and numba
-        is installed, else the Python loop with a warning naming the part), ``"python"`` or
-        ``"compiled"``; None: the environment variable ``FESMJ_LOOP`` (``fesmj run --loop``) or "auto".
+    loop: ``"auto"`` (the compiled loop, :mod:`fesmj.engine.compiled`, when every part has a kernel
+        and numba is installed, else the Python loop with a warning naming the part), ``"python"``
+        or ``"compiled"``; None: the environment variable ``FESMJ_LOOP`` (``fesmj run --loop``) or
+        "auto".
     """
 
     def __init__(
@@ -130,8 +121,7 @@ class Simulation:
         self.seed, self.loop = int(seed), check_loop(loop)
         self.events = list(events)
         self.sinks: list[Any] = []
-        self._chunk, self._record_to = int(chunk), (None if record_to is None else Path(record_to))
-        self.recorder: Recorder | None = None
+        self._record_to = None if record_to is None else Path(record_to)
         self.stack = ControlStack(controllers)
         self.pattern = check_pattern(pattern if pattern is not None else Direct())
         self.muscles = self._muscles(participant, muscles, fatigue)
@@ -154,23 +144,16 @@ class Simulation:
         for mu in self.muscles:
             aid = self.model.actuator(mu.name).id
             mu.bind(self.model, self.data, optimal_path_length(self.model, aid, mu.optimal_pose))
-        self._passive = [
+        passive = [
             (*self.rig.one_dof_joint(j), fm) for j, fm in participant.passive_moments().items()
         ]
-        self._passive_names = list(participant.passive_moments())
-        self._targets = route(self.muscles, stimulator.channels, dict(routing or {}))
+        targets = route(self.muscles, stimulator.channels, dict(routing or {}))
         self.warnings: list[str] = []
         for message in stimulator.advisories():
             self.warn(message)
         stimulator.bind(self.timestep)
         self.pattern.bind(self.rig, stimulator.channels)
-        helpers = {
-            mu.native_actuator(i) for mu in self.muscles for i, p in enumerate(mu.pools) if p.native
-        }
-        names = {mu.name for mu in self.muscles}
-        self.motor_names = [
-            a for a in self.rig.actuator_names if a not in names and a not in helpers
-        ]
+        self.motor_names = self._motor_names()
         self.stack.bind(
             self.rig,
             self.timestep,
@@ -178,9 +161,23 @@ class Simulation:
             stimulator.units,
             list(self.pattern.inputs) + self.motor_names,
         )
-        self._measures = self._measurements(dict(measurements or {}))
+        self.plan = build_plan(
+            rig=self.rig,
+            stack=self.stack,
+            pattern=self.pattern,
+            stimulator=stimulator,
+            muscles=self.muscles,
+            targets=targets,
+            measurements=self._measurements(dict(measurements or {})),
+            passive=passive,
+            passive_names=list(participant.passive_moments()),
+            motor_names=self.motor_names,
+            timestep=self.timestep,
+            chunk=chunk,
+        )
+        self.column_names = list(self.plan.columns)
+        self.state = LoopState()
         self._event_initial = [part_state(ev.when) for ev in self.events]
-        self.column_names = self._columns()
         self.reset()
         self._compiled = choose(self, self.loop)
 
@@ -194,6 +191,14 @@ class Simulation:
             check_stages(mu)
             built[mu.name] = mu
         return list(built.values())
+
+    def _motor_names(self) -> list[str]:
+        """The rig's actuators that are neither muscles nor their native-dynamics helpers."""
+        helpers = {
+            mu.native_actuator(i) for mu in self.muscles for i, p in enumerate(mu.pools) if p.native
+        }
+        names = {mu.name for mu in self.muscles}
+        return [a for a in self.rig.actuator_names if a not in names and a not in helpers]
 
     def _configure(self, spec: mujoco.MjSpec, native: bool) -> None:
         actuators = [a.name for a in spec.actuators]
@@ -231,25 +236,11 @@ class Simulation:
             seen.add(name)
         return out
 
-    def _columns(self) -> list[str]:
-        cols = ["time"] + [f"sensor/{n}" for n in self.rig.sensor_names] + self.stack.column_names()
-        cols += [f"pattern/{s}" for s in self.pattern.signal_names]
-        cols += [f"stim/{c}/command" for c in self.stimulator.channels]
-        cols += [f"stim/{c}/delivered" for c in self.stimulator.channels]
-        cols += [f"motor/{a}/command" for a in self.motor_names]
-        cols += [c for mu in self.muscles for c in mu.signal_names()]
-        cols += [f"joint/{n}" for n in self.rig.qpos_names] + [
-            f"joint/{n}/velocity" for n in self.rig.dof_names
-        ]
-        cols += [f"joint/{n}/actuator_torque" for n in self.rig.dof_names]
-        cols += [f"joint/{j}/passive_torque" for j in self._passive_names]
-        return cols
-
     def column_units(self) -> dict[str, str]:
-        """The SI unit of every record column whose unit is known (``meta["units"]``): the rig's sensors
-        and joints (:meth:`~fesmj.rig.rig.Rig.units`), controller and pattern signals (their ``signal_units``),
-        stimulation (the stimulator's units), muscle forces (N; recruitment, activation, fatigue and the
-        force factors are fractions, "1"), passive torques (N m)."""
+        """The SI unit of every record column whose unit is known (``meta["units"]``): the rig's
+        sensors and joints (:meth:`~fesmj.rig.rig.Rig.units`), controller and pattern signals (their
+        ``signal_units``), stimulation (the stimulator's units), muscle forces (N; recruitment,
+        activation, fatigue and the force factors are fractions, "1"), passive torques (N m)."""
         units = {"time": "s", **self.rig.units()}
         for n, c in self.stack.entries:
             units.update(
@@ -273,7 +264,7 @@ class Simulation:
                 for col in mu.signal_names()
             }
         )
-        units.update({f"joint/{j}/passive_torque": "N m" for j in self._passive_names})
+        units.update({f"joint/{j}/passive_torque": "N m" for j in self.plan.passive_names})
         units.update({f"pattern/{s}": u for s, u in self.pattern.signal_units.items()})
         return {k: v for k, v in units.items() if k in self.column_names}
 
@@ -283,7 +274,9 @@ class Simulation:
         out.update({f"controller/{n}": c for n, c in self.stack.entries})
         for mu in self.muscles:
             out.update({f"muscle/{mu.name}/{k}": v for k, v in mu.parts().items()})
-        out.update({f"measurement/{self.rig.sensor_names[i]}": fn for i, fn, _ in self._measures})
+        out.update(
+            {f"measurement/{self.rig.sensor_names[i]}": fn for i, fn, _ in self.plan.measurements}
+        )
         out.update(
             {f"event/{i}": ev.when for i, ev in enumerate(self.events) if ev.when is not None}
         )
@@ -298,7 +291,7 @@ class Simulation:
         ``"controller/<controller>/<signal>"`` or ``"pattern/<signal>"``."""
         kind, _, key = name.partition("/")
         if kind == "sensor" and key in self.rig.sensor_names:
-            return self._readings[self.rig.sensor_index(key)]
+            return self.state.readings[self.rig.sensor_index(key)]
         if kind == "controller":
             ctl, _, signal = key.partition("/")
             for n, c in self.stack.entries:
@@ -315,11 +308,11 @@ class Simulation:
 
     @property
     def time(self) -> float:
-        return self._k * self.timestep
+        return self.state.k * self.timestep
 
     @property
     def step_index(self) -> int:
-        return self._k
+        return self.state.k
 
     # ---------------------------------------------------------------- model changes during a trial
     def set_body_mass(self, body: str, mass: float) -> None:
@@ -335,32 +328,36 @@ class Simulation:
 
     # ---------------------------------------------------------------- lifecycle
     def reset(self) -> None:
-        """Back to t = 0: physics at the initial state, model edits undone, every part re-initialised."""
+        """Back to t = 0: physics at the initial state, model edits undone, every part
+        re-initialised."""
         self.rig.reset()
         for mu in self.muscles:
             mu.reset()
         self.stimulator.reset()
         self.stack.reset()
         self.pattern.reset()
-        for _, fn, _ in self._measures:
+        for _, fn, _ in self.plan.measurements:
             getattr(fn, "reset", lambda: None)()
-        for ev, initial in zip(self.events, self._event_initial):
+        # strict=False: events is a public list, and one added after construction has no saved
+        # initial state
+        for ev, initial in zip(self.events, self._event_initial, strict=False):
             restore_part(ev.when, initial)
         self.rng = np.random.default_rng(self.seed)
-        if self.recorder is not None:
-            self.recorder.discard()
-        self.recorder = Recorder(self.column_names, self._chunk, self._record_to)
+        previous: Recorder | None = getattr(self, "recorder", None)  # None: being built
+        if previous is not None:
+            previous.discard()
+        self.recorder: Recorder = Recorder(self.column_names, self.plan.chunk, self._record_to)
         self.fired: list[tuple[str, float]] = []
-        self._pending = list(range(len(self.events)))
-        self._k = 0
-        self._readings = [0.0] * len(self.rig.sensor_names)
-        self._values = [0.0] * len(self.pattern.inputs)
-        self._commands = self._values if self.pattern.direct else [0.0] * self.stimulator.n_channels
-        self._motor_values = [0.0] * len(self.motor_names)
-        self._warnings = self._warning_counts()
+        self.state.k = 0
+        self.state.readings = [0.0] * len(self.rig.sensor_names)
+        self.state.pending = list(range(len(self.events)))
+        for values in (self.plan.values, self.plan.commands, self.plan.motor_values):
+            values[:] = [0.0] * len(values)
+        self._warnings = checkpoint.warning_counts(self)
 
     def add_sink(self, sink: Any) -> None:
-        """Attach a sink (e.g. :class:`fesmj.view.rerun_sink.RerunSink`): it gets every recorded block."""
+        """Attach a sink (e.g. :class:`fesmj.view.rerun_sink.RerunSink`): it gets every recorded
+        block."""
         sink.start(self)
         self.sinks.append(sink)
 
@@ -389,10 +386,10 @@ class Simulation:
             log.warning("%s", message)
 
     def step(self, n: int = 1, progress: Callable[[float], None] | None = None) -> None:
-        """Advance ``n`` physics steps (the compiled loop, :mod:`fesmj.engine.compiled`, or the Python loop,
-        :func:`fesmj.engine.python_loop.run_steps`). A part that raises something other than a fesmj error (a
-        custom stage, a controller's law) is reported as a :class:`~fesmj.errors.ComponentError`
-        naming the part and the simulated time."""
+        """Advance ``n`` physics steps (the compiled loop, :mod:`fesmj.engine.compiled`, or the
+        Python loop, :func:`fesmj.engine.python_loop.run_steps`). A part that raises something other
+        than a fesmj error (a custom stage, a controller's law) is reported as a
+        :class:`~fesmj.errors.ComponentError` naming the part and the simulated time."""
         try:
             advance(self, n, progress)
         except FesmjError:
@@ -416,7 +413,7 @@ class Simulation:
             "timestep": self.timestep,
             "controllers": {
                 n: {"type": type(c).__name__, "control_period": e * self.timestep}
-                for (n, c), e in zip(self.stack.entries, self.stack.every)
+                for (n, c), e in zip(self.stack.entries, self.stack.every, strict=True)
             },
             "pattern": type(self.pattern).__name__,
             "stimulator": {**self.stimulator.settings(), "counts": self.stimulator.counts},
@@ -430,106 +427,30 @@ class Simulation:
         }
 
     def fire_events(self, t: float) -> None:
-        for i in list(self._pending):
+        """Fire the pending events due at time ``t`` (s) and drop those expired (called by the loops
+        at each sensor sample while events are pending)."""
+        pending = self.state.pending
+        for i in list(pending):
             ev = self.events[i]
-            if t > ev.until:
-                self._pending.remove(i)
-            elif t + 1e-12 >= ev.at and (ev.when is None or ev.when(self)):
+            if ev.expired(t):
+                pending.remove(i)
+            elif ev.due(t) and (ev.when is None or ev.when(self)):
                 ev.fire(self)
                 self.fired.append((ev.name, t))
-                self._pending.remove(i)
+                pending.remove(i)
 
     # ---------------------------------------------------------------- divergence checks and sinks
-    def _warning_counts(self) -> list[int]:
-        return self.data.warning.number.tolist()
-
-    def _flush(self) -> None:
-        check_signals()  # a signal whose exception Python dropped stops the trial here
-        block = self.recorder.take_block()
-        if block is None:
-            return
-        names = self.recorder.names
-        if not np.isfinite(block).all():
-            raise SimulationDivergedError.non_finite(block, names)
-        counts = self._warning_counts()
-        if counts != self._warnings:
-            which = [
-                mujoco.mjtWarning(i).name
-                for i, (a, b) in enumerate(zip(counts, self._warnings))
-                if a != b
-            ]
-            t0, t1 = float(block[0, 0]), float(block[-1, 0])
-            self._warnings = counts
-            raise SimulationDivergedError(
-                f"MuJoCo warning {', '.join(which)} between t = {t0:.3f} and {t1:.3f} s",
-                t1,
-                dict(zip(names, block[-1])),
-            )
-        for sink in list(self.sinks):
-            self._guard(sink, "write", block)
-
-    def _guard(self, sink: Any, method: str, *args: Any) -> None:
-        """Call a sink; a failing sink is dropped with a warning, the trial and its record go on."""
-        try:
-            getattr(sink, method)(*args)
-        except Exception as exc:  # a viewer dying must never lose the trial
-            log.warning(
-                "sink %s failed in %s (%s: %s); continuing without it",
-                type(sink).__name__,
-                method,
-                type(exc).__name__,
-                exc,
-            )
-            if sink in self.sinks:
-                self.sinks.remove(sink)
+    # fesmj.engine.checkpoint: the loops call sim._flush() at every recorded block
+    _flush = checkpoint.flush
+    _guard = checkpoint.guard
 
     # ---------------------------------------------------------------- save / restore
     def snapshot(self) -> Snapshot:
-        """Capture the full trial state: physics (incl. actuator delay history) and model edits, every
-        part's state (kernel arrays or attribute copies), events, random generator and record length."""
-        loop = {
-            "readings": list(self._readings),
-            "values": list(self._values),
-            "commands": list(self._commands),
-            "motor_values": list(self._motor_values),
-            "signals": [list(c.signals) for c in self.stack.controllers],
-            "pattern_signals": list(self.pattern.signals),
-            "pending": list(self._pending),
-            "fired": list(self.fired),
-            "warnings": list(self._warnings),
-        }
-        parts = {name: part_state(part) for name, part in self.parts().items()}
-        return Snapshot(
-            self._k,
-            self.rig.snapshot(),
-            parts,
-            self.rng.bit_generator.state,
-            self.recorder.n_rows,
-            loop,
-        )
+        """Capture the full trial state: physics (incl. actuator delay history) and model edits,
+        every part's state (kernel arrays or attribute copies), events, random generator and record
+        length."""
+        return checkpoint.take(self)
 
     def restore(self, snap: Snapshot) -> None:
         """Return to a :meth:`snapshot`; the record is truncated to that point."""
-        if not isinstance(snap, Snapshot) or set(snap.parts) != set(self.parts()):
-            raise ParameterError(
-                "snapshot", type(snap).__name__, "a Snapshot taken from this simulation"
-            )
-        self.rig.restore(snap.rig)
-        for name, part in self.parts().items():
-            restore_part(part, snap.parts[name])
-        self.rng.bit_generator.state = snap.rng_state
-        self.recorder.truncate(snap.n_rows)
-        self._k = snap.step
-        loop = snap.loop
-        self._readings[:] = loop["readings"]
-        self._values[:] = loop["values"]
-        self._commands[:] = loop["commands"]
-        self._motor_values[:] = loop["motor_values"]
-        for c, signals in zip(self.stack.controllers, loop["signals"]):
-            c.signals = list(signals)
-        self.pattern.signals = list(loop["pattern_signals"])
-        self._pending, self.fired, self._warnings = (
-            list(loop["pending"]),
-            list(loop["fired"]),
-            list(loop["warnings"]),
-        )
+        checkpoint.restore(self, snap)

@@ -46,6 +46,16 @@ class Event:
         if not self.actions:
             raise ParameterError(f"event '{self.name}' action", None, "one or more actions")
 
+    def due(self, t: float) -> bool:
+        """Whether its time has come at time ``t`` (s): ``t + 1e-12 >= at`` (the 1e-12 s absorbs the
+        rounding of ``t = k dt``). Both step loops decide with this and :meth:`expired`."""
+        return t + 1e-12 >= self.at
+
+    def expired(self, t: float) -> bool:
+        """Whether it is dropped unfired at time ``t`` (s): ``t > until``."""
+        assert self.until is not None  # __post_init__ turns None into inf
+        return t > self.until
+
     def fire(self, sim: Simulation) -> None:
         for action in self.actions:
             action(sim)

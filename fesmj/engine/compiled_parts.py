@@ -1,0 +1,163 @@
+"""Which parts the compiled loop can run, and what its cache key covers.
+
+A part runs compiled when it provides a kernel (the contract of :mod:`fesmj.kernel`): a built-in
+stage, measurement or stimulator of fesmj, or any pattern or controller class that defines its own
+``kernel`` at least as specifically as the method the Python loop would call (a subclass that
+overrides ``apply`` or ``law`` without a kernel of its own runs the trial in the Python loop).
+:func:`blocker` names the first part that keeps a simulation from the compiled loop.
+
+numba's disk cache (``cache=True``) checks only a compiled function's own source file, not the
+helpers it calls in other modules, so the generated block's name carries :func:`source_digest`
+(fesmj's own files) and :func:`kernel_digest` (every kernel and every function it calls,
+transitively, wherever they live): a changed helper compiles a new block instead of loading stale
+machine code.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import inspect
+from pathlib import Path
+
+from fesmj.parts.controller import KernelController
+from fesmj.parts.muscle.pool import _KERNEL_STAGES, Muscle, Pool
+from fesmj.parts.sensors import Encoder, EncoderVelocity, GaussianNoise
+from fesmj.parts.stimulator import Stimulator
+from fesmj.parts.trajectories import Trajectory
+from fesmj.rig.passive import PassiveJointMoment
+
+MEASURES = (Encoder, EncoderVelocity, GaussianNoise)
+
+
+@functools.cache
+def source_digest() -> str:
+    """A hash of every source file of the fesmj package itself (its layers, not the controllers or
+    scenarios, whose kernels :func:`kernel_digest` covers), once per process: the generated block
+    calls the engine's helpers, so any change to them compiles new blocks."""
+    digest = hashlib.sha256()
+    root = Path(__file__).resolve().parent.parent
+    for path in sorted(root.rglob("*.py")):
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def _called_functions(fn) -> list:
+    """The plain Python functions ``fn`` may call: every global name (or ``module.attr``) its code
+    and its nested code objects load that resolves to a function (a numba dispatcher counts as its
+    Python function)."""
+    code_objects, names = [fn.__code__], []
+    while code_objects:
+        code = code_objects.pop()
+        names += code.co_names
+        code_objects += [c for c in code.co_consts if hasattr(c, "co_names")]
+    found = []
+    for name in dict.fromkeys(names):
+        value = fn.__globals__.get(name)
+        if inspect.ismodule(value):
+            found += [
+                getattr(value, attr)
+                for attr in names
+                if inspect.isfunction(getattr(value, attr, None))
+            ]
+            continue
+        value = getattr(value, "py_func", value)
+        if inspect.isfunction(value):
+            found.append(value)
+    return found
+
+
+def kernel_digest(kernels) -> str:
+    """A hash of the source of every kernel and of every function it calls, transitively (numba's
+    disk cache checks only a compiled function's own file, so a changed helper in another module
+    would otherwise load stale machine code). Functions whose source cannot be read (builtins,
+    compiled extensions) are skipped; fesmj's own files are in :func:`source_digest`."""
+    seen: dict = {}
+    todo = list(kernels)
+    while todo:
+        fn = todo.pop()
+        if fn in seen:
+            continue
+        try:
+            seen[fn] = f"{fn.__module__}.{fn.__qualname__}\n{inspect.getsource(fn)}"
+        except (OSError, TypeError):
+            seen[fn] = f"{fn.__module__}.{fn.__qualname__}"
+            continue
+        todo += _called_functions(fn)
+    text = "".join(sorted(seen.values()))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _defined_at(part, attr: str) -> int:
+    """The position in ``part``'s MRO of the class that defines ``attr`` (lower: more specific)."""
+    mro = type(part).__mro__
+    return next((i for i, c in enumerate(mro) if attr in vars(c)), len(mro))
+
+
+def has_own_kernel(part, method: str = "apply") -> bool:
+    """Whether ``part``'s class gives a ``kernel`` (and ``kernel_params``) at least as specific as
+    its ``method``: a subclass that overrides ``method`` without a kernel of its own runs in Python.
+    Any class may provide one (a user's pattern as well as fesmj's)."""
+    if not callable(getattr(type(part), "kernel", None)) or not callable(
+        getattr(part, "kernel_params", None)
+    ):
+        return False
+    return _defined_at(part, "kernel") <= _defined_at(part, method)
+
+
+def reference_of(c) -> Trajectory | None | bool:
+    """A controller's reference trajectory, None if it has none, False if it is something else."""
+    ra = c.reference_at
+    owner = getattr(ra, "__self__", None)
+    if isinstance(owner, Trajectory):
+        return owner if type(owner).__call__ is Trajectory.__call__ and owner._grid else False
+    return None if owner is c and ra(0.0) is None else False
+
+
+def blocker(sim) -> str | None:
+    """What keeps ``sim`` from the compiled loop (a part without a kernel), or None."""
+    if type(sim.stimulator) is not Stimulator:
+        return f"the stimulator ({type(sim.stimulator).__name__}) is not the built-in one"
+    pattern = sim.pattern
+    direct = pattern.direct and _defined_at(pattern, "direct") <= _defined_at(pattern, "apply")
+    if not (direct or has_own_kernel(pattern)):
+        return f"the pattern {type(sim.pattern).__name__} has no kernel"
+    for name, c in sim.stack.entries:
+        kind = type(c)
+        if (
+            not isinstance(c, KernelController)
+            or kind.compute is not KernelController.compute
+            or kind.law is not KernelController.law
+        ):
+            return f"controller '{name}' ({kind.__name__}) has no kernel"
+        if reference_of(c) is False:
+            return (
+                f"controller '{name}' ({kind.__name__}) has a reference without a trajectory kernel"
+            )
+    for i, fn, _ in sim.plan.measurements:
+        if type(fn) not in MEASURES:
+            return (
+                f"the measurement model of sensor '{sim.rig.sensor_names[i]}' "
+                f"({type(fn).__name__}) has no kernel"
+            )
+    for mu in sim.muscles:
+        if type(mu) is not Muscle:
+            return f"muscle '{mu.name}' ({type(mu).__name__}) is not a built-in Muscle"
+        for stage in ("force_length", "force_velocity"):
+            if type(getattr(mu, stage)) not in _KERNEL_STAGES:
+                return (
+                    f"muscle '{mu.name}' {stage} "
+                    f"({type(getattr(mu, stage)).__name__}) has no kernel"
+                )
+        for i, pool in enumerate(mu.pools):
+            if type(pool) is not Pool:
+                return f"muscle '{mu.name}' pool {i} ({type(pool).__name__}) is not a built-in Pool"
+            for stage, part in pool.parts().items():
+                if type(part) not in _KERNEL_STAGES:
+                    return (
+                        f"muscle '{mu.name}' pool {i} {stage} ({type(part).__name__}) has no kernel"
+                    )
+    for (_, _, fn), name in zip(sim.plan.passive, sim.plan.passive_names, strict=True):
+        if type(fn) is not PassiveJointMoment:
+            return f"the passive moment of joint '{name}' ({type(fn).__name__}) has no kernel"
+    return None
