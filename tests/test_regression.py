@@ -51,20 +51,66 @@ def test_every_regression_case_has_golden_values():
     } == set(CASES)
 
 
+def tolerance(metric: str) -> dict[str, float]:
+    """The golden file's tolerance of ``metric`` (its own, with a reason, or the default)."""
+    return TOL["metrics"].get(metric, TOL["default"])
+
+
+def golden_mismatches(golden: dict, metrics: dict) -> list[str]:
+    """Every metric of ``metrics`` outside its golden value's tolerance (a missing or extra trial
+    or metric counts too)."""
+    bad = [f"trials: {sorted(set(metrics) ^ set(golden))}"] if set(metrics) != set(golden) else []
+    for trial, values in golden.items():
+        for key, expected in values.items():
+            got = metrics.get(trial, {}).get(key, "missing")
+            if expected is None or isinstance(expected, float) and math.isnan(expected):
+                if not (got is None or isinstance(got, float) and math.isnan(got)):
+                    bad.append(f"{trial}/{key}: {got!r}, golden NaN")
+            elif not isinstance(got, (int, float)) or got != pytest.approx(
+                expected, **{k: tolerance(key)[k] for k in ("rel", "abs")}
+            ):
+                bad.append(f"{trial}/{key}: {got!r}, golden {expected!r}")
+    return bad
+
+
 @pytest.mark.parametrize("scenario,case", CASES)
 def test_metrics_match_golden(scenario, case, tmp_path_factory):
     metrics = run(scenario, case, tmp_path_factory)
-    golden = GOLDEN["values"][scenario][case]
-    assert set(metrics) == set(golden)
-    for trial, values in golden.items():
-        for key, expected in values.items():
-            got = metrics[trial][key]
-            if isinstance(expected, float) and math.isnan(expected) or expected is None:
-                assert got is None or math.isnan(got), f"{trial}/{key}"
-            else:
-                assert got == pytest.approx(expected, rel=TOL["rel"], abs=TOL["abs"]), (
-                    f"{scenario}/{case}/{trial}/{key}"
-                )
+    assert golden_mismatches(GOLDEN["values"][scenario][case], metrics) == []
+
+
+def test_every_tolerance_looser_than_the_default_says_why():
+    for metric, tol in TOL["metrics"].items():
+        assert tol.get("why") and {"rel", "abs"} <= set(tol), metric
+
+
+#: Participant values changed by 1 %: each must move at least one golden metric of the default leg's
+#: RISE tracking out of its tolerance (the golden values are tight enough to see a real change).
+MUTATIONS = {
+    "quadriceps strength": "participant.muscles.quadriceps.max_force",
+    "quadriceps EMD": "participant.muscles.quadriceps.emd",
+    "recruitment saturation": "participant.muscles.quadriceps.saturation",
+}
+
+
+@pytest.mark.parametrize("what", sorted(MUTATIONS))
+def test_a_one_percent_change_to_the_participant_fails_the_golden_values(what, tmp_path):
+    from fesmj.participant import load_participant
+
+    scenario = registry.resolve("scenario", "leg-tracking")
+    fields = dict(scenario.regression_cases())["rise"]
+    address = MUTATIONS[what]
+    value = load_participant("leg_extension", REF).value(address.partition(".")[2])
+    options = RunOptions(
+        out=tmp_path,
+        rerun="none",
+        progress=False,
+        figures=False,
+        values=((address, value * 1.01),),
+        **fields,
+    )
+    metrics = scenario.run(options).metrics
+    assert golden_mismatches(GOLDEN["values"]["leg-tracking"]["rise"], metrics) != []
 
 
 def test_table_iii_ordering(tmp_path_factory):

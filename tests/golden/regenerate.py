@@ -20,15 +20,23 @@ import mujoco
 
 HERE = Path(__file__).resolve().parent
 COMMAND = "python tests/golden/regenerate.py"
-#: Relative and absolute tolerance of the scenario regression values. The runs are deterministic
-#: (bit-identical on one machine); the tolerance admits libm / CPU differences between machines.
-TOLERANCE = {"rel": 0.02, "abs": 0.02}
+#: Tolerances of the scenario regression values, per metric. The runs are deterministic: every
+#: record is bit-identical on one machine (CI runs on a machine of the same kind as the one that
+#: wrote these values), so the default is about 1e-9 relative (the JSON floats round-trip exactly;
+#: the margin only absorbs the last bits of sums reordered by a library). A metric gets a looser
+#: tolerance only with its reason written beside it. ``metrics`` maps a metric name to
+#: ``{"rel", "abs", "why"}``.
+TOLERANCE = {
+    "default": {"rel": 1e-9, "abs": 1e-12},
+    "metrics": {},
+}
 
 
 def _clean(v):
-    """Rounded floats; NaN (a metric that does not exist in this run, e.g. no load change) as null."""
+    """Floats at full precision (they round-trip through JSON exactly); NaN (a metric that does not
+    exist in this run, e.g. no load change) as null."""
     if isinstance(v, float):
-        return None if math.isnan(v) else round(v, 6)
+        return None if math.isnan(v) else v
     return v
 
 
