@@ -22,7 +22,7 @@ class FesmjError(Exception):
         return _rebuild, (type(self), self.args, self.__dict__)
 
 
-def _rebuild(cls: type, args: tuple, fields: dict) -> FesmjError:
+def _rebuild(cls: type[FesmjError], args: tuple, fields: dict) -> FesmjError:
     error = cls.__new__(cls)
     error.args = args
     error.__dict__.update(fields)

@@ -38,6 +38,8 @@ class Interrupted(SystemExit):
     """SIGINT or SIGTERM arrived: ``signum``, ``name`` ("SIGINT" / "SIGTERM"),
     ``code`` 130 / 143."""
 
+    code: int  # always 128 + signum (SystemExit declares it str | int | None)
+
     def __init__(self, signum: int):
         self.signum = int(signum)
         self.name = signal.Signals(self.signum).name
@@ -90,6 +92,7 @@ class _Handler:
         )
         self.main = True
         self.active = False  # handled() is in force
+        self.at: float  # time.monotonic() of the last signal; set with ``received``
 
     def __call__(self, signum: int, frame) -> None:
         if self.received is not None and time.monotonic() - self.at < SAME_EVENT:

@@ -38,7 +38,7 @@ import tempfile
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from typing import Any
+from typing import Any, cast
 
 from fesmj import interrupts
 from fesmj.errors import ParameterError
@@ -120,7 +120,7 @@ class ProcessExecutor:
                 interrupts.check()
                 for future in futures:  # a job that raised (or a worker that died) stops the map
                     if future.done() and not future.cancelled() and future.exception() is not None:
-                        raise future.exception()
+                        raise cast(BaseException, future.exception())  # not None: checked
                 if not reader.poll(WAIT):
                     continue
                 i, out[i] = reader.recv()
@@ -156,6 +156,7 @@ def _pool_chunk(fn, part: Sequence[tuple[int, Any]]) -> None:
     to the driver when it is done (a synchronous write: it is in the pipe before the next trial
     starts, so an interruption cannot lose it). An interruption ends the worker
     (:class:`~fesmj.interrupts.Guarded`)."""
+    assert _RESULTS is not None  # set by _pool_init, the initializer of every pool worker
     writer, lock = _RESULTS
 
     def run() -> None:
@@ -174,6 +175,7 @@ def _stop_pool(pool: ProcessPoolExecutor) -> None:
     pool.shutdown(wait=False, cancel_futures=True)
     for p in workers:
         if p.is_alive():
+            assert p.pid is not None  # a started process has its pid
             os.kill(p.pid, signal.SIGTERM)
     deadline = time.monotonic() + GRACE
     for p in workers:

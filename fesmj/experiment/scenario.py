@@ -18,7 +18,7 @@ import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from fesmj.engine.compiled import LOOPS
 from fesmj.errors import ParameterError, UnknownNameError
@@ -236,7 +236,8 @@ class Scenario:
                     f"a scenario whose trials are data (scenario '{self.name}' "
                     "fits later trials from earlier ones)",
                 )
-            jobs = [j.with_values(values) for j in jobs]
+            # no Task here (checked above)
+            jobs = [cast("TrialSpec | Chain", j).with_values(values) for j in jobs]
         return jobs
 
     def run(self, options: RunOptions) -> ScenarioResult:

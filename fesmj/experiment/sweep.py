@@ -23,7 +23,7 @@ from fesmj.engine.record import atomic, write_atomic
 from fesmj.errors import ParameterError
 from fesmj.experiment.executors import loop_environment, make_executor
 from fesmj.experiment.report import print_table
-from fesmj.experiment.scenario import RunOptions, Scenario
+from fesmj.experiment.scenario import Job, RunOptions, Scenario
 from fesmj.experiment.trial import Chain, TrialSpec, run_chain, run_trial
 from fesmj.interrupts import interrupt_of
 
@@ -59,7 +59,7 @@ def _run_job(job: TrialSpec | Chain) -> list[dict[str, Any]]:
 
 def sweep_jobs(
     scenario: Scenario, options: RunOptions, settings: Mapping[str, Sequence[Any]]
-) -> tuple[list[dict[str, Any]], list[TrialSpec | Chain]]:
+) -> tuple[list[dict[str, Any]], list[Job]]:
     """The sweep's jobs in grid order (participants outermost, then the ``--set`` combinations, then
     the scenario's trials) and each job's labels (participant and values)."""
     labels, jobs = [], []

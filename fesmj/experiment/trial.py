@@ -301,6 +301,7 @@ def run_trial(
     recorded up to then, marked ``partial``, before the error propagates. Sinks are always closed;
     files are only what ``persist``, the sinks and a streamed record (``record_to``) write."""
     sim = build_simulation(spec, record_to)
+    assert sim.recorder is not None  # Simulation.__init__ resets, which creates the recorder
     try:
         for sink in sinks:
             sim.add_sink(sink)

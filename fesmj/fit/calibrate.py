@@ -466,7 +466,7 @@ def calibrate_scenario(
             raise ParameterError(
                 "--signal", [], "one or more record columns to compare, e.g. joint/knee_joint/angle"
             )
-        problem = RecordProblem(
+        problem: RecordProblem | MetricProblem = RecordProblem(
             template, load_record(record, stimulator_channels(template), signals, record_sd)
         )
     else:

@@ -245,7 +245,7 @@ def _set_line_value(lines: list[str], path: str, value: float, note: str, file: 
     table, key = ".".join(keys[:-1]), keys[-1]
     current: str | None = ""
     header_at = None
-    candidates = [(".".join(keys[:-1]), keys[-1], None)]
+    candidates: list[tuple[str, str, str | None]] = [(".".join(keys[:-1]), keys[-1], None)]
     if len(keys) >= 2:  # an inline table: table.key = { sub = ... }
         candidates.append((".".join(keys[:-2]), keys[-2], keys[-1]))
     for i, line in enumerate(lines):

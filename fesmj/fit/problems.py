@@ -304,6 +304,7 @@ def _evaluate_replay(
     """Worker: the replay with ``values``; each signal interpolated at the record's times."""
     spec, values, signals, times = item
     record = run_trial(spec.with_values(values)).record
+    assert record is not None  # run_trial returns its record (only executors' workers drop it)
     out = {}
     for s in signals:
         if s not in record.columns:

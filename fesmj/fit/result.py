@@ -80,7 +80,7 @@ class CalibrationResult:
     values: list[float]
     se: list[float | None]
     covariance: list[list[float]] | None
-    correlation: list[list[float]] | None
+    correlation: list[list[float | None]] | None  # None where not finite (e.g. a zero SE)
     uncertainty: str
     cost: float
     start_cost: float

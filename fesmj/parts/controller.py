@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import mujoco
 import numpy as np
@@ -19,7 +19,15 @@ from fesmj.errors import ControllerOutputError, ParameterError, whole_multiple
 from fesmj.kernel import Kernel, Stateful
 
 if TYPE_CHECKING:
+    from typing import Protocol
+
+    from fesmj.parts.trajectories import Trajectory
     from fesmj.rig.rig import Rig
+
+    class _FollowsAngle(Protocol):
+        """A controller that follows the joint angle measured by ``angle_sensor``."""
+
+        angle_sensor: str
 
 
 class Controller(Stateful):
@@ -183,6 +191,9 @@ class JointTracker(KernelController):
     """
 
     signal_units = {"q_d": "rad", "error": "rad", "error_rate": "rad/s", "e2": "rad/s"}
+    reference: Trajectory
+    angle_sensor: str
+    velocity_sensor: str
 
     def bind(self, rig: Rig, period: float) -> None:
         self.iq, self.iv = (
@@ -190,7 +201,8 @@ class JointTracker(KernelController):
             rig.sensor_index(self.velocity_sensor),
         )
         self.reference.on_grid(period)
-        self.reference_at = self.reference.__call__
+        # the bound call shadows the method on purpose (a list lookup per control step)
+        self.reference_at = self.reference.__call__  # type: ignore[method-assign]
         super().bind(rig, period)
 
     def advisories(self, rig: Rig, t0: float, t1: float) -> list[str]:
@@ -360,5 +372,6 @@ class ControlStack:
             }
             out.update({f"controller/{n}/{s}": g for s, g in groups.items() if s in c.signal_names})
             if groups.get("q_d") == "tracking" and "q_d" in c.signal_names:
-                out[f"sensor/{c.angle_sensor}"] = "tracking"
+                # a controller plotting its q_d as tracking follows an angle sensor
+                out[f"sensor/{cast('_FollowsAngle', c).angle_sensor}"] = "tracking"
         return out

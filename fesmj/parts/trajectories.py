@@ -56,6 +56,8 @@ class Trajectory(Kernel):
     s: list[float] = []
 
     _grid = 0.0
+    _start: int  # first grid index of the cached block (set by on_grid)
+    _cache: list[tuple[float, float, float]]  # the cached block's samples (set by on_grid)
 
     def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise NotImplementedError

@@ -184,7 +184,7 @@ class RerunSink:
                 if problem:
                     raise RuntimeError(problem)
                 self.viewer = native_viewer(self.bind).start()
-                sinks = [rr.GrpcSink(self.viewer.grpc_url)]
+                sinks: list[rr.GrpcSink | rr.FileSink] = [rr.GrpcSink(self.viewer.grpc_url)]
                 if self.fallback is not None:
                     self.fallback.parent.mkdir(parents=True, exist_ok=True)
                     sinks.append(rr.FileSink(self.fallback))
@@ -203,6 +203,7 @@ class RerunSink:
             )
             self.mode, self.path, self.viewer = "save", self.fallback, None
         if self.mode == "save":
+            assert self.path is not None  # __init__ requires it for "save"; or it is the fallback
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self.rec.save(self.path, default_blueprint=layout)
 

@@ -152,7 +152,7 @@ class PulseFatigue(Kernel):
         self.reset()
 
     @property
-    def state_names(self) -> tuple[str, ...]:
+    def state_names(self) -> tuple[str, ...]:  # type: ignore[override]  # never assigned
         return (
             "phi",
             "steps_since_pulse",
