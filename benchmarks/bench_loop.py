@@ -44,18 +44,19 @@ from fesmj.experiment.trial import build_simulation, run_trial
 from fesmj.view.rerun_sink import RerunSink
 
 RIGS = {
-    "leg (RISE)": ("leg_tracking", None),
-    "arm (PD-DC)": ("arm_tracking", "pd-dc"),
-    "tricycle (adaptive)": ("tricycle_cadence", None),
+    "leg (RISE)": ("leg-tracking", None),
+    "arm (PD-DC)": ("arm-tracking", "pd-dc"),
+    "tricycle (adaptive)": ("tricycle-cadence", None),
 }
 
 
-def spec_of(module: str, controller: str | None, duration: float):
-    import importlib
+def spec_of(scenario: str, controller: str | None, duration: float):
+    """The first trial of ``scenario`` (a registered name) with ``controller``, ``duration`` s."""
+    from fesmj.experiment.registry import resolve
 
-    return importlib.import_module(f"fesmj.scenarios.{module}").plan(
-        RunOptions(duration=duration, controller=controller)
-    )[0]
+    return resolve("scenario", scenario).plan(RunOptions(duration=duration, controller=controller))[
+        0
+    ]
 
 
 def bare_python(sim, n: int) -> float:
@@ -163,8 +164,8 @@ def short_calls(rounds: int, steps: int = 2000) -> None:
 
 def trials() -> None:
     """Whole trials end to end (the structures are compiled already: a warm cache)."""
-    leg = spec_of("leg_tracking", None, 30.0)
-    fc = spec_of("leg_fatigue_2min", "fc", 120.0)
+    leg = spec_of("leg-tracking", None, 30.0)
+    fc = spec_of("leg-fatigue-2min", "fc", 120.0)
     for label, spec in (("30 s leg trial (RISE)", leg), ("2-min leg trial (FC)", fc)):
         for loop in ("python", "compiled"):
             with loop_environment(loop):

@@ -1,15 +1,16 @@
 """Records before and after a change: are they bit for bit the same?
 
-    python benchmarks/compare_records.py dump OUT [--seconds S]   # every scenario's first job, cut to S s
-    python benchmarks/compare_records.py compare BEFORE AFTER      # exits 1 on any difference
+    python benchmarks/compare_records.py dump OUT [--seconds S]  # each scenario's first job
+    python benchmarks/compare_records.py compare BEFORE AFTER     # exits 1 on any difference
 
 ``dump`` runs, for every scenario at its defaults (serial, no viewer), its first job: a trial, a
-chain (its first two trials) or a task (its trials), each trial cut to ``--seconds`` (default 8 s; whole where its metrics or a task's fits need it),
-and writes every record's columns to ``OUT/<scenario>.npz`` with the metrics beside them in
-``OUT/<scenario>.json``. ``compare`` checks that two dumps hold the same scenarios, the same
-columns in the same order and the same bytes in every column (NaN equal to NaN), and that the
-metrics are equal. Run ``dump`` with the code before the change (a ``git worktree`` of the old
-commit installed in its own virtual environment) and after it, then ``compare``.
+chain (its first two trials) or a task (its trials), each trial cut to ``--seconds`` (default 8 s;
+whole where its metrics or a task's fits need it), and writes every record's columns to
+``OUT/<scenario>.npz`` with the metrics beside them in ``OUT/<scenario>.json``. ``compare`` checks
+that two dumps hold the same scenarios, the same columns in the same order and the same bytes in
+every column (NaN equal to NaN), and that the metrics are equal. Run ``dump`` with the code before
+the change (a ``git worktree`` of the old commit installed in its own virtual environment) and
+after it, then ``compare``.
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ import numpy as np
 
 
 def _api():
-    """RunOptions, run_trial, run_chain, the record-less classes, wherever this checkout keeps them."""
+    """The scenarios, RunOptions, Task, Chain, TrialSpec, run_chain and run_trial, wherever this
+    checkout keeps them."""
     try:
         from fesmj.experiment.registry import table
         from fesmj.experiment.scenario import RunOptions, Task
@@ -94,9 +96,8 @@ def compare(before: Path, after: Path) -> int:
     for name in sorted(set(names_before) & set(names_after)):
         a, b = np.load(before / f"{name}.npz"), np.load(after / f"{name}.npz")
         if list(a.files) != list(b.files):
-            print(
-                f"{name}: columns differ: {sorted(set(a.files) ^ set(b.files))[:8]} (or their order)"
-            )
+            differ = sorted(set(a.files) ^ set(b.files))[:8]
+            print(f"{name}: columns differ: {differ} (or their order)")
             failures += 1
             continue
         bad = [k for k in a.files if a[k].dtype != b[k].dtype or a[k].tobytes() != b[k].tobytes()]

@@ -241,6 +241,38 @@ def p_sensor(x: int) -> int:
     return 76 + 6 * x  # the kernel indexes these blocks directly (76, 82; 88)
 
 
+#: Plot group of each signal in the view; the measured and desired cadences are in tracking
+#: already, from the per-side cadence controllers.
+PLOT_GROUPS = {
+    **{f"cadence_rpm_{x}": "admittance" for x in SIDES},
+    "admitted_cadence_rpm": "tracking",
+    "desired_cadence_rpm": "admittance",
+    **{f"xi_dot_rpm_{x}": "admittance" for x in SIDES},
+    **{f"u_e_{x}": "motor" for x in SIDES},
+    **{f"tau_{x}": "interaction_torque" for x in SIDES},
+    **{f"motor_torque_{x}": "interaction_torque" for x in SIDES},
+    **{f"theta_{i + 1}_{x}": "estimates" for x in SIDES for i in range(N_THETA)},
+}
+#: SI units of the recorded signals (angles in rad are shown in degrees).
+SIGNAL_UNITS = {
+    **{
+        f"{k}_{x}": u
+        for x in SIDES
+        for k, u in (
+            ("xi", "rad"),
+            ("xi_dot_rpm", "rpm"),
+            ("cadence_rpm", "rpm"),
+            ("u_e", "A"),
+            ("motor_torque", "N m"),
+            ("tau", "N m"),
+        )
+    },
+    "Xi": "rad",
+    "admitted_cadence_rpm": "rpm",
+    "desired_cadence_rpm": "rpm",
+}
+
+
 class AdaptiveAdmittance(KernelController):
     """Adaptive admittance control of both crank motors (paper 003 eqs 10-16; module docstring).
 
@@ -336,35 +368,7 @@ class AdaptiveAdmittance(KernelController):
             )
             + SHARED_SIGNALS
         )
-        # the measured and desired cadences are in tracking already, from the per-side cadence
-        # controllers
-        self.plot_groups = {
-            **{f"cadence_rpm_{x}": "admittance" for x in SIDES},
-            "admitted_cadence_rpm": "tracking",
-            "desired_cadence_rpm": "admittance",
-            **{f"xi_dot_rpm_{x}": "admittance" for x in SIDES},
-            **{f"u_e_{x}": "motor" for x in SIDES},
-            **{f"tau_{x}": "interaction_torque" for x in SIDES},
-            **{f"motor_torque_{x}": "interaction_torque" for x in SIDES},
-            **{f"theta_{i + 1}_{x}": "estimates" for x in SIDES for i in range(N_THETA)},
-        }
-        self.signal_units = {
-            **{
-                f"{k}_{x}": u
-                for x in SIDES
-                for k, u in (
-                    ("xi", "rad"),
-                    ("xi_dot_rpm", "rpm"),
-                    ("cadence_rpm", "rpm"),
-                    ("u_e", "A"),
-                    ("motor_torque", "N m"),
-                    ("tau", "N m"),
-                )
-            },
-            "Xi": "rad",
-            "admitted_cadence_rpm": "rpm",
-            "desired_cadence_rpm": "rpm",
-        }
+        self.plot_groups, self.signal_units = dict(PLOT_GROUPS), dict(SIGNAL_UNITS)
         self.p, self.s = [], [0.0] * self._state_size()
 
     def _state_size(self) -> int:

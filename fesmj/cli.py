@@ -371,6 +371,12 @@ def build_parser(epilog: str | None = None) -> argparse.ArgumentParser:
         help="folder for sweep.csv / sweep.parquet (default: out/sweep)",
     )
     sweep.set_defaults(func=cmd_sweep, bind="127.0.0.1")
+    _calibrate_parser(sub, epilog)
+    return ap
+
+
+def _calibrate_parser(sub, epilog: str | None) -> None:
+    """``fesmj calibrate``'s arguments (:func:`cmd_calibrate`)."""
     cal = sub.add_parser(
         "calibrate",
         help="fit participant values to a scenario's target metrics or to a recorded trial",
@@ -437,7 +443,6 @@ def build_parser(epilog: str | None = None) -> argparse.ArgumentParser:
         help="folder for <participant>.toml and calibration.json (default: out/calibration)",
     )
     cal.set_defaults(func=cmd_calibrate, bind="127.0.0.1")
-    return ap
 
 
 def _epilog(argv: list[str]) -> str | None:

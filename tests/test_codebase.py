@@ -1,18 +1,34 @@
-"""The code base stays small and legible, and stands alone: modules of at most about 400 lines,
-functions of at most about 60 unless their docstring says why ("on purpose"), and no reference to
-material outside the repository."""
+"""The code base stays small and legible, and stands alone: modules of at most 500 lines and
+functions of at most 100 lines of ``ruff format``-ted code (the size a reader sees; packing lines
+cannot meet it), a function over that only where its docstring says why ("on purpose"), and no
+reference to material outside the repository. ``.ci/run`` checks ``ruff format --check`` and
+``ruff check`` before the tests; this test measures each module as the formatter writes it."""
 
 from __future__ import annotations
 
 import ast
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("fesmj", "controllers", "scenarios")
-MODULE_LINES, FUNCTION_LINES = 420, 65
+MODULE_LINES, FUNCTION_LINES = 500, 100
+
+
+def formatted(path: Path) -> str:
+    """``path`` as ``ruff format`` (the project's settings) writes it."""
+    out = subprocess.run(
+        [sys.executable, "-m", "ruff", "format", "--stdin-filename", str(path), "-"],
+        input=path.read_text(),
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        check=True,
+    )
+    return out.stdout
 
 
 def sources() -> list[Path]:
@@ -21,7 +37,7 @@ def sources() -> list[Path]:
 
 @pytest.mark.parametrize("path", sources(), ids=lambda p: str(p.relative_to(ROOT)))
 def test_modules_and_functions_are_short(path):
-    text = path.read_text()
+    text = formatted(path)
     assert len(text.splitlines()) <= MODULE_LINES, f"{path.name}: {len(text.splitlines())} lines"
     for node in ast.walk(ast.parse(text)):
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
