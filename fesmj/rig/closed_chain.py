@@ -1,5 +1,6 @@
 """Crank-driven legs as closed kinematic chains: the configuration for a crank angle, the torque
-transfer ratios, and the 1-DoF dynamics of each side (the tricycle of paper 003).
+transfer ratios, and the 1-DoF dynamics of each side (e.g. a rider's legs on a split-crank
+tricycle's pedals).
 
 A *leg* is found from the model itself: a ``connect`` equality between a site on the rider's foot
 and a site on a pedal. The 1-DoF joints between the foot and the world are the leg's joints (hip,
@@ -18,17 +19,13 @@ reduced dynamics are those of paper 003 eq (1) (Lagrange on the constraint manif
 
     M(q) = S^T M_full S,   G(q) = S^T g_full,   V(q, q') = M'(q) q' / 2     (so M' - 2V = 0)
 
-``python -m fesmj.rig.closed_chain [rig] [--crank-left DEG] [--write]`` solves the chains for the
-given crank angles and prints (or writes into the rig's MJCF) the ``home`` keyframe.
+:func:`home_keyframe` solves the chains of a model for given crank angles (the tricycle's keyframe
+command is ``python -m fesmj.scenarios.tricycle.keyframe``).
 """
 
 from __future__ import annotations
 
-import argparse
-import math
-import re
 from dataclasses import dataclass
-from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -213,38 +210,3 @@ def home_keyframe(model: mujoco.MjModel, cranks: dict[str, float]) -> np.ndarray
     d.qpos[:] = model.key_qpos[key] if key >= 0 else model.qpos0
     solve_configuration(model, d, cranks)
     return d.qpos.copy()
-
-
-def main(argv: list[str] | None = None) -> None:
-    """Print (``--write``: write into the MJCF) the rig's ``home`` keyframe: its chains solved with
-    the left crank at ``--crank-left`` degrees and the right one pi further."""
-    from fesmj.models import models_dir
-
-    ap = argparse.ArgumentParser(description=main.__doc__)
-    ap.add_argument("rig", nargs="?", default="split_crank_tricycle")
-    ap.add_argument(
-        "--crank-left", type=float, default=0.0, help="left crank angle, deg (default 0: up)"
-    )
-    ap.add_argument(
-        "--write", action="store_true", help="replace the home keyframe's qpos in <rig>.xml"
-    )
-    args = ap.parse_args(argv)
-    path = models_dir() / args.rig / f"{args.rig}.xml"
-    model = mujoco.MjModel.from_xml_path(str(path))
-    left = math.radians(args.crank_left)
-    qpos = home_keyframe(model, {"crank_left": left, "crank_right": left + math.pi})
-    text = " ".join(f"{v:.9f}" for v in qpos)
-    print(f'<key name="home" qpos="{text}"/>')
-    if args.write:
-        xml = path.read_text()
-        new, count = re.subn(
-            r'<key name="home" qpos="[^"]*"/>', f'<key name="home" qpos="{text}"/>', xml
-        )
-        if count != 1:
-            raise ModelFileError(f'{path}: expected one <key name="home" qpos="..."/> line')
-        Path(path).write_text(new)
-        print(f"wrote {path}")
-
-
-if __name__ == "__main__":
-    main()

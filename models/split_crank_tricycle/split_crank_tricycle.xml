@@ -9,7 +9,7 @@
      ankle-foot orthoses): each foot is rigid with its shank. The foot is joined to its pedal by a
      connect equality, so each leg is a closed chain hip - knee - pedal - crank with one degree of
      freedom (its crank angle). The 'home' keyframe is that chain solved for its constraints
-     (python -m fesmj.closed_chain writes it). The six muscles are driven by fesmj's muscle pipeline,
+     (python -m fesmj.scenarios.tricycle.keyframe writes it). The six muscles are driven by fesmj's muscle pipeline,
      which rewrites their dynamics at compile time; the values here are a nominal muscle for viewing. -->
 <mujoco model="split_crank_tricycle">
   <compiler angle="radian" autolimits="true" inertiafromgeom="auto"/>
