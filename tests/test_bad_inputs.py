@@ -355,6 +355,22 @@ CASES = [
         "'mpc'",
         "rise",
     ),
+    case(
+        "cli-sweep-a-scenario-that-fits-its-trials",
+        cli(
+            "sweep",
+            "async-ripple",
+            "--participant",
+            "downey-ripple-a",
+            "--out",
+            "{tmp}/s",
+            "--executor",
+            "serial",
+        ),
+        None,
+        "'async-ripple'",
+        "fesmj run",
+    ),
     case("cli-no-command", cli(), None, "required"),
     # ---- run options (the Python API of a scenario run)
     case(

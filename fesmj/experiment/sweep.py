@@ -23,7 +23,7 @@ from fesmj.engine.record import atomic, write_atomic
 from fesmj.errors import ParameterError
 from fesmj.experiment.executors import loop_environment, make_executor
 from fesmj.experiment.report import print_table
-from fesmj.experiment.scenario import Job, RunOptions, Scenario
+from fesmj.experiment.scenario import Job, RunOptions, Scenario, Task
 from fesmj.experiment.trial import Chain, TrialSpec, run_chain, run_trial
 from fesmj.interrupts import interrupt_of
 
@@ -72,6 +72,13 @@ def sweep_jobs(
                 rerun="none",
             )
             for job in scenario.jobs(opts):
+                if isinstance(job, Task):
+                    raise ParameterError(
+                        "scenario",
+                        scenario.name,
+                        "a scenario whose trials are data (this one fits later trials from "
+                        "earlier ones: run it with fesmj run)",
+                    )
                 labels.append({"participant": who or "", **values})
                 jobs.append(job)
     return labels, jobs
