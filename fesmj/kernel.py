@@ -100,3 +100,20 @@ def part_state(part: Any) -> Any:
 def restore_part(part: Any, state: Any) -> None:
     if state is not None:
         part.set_state(state)
+
+
+def defined_at(obj: Any, attr: str) -> int:
+    """The position in ``type(obj)``'s MRO of the class that defines ``attr`` (lower: more specific;
+    the MRO's length when no class does)."""
+    mro = type(obj).__mro__
+    return next((i for i, c in enumerate(mro) if attr in vars(c)), len(mro))
+
+
+def provides_kernel(obj: Any, method: str, kernel: str = "kernel") -> bool:
+    """Whether ``obj`` runs by its kernel: its class gives ``kernel`` (a callable class attribute,
+    e.g. a ``staticmethod`` of a module-level function) at least as specifically as ``method``, the
+    method the Python loop would call otherwise. A subclass that overrides ``method`` without a
+    kernel of its own runs by its method; any class may provide one, a user's as well as fesmj's."""
+    if not callable(getattr(type(obj), kernel, None)):
+        return False
+    return defined_at(obj, kernel) <= defined_at(obj, method)

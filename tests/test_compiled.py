@@ -26,6 +26,7 @@ from fesmj.engine import compiled
 from fesmj.errors import ParameterError
 from fesmj.experiment.scenario import RunOptions
 from fesmj.experiment.trial import Chain, TrialSpec, build_simulation
+from fesmj.kernel import Kernel
 
 CASES = {  # id: (scenario module, controller, which spec of its plan)
     "leg-pd": ("leg.fatigue_2min", "pd", 0),
@@ -146,22 +147,81 @@ def test_noise_draws_match_the_python_loop():
     assert python.rng.bit_generator.state == fast.rng.bit_generator.state
 
 
+def _swap_fatigue(sim, stage) -> None:
+    sim.muscles[0].fatigue = stage
+    sim.muscles[0].bind(sim.model, sim.data, sim.muscles[0].force_length.optimal_path_length)
+
+
 def test_a_custom_part_falls_back_with_a_notice_naming_it(caplog):
     from fesmj.parts.muscle import RienerFatigue
 
     class MyFatigue(RienerFatigue):
-        pass
+        def advance(self, x: float) -> None:  # a method of its own, and no kernel of its own
+            super().advance(x)
 
-    spec = spec_of("leg-rise")
-    sim = build_simulation(spec)
-    sim.muscles[0].fatigue = MyFatigue(30.0, 50.0, 0.2)
-    sim.muscles[0].bind(sim.model, sim.data, sim.muscles[0].force_length.optimal_path_length)
+    sim = build_simulation(spec_of("leg-rise"))
+    _swap_fatigue(sim, MyFatigue(30.0, 50.0, 0.2))
     with caplog.at_level(logging.WARNING, logger="fesmj"):
         compiled.set_loop(sim, "auto")
     assert sim._compiled is None
     assert [w for w in sim.warnings if "MyFatigue" in w and "Python step loop" in w]
     with pytest.raises(ParameterError, match="MyFatigue"):
         compiled.set_loop(sim, "compiled")
+
+
+def linear_fitness(p, s, x):
+    """Kernel of :class:`LinearFitness`: return phi, then lose ``p[0] dt`` of it per unit of
+    activation, down to ``p[1]`` (``p = [rate (1/s), floor, dt]``, ``s = [phi]``)."""
+    phi = s[0]
+    s[0] = max(p[1], phi - p[0] * x * p[2])
+    return phi
+
+
+class LinearFitness(Kernel):
+    """A user's fatigue stage with a kernel of its own (defined here, outside fesmj)."""
+
+    kernel = staticmethod(linear_fitness)
+
+    def __init__(self, rate: float, floor: float):
+        self.p, self.s = [rate, floor, 0.0], [1.0]
+
+    @property
+    def phi(self) -> float:
+        return self.s[0]
+
+    def bind(self, dt: float) -> None:
+        self.p[2] = dt
+        self.s[0] = 1.0
+
+    def reset(self) -> None:
+        self.s[0] = 1.0
+
+    def advance(self, x: float) -> None:
+        linear_fitness(self.p, self.s, x)
+
+
+@pytest.mark.parametrize("which", ["user stage with a kernel", "subclass keeping the kernel"])
+def test_any_stage_with_its_own_kernel_runs_compiled_and_alike(which):
+    """No list of fesmj's stage types: a user's stage that provides a kernel runs in the compiled
+    loop, as does a subclass of a built-in stage that overrides nothing; the record is the Python
+    loop's bit for bit."""
+    from fesmj.parts.muscle import RienerFatigue
+
+    class Renamed(RienerFatigue):
+        pass
+
+    def make():
+        return LinearFitness(0.02, 0.3) if which.startswith("user") else Renamed(30.0, 50.0, 0.2)
+
+    records = []
+    for loop in ("python", "compiled"):
+        sim = build_simulation(spec_of("leg-rise", 2.0))
+        _swap_fatigue(sim, make())
+        compiled.set_loop(sim, loop)
+        assert (sim._compiled is not None) == (loop == "compiled")
+        records.append(sim.run(2.0))
+    assert_same(*records)
+    assert records[1]["muscle/quadriceps/fatigue"][-1] < 1.0
 
 
 def test_bad_loop_values_are_parameter_errors():

@@ -44,8 +44,8 @@ def test_legs_are_found_from_the_model(model):
 
 
 def test_home_keyframe_is_the_solved_closed_chain(model):
-    """The keyframe was written by ``python -m fesmj.scenarios.tricycle.keyframe --write`` (left crank up,
-    right down)."""
+    """The keyframe was written by ``python -m fesmj.scenarios.tricycle.keyframe --write`` (left
+    crank up, right down)."""
     key = model.key("home").qpos
     assert residuals(model, [key]).max() < 1e-8
     np.testing.assert_allclose(

@@ -20,8 +20,9 @@ import hashlib
 import inspect
 from pathlib import Path
 
+from fesmj.kernel import defined_at, provides_kernel
 from fesmj.parts.controller import KernelController
-from fesmj.parts.muscle.pool import _KERNEL_STAGES, Muscle, Pool
+from fesmj.parts.muscle.pool import Muscle, Pool, has_kernel
 from fesmj.parts.sensors import Encoder, EncoderVelocity, GaussianNoise
 from fesmj.parts.stimulator import Stimulator
 from fesmj.parts.trajectories import Trajectory
@@ -88,21 +89,13 @@ def kernel_digest(kernels) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _defined_at(part, attr: str) -> int:
-    """The position in ``part``'s MRO of the class that defines ``attr`` (lower: more specific)."""
-    mro = type(part).__mro__
-    return next((i for i, c in enumerate(mro) if attr in vars(c)), len(mro))
-
-
-def has_own_kernel(part, method: str = "apply") -> bool:
-    """Whether ``part``'s class gives a ``kernel`` (and ``kernel_params``) at least as specific as
-    its ``method``: a subclass that overrides ``method`` without a kernel of its own runs in Python.
-    Any class may provide one (a user's pattern as well as fesmj's)."""
-    if not callable(getattr(type(part), "kernel", None)) or not callable(
-        getattr(part, "kernel_params", None)
-    ):
-        return False
-    return _defined_at(part, "kernel") <= _defined_at(part, method)
+def pattern_has_kernel(pattern) -> bool:
+    """Whether a stimulation pattern runs compiled: a direct one (channels take their signals) that
+    does not override ``apply``, or one whose class gives ``kernel`` and ``kernel_params`` at least
+    as specifically as ``apply`` (:func:`fesmj.kernel.provides_kernel`)."""
+    if pattern.direct and defined_at(pattern, "direct") <= defined_at(pattern, "apply"):
+        return True
+    return callable(getattr(pattern, "kernel_params", None)) and provides_kernel(pattern, "apply")
 
 
 def reference_of(c) -> Trajectory | None | bool:
@@ -119,8 +112,7 @@ def blocker(sim) -> str | None:
     if type(sim.stimulator) is not Stimulator:
         return f"the stimulator ({type(sim.stimulator).__name__}) is not the built-in one"
     pattern = sim.pattern
-    direct = pattern.direct and _defined_at(pattern, "direct") <= _defined_at(pattern, "apply")
-    if not (direct or has_own_kernel(pattern)):
+    if not pattern_has_kernel(pattern):
         return f"the pattern {type(sim.pattern).__name__} has no kernel"
     for name, c in sim.stack.entries:
         kind = type(c)
@@ -144,7 +136,7 @@ def blocker(sim) -> str | None:
         if type(mu) is not Muscle:
             return f"muscle '{mu.name}' ({type(mu).__name__}) is not a built-in Muscle"
         for stage in ("force_length", "force_velocity"):
-            if type(getattr(mu, stage)) not in _KERNEL_STAGES:
+            if not has_kernel(getattr(mu, stage)):
                 return (
                     f"muscle '{mu.name}' {stage} "
                     f"({type(getattr(mu, stage)).__name__}) has no kernel"
@@ -153,7 +145,7 @@ def blocker(sim) -> str | None:
             if type(pool) is not Pool:
                 return f"muscle '{mu.name}' pool {i} ({type(pool).__name__}) is not a built-in Pool"
             for stage, part in pool.parts().items():
-                if type(part) not in _KERNEL_STAGES:
+                if not has_kernel(part):
                     return (
                         f"muscle '{mu.name}' pool {i} {stage} ({type(part).__name__}) has no kernel"
                     )

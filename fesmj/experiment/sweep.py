@@ -62,7 +62,8 @@ def sweep_jobs(
 ) -> tuple[list[dict[str, Any]], list[Job]]:
     """The sweep's jobs in grid order (participants outermost, then the ``--set`` combinations, then
     the scenario's trials) and each job's labels (participant and values)."""
-    labels, jobs = [], []
+    labels: list[dict[str, Any]] = []
+    jobs: list[Job] = []
     for who in scenario.participant_names(options) or (None,):
         for values in grid(settings):
             opts = replace(

@@ -38,14 +38,10 @@ from operator import attrgetter
 import mujoco
 
 from fesmj.errors import ParameterError, positive
-from fesmj.kernel import Kernel
+from fesmj.kernel import Kernel, provides_kernel
 from fesmj.parts.muscle.activation import FirstOrderActivation
 from fesmj.parts.muscle.delay import ElectromechanicalDelay
-from fesmj.parts.muscle.fatigue import NoFatigue, RienerFatigue
-from fesmj.parts.muscle.force import HappeeForceVelocity, HatzeForceLength, pool_force
-from fesmj.parts.muscle.pulse_fatigue import PulseFatigue
-from fesmj.parts.muscle.recruitment import LinearRecruitment
-from fesmj.parts.muscle.twitch import DingTwitch
+from fesmj.parts.muscle.force import pool_force
 
 #: Per-pool signals, recorded every physics step in this order under ``muscle/<muscle>/[<pool>/]``.
 POOL_SIGNALS = ("recruitment", "activation", "fatigue")
@@ -57,17 +53,26 @@ MUSCLE_SIGNALS = ("force_length", "force_velocity", "force")
 #: performance section has the figures), so it is the default. The two give the same trials to 1e-9.
 NATIVE_BY_DEFAULT = True
 
-_KERNEL_STAGES = (
-    LinearRecruitment,
-    ElectromechanicalDelay,
-    FirstOrderActivation,
-    RienerFatigue,
-    NoFatigue,
-    HatzeForceLength,
-    HappeeForceVelocity,
-    DingTwitch,
-    PulseFatigue,
-)
+
+def has_kernel(stage) -> bool:
+    """Whether a muscle stage runs by its kernel (:func:`fesmj.kernel.provides_kernel`), in both
+    loops: its class gives ``kernel`` (and ``p``) at least as specifically as the method it would
+    run by otherwise (a delay's ``step``, an activation's or fatigue's ``advance``, a factor's
+    ``__call__``), and a pulse-driven stage also ``pulse_kernel`` as specifically as ``pulse``.
+    The kernel forms: ``delay(p, s, u) -> u_delayed``, ``activation(p, s, u_delayed) -> x`` and
+    ``fatigue(p, s, x) -> phi`` (each returns this step's value and advances ``s``),
+    ``recruitment(p, v) -> u``, ``force_length(p, L)``, ``force_velocity(p, L')``,
+    ``pulse_kernel(p, s, u_pulse, u_pool)``."""
+    if hasattr(stage, "step"):
+        method = "step"
+    elif hasattr(stage, "advance"):
+        method = "advance"
+    else:
+        method = "__call__"
+    if not hasattr(stage, "p") or not provides_kernel(stage, method):
+        return False
+    pulsed = getattr(stage, "pulse_driven", False)
+    return not pulsed or provides_kernel(stage, "pulse", "pulse_kernel")
 
 
 class Pool(Kernel):
@@ -194,13 +199,13 @@ class Pool(Kernel):
 def _pulse_call(stage) -> Callable[[float, float], None]:
     """``pulse(u_pulse, u_pool)`` of a pulse-driven stage: its pulse kernel bound to its lists, or
     its method."""
-    if type(stage) in _KERNEL_STAGES:
+    if has_kernel(stage):
         return partial(type(stage).pulse_kernel, stage.p, stage.s)
     return stage.pulse
 
 
 def _kernel_call(stage) -> Callable[[float], float] | None:
-    if type(stage) in _KERNEL_STAGES:
+    if has_kernel(stage):
         return partial(type(stage).kernel, stage.p, stage.s)
     return None
 
@@ -228,7 +233,7 @@ def _current_then_advance(stage, value: str) -> Callable[[float], float]:
 
 def _factor_call(stage) -> Callable[[float], float]:
     """A stateless stage (recruitment, force-length, force-velocity): its kernel bound to ``p``."""
-    if type(stage) in _KERNEL_STAGES:
+    if has_kernel(stage):
         return partial(type(stage).kernel, stage.p)
     return stage.__call__
 
