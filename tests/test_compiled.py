@@ -224,6 +224,33 @@ def test_any_stage_with_its_own_kernel_runs_compiled_and_alike(which):
     assert records[1]["muscle/quadriceps/fatigue"][-1] < 1.0
 
 
+def test_a_subclassed_stimulator_runs_compiled_unless_it_changes_the_pulses():
+    """The compiled loop runs the stimulator's kernels; a subclass that changes nothing they do
+    runs compiled, one that overrides ``deliver`` runs in the Python loop, named."""
+    from fesmj import Simulation, Stimulator, load_participant
+    from fesmj.controllers import PD
+    from fesmj.engine.compiled_parts import blocker
+    from fesmj.parts.trajectories import Sinusoid
+
+    class Labelled(Stimulator):
+        label = "the lab's stimulator"
+
+    class Halving(Stimulator):
+        def deliver(self, c: int, command: float) -> float:
+            return super().deliver(c, 0.5 * command)
+
+    for cls, runs_compiled in ((Labelled, True), (Halving, False)):
+        sim = Simulation(
+            "leg_extension",
+            load_participant("leg_extension", "subject1-rl"),
+            cls("amplitude", 30.0, ["quadriceps"], (0.0, 100.0), 0.1),
+            PD(Sinusoid(0.2, 0.8, 4.0), kp=60.0, kd=5.0),
+        )
+        reason = blocker(sim)
+        assert (reason is None) == runs_compiled, reason
+        assert runs_compiled or "Halving" in reason
+
+
 def test_bad_loop_values_are_parameter_errors():
     with pytest.raises(ParameterError, match="loop"):
         compiled.check_loop("fast")

@@ -26,7 +26,7 @@ from fesmj.parts.muscle.pool import Muscle, Pool, has_kernel
 from fesmj.parts.sensors import Encoder, EncoderVelocity, GaussianNoise
 from fesmj.parts.stimulator import Stimulator
 from fesmj.parts.trajectories import Trajectory
-from fesmj.rig.passive import PassiveJointMoment
+from fesmj.rig.passive import passive_has_kernel
 
 MEASURES = (Encoder, EncoderVelocity, GaussianNoise)
 
@@ -107,10 +107,22 @@ def reference_of(c) -> Trajectory | None | bool:
     return None if owner is c and ra(0.0) is None else False
 
 
+def _overrides(obj, base: type, *methods: str) -> str | None:
+    """The first of ``methods`` that ``obj`` (which must be a ``base``) overrides, ``"type"`` when
+    it is no ``base`` at all, else None: the compiled loop runs ``base``'s behaviour, so a subclass
+    changing what these methods do runs in the Python loop."""
+    if not isinstance(obj, base):
+        return "type"
+    return next((m for m in methods if getattr(type(obj), m) is not getattr(base, m)), None)
+
+
 def blocker(sim) -> str | None:
     """What keeps ``sim`` from the compiled loop (a part without a kernel), or None."""
-    if type(sim.stimulator) is not Stimulator:
-        return f"the stimulator ({type(sim.stimulator).__name__}) is not the built-in one"
+    if _overrides(sim.stimulator, Stimulator, "due", "deliver", "bind", "reset"):
+        return (
+            f"the stimulator ({type(sim.stimulator).__name__}) changes the built-in one's pulses "
+            "(due, deliver, bind or reset)"
+        )
     pattern = sim.pattern
     if not pattern_has_kernel(pattern):
         return f"the pattern {type(sim.pattern).__name__} has no kernel"
@@ -133,8 +145,11 @@ def blocker(sim) -> str | None:
                 f"({type(fn).__name__}) has no kernel"
             )
     for mu in sim.muscles:
-        if type(mu) is not Muscle:
-            return f"muscle '{mu.name}' ({type(mu).__name__}) is not a built-in Muscle"
+        if _overrides(mu, Muscle, "bind", "stimulate", "reset", "configure"):
+            return (
+                f"muscle '{mu.name}' ({type(mu).__name__}) changes how a Muscle sums its pools "
+                "(bind, stimulate, reset or configure)"
+            )
         for stage in ("force_length", "force_velocity"):
             if not has_kernel(getattr(mu, stage)):
                 return (
@@ -142,14 +157,17 @@ def blocker(sim) -> str | None:
                     f"({type(getattr(mu, stage)).__name__}) has no kernel"
                 )
         for i, pool in enumerate(mu.pools):
-            if type(pool) is not Pool:
-                return f"muscle '{mu.name}' pool {i} ({type(pool).__name__}) is not a built-in Pool"
+            if _overrides(pool, Pool, "stimulate", "stage_calls", "bind", "reset"):
+                return (
+                    f"muscle '{mu.name}' pool {i} ({type(pool).__name__}) changes how a Pool runs "
+                    "its stages (stimulate, stage_calls, bind or reset)"
+                )
             for stage, part in pool.parts().items():
                 if not has_kernel(part):
                     return (
                         f"muscle '{mu.name}' pool {i} {stage} ({type(part).__name__}) has no kernel"
                     )
     for (_, _, fn), name in zip(sim.plan.passive, sim.plan.passive_names, strict=True):
-        if type(fn) is not PassiveJointMoment:
+        if not passive_has_kernel(fn):
             return f"the passive moment of joint '{name}' ({type(fn).__name__}) has no kernel"
     return None

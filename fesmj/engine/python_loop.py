@@ -7,13 +7,13 @@ records are bit-identical between them.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 
 from fesmj.engine.checkpoint import flush
 from fesmj.engine.plan import ControllerSlot
-from fesmj.rig.passive import PassiveJointMoment, passive_moment
+from fesmj.rig.passive import passive_has_kernel
 
 if TYPE_CHECKING:
     from fesmj.engine.simulation import Simulation
@@ -54,8 +54,10 @@ def run_steps(sim: Simulation, n: int) -> None:
     updates = [mu.update for mu in plan.muscles]
     one_muscle = updates[0] if len(updates) == 1 else None
     native = any(p.native for mu in plan.muscles for p in mu.pools)
-    passive = [
-        (dof, qa, fn.p if type(fn) is PassiveJointMoment else None, fn)
+    passive: list[tuple[int, int, Any, Any, Any]] = [  # dof, qpos address, kernel or None, p, model
+        (dof, qa, type(fn).kernel, fn.p, fn)
+        if passive_has_kernel(fn)
+        else (dof, qa, None, None, fn)
         for dof, qa, fn in plan.passive
     ]
     sensordata, qpos, qvel, act = d.sensordata, d.qpos, d.qvel, d.act
@@ -112,8 +114,8 @@ def run_steps(sim: Simulation, n: int) -> None:
                     mvals += update(a, lengths, velocities)
             q, qd = qpos.tolist(), qvel.tolist()
             ptau = []
-            for dof, qa, p, fn in passive:
-                tau = passive_moment(p, q[qa], qd[dof]) if p is not None else fn(q[qa], qd[dof])
+            for dof, qa, moment, p, fn in passive:
+                tau = moment(p, q[qa], qd[dof]) if moment is not None else fn(q[qa], qd[dof])
                 qfrc_applied[dof] = tau
                 ptau.append(tau)
             step2(m, d)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from fesmj.errors import finite, non_negative
-from fesmj.kernel import Kernel
+from fesmj.kernel import Kernel, provides_kernel
 
 
 def passive_moment(p: list[float], q: float, qdot: float) -> float:
@@ -50,3 +50,9 @@ class PassiveJointMoment(Kernel):
 
     def __call__(self, q: float, qdot: float) -> float:
         return passive_moment(self.p, q, qdot)
+
+
+def passive_has_kernel(moment) -> bool:
+    """Whether a passive moment model runs by its kernel ``kernel(p, q, q') -> tau`` (both loops):
+    its class gives ``kernel`` (and ``p``) at least as specifically as ``__call__``."""
+    return hasattr(moment, "p") and provides_kernel(moment, "__call__")
