@@ -10,6 +10,21 @@ participant's numbers or its delay lengths: one compiled function serves every t
 structure. The generated step is :func:`fesmj.engine.python_loop.run_steps`, line for line (see that
 module for the order and the reasons); :mod:`fesmj.engine.compiled_parts` says which parts can run
 compiled and what the cache key covers.
+
+**Why generated source, not one hand-written block.** ``benchmarks/bench_dispatch.py`` times the
+muscle and passive-moment section of the leg-tracking and tricycle-cadence trials (their own
+kernels and parameters, 2,000,000 steps, median of 5 interleaved rounds, one process, 2026-12-24)
+three ways: calls written out in generated source (this module), one hand-written block that
+dispatches each part by an integer kind code, and numba first-class functions (a tuple of jitted
+adapters of one signature). Per step: leg 89.4 / 95.7 / 192.1 ns, tricycle 595.8 / 683.5 /
+1417.0 ns (1.07-1.15x and 2.15-2.38x the generated calls; the whole compiled step is about
+4,700 and 12,800 ns, so kind codes would cost 0.1-0.7 % of it and first-class functions 2-6 %).
+All three are kept by numba's disk cache (the second process loads each, first-class functions
+included). Kind codes are cheap but call only the kernels the block's branches name, fesmj's own:
+a user's kernel would need a new branch in fesmj's source. First-class functions call any kernel
+but cost more than 5 % per step on the tricycle and are an experimental numba feature. Generated
+source is the one that runs any part's kernel, fesmj's or a user's, at the speed of a direct call,
+so it stays.
 """
 
 from __future__ import annotations
