@@ -251,6 +251,45 @@ def test_a_subclassed_stimulator_runs_compiled_unless_it_changes_the_pulses():
         assert runs_compiled or "Halving" in reason
 
 
+def calibration_offset(p, value):
+    """Kernel of :class:`CalibrationOffset`: ``value + p[0]``."""
+    return value + p[0]
+
+
+class CalibrationOffset(Kernel):
+    """A user's measurement model with a kernel of its own: a constant offset (sensor units)."""
+
+    kernel = staticmethod(calibration_offset)
+
+    def __init__(self, offset: float):
+        self.p, self.s = [offset], []
+
+    def __call__(self, value, rng):
+        return calibration_offset(self.p, value)
+
+
+def test_a_users_measurement_model_with_a_kernel_runs_compiled_and_alike():
+    from fesmj import Simulation, Stimulator, load_participant
+    from fesmj.controllers import PD
+    from fesmj.parts.trajectories import Sinusoid
+
+    records = []
+    for loop in ("python", "compiled"):
+        sim = Simulation(
+            "leg_extension",
+            load_participant("leg_extension", "subject1-rl"),
+            Stimulator("amplitude", 30.0, ["quadriceps"], (0.0, 100.0), 0.1),
+            PD(Sinusoid(0.2, 0.8, 4.0), kp=60.0, kd=5.0),
+            measurements={"knee_angle": CalibrationOffset(0.02)},
+            loop=loop,
+        )
+        assert (sim._compiled is not None) == (loop == "compiled")
+        records.append(sim.run(2.0))
+    assert_same(*records)
+    exact = records[0]["joint/knee_joint/angle"]
+    assert np.allclose(records[0]["sensor/knee_angle"], exact + 0.02)
+
+
 def test_bad_loop_values_are_parameter_errors():
     with pytest.raises(ParameterError, match="loop"):
         compiled.check_loop("fast")

@@ -23,12 +23,10 @@ from pathlib import Path
 from fesmj.kernel import defined_at, provides_kernel
 from fesmj.parts.controller import KernelController
 from fesmj.parts.muscle.pool import Muscle, Pool, has_kernel
-from fesmj.parts.sensors import Encoder, EncoderVelocity, GaussianNoise
+from fesmj.parts.sensors import measurement_has_kernel
 from fesmj.parts.stimulator import Stimulator
 from fesmj.parts.trajectories import Trajectory
 from fesmj.rig.passive import passive_has_kernel
-
-MEASURES = (Encoder, EncoderVelocity, GaussianNoise)
 
 
 @functools.cache
@@ -139,7 +137,7 @@ def blocker(sim) -> str | None:
                 f"controller '{name}' ({kind.__name__}) has a reference without a trajectory kernel"
             )
     for i, fn, _ in sim.plan.measurements:
-        if type(fn) not in MEASURES:
+        if not measurement_has_kernel(fn):
             return (
                 f"the measurement model of sensor '{sim.rig.sensor_names[i]}' "
                 f"({type(fn).__name__}) has no kernel"

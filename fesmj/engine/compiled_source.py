@@ -39,7 +39,7 @@ import numpy as np
 
 from fesmj.engine.compiled_parts import kernel_digest, reference_of, source_digest
 from fesmj.parts.muscle.force import pool_force
-from fesmj.parts.sensors import Encoder, GaussianNoise
+from fesmj.parts.sensors import GaussianNoise, measurement_kernel_arity
 from fesmj.parts.stimulator import stimulator_deliver, stimulator_due
 
 VERSION = 1
@@ -241,14 +241,14 @@ class Layout:
         out, ind = [], " " * 16
         for i, fn, src in self.sim.plan.measurements:
             dst, srcv = f"{R}[{self.o(i)}]", f"{R}[{self.o(src)}]"
-            if type(fn) is GaussianNoise:
+            if isinstance(fn, GaussianNoise):  # its noise is drawn before the block, in order
                 out += [
                     f"{ind}{dst} = {srcv} + "
                     f"{self.view('P', self.p(lambda fn=fn: [fn.std]))}[0] * NOISE[ni]",
                     f"{ind}ni += 1",
                 ]
                 self.n_noise += 1
-            elif type(fn) is Encoder:
+            elif measurement_kernel_arity(fn) == 2:  # stateless: kernel(p, value)
                 out.append(
                     f"{ind}{dst} = {self.kernel(fn.kernel)}("
                     f"{self.view('P', self.p(lambda fn=fn: fn.p))}, {srcv})"
@@ -258,6 +258,7 @@ class Layout:
                     self.view("P", self.p(lambda fn=fn: fn.p)),
                     self.view("S", self.s(lambda fn=fn: fn.s)),
                 )
+                # kernel(p, s, value)
                 out.append(f"{ind}{dst} = {self.kernel(fn.kernel)}({pv}, {sv}, {srcv})")
         self.lines.append("    ni = 0")
         return out

@@ -9,12 +9,13 @@ Models with state are kernels (:mod:`fesmj.kernel`) and are bound to the samplin
 
 from __future__ import annotations
 
+import inspect
 import math
 
 import numpy as np
 
 from fesmj.errors import non_negative, positive
-from fesmj.kernel import Kernel
+from fesmj.kernel import Kernel, provides_kernel
 
 
 def encoder(p: list[float], value: float) -> float:
@@ -95,3 +96,23 @@ class GaussianNoise:
 
     def __call__(self, value: float, rng: np.random.Generator) -> float:
         return value + self.std * float(rng.standard_normal())
+
+
+def measurement_kernel_arity(model) -> int:
+    """2 for a stateless kernel ``kernel(p, value) -> reading``, 3 for ``kernel(p, s, value)``."""
+    return len(inspect.signature(type(model).kernel).parameters)
+
+
+def measurement_has_kernel(model) -> bool:
+    """Whether a measurement model runs in the compiled loop: :class:`GaussianNoise` (and a
+    subclass that keeps its ``__call__``: the loop draws its noise before each block, in the
+    Python loop's order), or a model whose class gives ``kernel`` (and ``p``, and ``s`` for a
+    kernel of three arguments) at least as specifically as ``__call__``
+    (:func:`fesmj.kernel.provides_kernel`); its kernel computes what its ``__call__`` returns,
+    without the random generator."""
+    if isinstance(model, GaussianNoise):
+        return type(model).__call__ is GaussianNoise.__call__
+    if not (hasattr(model, "p") and provides_kernel(model, "__call__")):
+        return False
+    arity = measurement_kernel_arity(model)
+    return arity == 2 or (arity == 3 and hasattr(model, "s"))
