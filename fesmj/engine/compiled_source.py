@@ -37,6 +37,7 @@ from typing import Any, cast
 
 import numpy as np
 
+from fesmj.engine.block_template import BLOCK, fill
 from fesmj.engine.compiled_parts import kernel_digest, reference_of, source_digest
 from fesmj.parts.muscle.force import pool_force
 from fesmj.parts.sensors import GaussianNoise, measurement_kernel_arity
@@ -156,14 +157,11 @@ class Layout:
 
     # ------------------------------------------------------------ source
     def _build(self) -> None:
-        """The block function, section by section in the order of one step
-        (fesmj/engine/python_loop.py)."""
+        """The block function: :data:`fesmj.engine.block_template.BLOCK` filled with this trial's
+        sections, in the order of one step (the plan's; :mod:`fesmj.engine.python_loop`)."""
         sim, L = self.sim, self.lines
         ws = cast(Callable[[], Any], self._sim)  # the getters run while the simulation lives
-        L.append(
-            "def block(m, d, k, stop, ev, resume, P, S, EXIT, REF, RB, NOISE, ROW, r, dt, O, EV, "
-            "sensordata, ctrl, act, alen, avel, qpos, qvel, qfrc_applied, qfrc_actuator, DUE):"
-        )
+        L.append(BLOCK.splitlines()[0])  # the def line; the views follow it (their names count it)
         # the recorded lists first, in record order: readings, controller signals, pattern signals,
         # commands
         R = self.view("S", self.s(lambda: ws().state.readings))
@@ -178,64 +176,36 @@ class Layout:
         M = self.view("S", self.s(lambda: ws().plan.motor_values))
         V = self.view("S", self.s(lambda: ws().plan.values))
         outs = [self.view("S", self.s(lambda c=c: c._out)) for c in sim.stack.controllers]
-        body: list[str] = []
-        measures = self._measures(R) + self._conditions(R, sig, psig)
-        controls = self._controllers(R, V, M, sig, outs)
-        pattern = self._pattern(R, V, C, psig)
-        pulses = self._stimulator(stim_p, stim_s, C)
-        muscles = self._muscles()
-        passive = self._passive()
-        span = sim.plan.span  # the record's sections (fesmj.engine.plan.RECORD_SECTIONS)
+        sections = {
+            "measurements": self._measures(R) + self._conditions(R, sig, psig),
+            "controllers": self._controllers(R, V, M, sig, outs),
+            "pattern": self._pattern(R, V, C, psig),
+            "pulses": self._stimulator(stim_p, stim_s, C),
+            "muscles": self._muscles(),
+            "passive": self._passive(),
+        }
+        span, n, nq, nv = sim.plan.span, stim.n_channels, sim.model.nq, sim.model.nv
         # S begins with the readings, signals, pattern signals and commands, in record order
-        n_rec = span("commands")[1] - 1
-        n = stim.n_channels
-        body += [
-            "        if resume == 0:",
-            "            mj_step1(m, d)",
-            "            if smp:",
-            f"                for i in range({self.o(len(sim.rig.sensor_names))}):",
-            f"                    {R}[i] = sensordata[i]",
-            *measures,
-            "                if k == ev:",
-            "                    EXIT[0] = k",
-            "                    EXIT[2] = 1",
-            "                    return r",
-            "        resume = 0",
-            "        if smp:",
-            *controls,
-            *pattern,
-            f"        if k >= {stim_s}[0]:",
-            *pulses,
-            *muscles,
-            *passive,
-            "        ROW[r, 0] = t",
-            f"        for i in range({self.o(n_rec)}):",
-            "            ROW[r, 1 + i] = S[i]",
-            f"        for i in range({self.o(n)}):",
-            f"            ROW[r, {self.o(span('delivered')[0])} + i] = "
-            f"{stim_s}[{self.o(1 + 2 * n)} + i]",
-            f"        for i in range({self.o(len(sim.plan.motor_values))}):",
-            f"            ROW[r, {self.o(span('motors')[0])} + i] = {M}[i]",
-            f"        for i in range({self.o(sim.model.nq)}):",
-            f"            ROW[r, {self.o(span('positions')[0])} + i] = qpos[i]",
-            f"        for i in range({self.o(sim.model.nv)}):",
-            f"            ROW[r, {self.o(span('velocities')[0])} + i] = qvel[i]",
-            "        mj_step2(m, d)",
-            f"        for i in range({self.o(sim.model.nv)}):",
-            f"            ROW[r, {self.o(span('actuator_torques')[0])} + i] = qfrc_actuator[i]",
-            "        r += 1",
-            "        k += 1",
+        sizes = [
+            ("n_sensors", len(sim.rig.sensor_names)),
+            ("n_recorded", span("commands")[1] - 1),
+            ("n_channels", n),
+            ("delivered_column", span("delivered")[0]),
+            ("delivered_state", 1 + 2 * n),
+            ("n_motors", len(sim.plan.motor_values)),
+            ("motors_column", span("motors")[0]),
+            ("nq", nq),
+            ("positions_column", span("positions")[0]),
+            ("nv", nv),
+            ("velocities_column", span("velocities")[0]),
+            ("nv_after", nv),
+            ("torques_column", span("actuator_torques")[0]),
         ]
+        values = {name: self.o(v) for name, v in sizes}  # O entries, in the template's order
         assert self.s(lambda: ws().state.readings)[0] == 0
-        L += [
-            "    while k < stop:",
-            "        t = k * dt",
-            f"        smp = k % {self.o(sim.plan.sample_every)} == 0",
-            *body,
-            "    EXIT[0] = k",
-            "    EXIT[2] = 0",
-            "    return r",
-        ]
+        values["sample_every"] = self.o(sim.plan.sample_every)
+        values.update(readings=R, stimulator_state=stim_s, motor_values=M)
+        self.lines = fill(BLOCK, {"views": L[1:], **sections}, values)
 
     def _measures(self, R: str) -> list[str]:
         out, ind = [], " " * 16

@@ -1,0 +1,68 @@
+"""The template of the compiled loop's block function: one physics step as the plan describes it
+(:mod:`fesmj.engine.plan`), the sections that depend on the trial's parts left as placeholders.
+
+:class:`fesmj.engine.compiled_source.Layout` fills it: a line holding only ``{section}`` becomes
+that section's generated lines (none, for a section the trial has no part for); ``{name}``
+elsewhere becomes an entry of the int array ``O`` (an offset or a size read at run time) or the
+name of an array view. The block returns ``r`` (rows written) with ``EXIT[0]`` the step it stopped
+at and ``EXIT[2]`` why: 0 ``stop`` reached, 1 an event may fire after this step's sensors, 2 a
+controller's output is not finite (``EXIT[3]``: which), 3 a channel command is not finite.
+"""
+
+BLOCK = """\
+def block(m, d, k, stop, ev, resume, P, S, EXIT, REF, RB, NOISE, ROW, r, dt, O, EV, \
+sensordata, ctrl, act, alen, avel, qpos, qvel, qfrc_applied, qfrc_actuator, DUE):
+{views}
+    while k < stop:
+        t = k * dt
+        smp = k % {sample_every} == 0
+        if resume == 0:
+            mj_step1(m, d)
+            if smp:
+                for i in range({n_sensors}):
+                    {readings}[i] = sensordata[i]
+{measurements}
+                if k == ev:
+                    EXIT[0] = k
+                    EXIT[2] = 1
+                    return r
+        resume = 0
+        if smp:
+{controllers}
+{pattern}
+        if k >= {stimulator_state}[0]:
+{pulses}
+{muscles}
+{passive}
+        ROW[r, 0] = t
+        for i in range({n_recorded}):
+            ROW[r, 1 + i] = S[i]
+        for i in range({n_channels}):
+            ROW[r, {delivered_column} + i] = {stimulator_state}[{delivered_state} + i]
+        for i in range({n_motors}):
+            ROW[r, {motors_column} + i] = {motor_values}[i]
+        for i in range({nq}):
+            ROW[r, {positions_column} + i] = qpos[i]
+        for i in range({nv}):
+            ROW[r, {velocities_column} + i] = qvel[i]
+        mj_step2(m, d)
+        for i in range({nv_after}):
+            ROW[r, {torques_column} + i] = qfrc_actuator[i]
+        r += 1
+        k += 1
+    EXIT[0] = k
+    EXIT[2] = 0
+    return r"""
+
+
+def fill(template: str, sections: dict[str, list[str]], values: dict[str, str]) -> list[str]:
+    """The template's lines with each ``{section}`` line replaced by that section's lines and every
+    other ``{name}`` by ``values[name]``."""
+    out: list[str] = []
+    for line in template.splitlines():
+        key = line.strip()
+        if key.startswith("{") and key.endswith("}") and key[1:-1] in sections:
+            out += sections[key[1:-1]]
+        else:
+            out.append(line.format(**values))
+    return out
