@@ -79,8 +79,8 @@ def tune_gains(
         duration=duration,
         participants=(participant,) if participant else None,
     )
-    SCENARIOS = table("scenario")
-    base = next(j for j in SCENARIOS[scenario].plan(options) if isinstance(j, TrialSpec))
+    scenarios = table("scenario")
+    base = next(j for j in scenarios[scenario].plan(options) if isinstance(j, TrialSpec))
     gains = {
         k: v
         for k, v in base.controller(controller).items()
@@ -90,9 +90,9 @@ def tune_gains(
     checks = []
     opts = RunOptions(controller=controller, participants=(participant,) if participant else None)
     for name, key, limit in constraints:
-        if name not in SCENARIOS:
-            raise UnknownNameError("constraint scenario", name, SCENARIOS)
-        spec = next((j for j in SCENARIOS[name].plan(opts) if isinstance(j, TrialSpec)), None)
+        if name not in scenarios:
+            raise UnknownNameError("constraint scenario", name, scenarios)
+        spec = next((j for j in scenarios[name].plan(opts) if isinstance(j, TrialSpec)), None)
         if spec is None:
             raise ParameterError(
                 "constraint",
