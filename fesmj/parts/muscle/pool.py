@@ -390,9 +390,11 @@ def _updater(muscle: Muscle, ctrl, aid: int, act_adr: dict[int, int]) -> Callabl
 
     One update for every muscle, plain on purpose: fesmj 0.2 had four variants (a single pool of
     built-in kernels called directly, pools of built-in kernels, and the general ones); measured
-    side by side in one process (Python loop, 5 s x 5 interleaved rounds, 2026-12-24), the general
-    update costs 4-5 % per step (leg-tracking 13.35 vs 12.82 us, leg-fatigue-2min PD 18.78 vs
-    17.89 us), on the loop that runs only trials with a part that has no kernel."""
+    side by side in one process (Python loop, 5 s x 5 interleaved rounds, five runs on 2026-12-24),
+    the general update costs 3-9 % per step against the single-pool one (leg-tracking 13.35 vs
+    12.82 us in the first run, leg-fatigue-2min PD 18.78 vs 17.89 us), on the loop that runs only
+    trials with a part that has no kernel. Skipping the per-pool list for a single pool and
+    binding ``pool_force`` locally measured no different, so they were not kept."""
     fl, fv = _factor_call(muscle.force_length), _factor_call(muscle.force_velocity)
     pools = [
         (pool.s, pool.max_force, *pool.stage_calls(), act_adr.get(i, -1))
