@@ -11,8 +11,10 @@ that is imported only when the name is first used. fesmj declares its own in ``p
 a user's package declares its controllers or scenarios the same way in its own metadata and fesmj
 finds them without importing anything of it up front. Within one process :func:`register` adds a
 name at run time (a factory or a ``"module:attr"`` string), e.g.
-``register("my-pd", MyPD, kind="controller")``. One namespace per kind: a controller, a trajectory
-and a metric may share a name, two controllers may not. Nothing registers by being imported.
+``register("my-pd", MyPD, kind="controller")``. The kinds a ``{"type": ...}`` mapping builds
+(controllers, trajectories, schedules, measurements, patterns) share one namespace, so a name means
+one thing there; metrics, carries and scenarios have a namespace each. Nothing registers by being
+imported.
 
 The kinds: ``controller``, ``trajectory``, ``schedule``, ``measurement``, ``pattern`` (classes
 built from data), ``metric`` (``metric(record, sim, **params) -> {name: number}``), ``carry``
@@ -71,10 +73,15 @@ def register(name: str, factory: Any, kind: str) -> Any:
     _check_kind(kind)
     if not isinstance(name, str) or not name:
         raise ParameterError("component name", name, "a non-empty string")
-    taken = _references(kind).get(name)
-    if taken is not None and taken is not factory and resolve(kind, name) is not _load(factory):
+    # the kinds a component mapping builds share one namespace: {"type": name} means one thing
+    for other in _CLASS_KINDS if kind in _CLASS_KINDS else (kind,):
+        taken = _references(other).get(name)
+        if taken is None or (
+            other == kind and (taken is factory or resolve(kind, name) is _load(factory))
+        ):
+            continue
         raise ParameterError(
-            f"{kind} name", name, f"a name not already registered (it is {taken!r})"
+            f"{kind} name", name, f"a name not already registered (it is a {other}: {taken!r})"
         )
     _added[kind][name] = factory
     _resolved.pop((kind, name), None)
