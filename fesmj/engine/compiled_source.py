@@ -165,7 +165,8 @@ class Layout:
         # the recorded lists first, in record order: readings, controller signals, pattern signals,
         # commands
         R = self.view("S", self.s(lambda: ws().state.readings))
-        sig = [self.view("S", self.s(lambda c=c: c.signals)) for c in sim.stack.controllers]
+        controllers = [slot.controller for slot in sim.plan.controllers]
+        sig = [self.view("S", self.s(lambda c=c: c.signals)) for c in controllers]
         psig = self.view("S", self.s(lambda: ws().pattern.signals))
         C = self.view("S", self.s(lambda: ws().plan.commands))
         stim = sim.stimulator
@@ -175,7 +176,7 @@ class Layout:
         )
         M = self.view("S", self.s(lambda: ws().plan.motor_values))
         V = self.view("S", self.s(lambda: ws().plan.values))
-        outs = [self.view("S", self.s(lambda c=c: c._out)) for c in sim.stack.controllers]
+        outs = [self.view("S", self.s(lambda c=c: c._out)) for c in controllers]
         sections = {
             "measurements": self._measures(R) + self._conditions(R, sig, psig),
             "controllers": self._controllers(R, V, M, sig, outs),
