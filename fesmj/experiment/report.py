@@ -13,19 +13,45 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from fesmj.engine.record import strict_json, write_atomic
 from fesmj.errors import ParameterError
 
 
 @dataclass
 class Comparison:
-    """One chart of a simulated table beside the published one (drawn by :mod:`fesmj.view.figures`):
-    ``rows`` are ``(label, simulated, paper mean or None, paper SD or None)``; ``metric`` names the
-    quantity with its unit (the axis label)."""
+    """One chart of a simulated table beside the published one (drawn by :mod:`fesmj.view.figures`).
+
+    ``rows`` are ``(label, simulated, paper value or None, paper SD or None)``; ``metric`` is the
+    quantity's metric key with its unit (``srt_s``; the axis says "successful run time (s)").
+    ``statistic`` says what the values are, ``"mean"`` or ``"median"`` (whose rows give no SD), so
+    the chart's legend says so.
+    ``censored`` names the rows whose simulated value is only a lower bound (a time cut off by
+    the trial's end counted in it): their bars are hatched and marked ``+``."""
 
     title: str
     metric: str
     rows: list[tuple[str, float, float | None, float | None]]
+    statistic: str = "mean"
+    censored: tuple[str, ...] = ()
+
+
+def lower_bound(values: Sequence[float], censored: Sequence[bool], statistic: str) -> bool:
+    """Whether the ``statistic`` ("mean" or "median") of ``values`` is only a lower bound, some of
+    them (``censored``) being times cut off by the trial's end, whose true values are larger.
+
+    A mean is then a lower bound as soon as one value is censored. A median of n values averages
+    the sorted values at ranks (n - 1) // 2 and n // 2 (0-based; one rank when n is odd): it is a
+    lower bound when a censored value can sit at one of those ranks or below (its rank, counting
+    the values smaller than it, is at most n // 2), and exact when every censored value ranks above
+    them, since a larger true value leaves the order below it as it is."""
+    if statistic == "median":
+        x = np.asarray(values, dtype=float)
+        return any(
+            c and int(np.sum(x < v)) <= len(x) // 2 for v, c in zip(x, censored, strict=True)
+        )
+    return any(censored)
 
 
 @dataclass

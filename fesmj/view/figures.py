@@ -6,8 +6,13 @@ table beside the published one.
   "unit": "deg"}`` (``unit`` "deg" plots rad in degrees, "deg/s" rad/s in degrees per second;
   anything else is the axis label as it is), or by default :func:`default_plots`: desired and
   measured angles, the error, the stimulation, the fatigue, like the tracking figures of the papers.
+  Legends name signals in words outside the data; the events and instants that explain a trace
+  are dashed lines (:func:`trial_marks`); a trial longer than a minute gets a 10-s zoom beside its
+  overview (:func:`zoom_window`); a signal denser than the figure is drawn as its min-max band
+  (:func:`envelope`).
 * :func:`comparison_figure`: the scenario report's :class:`~fesmj.experiment.report.Comparison`
-  charts, simulated values as bars beside the paper's mean with its SD as an error bar.
+  charts, simulated values as bars beside the paper's (mean with its SD as an error bar, or
+  median, as the comparison says), lower bounds hatched.
 """
 
 from __future__ import annotations
@@ -20,9 +25,13 @@ from typing import Any
 import numpy as np
 
 from fesmj.engine.record import atomic
+from fesmj.view.labels import column_labels, metric_label, metric_unit
 from fesmj.view.plot_groups import display_unit, signal_group
 
-MAX_POINTS = 20_000  #: samples drawn per line at most (a longer record is drawn every n-th sample)
+MAX_POINTS = 4_000  #: samples drawn as a line at most; more are drawn as min-max bands (_draw)
+BUCKETS = 1_500  #: buckets of a min-max band
+LONG_TRIAL = 60.0  #: s: a longer trial gets a zoom beside its overview
+ZOOM = 10.0  #: s: the zoom's length
 SCALES = {
     "deg": 180.0 / math.pi,
     "deg/s": 180.0 / math.pi,
@@ -90,40 +99,174 @@ def default_plots(record) -> list[dict[str, Any]]:
     ]
 
 
+def _tags(record) -> Mapping[str, Any]:
+    return record.meta.get("spec", {}).get("tags", {}) or {}
+
+
+def measured_marks(record) -> list[tuple[float, str]]:
+    """The instants a trial measured, from its ``tags["mark_metrics"]`` (``{label: [metric,
+    ...]}``, the instant being the metrics' sum, e.g. ``{"tracking lost": ["onset_s", "srt_s"]}``),
+    as ``(time s, label)``; one is left out when a ``<name>_censored`` metric of its own says the
+    trial ended first (the instant was never reached)."""
+    marks = []
+    for label, names in (_tags(record).get("mark_metrics") or {}).items():
+        values = [record.metrics.get(m) for m in names]
+        censored = any(record.metrics.get(metric_unit(m)[0] + "_censored") for m in names)
+        if not censored and all(v is not None and math.isfinite(v) for v in values):
+            marks.append((float(sum(values)), str(label)))
+    return marks
+
+
+def trial_marks(record) -> list[tuple[float, str]]:
+    """The instants that explain a trial's traces, as ``(time s, label)``: the events that fired
+    (``record.events``: an added load, a disturbance), the trial's own ``tags["marks"]`` (``[[t,
+    label], ...]``: a controller switched on) and what it measured (:func:`measured_marks`: a
+    failure time)."""
+    marks = [(float(t), str(name)) for name, t in record.events if t is not None]
+    marks += [(float(t), str(label)) for t, label in _tags(record).get("marks", ())]
+    marks += measured_marks(record)
+    return sorted(m for m in marks if math.isfinite(m[0]))
+
+
+def zoom_window(record, duration: float) -> tuple[float, float] | None:
+    """The part of a long trial drawn again beside its overview: ``tags["zoom"]`` (``[t0, t1]``
+    s), else for a trial longer than :data:`LONG_TRIAL` the :data:`ZOOM` seconds around the first
+    measured failure (:func:`measured_marks`) or before the end; None for a short trial."""
+    tags = _tags(record)
+    if tags.get("zoom"):
+        t0, t1 = tags["zoom"]
+        return float(t0), float(t1)
+    if duration <= LONG_TRIAL:
+        return None
+    measured = [t for t, _ in measured_marks(record)]
+    end = min(measured) + 0.4 * ZOOM if measured else duration
+    end = min(duration, max(end, ZOOM))
+    return end - ZOOM, end
+
+
+def envelope(
+    t: np.ndarray, y: np.ndarray, buckets: int = BUCKETS
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(t, minimum, mean, maximum)`` of ``y`` over ``buckets`` consecutive runs of samples of
+    (nearly) equal length, every sample in one of them: what a line of ``y`` shows at a figure's
+    resolution, its extremes kept."""
+    starts = np.linspace(0, len(t), buckets + 1).astype(np.intp)[:-1]
+    counts = np.diff(np.append(starts, len(t)))
+    mean = np.add.reduceat(y, starts) / counts
+    t_mid = np.add.reduceat(t, starts) / counts
+    return t_mid, np.minimum.reduceat(y, starts), mean, np.maximum.reduceat(y, starts)
+
+
+def _draw(ax, t: np.ndarray, y: np.ndarray, label: str, color: str) -> None:
+    """``y`` over ``t``: a line, or for more samples than :data:`MAX_POINTS` the band between each
+    bucket's minimum and maximum (:func:`envelope`) with the bucket means as a line, so that a
+    signal oscillating faster than the figure resolves (a pulse-level pool's force) shows its
+    envelope and its mean rather than a solid block."""
+    if len(t) <= MAX_POINTS:
+        ax.plot(t, y, lw=1.0, label=label, color=color)
+        return
+    t_mid, low, mean, high = envelope(t, y)
+    ax.fill_between(t_mid, low, high, color=color, alpha=0.25, lw=0)
+    ax.plot(t_mid, mean, lw=1.0, label=label, color=color)
+
+
+def _spaced(marks: list[tuple[float, str]], gap: float) -> list[tuple[float, str]]:
+    """The marks whose labels are written: the first of each run of marks closer than ``gap`` to
+    the previous one (an impulse applied and released 0.2 s later), so labels do not overprint."""
+    shown: list[tuple[float, str]] = []
+    last = -math.inf
+    for at, label in marks:
+        if at - last >= gap:
+            shown.append((at, label))
+        last = at
+    return shown
+
+
+def _panel_unit(record, plot: Mapping[str, Any]) -> str:
+    """The unit a panel shows: its own, else the one unit its columns share in the record (the
+    stimulator's mA or us), "" for a dimensionless quantity."""
+    unit = plot.get("unit", "")
+    if not unit:
+        units = record.meta.get("units", {})
+        shown = {display_unit(units.get(c, ""))[0] for c in plot["columns"] if c in units}
+        unit = shown.pop() if len(shown) == 1 else ""
+    return {"1": "", "us": "µs"}.get(unit, unit)
+
+
 def trial_figure(record, plots: Sequence[Mapping[str, Any]], path: Path, title: str = "") -> Path:
-    """The panels ``plots`` (module docstring) of ``record`` over time, stacked, in one PNG (at most
-    :data:`MAX_POINTS` samples per line)."""
+    """The panels ``plots`` (module docstring) of ``record`` over time, stacked, in one PNG: human
+    legend entries (:func:`fesmj.view.labels.column_labels`) outside the data, the trial's marks
+    (:func:`trial_marks`) as dashed lines, and for a long trial a zoom (:func:`zoom_window`) beside
+    each panel's overview."""
     plt = _pyplot()
+    t_all = np.asarray(record.time)
+    duration = float(t_all[-1]) if len(t_all) else 0.0
+    zoom, marks = zoom_window(record, duration), trial_marks(record)
     fig, axes = plt.subplots(
-        len(plots), 1, figsize=(9, 2.3 * len(plots) + 0.6), sharex=True, squeeze=False
+        len(plots),
+        2 if zoom else 1,
+        figsize=(12.5 if zoom else 11, 2.3 * len(plots) + 0.6),
+        sharex="col",
+        sharey="row",
+        squeeze=False,
+        gridspec_kw={"width_ratios": [3, 1]} if zoom else None,
     )
-    step = max(1, record.n_rows() // MAX_POINTS)
-    t = np.asarray(record.time)[::step]
-    for ax, plot in zip(axes[:, 0], plots, strict=True):
-        unit = plot.get("unit", "")
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    windows = [(0.0, duration)] + ([zoom] if zoom else [])
+    for row, plot in enumerate(plots):
+        unit = _panel_unit(record, plot)
         scale = SCALES.get(unit, 1.0)
-        for column in plot["columns"]:
-            if column in record.columns:
-                ax.plot(
-                    t,
-                    np.asarray(record[column])[::step] * scale,
-                    lw=1.0,
-                    label=column.split("/", 1)[-1],
-                )
-        ax.set_ylabel(f"{plot.get('title', '')} ({unit})" if unit else plot.get("title", ""))
-        ax.grid(alpha=0.3)
-        ax.legend(loc="upper right", fontsize=7, framealpha=0.6)
+        columns = [c for c in plot["columns"] if c in record.columns]
+        labels = column_labels(columns)
+        for col, (t0, t1) in enumerate(windows):
+            ax = axes[row, col]
+            inside = (t_all >= t0) & (t_all <= t1)
+            for i, (column, label) in enumerate(zip(columns, labels, strict=True)):
+                y = np.asarray(record[column])[inside] * scale
+                _draw(ax, t_all[inside], y, label, colors[i % len(colors)])
+            for at, _ in marks:
+                if t0 <= at <= t1:
+                    ax.axvline(at, color="0.35", lw=0.8, ls="--")
+            ax.grid(alpha=0.3)
+        name = plot.get("title", "")
+        axes[row, 0].set_ylabel(f"{name} ({unit})" if unit else name)
+        if zoom:
+            axes[row, 0].axvspan(*zoom, color="0.85", alpha=0.5, lw=0)
+        if columns:
+            axes[row, -1].legend(
+                loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False
+            )
+    for col, (t0, t1) in enumerate(windows):
+        for at, label in _spaced([m for m in marks if t0 <= m[0] <= t1], 0.04 * (t1 - t0)):
+            axes[0, col].annotate(
+                label,
+                (at, 1.0),
+                xycoords=("data", "axes fraction"),
+                xytext=(0, 2),
+                textcoords="offset points",
+                ha="center",
+                va="bottom",
+                fontsize=7,
+                color="0.25",
+            )
     axes[-1, 0].set_xlabel("time (s)")
+    if zoom:
+        axes[-1, 1].set_xlabel(f"time (s), {zoom[1] - zoom[0]:.0f} s shown")
     return _finish(plt, fig, path, title)
 
 
 def comparison_figure(comparisons: Sequence[Any], path: Path, title: str = "") -> Path:
-    """Every comparison as a bar chart: simulated beside the paper's mean +/- SD (one panel
-    each)."""
+    """Every comparison as a bar chart, one panel each: simulated beside the paper's value, both
+    the comparison's ``statistic`` (the legend says "mean" with the paper's SD as an error bar, or
+    "median"), the axis labelled in words with its unit (:func:`fesmj.view.labels.metric_label`),
+    and a censored row's simulated bar hatched and marked ``+`` (a lower bound), the legend
+    outside the data."""
     plt = _pyplot()
     n = len(comparisons)
-    fig, axes = plt.subplots(n, 1, figsize=(9, 2.8 * n + 0.6), squeeze=False)
+    fig, axes = plt.subplots(n, 1, figsize=(10.5, 2.8 * n + 0.6), squeeze=False)
     for ax, c in zip(axes[:, 0], comparisons, strict=True):
+        statistic = getattr(c, "statistic", "mean")
+        censored = set(getattr(c, "censored", ()))
         labels = [r[0] for r in c.rows]
         x = np.arange(len(labels))
         sim = [np.nan if r[1] is None else float(r[1]) for r in c.rows]
@@ -131,8 +274,29 @@ def comparison_figure(comparisons: Sequence[Any], path: Path, title: str = "") -
         sd = [
             np.nan if len(r) < 4 or r[3] is None else float(r[3]) for r in c.rows
         ]  # no bar where none
-        ax.bar(x - 0.2, sim, 0.4, label="simulated", color="#4c72b0")
-        ax.bar(x + 0.2, paper, 0.4, yerr=sd, capsize=3, label="paper (mean, SD)", color="#dd8452")
+        bars = ax.bar(
+            x - 0.2,
+            sim,
+            0.4,
+            label="simulated" if statistic == "mean" else f"simulated ({statistic})",
+            color="#4c72b0",
+        )
+        for bar, label in zip(bars, labels, strict=True):
+            if label in censored:
+                bar.set_hatch("//")
+                bar.set_edgecolor("white")
+                ax.annotate(
+                    "+",
+                    (bar.get_x() + bar.get_width() / 2, bar.get_height()),
+                    ha="center",
+                    va="bottom",
+                    fontsize=11,
+                    fontweight="bold",
+                )
+        paper_label = "paper (mean, SD)" if statistic == "mean" else f"paper ({statistic})"
+        ax.bar(x + 0.2, paper, 0.4, yerr=sd, capsize=3, label=paper_label, color="#dd8452")
+        if censored:
+            ax.bar([], [], color="#4c72b0", hatch="//", edgecolor="white", label="+: a lower bound")
         crowded = sum(len(lab) + 2 for lab in labels) > 90  # more text than fits under the axis
         ax.set_xticks(
             x,
@@ -141,8 +305,8 @@ def comparison_figure(comparisons: Sequence[Any], path: Path, title: str = "") -
             ha="right" if crowded else "center",
             fontsize=8,
         )
-        ax.set_ylabel(c.metric)
+        ax.set_ylabel(metric_label(c.metric))
         ax.set_title(c.title, fontsize=9)
         ax.grid(axis="y", alpha=0.3)
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     return _finish(plt, fig, path, title)

@@ -178,6 +178,11 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
                     f"{title}, {cohort}",
                     key,
                     [(p, mean_sd(sim)[0], *mean_sd(pap)) for p, sim, pap in rows],
+                    censored=tuple(
+                        p
+                        for p in PROTOCOLS
+                        if key == "fatigue_time_s" and _censored(metrics, mine, p) > 0
+                    ),
                 )
             )
         for p in PROTOCOLS:

@@ -114,6 +114,7 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
             "control effectiveness (median over legs)",
             key,
             [(c, quartiles(sim)[1], quartiles(pap)[1], None) for c, sim, pap in rows],
+            statistic="median",
         )
     )
     for c, sim, _ in rows:

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from fesmj.experiment.report import Comparison, Report, print_table
+from fesmj.experiment.report import Comparison, Report, lower_bound, print_table
 from fesmj.experiment.scenario import RunOptions
 from fesmj.experiment.trial import TrialSpec
 from fesmj.participant import load_participant
@@ -154,6 +154,7 @@ def tracking_trial(
             "current_mA": amps,
             "title": "leg extension machine",
             "plots": common.plots(p, tracking=True, controller=name),
+            "mark_metrics": {"tracking lost": ["onset_s", "srt_s"]},
         },
     )
 
@@ -198,6 +199,15 @@ def report(
                 f"{scenario}: {title} (median)",
                 key,
                 [(p, float(np.median(sim)), float(np.median(pap)), None) for p, sim, pap in rows],
+                statistic="median",
+                censored=tuple(
+                    p
+                    for p, sim, _ in rows
+                    if key == "srt_s"
+                    and lower_bound(
+                        sim, [bool(metrics[f"{leg}-{p}"]["srt_censored"]) for leg in legs], "median"
+                    )
+                ),
             )
         )
     rows = []

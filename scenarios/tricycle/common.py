@@ -211,7 +211,13 @@ def trial(
 ) -> dict[str, Any]:
     """The keyword arguments of a :class:`~fesmj.experiment.trial.TrialSpec` for one protocol of one
     rider."""
-    tags = {"participant": who, "protocol": protocol, "title": TITLE, "plots": PLOTS}
+    tags = {
+        "participant": who,
+        "protocol": protocol,
+        "title": TITLE,
+        "plots": PLOTS,
+        "marks": [[t_on, "FES and admittance on"]],
+    }
     return dict(
         name=name,
         scenario=scenario,

@@ -1,0 +1,163 @@
+"""The figures a reader looks at: legend entries and axis labels in words with their units, the
+marks that explain a trace, long trials zoomed, dense signals drawn as their envelope, medians
+labelled as medians and censored values as lower bounds (fesmj/view/figures.py, labels.py)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fesmj.engine.record import TrialRecord
+from fesmj.experiment.report import Comparison, lower_bound
+from fesmj.view import figures
+from fesmj.view.labels import column_labels, metric_label, metric_unit
+
+
+@pytest.mark.parametrize(
+    ("columns", "labels"),
+    [
+        (["controller/rise/q_d", "sensor/knee_angle"], ["desired (rise)", "knee angle"]),
+        (["stim/ch1/delivered", "stim/ch2/delivered"], ["ch1", "ch2"]),
+        (
+            [
+                "controller/adaptive-admittance/cadence_rpm_left",
+                "controller/adaptive-admittance/cadence_rpm_right",
+            ],
+            ["cadence left", "cadence right"],
+        ),
+        (["muscle/quadriceps/d1/force", "muscle/quadriceps/o13/force"], ["d1", "o13"]),
+        (["controller/pd/error"], ["error (pd)"]),
+    ],
+)
+def test_legend_entries_say_the_signal_in_words(columns, labels):
+    assert column_labels(columns) == labels
+
+
+@pytest.mark.parametrize(
+    ("key", "label"),
+    [
+        ("admitted_cadence_error_sd_rpm", "admitted cadence error SD (RPM)"),
+        ("srt_s", "successful run time (s)"),
+        ("rms_error_deg", "RMS error (deg)"),
+        ("rmse_reduction_pct", "RMSE reduction (%)"),
+        ("effectiveness_Nm_per_us", "effectiveness (N m/µs)"),
+        ("fatigue_index", "fatigue index"),
+        ("already in words (s)", "already in words (s)"),
+    ],
+)
+def test_axis_labels_say_the_metric_in_words_with_its_unit(key, label):
+    assert metric_label(key) == label
+
+
+def test_a_metric_key_splits_into_name_and_unit():
+    assert metric_unit("fatigue_time_s") == ("fatigue_time", "s")
+    assert metric_unit("fatigue_index") == ("fatigue_index", "")
+
+
+def test_a_mean_with_a_censored_value_is_a_lower_bound():
+    assert lower_bound([10.0, 20.0], [False, True], "mean")
+    assert not lower_bound([10.0, 20.0], [False, False], "mean")
+
+
+@pytest.mark.parametrize(
+    ("values", "censored", "bound"),
+    [
+        ([1.0, 2.0, 3.0], [False, False, True], False),  # above the middle value: exact
+        ([1.0, 2.0, 3.0], [False, True, False], True),  # the middle value itself
+        ([1.0, 2.0, 3.0, 4.0], [False, False, False, True], False),  # above both middle values
+        ([1.0, 2.0, 3.0, 4.0], [False, False, True, False], True),  # one of the two averaged
+        ([93.7, 290.0], [False, True], True),  # two legs: the median averages both
+    ],
+)
+def test_a_median_is_a_lower_bound_when_a_censored_value_reaches_its_ranks(values, censored, bound):
+    assert lower_bound(values, censored, "median") is bound
+
+
+def _record(duration: float, tags=None, events=(), metrics=None, rate=1000.0) -> TrialRecord:
+    t = np.arange(0.0, duration + 0.5 / rate, 1.0 / rate)
+    columns = {
+        "time": t,
+        "controller/rise/q_d": 0.5 + 0.3 * np.sin(2 * math.pi * t / 4.0),
+        "sensor/knee_angle": 0.5 + 0.3 * np.sin(2 * math.pi * (t - 0.1) / 4.0),
+        "muscle/quadriceps/d1/force": 100.0 + 50.0 * np.sign(np.sin(2 * math.pi * 16.0 * t)),
+    }
+    meta = {
+        "units": {"controller/rise/q_d": "rad", "sensor/knee_angle": "rad"},
+        "spec": {"tags": tags or {}},
+    }
+    return TrialRecord(columns, list(events), meta, metrics or {})
+
+
+def test_marks_gather_events_the_scenarios_instants_and_measured_failures():
+    record = _record(
+        5.0,
+        tags={"marks": [[2.0, "FES on"]], "mark_metrics": {"tracking lost": ["onset_s", "srt_s"]}},
+        events=[("+4.5 kg on the weight bar", 1.5)],
+        metrics={"onset_s": 1.0, "srt_s": 3.0, "srt_censored": 0.0},
+    )
+    assert figures.trial_marks(record) == [
+        (1.5, "+4.5 kg on the weight bar"),
+        (2.0, "FES on"),
+        (4.0, "tracking lost"),
+    ]
+
+
+def test_a_censored_failure_time_is_not_marked_as_if_measured():
+    record = _record(
+        5.0,
+        tags={"mark_metrics": {"tracking lost": ["onset_s", "srt_s"]}},
+        metrics={"onset_s": 1.0, "srt_s": 4.0, "srt_censored": 1.0},
+    )
+    assert figures.trial_marks(record) == []
+
+
+def test_long_trials_zoom_on_the_failure_or_the_end_short_ones_do_not():
+    assert figures.zoom_window(_record(2.0), 2.0) is None
+    assert figures.zoom_window(_record(2.0), 120.0) == (110.0, 120.0)
+    failing = _record(
+        2.0,
+        tags={"mark_metrics": {"lost": ["onset_s", "srt_s"]}},
+        metrics={"onset_s": 10.0, "srt_s": 50.0},
+    )
+    t0, t1 = figures.zoom_window(failing, 120.0)
+    assert t1 - t0 == figures.ZOOM and t0 < 60.0 < t1
+    assert figures.zoom_window(_record(2.0, tags={"zoom": [3, 5]}), 120.0) == (3.0, 5.0)
+
+
+def test_the_envelope_keeps_every_sample_and_the_extremes():
+    t = np.arange(10_007) / 1000.0
+    y = np.sin(2 * math.pi * 40.0 * t) + t
+    t_mid, low, mean, high = figures.envelope(t, y, buckets=100)
+    assert len(t_mid) == 100
+    assert low.min() == y.min() and high.max() == y.max()
+    assert np.all(low <= mean) and np.all(mean <= high)
+    assert np.isclose(
+        np.average(mean, weights=np.diff(np.linspace(0, len(t), 101).astype(int))), y.mean()
+    )
+
+
+def test_figures_are_written_for_a_long_trial_and_a_censored_median(tmp_path):
+    record = _record(
+        70.0, tags={"marks": [[20.0, "FES on"]]}, events=[("disturbance", 30.0)], rate=200.0
+    )
+    plots = [
+        {"title": "knee angle", "columns": ["controller/rise/q_d", "sensor/knee_angle"]},
+        {"title": "pool force", "columns": ["muscle/quadriceps/d1/force"], "unit": "N"},
+    ]
+    path = figures.trial_figure(record, plots, tmp_path / "figure.png", "a long trial")
+    assert path.stat().st_size > 10_000
+    chart = Comparison(
+        "successful run time",
+        "srt_s",
+        [("C64", 70.0, 30.0, None), ("A16", 290.0, 80.0, None)],
+        statistic="median",
+        censored=("A16",),
+    )
+    assert figures.comparison_figure([chart], tmp_path / "comparison.png").stat().st_size > 10_000
+
+
+def test_labels_of_marks_closer_than_the_gap_are_written_once():
+    marks = [(10.0, "impulse 1"), (10.2, "impulse 1 released"), (20.0, "impulse 2")]
+    assert figures._spaced(marks, 1.0) == [(10.0, "impulse 1"), (20.0, "impulse 2")]
