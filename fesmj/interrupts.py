@@ -155,6 +155,15 @@ def handled() -> Iterator[None]:
             signal.signal(s, h)
 
 
+def stop_for(signum: int) -> BaseException:
+    """The exception that stops this process for ``signum`` seen indirectly (a worker of its
+    process group ended by it): :class:`Interrupted` within :func:`handled`, else what Python's own
+    handler raises for SIGINT (``KeyboardInterrupt``), or :class:`Interrupted`."""
+    if _HANDLER.active or signum != signal.SIGINT:
+        return Interrupted(signum)
+    return KeyboardInterrupt()
+
+
 def reclaim() -> None:
     """Reinstall the handlers inside :func:`handled` after a library replaced them (``ray.init``
     installs its own SIGTERM handler in the driver)."""

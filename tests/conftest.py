@@ -11,8 +11,26 @@ import pytest
 os.environ.setdefault("MUJOCO_GL", "disable")  # dm_control: no OpenGL needed to compile models
 
 from fesmj import OpenLoop, Simulation, Stimulator, load_participant
+from fesmj.interrupts import Interrupted
 
 LEG = "leg_extension"
+
+
+def _stop_the_session_on_ctrl_c():
+    """Ctrl-C during a test whose run is inside fesmj's signal handling (:func:`fesmj.interrupts.
+    handled`, or a worker's interruption seen by the driver) raises
+    :class:`~fesmj.interrupts.Interrupted`, a ``SystemExit``; pytest records a ``SystemExit`` in a
+    test as that test's failure and goes on with the next one, so Ctrl-C would not stop the suite.
+    Re-raised as ``KeyboardInterrupt``, it ends the session at once with pytest's summary."""
+    try:
+        return (yield)
+    except Interrupted as exc:
+        raise KeyboardInterrupt(f"{exc.name} during a test") from exc
+
+
+pytest_runtest_setup = pytest.hookimpl(wrapper=True)(_stop_the_session_on_ctrl_c)
+pytest_runtest_call = pytest.hookimpl(wrapper=True)(_stop_the_session_on_ctrl_c)
+pytest_runtest_teardown = pytest.hookimpl(wrapper=True)(_stop_the_session_on_ctrl_c)
 
 
 def paper_001_model(participant):

@@ -29,6 +29,7 @@ from fesmj.experiment.executors import make_executor
 from fesmj.experiment.report import Report
 from fesmj.experiment.scenario import RunOptions, Scenario, Task
 from fesmj.experiment.sweep import parse_setting, run_sweep
+from fesmj.interrupts import Interrupted, handled
 from fesmj.view import viewer
 
 from .test_trials import spec
@@ -73,6 +74,27 @@ def test_an_executor_goes_on_past_a_failed_item(kind, monkeypatch):
     assert results == expected and [out[i] for i in expected] == list(expected.values())
     with pytest.raises(ValueError, match="item two is bad"):
         executor.map(_job, [0, 1, 2, 3])
+
+
+def _interrupt_own_worker(item):
+    """A job whose worker gets SIGINT, as the whole process group does from a terminal's Ctrl-C
+    (sent to the worker alone, so the test's own process is not interrupted)."""
+    if item == 1:
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(5.0)
+    return item
+
+
+def test_a_worker_ended_by_sigint_interrupts_the_map():
+    """Ctrl-C reaches the workers with the driver; a worker that ends by SIGINT stops the map with
+    ``KeyboardInterrupt`` (``Interrupted`` inside ``handled()``) rather than failing one trial and
+    going on, so Ctrl-C stops a test session even when the driver's own ``KeyboardInterrupt`` was
+    dropped by Python (raised in a finalizer)."""
+    with pytest.raises(KeyboardInterrupt):
+        make_executor("process", 2).map(_interrupt_own_worker, list(range(4)), on_error=print)
+    with handled(), pytest.raises(Interrupted) as stopped:
+        make_executor("process", 2).map(_interrupt_own_worker, list(range(4)), on_error=print)
+    assert stopped.value.code == 130
 
 
 def _kill_own_worker(item, runner):

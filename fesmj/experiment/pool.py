@@ -9,6 +9,11 @@ worker is idle. A worker sends each result, or the exception a job raised, as so
 when a worker dies the driver knows exactly which item it was running (the first of its chunk
 without a reply): that item fails with :class:`~fesmj.errors.WorkerLostError`, the rest of the
 chunk goes back to the queue and a new worker is started for it. The other workers never notice.
+A worker ended by SIGINT is the exception: SIGINT is a request to stop, and it reaches a worker
+with its process group (Ctrl-C in a terminal), so the map is interrupted
+(:func:`~fesmj.interrupts.stop_for`) even when the driver's own ``KeyboardInterrupt`` was lost
+(Python drops one raised inside a finalizer or a weakref callback, and a test runner's Ctrl-C then
+failed one test and went on with the next).
 
 A failure (an item that raised, or a lost worker) goes to ``on_error(i, exc)`` when given, and the
 map goes on; ``on_error`` may raise to stop it. Without ``on_error`` the first failure stops the map
@@ -190,6 +195,8 @@ class Pool:
                 break
         worker.process.join()
         self._retire(worker)
+        if worker.process.exitcode in (128 + signal.SIGINT, -signal.SIGINT):
+            raise interrupts.stop_for(signal.SIGINT)
         if worker.chunk:
             lost = worker.chunk.popleft()
             if worker.chunk:
