@@ -374,6 +374,7 @@ def build_parser(epilog: str | None = None) -> argparse.ArgumentParser:
     _calibrate_parser(sub, epilog)
     _fidelity_parser(sub)
     _validate_parser(sub)
+    _device_parser(sub)
     return ap
 
 
@@ -419,6 +420,13 @@ def _fidelity_parser(sub) -> None:
     from fesmj.experiment.fidelity_doc import add_parser
 
     add_parser(sub, __version__)
+
+
+def _device_parser(sub) -> None:
+    """``fesmj device serve``: :mod:`fesmj.device.command`."""
+    from fesmj.device.command import add_parser
+
+    add_parser(sub)
 
 
 def _epilog(argv: list[str]) -> str | None:

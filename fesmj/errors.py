@@ -309,3 +309,18 @@ class WorkLimitError(FesmjError, ValueError):
     def __init__(self, what: str, amount: str, limit: str, flag: str):
         self.what, self.amount, self.limit, self.flag = what, amount, limit, flag
         super().__init__(f"{what}: {amount} is more than the limit {limit}; raise it with {flag}")
+
+
+class DeviceError(FesmjError, RuntimeError):
+    """A stimulator device (or the virtual one) misbehaved: a malformed packet, a lost
+    acknowledgement, a stop that was not confirmed (:mod:`fesmj.device`)."""
+
+
+class SafetyStop(DeviceError):
+    """Stimulation was stopped by a safety rule (:mod:`fesmj.device.safety`); ``reason`` names the
+    rule (``"exception"``, ``"signal"``, ``"deadline"``, ``"sensor"``, ``"acknowledgement"``,
+    ``"end"``) and ``detail`` says what happened."""
+
+    def __init__(self, reason: str, detail: str):
+        self.reason, self.detail = reason, detail
+        super().__init__(f"stimulation stopped ({reason}): {detail}")

@@ -32,6 +32,7 @@ LAYERS = (
     ("fesmj.view",),
     ("fesmj.experiment",),
     ("fesmj.fit",),
+    ("fesmj.device",),
     ("fesmj.controllers",),
     ("fesmj.scenarios",),
     ("fesmj.cli", "fesmj"),
