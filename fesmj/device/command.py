@@ -14,6 +14,7 @@ from fesmj.errors import ParameterError
 from fesmj.interrupts import deferred
 
 RERUN_CHOICES = ("none", "save", "spawn", "web")
+SWITCH_INTERVAL = 0.0005  # s: sys.setswitchinterval in the serving process
 
 
 def add_parser(sub) -> None:
@@ -68,6 +69,9 @@ def run(args: argparse.Namespace) -> int:
                 bind=args.bind,
             )
         )
+    # the device thread answers while the simulation thread steps: let them alternate every
+    # 0.5 ms instead of Python's default 5 ms (the acknowledgement's latency)
+    sys.setswitchinterval(SWITCH_INTERVAL)
     vp = VirtualParticipant(
         args.rig, args.participant, args.frequency, sensor_port=args.sensor_port, sinks=sinks
     )
