@@ -14,12 +14,17 @@ import numpy as np
 
 from fesmj.engine.simulation import Simulation
 from fesmj.experiment.registry import build
-from fesmj.parts.stimulator import Stimulator
 from fesmj.participant import load_participant
+from fesmj.parts.stimulator import Stimulator
 
 RIG, PARTICIPANT = "leg_extension", "subject1-rl"
 FREQUENCY = 1000.0 / 33.0  # Hz: stimulation_interval = 33 ms
-REFERENCE = {"type": "sinusoid", "low": math.radians(10.0), "high": math.radians(50.0), "period": 6.0}
+REFERENCE = {
+    "type": "sinusoid",
+    "low": math.radians(10.0),
+    "high": math.radians(50.0),
+    "period": 6.0,
+}
 
 
 def stimulator(comfort: float = 90.0) -> Stimulator:
@@ -38,14 +43,26 @@ def stimulator(comfort: float = 90.0) -> Stimulator:
 def pd():
     """Paper 001's PD for subject1-rl (kp 1.9, kd 0.5 on the 30-80 mA recruitment range)."""
     return build(
-        {"type": "pd.normalised", "reference": build(REFERENCE), "kp": 1.9, "kd": 0.5, "v_min": 30.0, "v_max": 80.0}
+        {
+            "type": "pd.normalised",
+            "reference": build(REFERENCE),
+            "kp": 1.9,
+            "kd": 0.5,
+            "v_min": 30.0,
+            "v_max": 80.0,
+        }
     )
 
 
 def pure_simulation(period: float, duration: float):
     """The same PD at the same period on the simulated leg, no link."""
     sim = Simulation(
-        RIG, load_participant(RIG, PARTICIPANT), stimulator(), {"pd": pd()}, control_period=period, loop="python"
+        RIG,
+        load_participant(RIG, PARTICIPANT),
+        stimulator(),
+        {"pd": pd()},
+        control_period=period,
+        loop="python",
     )
     return sim.run(duration)
 
@@ -53,8 +70,21 @@ def pure_simulation(period: float, duration: float):
 def serve(out: Path, duration: float) -> tuple[subprocess.Popen, str, int]:
     """``fesmj device serve`` in its own process: (process, serial port, sensor port)."""
     proc = subprocess.Popen(
-        [sys.executable, "-m", "fesmj", "device", "serve", "--rig", RIG, "--participant", PARTICIPANT,
-         "--duration", str(duration), "--out", str(out)],
+        [
+            sys.executable,
+            "-m",
+            "fesmj",
+            "device",
+            "serve",
+            "--rig",
+            RIG,
+            "--participant",
+            PARTICIPANT,
+            "--duration",
+            str(duration),
+            "--out",
+            str(out),
+        ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

@@ -13,9 +13,9 @@ import sys
 import crccheck
 import numpy as np
 import pytest
-from tests.device_helpers import RIG, pd, pure_simulation, rms_deg, serve, stimulator
 
 from fesmj.device import protocol as sm
+from tests.device_helpers import RIG, pd, pure_simulation, rms_deg, serve, stimulator
 
 pytestmark = pytest.mark.skipif(
     sys.platform != "linux", reason="the virtual RehaStim serves on a Linux pseudo-terminal"
@@ -80,10 +80,27 @@ def test_a_pysciencemode_script_packet_by_packet():
         expected = 0 if p.name == "StopChannelListMode" else (expected + 1) % 256  # type: ignore[operator]
     assert [p.number for p in packets[2:]] == [0, 1, 2, 3]
     init = packets[2].raw[7:-1]
-    assert list(init) == [2, 0b101, 0b100, 7, 0, 48, 0]  # lff, channels 1+3, 3 low, (5-1.5)*2, 25 ms
+    assert list(init) == [
+        2,
+        0b101,
+        0b100,
+        7,
+        0,
+        48,
+        0,
+    ]  # lff, channels 1+3, 3 low, (5-1.5)*2, 25 ms
     decoded = sm.ChannelListInit.from_data(packets[2].data)
     assert decoded.main_interval == 25.0 and decoded.inter_pulse_interval == 5.0
-    assert list(packets[3].data) == [0, 1, 44, 42, 1, 1, 224, 35]  # single 300 us 42 mA; doublet 480 us 35 mA
+    assert list(packets[3].data) == [
+        0,
+        1,
+        44,
+        42,
+        1,
+        1,
+        224,
+        35,
+    ]  # single 300 us 42 mA; doublet 480 us 35 mA
     assert list(packets[4].data) == [0, 1, 44, 0, 1, 1, 224, 35]
     assert packets[5].data == ()
     acks = [sm.decode(raw) for _, raw in dev.sent]
@@ -113,7 +130,14 @@ def test_pd_closes_the_loop_through_pysciencemode_like_in_simulation(tmp_path, c
         sources = {name: stream.source(name) for name in ("knee_angle", "knee_velocity")}
         with SciencemodeStimulator(stimulator(), port, step=1.0) as backend:
             runner = RealTimeRunner(
-                RIG, [pd()], backend, sources, period, duration, max_overruns=10**6, max_lateness=0.5
+                RIG,
+                [pd()],
+                backend,
+                sources,
+                period,
+                duration,
+                max_overruns=10**6,
+                max_lateness=0.5,
             )
             record = runner.run()
         stream.close()
@@ -129,7 +153,8 @@ def test_pd_closes_the_loop_through_pysciencemode_like_in_simulation(tmp_path, c
     lateness = record["loop/lateness"] * 1000.0
     with capsys.disabled():
         print(
-            f"\nclosed loop: RMS error {rms_loop:.2f} deg (pure simulation {rms_sim:.2f}), angle gap "
+            f"\nclosed loop: RMS error {rms_loop:.2f} deg (pure simulation {rms_sim:.2f}), "
+            "angle gap "
             f"RMS {angle_gap:.2f} deg; {runner.overruns} overruns of {len(t)} ticks; lateness "
             f"p50 {np.median(lateness):.2f} ms, p99 {np.percentile(lateness, 99):.2f} ms; "
             f"send->ack p50 {1000 * np.median(record['loop/compute']):.2f} ms"

@@ -95,6 +95,7 @@ class SciencemodeStimulator:
         self.sent: list[tuple[float, list[float]]] = []
         self.stimulating = False
         self.stopped_by: str | None = None
+        self.halted: str | None = None  # a safety stop: send() refuses until start()
         self._busy: threading.Thread | None = None
         if device is None and not self.dry_run:
             raise ParameterError(
@@ -178,11 +179,13 @@ class SciencemodeStimulator:
                 "InitChannelListMode", lambda: self.device.init_channel(self.interval, channels)
             )
         self.guard.reset()
-        self.stopped_by = None
+        self.stopped_by = self.halted = None
 
     def send(self, commands: Sequence[float]) -> list[float]:
         """Send one command per channel (stimulator units) and return what was sent; a refused
         command stops stimulation first and raises :class:`SafetyStop`."""
+        if self.halted is not None:
+            raise SafetyStop(self.halted, "stimulation was stopped; start() again to resume")
         now = self.clock()
         try:
             values = self.guard.limit(commands, now)
@@ -213,6 +216,7 @@ class SciencemodeStimulator:
         if self.stopped_by is not None and not self.stimulating:
             return
         self.stopped_by = reason
+        self.halted = None if reason == "end" else reason
         self.stimulating = False
         self.guard.reset()
         log.info("stimulation stop (%s)", reason)
@@ -234,17 +238,22 @@ class SciencemodeStimulator:
         else:
             done = threading.Event()
 
+            failure: list[BaseException] = []
+
             def end() -> None:
-                self.device.end_stimulation()
-                done.set()
+                try:
+                    self.device.end_stimulation()
+                    done.set()
+                except Exception as exc:  # the port is gone: not confirmed
+                    failure.append(exc)
 
             threading.Thread(target=end, daemon=True).start()
             confirmed = done.wait(self.ack_timeout)
         self._busy = None
         if not confirmed:
             raise DeviceError(
-                f"stimulation stop ({reason}) sent but not confirmed within "
-                f"{self.ack_timeout:g} s: "
+                f"stimulation stop ({reason}) not confirmed within "
+                f"{self.ack_timeout:g} s{f' ({failure[0]})' if failure else ''}: "
                 "switch the stimulator off"
             )
 

@@ -11,7 +11,9 @@ late is an overrun: counted, recorded, and the ticks it missed are skipped (neve
 Safety (``docs/device.md``): stimulation is stopped, the stop confirmed, and
 :class:`~fesmj.errors.SafetyStop` raised on any exception, on SIGINT/SIGTERM
 (:mod:`fesmj.interrupts`),
-when a tick is later than ``max_lateness`` s or ``max_overruns`` overruns are exceeded, when a
+when a tick is later than ``max_lateness`` s or ``max_overruns`` overruns are exceeded (a monitor
+thread stops stimulation when a tick has not *finished* ``max_lateness`` s after its deadline, so
+a hanging controller or sensor read is stopped too), when a
 sensor's sample is older than ``max_sensor_age`` s or outside its ``sensor_ranges``, on a lost
 acknowledgement (the backend), and at the end of the protocol (``duration``).
 
@@ -25,6 +27,7 @@ the device's acknowledgement), ``loop/overrun`` (1 at an overrun).
 from __future__ import annotations
 
 import socket
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Protocol
@@ -148,6 +151,8 @@ class RealTimeRunner:
         self.sensor_ranges = dict(sensor_ranges or {})
         self.overruns = 0
         self.stop_reason: str | None = None
+        self.monitor_stop: str | None = None
+        self._tick_start, self._running = 0.0, False
 
     def _readings(self, now: float) -> list[float]:
         readings = [0.0] * len(self.rig.sensor_names)
@@ -179,6 +184,9 @@ class RealTimeRunner:
         self.record = None
         self.backend.start()
         t0 = time.monotonic()
+        self._tick_start, self._running = t0, True
+        monitor = threading.Thread(target=self._monitor, name="deadline-monitor", daemon=True)
+        monitor.start()
         error: SafetyStop | None = None
         try:
             with interrupts.handled():
@@ -192,20 +200,34 @@ class RealTimeRunner:
         except BaseException as exc:
             error = SafetyStop("exception", f"{type(exc).__name__}: {exc}")
             error.__cause__ = exc
+        self._running = False
+        monitor.join()
         if error is not None:
-            self.stop_reason = error.reason
-            self.backend.stop(error.reason)
+            self.stop_reason = self.monitor_stop or error.reason
+            self.backend.stop(self.stop_reason)
+            if self.monitor_stop:
+                error = SafetyStop("deadline", f"a tick ran longer than {self.max_lateness:g} s")
         self.record = self._record(rows)
         if error is not None:
             raise error
         return self.record
+
+    def _monitor(self) -> None:
+        """Stop stimulation from this thread when a tick has not finished ``max_lateness`` s after
+        its deadline (a controller or a sensor that hangs: the main loop cannot notice)."""
+        while self._running:
+            time.sleep(self.period / 2.0)
+            late = time.monotonic() - self._tick_start - self.period
+            if self._running and late > self.max_lateness and self.monitor_stop is None:
+                self.monitor_stop = "deadline"
+                self.backend.stop("deadline")
 
     def _loop(self, t0: float, rows: list[list[float]]) -> None:
         k, n = 0, int(round(self.duration / self.period))
         while k < n:
             deadline = t0 + k * self.period
             self._wait(deadline)
-            start = time.monotonic()
+            start = self._tick_start = time.monotonic()
             lateness = start - deadline
             overrun = lateness > self.period
             if overrun:
