@@ -67,7 +67,7 @@ def pure_simulation(period: float, duration: float):
     return sim.run(duration)
 
 
-def serve(out: Path, duration: float) -> tuple[subprocess.Popen, str, int]:
+def serve(out: Path, duration: float, *options: str) -> tuple[subprocess.Popen, str, int]:
     """``fesmj device serve`` in its own process: (process, serial port, sensor port)."""
     proc = subprocess.Popen(
         [
@@ -84,9 +84,10 @@ def serve(out: Path, duration: float) -> tuple[subprocess.Popen, str, int]:
             str(duration),
             "--out",
             str(out),
+            *options,
         ],
         stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
+        stderr=(out / "serve-stderr.log").open("w"),  # not a pipe nobody reads while it runs
         text=True,
     )
     port = sensors = None
@@ -101,7 +102,9 @@ def serve(out: Path, duration: float) -> tuple[subprocess.Popen, str, int]:
             sensors = int(m.group(1))
     if port is None or sensors is None:
         proc.kill()
-        raise RuntimeError(f"fesmj device serve did not start: {proc.stderr.read()}")
+        raise RuntimeError(
+            f"fesmj device serve did not start: {(out / 'serve-stderr.log').read_text()}"
+        )
     return proc, port, sensors
 
 

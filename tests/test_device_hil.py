@@ -143,8 +143,8 @@ def test_pd_closes_the_loop_through_pysciencemode_like_in_simulation(tmp_path, c
         stream.close()
     finally:
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, err
+        proc.communicate(timeout=60)
+    assert proc.returncode == 130, (tmp_path / "serve-stderr.log").read_text()
     t, e = record.time, record["controller/pd/error"]
     rms_loop = rms_deg(e[t >= 1.0])
     rms_sim = rms_deg(reference["controller/pd/error"][reference.time >= 1.0])
@@ -167,3 +167,41 @@ def test_pd_closes_the_loop_through_pysciencemode_like_in_simulation(tmp_path, c
     assert served.n_rows() > 1000 and served["stim/quadriceps/delivered"].max() > 30.0
     meta = json.loads((tmp_path / f"device-{RIG}-subject1-rl" / "record.json").read_text())
     assert meta["meta"]["device"]["stops"] >= 1
+
+
+def test_the_documented_lab_script_stimulates_the_virtual_leg(tmp_path):
+    """docs/device.md's pysciencemode script, unchanged but for the port, against ``fesmj device
+    serve``: the leg moves, and the record and the Rerun recording appear."""
+    import re
+    import subprocess
+    from pathlib import Path
+
+    from fesmj.engine.record import TrialRecord
+    from tests.device_helpers import PARTICIPANT
+
+    doc = (Path(__file__).resolve().parent.parent / "docs" / "device.md").read_text()
+    section = doc[doc.index("## A lab's script") :]
+    script = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    proc, port, _ = serve(tmp_path, 60.0, "--rerun", "save")
+    try:
+        lab = subprocess.run(
+            [sys.executable, "-u", "-c", script.replace("/dev/pts/3", port)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            timeout=60,
+        )
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=60)
+    assert lab.returncode == 0, lab.stdout
+    assert "Ack received by rehastim: StartChannelListModeAck" in lab.stdout
+    folder = tmp_path / f"device-{RIG}-{PARTICIPANT}"
+    record = TrialRecord.load(folder)
+    delivered = record["stim/quadriceps/delivered"]
+    assert {60.0, 75.0} <= set(np.unique(delivered))
+    assert np.degrees(record["sensor/knee_angle"].max()) > 20.0
+    assert (folder / "device.rrd").stat().st_size > 0
+    names = [p[1] for p in record.meta["device"]["packets"]]
+    assert names.count("StartChannelListMode") == 4  # two starts, two pauses (duration given)
+    assert record.meta["device"]["problems"] == []

@@ -108,7 +108,7 @@ def test_virtual_device_replies_and_error_replies():
 
     from fesmj.device.virtual import VirtualRehastim
 
-    with VirtualRehastim(watchdog_timeout=0.3) as dev:
+    with VirtualRehastim(watchdog_timeout=1.0) as dev:
         port = serial.Serial(dev.port, 460800, parity=serial.PARITY_EVEN, timeout=0.05)
         init = _read(port, 2.0)
         assert init is not None and init.name == "Init" and init.data == (sm.VERSION,)
@@ -138,10 +138,10 @@ def test_virtual_device_replies_and_error_replies():
         corrupt = bytearray(sm.encode(8, "StopChannelListMode"))
         corrupt[2] ^= 0x01
         port.write(bytes(corrupt))
-        assert _read(port, 0.3) is None  # dropped, no reply
+        assert _read(port, 0.2) is None  # dropped, no reply
         assert any("checksum" in p for p in dev.problems) and dev.state.mode == 2
 
-        time.sleep(0.6)  # no packet for longer than the watchdog timeout: stimulation stops
+        time.sleep(1.5)  # no packet for longer than the watchdog timeout: stimulation stops
         assert dev.state.mode == 1 and dev.state.amplitude(1) == 0.0
         assert any(p.startswith("watchdog") for p in dev.problems)
         stop = _reply(port, 9, "StopChannelListMode")
