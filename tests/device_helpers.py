@@ -40,6 +40,14 @@ def stimulator(comfort: float = 90.0) -> Stimulator:
     )
 
 
+def rise():
+    """Paper 002's RISE with the leg scenarios' gains for subject1-rl (``fesmj.scenarios.leg``)."""
+    from fesmj.scenarios.leg.common import controller
+
+    data = controller("rise", PARTICIPANT, REFERENCE)
+    return build({k: v for k, v in data.items() if k != "name"} | {"reference": build(REFERENCE)})
+
+
 def pd():
     """Paper 001's PD for subject1-rl (kp 1.9, kd 0.5 on the 30-80 mA recruitment range)."""
     return build(
@@ -54,13 +62,15 @@ def pd():
     )
 
 
-def pure_simulation(period: float, duration: float):
-    """The same PD at the same period on the simulated leg, no link."""
+def pure_simulation(period: float, duration: float, make=None):
+    """The same controller (``make()``, default :func:`pd`) at the same period on the simulated
+    leg, no link."""
+    ctl = (make or pd)()
     sim = Simulation(
         RIG,
         load_participant(RIG, PARTICIPANT),
         stimulator(),
-        {"pd": pd()},
+        {ctl.name: ctl},
         control_period=period,
         loop="python",
     )

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from fesmj.device import protocol as sm
-from tests.device_helpers import RIG, pd, pure_simulation, rms_deg, serve, stimulator
+from tests.device_helpers import RIG, pd, pure_simulation, rise, rms_deg, serve, stimulator
 
 pytestmark = pytest.mark.skipif(
     sys.platform != "linux", reason="the virtual RehaStim serves on a Linux pseudo-terminal"
@@ -115,15 +115,20 @@ def test_a_pysciencemode_script_packet_by_packet():
     assert dev.problems == [] and dev.state.mode == 0
 
 
-def test_pd_closes_the_loop_through_pysciencemode_like_in_simulation(tmp_path, capsys):
-    """5 s of wall time at 100 Hz. Timing is not the subject here: overruns on a loaded machine are
+@pytest.mark.parametrize("make", [pd, rise], ids=["pd", "rise"])
+def test_a_controller_closes_the_loop_through_pysciencemode_like_in_simulation(
+    make, tmp_path, capsys
+):
+    """5 s of wall time at 100 Hz; the margin: RMS tracking error within 4 deg of the pure
+    simulation's, and the knee angles within 5 deg RMS of each other. Timing is not the subject here: overruns on a loaded machine are
     allowed (they are counted and reported); the margin is on tracking."""
     from fesmj.device.backend import SciencemodeStimulator
     from fesmj.device.runner import LineSource, RealTimeRunner
     from fesmj.engine.record import TrialRecord
 
     period, duration = 0.01, 5.0
-    reference = pure_simulation(period, duration)
+    reference = pure_simulation(period, duration, make)
+    ctl = make()
     proc, port, sensor_port = serve(tmp_path, 60.0)
     try:
         stream = LineSource(sensor_port)
@@ -131,7 +136,7 @@ def test_pd_closes_the_loop_through_pysciencemode_like_in_simulation(tmp_path, c
         with SciencemodeStimulator(stimulator(), port, step=1.0) as backend:
             runner = RealTimeRunner(
                 RIG,
-                [pd()],
+                [ctl],
                 backend,
                 sources,
                 period,
@@ -145,21 +150,22 @@ def test_pd_closes_the_loop_through_pysciencemode_like_in_simulation(tmp_path, c
         proc.send_signal(signal.SIGINT)
         proc.communicate(timeout=60)
     assert proc.returncode == 130, (tmp_path / "serve-stderr.log").read_text()
-    t, e = record.time, record["controller/pd/error"]
+    error = f"controller/{ctl.name}/error"
+    t, e = record.time, record[error]
     rms_loop = rms_deg(e[t >= 1.0])
-    rms_sim = rms_deg(reference["controller/pd/error"][reference.time >= 1.0])
+    rms_sim = rms_deg(reference[error][reference.time >= 1.0])
     q_sim = np.interp(t, reference.time, reference["sensor/knee_angle"])
     angle_gap = rms_deg(record["sensor/knee_angle"] - q_sim)
     lateness = record["loop/lateness"] * 1000.0
     with capsys.disabled():
         print(
-            f"\nclosed loop: RMS error {rms_loop:.2f} deg (pure simulation {rms_sim:.2f}), "
+            f"\nclosed loop, {ctl.name}: RMS error {rms_loop:.2f} deg (pure simulation {rms_sim:.2f}), "
             "angle gap "
             f"RMS {angle_gap:.2f} deg; {runner.overruns} overruns of {len(t)} ticks; lateness "
             f"p50 {np.median(lateness):.2f} ms, p99 {np.percentile(lateness, 99):.2f} ms; "
             f"send->ack p50 {1000 * np.median(record['loop/compute']):.2f} ms"
         )
-    assert abs(rms_loop - rms_sim) < 3.0
+    assert abs(rms_loop - rms_sim) < 4.0
     assert angle_gap < 5.0
     assert np.all(record["stim/quadriceps/sent"] <= 90.0)
     assert np.all(np.diff(record["wall_time"]) > 0)

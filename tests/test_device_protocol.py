@@ -147,3 +147,20 @@ def test_virtual_device_replies_and_error_replies():
         stop = _reply(port, 9, "StopChannelListMode")
         assert stop.name == "StopChannelListModeAck" and dev.stops == 1
         port.close()
+
+
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (["--frequency", "7"], "'frequency' = 7"),  # 142.857 ms is no multiple of 0.5 ms
+        (["--frequency", "200"], "'frequency' = 200"),  # 5 ms < the device's 8 ms
+        (["--duration", "0"], "'--duration' = 0"),
+        (["--participant", "nobody"], "nobody"),
+    ],
+)
+def test_device_serve_bad_input_exits_2_without_a_traceback(argv, says, capsys, tmp_path):
+    from fesmj.cli import main
+
+    assert main(["device", "serve", "--out", str(tmp_path), *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("fesmj: error:") and says in err and "Traceback" not in err
