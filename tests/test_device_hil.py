@@ -120,8 +120,8 @@ def test_a_controller_closes_the_loop_through_pysciencemode_like_in_simulation(
     make, tmp_path, capsys
 ):
     """5 s of wall time at 100 Hz; the margin: RMS tracking error within 4 deg of the pure
-    simulation's, and the knee angles within 5 deg RMS of each other. Timing is not the subject here: overruns on a loaded machine are
-    allowed (they are counted and reported); the margin is on tracking."""
+    simulation's, and the knee angles within 5 deg RMS of each other. Timing is not the subject
+    here: overruns on a loaded machine are allowed (they are counted and reported)."""
     from fesmj.device.backend import SciencemodeStimulator
     from fesmj.device.runner import LineSource, RealTimeRunner
     from fesmj.engine.record import TrialRecord
@@ -159,9 +159,8 @@ def test_a_controller_closes_the_loop_through_pysciencemode_like_in_simulation(
     lateness = record["loop/lateness"] * 1000.0
     with capsys.disabled():
         print(
-            f"\nclosed loop, {ctl.name}: RMS error {rms_loop:.2f} deg (pure simulation {rms_sim:.2f}), "
-            "angle gap "
-            f"RMS {angle_gap:.2f} deg; {runner.overruns} overruns of {len(t)} ticks; lateness "
+            f"\nclosed loop, {ctl.name}: RMS error {rms_loop:.2f} deg (pure simulation "
+            f"{rms_sim:.2f}), angle gap RMS {angle_gap:.2f} deg; {runner.overruns} overruns of {len(t)} ticks; lateness "
             f"p50 {np.median(lateness):.2f} ms, p99 {np.percentile(lateness, 99):.2f} ms; "
             f"send->ack p50 {1000 * np.median(record['loop/compute']):.2f} ms"
         )
