@@ -160,7 +160,8 @@ def test_a_controller_closes_the_loop_through_pysciencemode_like_in_simulation(
     with capsys.disabled():
         print(
             f"\nclosed loop, {ctl.name}: RMS error {rms_loop:.2f} deg (pure simulation "
-            f"{rms_sim:.2f}), angle gap RMS {angle_gap:.2f} deg; {runner.overruns} overruns of {len(t)} ticks; lateness "
+            f"{rms_sim:.2f}), angle gap RMS {angle_gap:.2f} deg; {runner.overruns} overruns of "
+            f"{len(t)} ticks; lateness "
             f"p50 {np.median(lateness):.2f} ms, p99 {np.percentile(lateness, 99):.2f} ms; "
             f"send->ack p50 {1000 * np.median(record['loop/compute']):.2f} ms"
         )
