@@ -263,3 +263,26 @@ def test_an_unconfirmed_stop_says_so(device):
         backend.stop("end")
     backend.device.disconnect()
     backend.device.close_port()
+
+
+@LINUX
+def test_the_runner_streams_every_column_to_rerun(device, tmp_path):
+    from fesmj.device.backend import SciencemodeStimulator
+    from fesmj.device.runner import CallableSource, RealTimeRunner
+    from fesmj.device.view import RealtimeView
+
+    path = tmp_path / "lab.rrd"
+    with SciencemodeStimulator(stimulator(COMFORT), device.port, step=1.0) as backend:
+        runner = RealTimeRunner(
+            RIG,
+            [Steady()],
+            backend,
+            {"knee_angle": CallableSource(lambda: 0.3)},
+            0.02,
+            0.4,
+            max_lateness=0.5,
+        )
+        runner.view = RealtimeView("save", path, runner.column_names())
+        record = runner.run()
+    assert list(record.columns) == runner.column_names()
+    assert path.stat().st_size > 1000

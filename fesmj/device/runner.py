@@ -17,7 +17,9 @@ a hanging controller or sensor read is stopped too), when a
 sensor's sample is older than ``max_sensor_age`` s or outside its ``sensor_ranges``, on a lost
 acknowledgement (the backend), and at the end of the protocol (``duration``).
 
-The record is a :class:`~fesmj.engine.record.TrialRecord`: ``time`` (s since the start),
+``view``: a :class:`~fesmj.device.view.RealtimeView` (Rerun, live or saved) gets every row as the
+loop runs (built from :meth:`RealTimeRunner.column_names`). The record is a
+:class:`~fesmj.engine.record.TrialRecord`: ``time`` (s since the start),
 ``wall_time`` (s, Unix), ``sensor/<name>``, ``controller/<name>/<signal>``,
 ``stim/<channel>/command`` (what the controller asked), ``stim/<channel>/sent`` (what was sent),
 ``loop/lateness`` (s the tick started after its deadline), ``loop/compute`` (s from the tick to
@@ -133,6 +135,7 @@ class RealTimeRunner:
         max_sensor_age: float = 0.05,
         sensor_ranges: Mapping[str, tuple[float, float]] | None = None,
         spin: float = 0.001,
+        view=None,
     ):
         self.rig = Rig(rig)
         self.period, self.duration = positive("period", period), positive("duration", duration)
@@ -149,6 +152,7 @@ class RealTimeRunner:
         )
         self.max_overruns, self.max_sensor_age, self.spin = max_overruns, max_sensor_age, spin
         self.sensor_ranges = dict(sensor_ranges or {})
+        self.view = view  # a RealtimeView (fesmj.device.view), or None
         self.overruns = 0
         self.stop_reason: str | None = None
         self.monitor_stop: str | None = None
@@ -202,6 +206,8 @@ class RealTimeRunner:
             error.__cause__ = exc
         self._running = False
         monitor.join()
+        if self.view is not None:
+            self.view.close()
         if error is not None:
             self.stop_reason = self.monitor_stop or error.reason
             self.backend.stop(self.stop_reason)
@@ -259,15 +265,21 @@ class RealTimeRunner:
                     float(overrun),
                 ]
             )
+            if self.view is not None:
+                self.view.add(rows[-1])
             k = k + 1 if not overrun else int((time.monotonic() - t0) / self.period) + 1
 
-    def _record(self, rows: list[list[float]]) -> TrialRecord:
+    def column_names(self) -> list[str]:
+        """The record's columns, in the order of a row."""
         names = ["time", "wall_time", *[f"sensor/{s}" for s in self.sources]]
         names += [f"controller/{c.name}/{s}" for c in self.controllers for s in c.signal_names]
         names += [f"stim/{ch}/command" for ch in self.channels] + [
             f"stim/{ch}/sent" for ch in self.channels
         ]
-        names += ["loop/lateness", "loop/compute", "loop/overrun"]
+        return names + ["loop/lateness", "loop/compute", "loop/overrun"]
+
+    def _record(self, rows: list[list[float]]) -> TrialRecord:
+        names = self.column_names()
         data = np.array(rows, dtype=float).reshape(-1, len(names))
         meta = {
             "model": self.rig.name,
