@@ -5,7 +5,8 @@
 
 The public API, importable from here: one trial as objects (:class:`Simulation` of a :class:`Rig`,
 muscles as motor-unit pools from a :class:`Participant`, a :class:`Stimulator`, a stack of
-:class:`Controller`), trials as data (:class:`TrialSpec`, :func:`run_trial`, :class:`Chain`),
+:class:`Controller`; a user's control law compiled: :func:`control_law`,
+:class:`LawController`), trials as data (:class:`TrialSpec`, :func:`run_trial`, :class:`Chain`),
 scenarios (:class:`Scenario`, :class:`RunOptions`, :func:`scenario`), the registry of named
 components (:func:`register`), records (:class:`TrialRecord`) and the typed errors. The layers
 behind them (``fesmj.rig``, ``fesmj.parts``, ``fesmj.engine``, ``fesmj.view``,
@@ -29,6 +30,7 @@ from fesmj.experiment.registry import register
 from fesmj.experiment.scenario import RunOptions, Scenario
 from fesmj.experiment.trial import Chain, TrialResult, TrialSpec, run_trial
 from fesmj.participant import Participant, list_participants, load_participant
+from fesmj.parts.control_law import LawController, control_law
 from fesmj.parts.controller import (
     Controller,
     ControlStack,
@@ -62,6 +64,7 @@ __all__ = [
     "FesmjError",
     "JointTracker",
     "KernelController",
+    "LawController",
     "ModelFileError",
     "OpenLoop",
     "ParameterError",
@@ -83,5 +86,6 @@ __all__ = [
     "register",
     "run_trial",
     "scenario",
+    "control_law",
     "__version__",
 ]

@@ -64,7 +64,7 @@ def choose(sim, loop: str) -> CompiledLoop | None:
     is built in and numba is installed, else warns once naming the part that blocks it."""
     if check_loop(loop) == "python":
         return None
-    from fesmj.engine.compiled_parts import blocker
+    from fesmj.engine.compiled_parts import blocker, notice_python_loop
 
     why = blocker(sim) or (None if importlib.util.find_spec("numba") else "numba is not installed")
     if why is None:
@@ -74,7 +74,7 @@ def choose(sim, loop: str) -> CompiledLoop | None:
             why = str(exc)
     if loop == "compiled":
         raise ParameterError("loop", loop, f"'auto' or 'python' for this trial ({why})")
-    sim.warn(f"running the Python step loop: {why}")
+    notice_python_loop(sim, why)  # once per run, not per trial
     return None
 
 
@@ -101,9 +101,12 @@ def advance(sim, n: int, progress=None) -> None:
         except Exception as exc:  # a kernel numba cannot compile: the Python loop runs
             if sim.loop == "compiled":
                 raise
-            sim.warn(
-                "running the Python step loop: the compiled loop failed to build "
-                f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})"
+            from fesmj.engine.compiled_parts import notice_python_loop
+
+            notice_python_loop(
+                sim,
+                "the compiled loop failed to build "
+                f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})",
             )
             compiled = sim._compiled = None
     if compiled is not None:

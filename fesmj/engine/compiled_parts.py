@@ -18,10 +18,11 @@ from __future__ import annotations
 import functools
 import hashlib
 import inspect
+import logging
 from pathlib import Path
 
 from fesmj.kernel import defined_at, provides_kernel
-from fesmj.parts.controller import KernelController
+from fesmj.parts.controller import controller_has_kernel
 from fesmj.parts.muscle.pool import Muscle, Pool
 from fesmj.parts.muscle.stages import fitness_source, has_kernel
 from fesmj.parts.sensors import measurement_has_kernel
@@ -70,8 +71,9 @@ def _called_functions(fn) -> list:
 def kernel_digest(kernels) -> str:
     """A hash of the source of every kernel and of every function it calls, transitively (numba's
     disk cache checks only a compiled function's own file, so a changed helper in another module
-    would otherwise load stale machine code). Functions whose source cannot be read (builtins,
-    compiled extensions) are skipped; fesmj's own files are in :func:`source_digest`."""
+    would otherwise load stale machine code). A function whose source cannot be read (a script run
+    with ``python -c``, a notebook) counts by its byte code, builtins and compiled extensions by
+    their names; fesmj's own files are in :func:`source_digest`."""
     seen: dict = {}
     todo = list(kernels)
     while todo:
@@ -79,10 +81,14 @@ def kernel_digest(kernels) -> str:
         if fn in seen:
             continue
         try:
-            seen[fn] = f"{fn.__module__}.{fn.__qualname__}\n{inspect.getsource(fn)}"
-        except (OSError, TypeError):
-            seen[fn] = f"{fn.__module__}.{fn.__qualname__}"
-            continue
+            text = inspect.getsource(fn)
+        except (OSError, TypeError):  # no file (python -c, a notebook): its byte code
+            code = getattr(fn, "__code__", None)
+            if code is None:
+                seen[fn] = f"{fn.__module__}.{fn.__qualname__}"
+                continue
+            text = repr((code.co_code, code.co_consts, code.co_names))
+        seen[fn] = f"{fn.__module__}.{fn.__qualname__}\n{text}"
         todo += _called_functions(fn)
     text = "".join(sorted(seen.values()))
     return hashlib.sha256(text.encode()).hexdigest()
@@ -127,11 +133,7 @@ def blocker(sim) -> str | None:
         return f"the pattern {type(sim.pattern).__name__} has no kernel"
     for name, c in sim.stack.entries:
         kind = type(c)
-        if (
-            not isinstance(c, KernelController)
-            or kind.compute is not KernelController.compute
-            or kind.law is not KernelController.law
-        ):
+        if not controller_has_kernel(c):
             return f"controller '{name}' ({kind.__name__}) has no kernel"
         if reference_of(c) is False:
             return (
@@ -176,3 +178,27 @@ def blocker(sim) -> str | None:
         if not passive_has_kernel(fn):
             return f"the passive moment of joint '{name}' ({type(fn).__name__}) has no kernel"
     return None
+
+
+#: what the Python loop costs and how to avoid it, said with the first notice of a process
+PYTHON_LOOP_COST = (
+    "the Python loop takes about 3-4x as long as the compiled one (2.7-3.9x on the three rigs, "
+    "README 'Performance'); to run it compiled give the part a kernel: a controller written with "
+    "fesmj.control_law (docs/controllers.md), any other part by the contract of fesmj/kernel.py"
+)
+_NOTICED: set[str] = set()  # the reasons already said in this process (and its forked workers)
+
+
+def notice_python_loop(sim, why: str) -> None:
+    """Keep ``running the Python step loop: <why>`` in the trial's warnings (its record's
+    ``meta``) and log it once per process, with :data:`PYTHON_LOOP_COST` the first time: a run
+    of many trials, or a pool's workers forked from its driver, says it once."""
+    message = f"running the Python step loop: {why}"
+    if message not in sim.warnings:
+        sim.warnings.append(message)
+    if why not in _NOTICED:
+        first = not _NOTICED
+        _NOTICED.add(why)
+        logging.getLogger("fesmj").warning(
+            "%s%s", message, f" ({PYTHON_LOOP_COST}; said once per run)" if first else ""
+        )

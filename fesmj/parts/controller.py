@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from fesmj.errors import ControllerOutputError, ParameterError, whole_multiple
-from fesmj.kernel import Kernel, Stateful
+from fesmj.kernel import Kernel, Stateful, provides_kernel
 from fesmj.parts.schedules import play, play_layout
 
 if TYPE_CHECKING:
@@ -154,30 +154,75 @@ class KernelController(Kernel, Controller):
     def reset(self) -> None:
         super().reset()
         self._out = [0.0] * len(self.outputs)
-        self._kernel = type(self).kernel
+        # None: a subclass whose own law() replaces the kernel (or that has none) runs by its law
+        self._kernel: Callable[..., None] | None = (
+            type(self).kernel if controller_has_kernel(self) else None
+        )
 
     def reference_at(self, t: float):
         return None
 
     def law(self, t: float, readings: Sequence[float]) -> list[float]:
-        self._kernel(self.p, self.s, t, self.reference_at(t), readings, self._out, self.signals)
+        kernel = self._kernel
+        if kernel is None:  # neither a kernel nor a law of its own: NotImplementedError
+            return list(Controller.law(self, t, readings))
+        kernel(self.p, self.s, t, self.reference_at(t), readings, self._out, self.signals)
         return self._out
 
-    def compute(self, t: float, readings: Sequence[float]) -> list[float]:
+    def compute(self, t: float, readings: Sequence[float]) -> Sequence[float]:
         """:meth:`law` with its check inlined (a kernel always writes one value per output and per
-        signal, so only finiteness is left to check): the step loop's hottest call."""
+        signal, so only finiteness is left to check): the step loop's hottest call. A subclass
+        without a kernel of its own (its own ``law``) gets :meth:`Controller.compute`."""
+        kernel = self._kernel
+        if kernel is None:
+            return Controller.compute(self, t, readings)
         out = self._out
-        self._kernel(self.p, self.s, t, self.reference_at(t), readings, out, self.signals)
+        kernel(self.p, self.s, t, self.reference_at(t), readings, out, self.signals)
         for v in out:
             if not v - v == 0.0:
                 raise self._output_error(t, out)
         return out
 
     def get_state(self):
-        return Kernel.get_state(self)
+        """The kernel's state ``s``; a subclass running by its own ``law`` keeps its state in
+        attributes (:class:`~fesmj.kernel.Stateful`)."""
+        if controller_has_kernel(self):
+            return Kernel.get_state(self)
+        return Stateful.get_state(self)
 
     def set_state(self, state) -> None:
-        Kernel.set_state(self, state)
+        if controller_has_kernel(self):
+            Kernel.set_state(self, state)
+        else:
+            Stateful.set_state(self, state)
+
+
+def controller_has_kernel(c: Controller) -> bool:
+    """Whether controller ``c`` runs by its kernel, in both loops: a :class:`KernelController`
+    whose class gives ``kernel`` at least as specifically as ``law``
+    (:func:`fesmj.kernel.provides_kernel`) and keeps :meth:`KernelController.compute`. A subclass
+    that writes its own ``law`` (a plain-Python :class:`JointTracker`) runs in the Python loop."""
+    return (
+        isinstance(c, KernelController)
+        and provides_kernel(c, "law")
+        and type(c).compute is KernelController.compute
+    )
+
+
+def bind_reference(c: Controller, period: float) -> None:
+    """Put ``c.reference`` on the control grid of ``period`` s and make its bound call
+    ``c.reference_at`` (a list lookup per control step; what the compiled loop reads from the
+    trajectory's grid). A :class:`~fesmj.errors.ParameterError` if it is no fesmj trajectory."""
+    reference: Any = getattr(c, "reference", None)
+    if not all(callable(getattr(reference, k, None)) for k in ("on_grid", "evaluate")):
+        raise ParameterError(
+            f"{type(c).__name__} '{c.name}'.reference",
+            reference if reference is None else type(reference).__name__,
+            "a fesmj trajectory (fesmj.parts.trajectories: Sinusoid, Steps, ...)",
+        )
+    reference.on_grid(period)
+    # the bound call shadows the method on purpose (a list lookup per control step)
+    c.reference_at = reference.__call__  # type: ignore[attr-defined]
 
 
 class JointTracker(KernelController):
@@ -189,7 +234,13 @@ class JointTracker(KernelController):
     reference on the control grid and keeps its bound call as ``reference_at`` (a list lookup per
     control step). Its signals ``q_d`` and ``error`` are angles (rad), ``error_rate`` and ``e2``
     (the filtered error e1' + alpha e1) angular rates (rad/s).
+
+    A subclass without a kernel writes ``law(t, readings)`` (``self.reference_at(t)`` gives
+    ``(q_d, q_d', q_d'')``, ``readings[self.iq]`` the angle) and keeps its state in attributes; it
+    runs in the Python loop. :class:`fesmj.LawController` is the compiled route.
     """
+
+    _handles = ("reference_at",)  # the reference's bound call, set by bind (not state)
 
     signal_units = {"q_d": "rad", "error": "rad", "error_rate": "rad/s", "e2": "rad/s"}
     reference: Trajectory
@@ -201,15 +252,7 @@ class JointTracker(KernelController):
             rig.sensor_index(self.angle_sensor),
             rig.sensor_index(self.velocity_sensor),
         )
-        if not all(callable(getattr(self.reference, k, None)) for k in ("on_grid", "evaluate")):
-            raise ParameterError(
-                f"{type(self).__name__} '{self.name}'.reference",
-                self.reference if self.reference is None else type(self.reference).__name__,
-                "a fesmj trajectory (fesmj.parts.trajectories: Sinusoid, Steps, ...)",
-            )
-        self.reference.on_grid(period)
-        # the bound call shadows the method on purpose (a list lookup per control step)
-        self.reference_at = self.reference.__call__  # type: ignore[method-assign]
+        bind_reference(self, period)
         super().bind(rig, period)
 
     def advisories(self, rig: Rig, t0: float, t1: float) -> list[str]:
