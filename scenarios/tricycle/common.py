@@ -45,6 +45,7 @@ import mujoco
 import numpy as np
 
 from fesmj.controllers.adaptive_admittance import PAPER_GAMMA, nominal_theta
+from fesmj.controllers.cadence import RPM
 from fesmj.models import scene_path
 from fesmj.participant import Participant, load_participant
 
@@ -265,7 +266,7 @@ PLOTS = [
     {
         "title": "stimulation",
         "unit": "us",
-        "columns": ["controller/cadence-left/u_h", "controller/cadence-right/u_h"],
+        "columns": ["pattern/u_h_left", "pattern/u_h_right"],
     },
 ]
 
@@ -303,25 +304,39 @@ def torque_per_revolution(time: np.ndarray, angle: np.ndarray, torque: np.ndarra
     return sums / periods
 
 
+def _controller_signal(record, sim, signal: str) -> np.ndarray | None:
+    """The column ``controller/<name>/<signal>`` of the first controller that records ``signal``
+    (an admittance controller's admitted cadence), or None when none does."""
+    for name, c in sim.stack.entries:
+        if signal in c.signal_names:
+            return record[f"controller/{name}/{signal}"]
+    return None
+
+
 def table_i_metrics(record, sim, start: float = T_ON) -> dict[str, float]:
-    """Paper 003 Table I over t >= ``start`` (mean and SD over the samples): per side the cadence
-    (RPM, the encoder estimate), the admitted cadence error xi' (RPM), the motor current (A, signed
-    as commanded) and the interaction torque (N m) as the meter reports it (per revolution,
+    """Paper 003 Table I over t >= ``start`` (mean and SD over the samples), from the rig's signals
+    whichever controllers ran: per side the cadence (RPM, the encoder estimate
+    ``sensor/crank_<side>_velocity``), the motor current (A, signed as commanded,
+    ``motor/motor_<side>/command``) and the interaction torque (N m,
+    ``sensor/power_meter_<side>/z``) as the meter reports it (per revolution,
     :func:`torque_per_revolution`; ``interaction_torque_instant_*``: over the samples); the
-    average admitted cadence q_alpha' = q_d' + (q_a,L' + q_a,R') / 2 (RPM); the means of both
-    sides; the stimulation."""
+    stimulation (:func:`stimulation_metrics`). The admitted cadence error xi' (RPM) and the
+    average admitted cadence q_alpha' = q_d' + (q_a,L' + q_a,R') / 2 (RPM) are an admittance
+    controller's own: read from the controller that records ``xi_dot_rpm_<side>`` /
+    ``admitted_cadence_rpm``, NaN (null in metrics.json) when none does."""
     t = record.time
     w = t >= start - 1e-9
-    c = "controller/adaptive-admittance/"
     out: dict[str, float] = {}
     for x in SIDES:
-        for key, column in (
-            ("cadence", f"{c}cadence_rpm_{x}"),
-            ("admitted_cadence_error", f"{c}xi_dot_rpm_{x}"),
-        ):
-            out[f"{key}_mean_rpm_{x}"], out[f"{key}_sd_rpm_{x}"] = _mean_sd(record[column][w])
+        cadence = record[f"sensor/crank_{x}_velocity"] / RPM
+        out[f"cadence_mean_rpm_{x}"], out[f"cadence_sd_rpm_{x}"] = _mean_sd(cadence[w])
+        xi_dot = _controller_signal(record, sim, f"xi_dot_rpm_{x}")
+        (
+            out[f"admitted_cadence_error_mean_rpm_{x}"],
+            out[f"admitted_cadence_error_sd_rpm_{x}"],
+        ) = _mean_sd(np.empty(0) if xi_dot is None else xi_dot[w])
         out[f"motor_current_mean_A_{x}"], out[f"motor_current_sd_A_{x}"] = _mean_sd(
-            record[f"{c}u_e_{x}"][w]
+            record[f"motor/motor_{x}/command"][w]
         )
         tau = record[f"sensor/power_meter_{x}/z"][w]
         reported = torque_per_revolution(t[w], record[f"joint/crank_{x}/angle"][w], tau)
@@ -341,24 +356,27 @@ def table_i_metrics(record, sim, start: float = T_ON) -> dict[str, float]:
         "admitted_cadence_error_sd_rpm",
     ):
         out[key] = 0.5 * (out[f"{key}_left"] + out[f"{key}_right"])
+    admitted = _controller_signal(record, sim, "admitted_cadence_rpm")
     out["admitted_cadence_mean_rpm"], out["admitted_cadence_sd_rpm"] = _mean_sd(
-        record[f"{c}admitted_cadence_rpm"][w]
+        np.empty(0) if admitted is None else admitted[w]
     )
     out.update(stimulation_metrics(record, sim, start))
     return out
 
 
 def stimulation_metrics(record, sim, start: float) -> dict[str, float]:
-    """Per side: the mean command u_h (us) over the first and the last 40 s after ``start``, the
-    fraction of the time the command is at its limit rho, and the fitness of each muscle at the
+    """Per side: the mean stimulation input u_h (the crank windows' ``pattern/u_h_<side>``,
+    stimulator units: us) over the first and the last 40 s after ``start``, the fraction of the
+    time it is at the comfort limit rho (the highest of the stimulator's channels, as
+    :func:`cadence_gains` gives the cadence controllers), and the fitness of each muscle at the
     end."""
     t = record.time
     out: dict[str, float] = {}
     end = float(t[-1])
     first, last = (t >= start - 1e-9) & (t < start + 40.0), t >= end - 40.0
+    rho = max(sim.stimulator.comfort_limits)
     for x in SIDES:
-        u = record[f"controller/cadence-{x}/u_h"]
-        rho = sim.stack.controllers[sim.stack.names.index(f"cadence-{x}")].rho
+        u = record[f"pattern/u_h_{x}"]
         out[f"stimulation_mean_us_first_40s_{x}"] = float(np.mean(u[first]))
         out[f"stimulation_mean_us_last_40s_{x}"] = float(np.mean(u[last]))
         after = t >= start - 1e-9

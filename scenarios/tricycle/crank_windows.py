@@ -19,9 +19,11 @@ right leg's windows are the left's shifted by pi in the left crank's angle (and 
 The pattern's inputs are one stimulation signal per crank (paper 003 eq 2: one u_h per side, sent to
 all of that side's muscles): ``signals`` maps each crank joint to its signal (default
 ``u_h_<side>``, ``crank_left`` -> ``u_h_left``). Each channel (named after its muscle actuator) gets
-``sigma_m(q_stim) u_h``. Recorded signals: ``sigma_<channel>`` (0 or 1) and ``q_stim_<side>`` (rad,
-wrapped to [0, 2 pi)). ``windows`` overrides the computed window of a channel with explicit
-intervals in degrees, ``[[start, end], ...]`` (an interval may wrap through 360).
+``sigma_m(q_stim) u_h``. Recorded signals: ``sigma_<channel>`` (0 or 1), ``q_stim_<side>`` (rad,
+wrapped to [0, 2 pi)) and ``u_h_<side>`` (the input it gated, stimulator units: what the
+scenario's metrics read, whichever controller sent it). ``windows`` overrides the computed window
+of a channel with explicit intervals in degrees, ``[[start, end], ...]`` (an interval may wrap
+through 360).
 """
 
 from __future__ import annotations
@@ -53,7 +55,7 @@ def crank_windows(
     """Kernel of :class:`CrankWindows`: ``p = [advance, cells / 2 pi]``; ``tables[c]`` the
     0/1 window of channel c on the grid; ``legs``: per crank
     ``(i_angle, i_velocity, input index, channels)``. Writes each channel's command and the signals
-    (sigma per channel, then q_stim per leg)."""
+    (sigma per channel, then q_stim per leg, then the input u_h per leg)."""
     advance, scale = p[0], p[1]
     n_channels = len(commands)
     for k, (iq, iv, iu, channels) in enumerate(legs):
@@ -65,6 +67,7 @@ def crank_windows(
             signals[c] = sigma
             commands[c] = sigma * u
         signals[n_channels + k] = q_stim
+        signals[n_channels + len(legs) + k] = u
 
 
 def crank_windows_flat(p, t, readings, values, commands, signals) -> None:
@@ -88,6 +91,7 @@ def crank_windows_flat(p, t, readings, values, commands, signals) -> None:
             commands[c] = sigma * u
         i += n
         signals[n_channels + k] = q_stim
+        signals[n_channels + n_legs + k] = u
 
 
 def tables_at(p) -> int:
@@ -225,8 +229,12 @@ class CrankWindows(Pattern):
             )
             for i, k in enumerate(cranks)
         ]
-        self.signal_names = tuple(f"sigma_{c}" for c in channels) + tuple(
-            f"q_stim_{_side(k)}" for k in cranks
+        # the input each leg's windows gate (u_h_<side>): what the stimulation controller sent,
+        # recorded as pattern/u_h_<side> whichever controller it was
+        self.signal_names = (
+            tuple(f"sigma_{c}" for c in channels)
+            + tuple(f"q_stim_{_side(k)}" for k in cranks)
+            + tuple(f"u_h_{_side(k)}" for k in cranks)
         )
         self.signal_units = {
             **{f"sigma_{c}": "1" for c in channels},
