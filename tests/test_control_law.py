@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import fesmj
+import fesmj.parts.pattern
 from fesmj import JointTracker, LawController, Simulation, Stimulator, control_law
 from fesmj.engine import compiled, compiled_parts
 from fesmj.errors import ParameterError
@@ -124,6 +125,10 @@ def test_bad_laws_and_controllers_are_parameter_errors():
         def starred(t, *gains):
             return 0.0
 
+    with pytest.raises(ParameterError, match="distinct"):
+        control_law(sensors=("x",), state=("x",))
+    with pytest.raises(ParameterError, match="outputs"):
+        control_law(outputs=0)
     with pytest.raises(ParameterError, match="control_law"):
 
         class NoLaw(LawController):
@@ -188,3 +193,77 @@ def test_the_python_loop_notice_is_said_once_per_run_with_its_cost(caplog, monke
     assert len(said) == 1, said
     assert "MyPD2" in said[0] and "fesmj.control_law" in said[0] and "3-4x" in said[0]
     assert all(any("MyPD2" in w for w in sim.warnings) for sim in sims)  # each record keeps it
+
+
+RUN_WITH_WORKERS = """
+import fesmj, sys
+sys.path.insert(0, {tests!r})
+from test_control_law import MyPD2
+fesmj.register("my-pd", MyPD2, kind="controller")
+legs = ("subject1-rl", "subject1-ll", "subject2-rl", "subject2-ll")
+result = fesmj.scenario("leg-tracking").run(fesmj.RunOptions(
+    controller="my-pd", duration=1.0, participants=legs, out="out", executor="process", workers=2
+))
+print(sorted(result.summary))
+"""
+
+
+def test_a_run_on_process_workers_says_the_notice_once(tmp_path):
+    """Four trials on two forked workers: one notice (the driver's probe says it before forking),
+    not one per trial or per worker."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = RUN_WITH_WORKERS.format(tests=str(Path(__file__).parent))
+    proc = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=600
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "subject2-ll/my-pd" in proc.stdout
+    assert proc.stderr.count("running the Python step loop") == 1, proc.stderr
+
+
+def half_wave(p, t, readings, values, commands, signals) -> None:
+    """Kernel of :class:`HalfWave`: every channel gets ``p[0]`` x the positive part of the input
+    ``drive``; the signal is that positive part."""
+    v = values[0] if values[0] > 0.0 else 0.0
+    signals[0] = v
+    for c in range(len(commands)):
+        commands[c] = p[0] * v
+
+
+class HalfWave(fesmj.parts.pattern.Pattern):
+    """A user's stimulation pattern with a kernel of its own (defined here, outside fesmj)."""
+
+    inputs, signal_names = ("drive",), ("rectified",)
+    kernel = staticmethod(half_wave)
+
+    def __init__(self, gain: float):
+        self.gain = gain
+
+    def kernel_params(self) -> list[float]:
+        return [self.gain]
+
+    def apply(self, t, readings, values, commands) -> None:
+        half_wave(self.kernel_params(), t, readings, values, commands, self.signals)
+
+
+@control_law(sensors=("knee_angle",))
+def drive(t, q_d, knee_angle, kp=150.0):
+    return kp * (q_d - knee_angle)
+
+
+class Drive(LawController):
+    name, outputs, units, kernel = "drive", ("drive",), "mA", drive
+
+
+def test_a_users_pattern_with_a_kernel_runs_compiled_and_alike():
+    """No list of fesmj's pattern types: a pattern that provides a kernel runs compiled, driven by
+    a control law through its input."""
+    python = simulation(Drive(reference()), "python", pattern=HalfWave(0.5))
+    fast = simulation(Drive(reference()), "auto", pattern=HalfWave(0.5))
+    assert fast._compiled is not None and not fast.warnings
+    a, b = python.run(1.0), fast.run(1.0)
+    assert_same(a, b)
+    assert np.array_equal(a["stim/quadriceps/command"], 0.5 * a["pattern/rectified"])

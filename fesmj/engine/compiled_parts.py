@@ -187,18 +187,31 @@ PYTHON_LOOP_COST = (
     "fesmj.control_law (docs/controllers.md), any other part by the contract of fesmj/kernel.py"
 )
 _NOTICED: set[str] = set()  # the reasons already said in this process (and its forked workers)
+_PENDING: list[str] = []  # notices of a run with fesmj's log disabled (a pool's silent probe)
 
 
 def notice_python_loop(sim, why: str) -> None:
     """Keep ``running the Python step loop: <why>`` in the trial's warnings (its record's
     ``meta``) and log it once per process, with :data:`PYTHON_LOOP_COST` the first time: a run
-    of many trials, or a pool's workers forked from its driver, says it once."""
+    of many trials, or a pool's workers forked from its driver, says it once. While fesmj's
+    logger is disabled (the driver's probe trial before it forks its workers) the notice waits
+    for :func:`say_pending_notices`."""
     message = f"running the Python step loop: {why}"
     if message not in sim.warnings:
         sim.warnings.append(message)
     if why not in _NOTICED:
         first = not _NOTICED
         _NOTICED.add(why)
-        logging.getLogger("fesmj").warning(
-            "%s%s", message, f" ({PYTHON_LOOP_COST}; said once per run)" if first else ""
-        )
+        text = message + (f" ({PYTHON_LOOP_COST}; said once per run)" if first else "")
+        logger = logging.getLogger("fesmj")
+        if logger.disabled:
+            _PENDING.append(text)
+        else:
+            logger.warning("%s", text)
+
+
+def say_pending_notices() -> None:
+    """Log the notices held while fesmj's logger was disabled (:func:`notice_python_loop`)."""
+    logger = logging.getLogger("fesmj")
+    while _PENDING and not logger.disabled:
+        logger.warning("%s", _PENDING.pop(0))

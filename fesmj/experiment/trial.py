@@ -19,6 +19,7 @@ from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from fesmj.engine.compiled_parts import say_pending_notices
 from fesmj.engine.record import TrialRecord, plain
 from fesmj.engine.simulation import MAX_DURATION, Simulation
 from fesmj.errors import ParameterError, UnknownNameError
@@ -304,6 +305,7 @@ def prepare(items: Sequence[Any]) -> None:
             pass
         finally:
             logger.disabled = disabled
+            say_pending_notices()  # the Python-loop notice: once, here, not in every worker
 
 
 def compute_metrics(spec: TrialSpec, record: TrialRecord, sim: Simulation) -> dict[str, Any]:

@@ -149,6 +149,11 @@ def control_law(
         "signals": _names("signals", signals),
         "state": _names("state", state),
     }
+    named = [*layout_of["sensors"], *layout_of["state"]]
+    if len(set(named)) != len(named) or set(named) & {"t", "dt", *REFERENCE}:
+        raise ParameterError(
+            "sensors and state", named, f"distinct names, none of {['t', 'dt', *REFERENCE]}"
+        )
     if isinstance(outputs, bool) or not isinstance(outputs, int) or outputs < 1:
         raise ParameterError("outputs", outputs, "a whole number of commands >= 1")
     initial = tuple(
