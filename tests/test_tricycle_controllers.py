@@ -81,7 +81,7 @@ def test_right_windows_are_the_left_ones_shifted_by_pi(rig):
 
 
 def test_pattern_gates_each_side_at_its_advanced_crank_angle(rig):
-    """Each channel's command is sigma_m(q + 0.1 q') u_h of its side; sigma and q_stim are
+    """Each channel's command is sigma_m(q + 0.1 q') u_h of its side; sigma, q_stim and u_h are
     recorded."""
     pattern = CrankWindows(advance=0.1)
     pattern.bind(rig, ["quadriceps_left", "quadriceps_right"])
@@ -99,6 +99,8 @@ def test_pattern_gates_each_side_at_its_advanced_crank_angle(rig):
     pattern.apply(0.0, readings, [40.0, 50.0], commands)
     assert commands == [40.0, 0.0]
     assert pattern.signals[:2] == [1.0, 0.0] and pattern.signals[2] == pytest.approx(inside)
+    assert pattern.signal_names[4:] == ("u_h_left", "u_h_right")
+    assert pattern.signals[4:] == [40.0, 50.0]  # the inputs it gated, recorded as sent
 
 
 def test_windows_can_be_given_explicitly(rig):
