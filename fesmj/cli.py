@@ -15,6 +15,7 @@ from pathlib import Path
 from fesmj.cli_checks import Once, check_rerun_path, flag_warnings, stdout_closed, sweep_settings
 from fesmj.engine.record import CSV_MAX_ROWS
 from fesmj.errors import FesmjError, ParameterError, UnknownNameError
+from fesmj.experiment import evaluate_command
 from fesmj.experiment.executors import BACKENDS
 from fesmj.experiment.report import writable_folder
 from fesmj.experiment.scenario import RERUN_MODES, RunOptions
@@ -374,6 +375,7 @@ def build_parser(epilog: str | None = None) -> argparse.ArgumentParser:
     _calibrate_parser(sub, epilog)
     _fidelity_parser(sub)
     _validate_parser(sub)
+    evaluate_command.add_parser(sub)
     return ap
 
 
