@@ -62,10 +62,10 @@ class ProtocolResult:
 
 @dataclass
 class Settings:
-    """How the runs go: ``out`` (records under ``out/runs/<controller>/``), the executor, ``quick``,
-    the seed and the step loop."""
+    """How the runs go: ``records`` (each controller's runs under ``records/<controller>/``), the
+    executor, ``quick``, the seed and the step loop."""
 
-    out: Path
+    records: Path
     executor: str = "process"
     workers: int | None = None
     address: str | None = None
@@ -195,7 +195,7 @@ def evaluate_protocol(
         runs.append((user.name, user.name, True, swapped(scenario, protocol, user), run_as))
     result: ProtocolResult | None = None
     for label, name, mine, sc, run_as in runs:
-        folder = settings.out / "runs" / name
+        folder = settings.records / name
         summary, seconds, trials, who, duration = run_one(sc, protocol, run_as, folder, settings)
         if result is None:
             result = ProtocolResult(protocol, who, duration)

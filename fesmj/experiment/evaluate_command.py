@@ -34,7 +34,7 @@ def add_parser(sub) -> None:
             "Run CONTROLLER on every protocol of the rig's papers that can run it and on every "
             "participant of the cohorts, score it with the papers' metrics and rank it against "
             "the built-in controllers: OUT/evaluate.md, OUT/evaluate.json, OUT/figures/*.png, "
-            "records under OUT/runs/."
+            "records under OUT/runs/ (--records)."
         ),
     )
     ev.add_argument(
@@ -83,6 +83,11 @@ def add_parser(sub) -> None:
     ev.add_argument(
         "--out", default=str(DEFAULT_OUT), help=f"report folder (default {DEFAULT_OUT})"
     )
+    ev.add_argument(
+        "--records",
+        metavar="DIR",
+        help="folder of the runs' records, one subfolder per controller (default: OUT/runs)",
+    )
     ev.add_argument("--executor", choices=BACKENDS, default="process", help="as for fesmj run")
     ev.add_argument("--workers", type=int, help="workers (default: the machine's cores)")
     ev.add_argument("--address", help="Ray cluster address (with --executor ray)")
@@ -111,10 +116,19 @@ def _check(args: argparse.Namespace) -> None:
         raise ParameterError("--seed", args.seed, "an integer >= 0")
 
 
+def _version() -> str:
+    """fesmj's installed version (the distribution's metadata)."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("fesmj")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
 def run(args: argparse.Namespace) -> int:
     """``fesmj evaluate``: check the arguments and the controller before anything runs, run the
     protocols, write the report; exit status 0 (2 for a bad input, raised as a typed error)."""
-    from fesmj import __version__
     from fesmj.experiment.evaluate import Settings, run_evaluation
     from fesmj.experiment.evaluate_load import (
         check_executor,
@@ -140,12 +154,13 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.is_file():
         raise ParameterError("--out", str(out), "a folder (not a file)")
+    records = Path(args.records) if args.records else out / "runs"
     settings = Settings(
-        out, args.executor, args.workers, args.address, args.quick, args.seed, args.loop
+        records, args.executor, args.workers, args.address, args.quick, args.seed, args.loop
     )
     argv = getattr(args, "argv", None)
     command = "fesmj " + (shlex.join(argv) if argv else "evaluate")
-    evaluation = run_evaluation(chosen, rigs, user, settings, command, __version__)
+    evaluation = run_evaluation(chosen, rigs, user, settings, command, _version())
     written = write_report(evaluation, out, figures=not args.no_figures)
     others = ", ".join(map(str, written[1:3]))
     print(f"evaluate: {written[0]} ({evaluation.seconds:.0f} s); also {others}")

@@ -123,7 +123,7 @@ def as_json(ev: Evaluation) -> dict[str, Any]:
             "duration_s": r.duration,
             "paper": {c: {k: _finite(v) for k, v in m.items()} for c, m in p.paper.items()},
             "paper_source": p.paper_source,
-            "runs": {e.controller: str(ev.settings.out / "runs" / e.controller) for e in r.entries},
+            "runs": {e.controller: str(ev.settings.records / e.controller) for e in r.entries},
         }
     return {
         "command": ev.command,
