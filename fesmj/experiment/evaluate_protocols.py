@@ -295,7 +295,7 @@ PROTOCOLS: tuple[Protocol, ...] = (
             Metric("cadence_sd_B_rpm", "cadence SD, B (RPM)"),
             Metric("admitted_cadence_error_sd_A_rpm", "SD of xi', A (RPM)"),
             Metric("admitted_cadence_error_sd_B_rpm", "SD of xi', B (RPM)"),
-            Metric("cadence_mean_A_rpm", "cadence mean, A (RPM)"),
+            Metric("cadence_mean_A_rpm", "cadence mean, A (RPM; 50 asked)"),
         ),
         _tricycle,
         {

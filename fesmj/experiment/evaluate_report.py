@@ -154,7 +154,7 @@ def figure(result: ProtocolResult, path: Path, quick: bool) -> None:
 
     p, entries = result.protocol, result.entries
     n = len(p.metrics)
-    fig, axes = plt.subplots(1, n, figsize=(3.0 * n + 1.5, 0.5 * len(entries) + 2.2), squeeze=False)
+    fig, axes = plt.subplots(1, n, figsize=(3.0 * n + 1.5, 0.5 * len(entries) + 2.6), squeeze=False)
     labels = [f"{e.label} (yours)" if e.user else e.label for e in entries]
     y = list(range(len(entries)))[::-1]
     for ax, metric in zip(axes[0], p.metrics, strict=True):
@@ -188,7 +188,8 @@ def figure(result: ProtocolResult, path: Path, quick: bool) -> None:
     note = " (quick run: not comparable to the papers)" if quick else ""
     fig.suptitle(
         f"{p.scenario}: {p.title}{note}\n"
-        f"mean over {len(result.participants) or 1} participant(s), lower is better",
+        f"mean over {len(result.participants) or 1} participant(s); ranked by "
+        f"{p.primary.label}, lower is better",
         fontsize=10,
     )
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
