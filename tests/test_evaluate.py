@@ -118,3 +118,30 @@ def test_missing_values_rank_last_and_every_rig_has_protocols():
         keys = {m.key for m in p.metrics}
         assert all(set(values) <= keys for values in p.paper.values()), p.scenario
         assert set(p.paper) <= set(p.builtins), p.scenario
+
+
+def test_a_module_reference_is_imported_and_a_builtin_is_refused(tmp_path, monkeypatch, capsys):
+    source = (ROOT / "examples/controllers/bang_bang.py").read_text()
+    (tmp_path / "my_controllers.py").write_text(source)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    user = load_controller("my_controllers:BangBang", {"on": 50.0}, name="test-module-bang-bang")
+    assert user.cls.__module__ == "my_controllers" and user.params == {"on": 50.0}
+    with pytest.raises(ParameterError, match="BangBang"):
+        load_controller("my_controllers:Missing")
+    out = tmp_path / "ev"
+    assert main(["evaluate", "fesmj.controllers.pd:PD", "--rig", "leg", "--out", str(out)]) == 2
+    assert "other than the protocols' own" in capsys.readouterr().err
+
+
+def test_the_example_bang_bang_is_the_readme_s():
+    """examples/controllers/bang_bang.py holds the README's BangBang class, unchanged."""
+    import re
+
+    def bang_bang(text: str) -> str:
+        found = re.search(r"^class BangBang\(Controller\):\n(?:(?:    .*)?\n)+", text, flags=re.M)
+        assert found, "no BangBang class"
+        return found.group(0).rstrip()
+
+    readme = (ROOT / "README.md").read_text()
+    example = (ROOT / "examples/controllers/bang_bang.py").read_text()
+    assert bang_bang(example) == bang_bang(readme)

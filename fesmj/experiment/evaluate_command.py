@@ -148,6 +148,14 @@ def run(args: argparse.Namespace) -> int:
         user = load_controller(
             args.controller, parse_params(args.param, args.params), args.name or None
         )
+        builtin = sorted({c for p in chosen for c in (*p.builtins, *p.slots)})
+        if user.name in builtin:
+            raise ParameterError(
+                "CONTROLLER",
+                args.controller,
+                f"a controller other than the protocols' own ({', '.join(builtin)}: they run "
+                "beside it, --builtin alone), or another --name",
+            )
         rig = RIGS[rigs[0]]
         check_rig(user, rig.name, rig.reference, rig.setup, rig.outputs, rig.units, rig.signals)
         check_executor(user, args.executor)
