@@ -78,6 +78,7 @@ class Protocol:
     slots: tuple[str, ...] = ()  #: the component names it replaces
     setup_keys: tuple[str, ...] = ()  #: the slot's set-up arguments passed if the class names them
     quick_duration: float | None = None  #: ``--quick``'s duration (None: the scenario's default)
+    note: str = ""  #: what a reader of the table needs to know (printed under its heading)
 
     @property
     def primary(self) -> Metric:
@@ -201,9 +202,10 @@ PROTOCOLS: tuple[Protocol, ...] = (
         ),
         _step_load,
         {"rise": {"max_error_after_load_deg": 3.0}},
-        "paper 002 Fig. 7 (RISE: max 3 deg after the load, steady state within 1 deg); the load "
-        "is added once the knee has settled (within 1.5 deg for 2 s), so a controller that never "
-        "settles has no after-load values",
+        "paper 002 Fig. 7 (RISE: max 3 deg after the load, steady state within 1 deg)",
+        note="The load is added once the knee has settled (within 1.5 deg for 2 s): a controller "
+        "that never settles has no after-load values; a mean over legs is missing when one leg's "
+        "value is.",
     ),
     Protocol(
         "arm-tracking",

@@ -75,7 +75,7 @@ def _table(result: ProtocolResult) -> list[str]:
         f"## {p.scenario}: {p.title}",
         "",
         f"Participants: {', '.join(result.participants) or 'its own fixed participant'}; "
-        f"{result.duration:g} s per trial. Paper values: {p.paper_source}.",
+        f"{result.duration:g} s per trial. Paper values: {p.paper_source}. {p.note}".rstrip(),
         "",
         "| " + " | ".join(header) + " |",
         "|" + "---|" * len(header),
@@ -164,6 +164,9 @@ def figure(result: ProtocolResult, path: Path, quick: bool) -> None:
         for yi, v in zip(y, values, strict=True):
             if not math.isfinite(v):
                 ax.text(0, yi, " missing", va="center", fontsize=8)
+        if not any(math.isfinite(v) for v in values):
+            ax.set_xlim(0.0, 1.0)
+            ax.set_xticks([])
         paper = [
             (yi, e.paper[metric.key])
             for yi, e in zip(y, entries, strict=True)
