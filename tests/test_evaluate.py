@@ -70,7 +70,7 @@ def test_process_workers_build_a_controller_registered_at_run_time(tmp_path):
         ([f"{ROOT / 'examples/controllers/bang_bang.py'}:Nope", "--rig", "leg"], "BangBang"),
         (["fesmj.parts.trajectories:Sinusoid", "--rig", "leg"], "subclass of fesmj.Controller"),
         ([BANG_BANG, "--rig", "arm"], "outputs of the arm: biceps, triceps"),
-        ([BANG_BANG, "--rig", "leg", "--param", "gain=3"], "one of BangBang's parameters: on"),
+        ([BANG_BANG, "--rig", "leg", "--param", "gain=3"], "the law's parameters ('on',)"),
         ([BANG_BANG, "--rig", "leg", "--executor", "ray"], "serial or process"),
         ([BANG_BANG, "--rig", "leg", "--rig", "arm"], "one rig for a controller"),
         ([BANG_BANG, "--rig", "leg", "--protocol", "arm-tracking"], "leg-tracking"),
@@ -134,12 +134,18 @@ def test_a_module_reference_is_imported_and_a_builtin_is_refused(tmp_path, monke
 
 
 def test_the_example_bang_bang_is_the_readme_s():
-    """examples/controllers/bang_bang.py holds the README's BangBang class, unchanged."""
+    """examples/controllers/bang_bang.py holds the README's BangBang (its control law and its
+    class), unchanged."""
     import re
 
     def bang_bang(text: str) -> str:
-        found = re.search(r"^class BangBang\(Controller\):\n(?:(?:    .*)?\n)+", text, flags=re.M)
-        assert found, "no BangBang class"
+        found = re.search(
+            r"^@fesmj\.control_law\((?:.*\n)*?"
+            r"class BangBang\(fesmj\.LawController\):\n(?:    .*\n)+",
+            text,
+            flags=re.M,
+        )
+        assert found, "no BangBang law and class"
         return found.group(0).rstrip()
 
     readme = (ROOT / "README.md").read_text()

@@ -12,7 +12,8 @@ when the constructor names them, ``channel`` (the pattern input it drives: ``u_h
 ``u_h_right``, one controller per crank), ``angle_sensor`` and ``velocity_sensor``
 (``crank_<side>_angle``, rad; ``crank_<side>_velocity``, rad/s), ``t_on`` (s, when the
 stimulation controllers switch on after the motor-only ramp) and ``rho`` (us, the comfort limit of
-the rider's channels). The metrics read the signal ``u_h`` (us) and the attribute ``rho``.
+the rider's channels). The metrics read the rig's signals (``pattern/u_h_<side>``, the crank
+velocities, the motors), not the controller's.
 """
 
 from fesmj import Controller

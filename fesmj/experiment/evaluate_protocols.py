@@ -10,8 +10,8 @@ place (its *slot*): it is built as ``Class(reference, **setup, **params)`` with 
 reference and the set-up arguments of the slot's component its constructor names (the arm: Table
 I's ``thresholds``, ``saturations`` (us) and the EMD ``tau`` (s); the tricycle: ``channel``
 (``u_h_left`` / ``u_h_right``), ``angle_sensor``, ``velocity_sensor``, ``t_on`` (s), ``rho`` (the
-comfort limit, us), ``align``), and it runs under the slot's name, so the scenario's report and
-metrics read it where they read the built-in's signals. Paper 001's fatigue scenarios
+comfort limit, us), ``align``), and it runs under the slot's name, so the scenario's report
+finds it where it finds the built-in (the tricycle's metrics read the rig's signals). Paper 001's fatigue scenarios
 (``leg-fatigue-30s``, ``leg-fatigue-2min``) are not here: their controllers are built from the
 paper's identified estimates and their metrics rerun paper 001's fatigue estimator on the
 controller's output, which a user's controller does not have.
@@ -341,7 +341,7 @@ RIGS: dict[str, Rig] = {
         "tricycle",
         ("u_h_left", "u_h_right"),
         "us",
-        ("u_h",),
+        (),  # its metrics read the rig's signals (pattern/u_h_<side>, crank velocities, motors)
         {"type": "cadence-ramp", "cadence_rpm": 50.0, "ramp": 20.0, "start": 0.0},
         {
             "channel": "u_h_left",
