@@ -34,6 +34,7 @@ LAYERS = (
     ("fesmj.fit",),
     ("fesmj.controllers",),
     ("fesmj.scenarios",),
+    ("fesmj.envs",),
     ("fesmj.cli", "fesmj"),
 )
 

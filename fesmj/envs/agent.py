@@ -1,0 +1,83 @@
+"""The agent's place in a simulation: a controller that holds the agent's latest command, and the
+sensor readings a controller would read at the current step.
+
+:class:`AgentCommand` is a built-in controller (:class:`~fesmj.parts.controller.KernelController`)
+whose kernel copies its state (the agent's command, one value per output, in the stimulator's or
+the motor's units) to its outputs every control period, so the compiled loop
+(:mod:`fesmj.engine.compiled`) runs every physics step between two agent steps: an environment
+writes the command into ``s`` and calls :meth:`fesmj.engine.simulation.Simulation.step`, which
+copies the parts' state into the block on each call.
+
+:func:`peek_readings` gives the readings the loop's controllers see at the current step ``k`` (after
+``mj_step1``, through the trial's measurement models) without changing the trial: ``mj_step1``
+computes positions, velocities and sensors from the state alone (the step that follows recomputes
+the same values), and every measurement model's state and the trial's random generator are put
+back after it runs. So an agent deciding at step ``k`` reads exactly what a fesmj controller at
+step ``k`` reads (tested bit for bit in ``tests/test_envs.py``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import mujoco
+
+from fesmj.kernel import part_state, restore_part
+from fesmj.parts.controller import KernelController
+
+if TYPE_CHECKING:
+    from fesmj.engine.simulation import Simulation
+
+
+def agent_command_kernel(p, s, t, reference, readings, out, signals) -> None:
+    """Kernel: ``out[i] = s[i]``, the agent's latest command per output (stimulator or motor
+    units)."""
+    for i in range(len(out)):
+        out[i] = s[i]
+
+
+class AgentCommand(KernelController):
+    """Drives ``outputs`` (stimulation channels, inputs of the trial's pattern or motors) with the
+    command an agent set last (``s``, one value per output; 0 after a reset), every
+    ``control_period`` (s; None: the simulation's). Records no signals."""
+
+    name = "agent"
+    kernel = agent_command_kernel
+
+    def __init__(
+        self,
+        outputs: Sequence[str],
+        control_period: float | None = None,
+        units: str = "",
+    ):
+        self.outputs = tuple(str(o) for o in outputs)
+        self.control_period = control_period
+        self.units = units
+        self.p = [0.0]
+        self.s = [0.0] * len(self.outputs)
+
+    def reset(self) -> None:
+        super().reset()
+        self.s[:] = [0.0] * len(self.outputs)
+
+    def command(self, values: Sequence[float]) -> None:
+        """Hold ``values`` (one per output, finite) from the next control step on."""
+        self.s[:] = [float(v) for v in values]
+
+
+def peek_readings(sim: Simulation) -> list[float]:
+    """The sensor readings (measured, as the controllers read them) at the simulation's current
+    step, with the trial unchanged (module docstring)."""
+    mujoco.mj_step1(sim.model, sim.data)
+    readings = sim.data.sensordata.tolist()
+    measures = sim.plan.measurements
+    if measures:
+        saved = [part_state(fn) for _, fn, _ in measures]
+        drawn = sim.rng.bit_generator.state
+        for i, fn, src in measures:
+            readings[i] = fn(readings[src], sim.rng)
+        for (_, fn, _), state in zip(measures, saved, strict=True):
+            restore_part(fn, state)
+        sim.rng.bit_generator.state = drawn
+    return readings

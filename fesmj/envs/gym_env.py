@@ -1,0 +1,220 @@
+"""Every rig and the papers' tasks as Gymnasium environments (``gymnasium.make("fesmj/...")``).
+
+**Action**: one value per output the agent drives (:mod:`fesmj.envs.tasks`), normalised so that 1
+is the stimulator's allowed maximum on that channel (its comfort limit, or the device's maximum
+where no comfort limit is set) and 0 no stimulation: ``command = action * limit`` in the
+stimulator's units (mA or us). The command goes to fesmj's
+:class:`~fesmj.parts.stimulator.Stimulator` as a controller's would: it latches it at its pulse
+times, clips it to the comfort and device limits, rounds it to the device's resolution and
+delivers nothing below the device minimum, so an action outside [0, 1] is limited as on the real
+device (the action space is [0, 1]). Outputs that are a pattern's inputs (the tricycle's crank
+windows, paper 004's asynchronous channels) are scaled by the smallest limit of the channels.
+``units=True`` takes actions in the stimulator's units instead (``[0, limit]``).
+
+**Observation** (float64): ``[t, readings..., q_d(t + h), q_d'(t + h) for h in (0, *lookahead)]``:
+the time (s), every sensor of the rig as a controller reads it (after the trial's measurement
+models: encoder counts, velocity estimates; never the muscles' hidden state), and the reference
+(rad, rad/s) of the replaced controller now and ``lookahead`` seconds ahead.
+
+**Reward** per agent step: ``-(e / 10 deg)^2 - stimulation_cost * mean((command / limit)^2)``,
+with ``e`` the tracking error ``q_d(t) - q(t)`` (rad) of the replaced controller's angle sensor
+at the step's end (the knee, the elbow, the left crank) and ``stimulation_cost`` 0.01 by default.
+
+**Episode**: the protocol's duration (``duration`` to shorten it), truncated at its end; a
+diverging simulation (:class:`~fesmj.errors.SimulationDivergedError`) terminates it, with the
+error's message in ``info["diverged"]``. ``reset(seed=s)`` rebuilds the trial with seed ``s``
+(noise, variability and seeded controllers draw from it); the same seed gives the same episode.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from fesmj.engine.record import TrialRecord
+from fesmj.engine.simulation import Simulation
+from fesmj.envs.agent import AgentCommand, peek_readings
+from fesmj.envs.render import Renderer
+from fesmj.envs.tasks import AGENT, agent_spec, scenario_spec, task
+from fesmj.errors import FesmjError, ParameterError
+from fesmj.experiment import registry
+from fesmj.experiment.trial import build_simulation
+
+ERROR_SCALE = math.radians(10.0)
+#: How far (units in the last place) :meth:`FesEnv.actions` looks for an exact factor.
+ULPS = 4
+
+
+def exact_factor(command: float, limit: float) -> float:
+    """The float ``a`` nearest ``command / limit`` with ``a * limit == command`` within
+    :data:`ULPS` ulps, else ``command / limit``."""
+    a = command / limit
+    for direction in (math.inf, -math.inf):
+        b = a
+        for _ in range(ULPS):
+            b = math.nextafter(b, direction)
+            if b * limit == command:
+                return b
+    return a
+
+
+class FesEnv(gym.Env):
+    """A fesmj trial as a Gymnasium environment (module docstring).
+
+    Parameters: ``task_id`` (``"fesmj/LegTracking-v0"``, ...; ``fesmj.envs.TASKS``),
+    ``participant`` (of the task's rig; None: the scenario's first), ``duration`` (s; None: the
+    protocol's), ``seed``, ``control_period`` (s; None: the replaced controllers'), ``lookahead``
+    (s), ``stimulation_cost``, ``render_mode`` (None or ``"rgb_array"``), ``protocol`` (the trial
+    name's suffix; None: the task's), ``units`` (actions in the stimulator's units, ``[0, limit]``
+    per output, instead of normalised: every command exactly representable)."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    def __init__(
+        self,
+        task_id: str,
+        participant: str | None = None,
+        duration: float | None = None,
+        seed: int = 0,
+        control_period: float | None = None,
+        lookahead: tuple[float, ...] = (0.1, 0.25),
+        stimulation_cost: float = 0.01,
+        render_mode: str | None = None,
+        protocol: str | None = None,
+        units: bool = False,
+    ):
+        self.task = task(task_id)
+        if render_mode not in (None, "rgb_array"):
+            raise ParameterError("render_mode", render_mode, "None or 'rgb_array'")
+        self.render_mode = render_mode
+        self.lookahead = tuple(float(h) for h in lookahead)
+        self.stimulation_cost = float(stimulation_cost)
+        self.participant, self.duration, self.protocol = participant, duration, protocol
+        self.control_period = control_period
+        self.sim: Simulation = self._build(seed)
+        n_obs = 1 + len(self.sim.rig.sensor_names) + 2 * (1 + len(self.lookahead))
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n_obs,), np.float64)
+        self.units = bool(units)
+        high = self.limits if self.units else np.ones(len(self.outputs))
+        self.scale = np.ones(len(self.outputs)) if self.units else self.limits
+        self.action_space = gym.spaces.Box(np.zeros(len(high)), high, dtype=np.float64)
+        self._renderer: Renderer | None = None
+
+    # ------------------------------------------------------------ building
+    def _build(self, seed: int) -> Simulation:
+        """Build the trial for ``seed`` (the scenario's spec with the agent's stand-in)."""
+        base = scenario_spec(self.task, self.participant, self.duration, seed, self.protocol)
+        self.spec_of_trial, self.replaced, self.period = agent_spec(
+            base, self.task.keep, self.control_period
+        )
+        self.baseline_spec = base
+        previous: Simulation | None = getattr(self, "sim", None)
+        if previous is not None:
+            previous.close_sinks()
+        self.sim = sim = build_simulation(self.spec_of_trial)
+        self.seed = seed
+        agent = dict(sim.stack.entries)[AGENT]
+        assert isinstance(agent, AgentCommand)
+        self.agent = agent
+        self.outputs: tuple[str, ...] = agent.outputs
+        self.limits: np.ndarray = np.array([self._limit(o) for o in self.outputs])
+        self.every = round(self.period / sim.timestep)
+        self.end = round(self.spec_of_trial.duration / sim.timestep)
+        first = registry.build({k: v for k, v in self.replaced[0].items() if k != "name"})
+        self.reference = first.reference
+        self.reference.on_grid(self.period)
+        self.angle = sim.rig.sensor_index(first.angle_sensor)
+        return sim
+
+    def _limit(self, output: str) -> float:
+        stim = self.sim.stimulator
+        if output in stim.channels:
+            return float(stim.comfort_limits[stim.channels.index(output)])
+        if output in self.sim.motor_names:
+            return float(self.sim.model.actuator(output).ctrlrange[1])
+        return float(min(stim.comfort_limits))
+
+    def commands(self, action: Any) -> np.ndarray:
+        """The commands (stimulator or motor units) an action asks for; a wrong shape or a
+        non-finite value is a :class:`~fesmj.errors.ParameterError`."""
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != self.action_space.shape or not np.all(np.isfinite(a)):
+            raise ParameterError(
+                "action", action, f"{len(self.outputs)} finite values for {list(self.outputs)}"
+            )
+        return a * self.scale
+
+    def actions(self, commands: Any) -> np.ndarray:
+        """The action that asks for exactly ``commands`` (the inverse of :meth:`commands`):
+        ``commands / limits``, moved by up to :data:`ULPS` units in the last place where the
+        rounded product misses the command (``(c / L) * L`` differs from ``c`` by an ulp for about
+        one command in six on the leg; some commands have no float factor at all: ``units=True``
+        maps every command exactly)."""
+        c = np.asarray(commands, dtype=np.float64)
+        a = c / self.scale
+        for i in np.nonzero(a * self.scale != c)[0]:
+            a[i] = exact_factor(float(c[i]), float(self.scale[i]))
+        return a
+
+    # ------------------------------------------------------------ the Gymnasium interface
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None and seed != self.seed:
+            self._build(seed)
+        else:
+            self.sim.reset()
+        self._readings = peek_readings(self.sim)
+        return self._observation(), {"time_s": self.sim.time}
+
+    def step(self, action):
+        commands = self.commands(action)
+        self.agent.command(commands.tolist())
+        fraction = commands / self.limits
+        n = min(self.every, self.end - self.sim.state.k)
+        info: dict[str, Any] = {}
+        terminated = False
+        try:
+            self.sim.step(n)
+            self._readings = peek_readings(self.sim)
+        except FesmjError as exc:
+            terminated, info["diverged"] = True, str(exc)
+        obs = self._observation()
+        error = float(obs[self._reference_at]) - self._readings[self.angle]
+        reward = -((error / ERROR_SCALE) ** 2) - self.stimulation_cost * float(np.mean(fraction**2))
+        info["time_s"] = self.sim.time
+        truncated = not terminated and self.sim.state.k >= self.end
+        return obs, (0.0 if terminated else reward), terminated, truncated, info
+
+    @property
+    def _reference_at(self) -> int:
+        return 1 + len(self._readings)
+
+    def _observation(self) -> np.ndarray:
+        t = self.sim.time
+        times = np.array([t, *(t + h for h in self.lookahead)])
+        q, qd, _ = self.reference.evaluate(times)
+        q[0], qd[0], _ = self.reference(t)  # on the control grid: what a controller reads
+        ref = np.column_stack([q, qd]).ravel()
+        return np.concatenate([[t], self._readings, ref]).astype(np.float64)
+
+    def record(self) -> TrialRecord:
+        """The episode's record so far (the columns of ``fesmj run``'s record.parquet)."""
+        record = self.sim.record()
+        record.meta.update(spec=self.spec_of_trial.to_dict(), trial=self.spec_of_trial.name)
+        return record
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        if self._renderer is None:
+            self._renderer = Renderer(self.sim.model)
+        return self._renderer.render(self.sim.data)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        self.sim.close_sinks()
