@@ -8,14 +8,17 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import unittest
 from dataclasses import replace
 
 import gymnasium
 import numpy as np
 import pytest
+from dm_env import test_utils as dm_env_test_utils
 from gymnasium.utils.env_checker import check_env
 
 import fesmj.envs as fe
+from fesmj.envs.dm_env import load as load_dm
 from fesmj.errors import ParameterError, SimulationDivergedError, UnknownNameError
 from fesmj.experiment.trial import run_trial
 
@@ -155,3 +158,27 @@ def test_gymnasium_make_finds_the_environments_from_gymnasium_alone():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "(9,)"
+
+
+# ---------------------------------------------------------------- dm_control
+class TestDmControlEnvironment(dm_env_test_utils.EnvironmentTestMixin, unittest.TestCase):
+    """dm_env's own checks (reset, steps, a longer random action sequence against the specs)."""
+
+    def make_object_under_test(self):
+        return load_dm("ArmTracking-v0", participant="S1", duration=0.1, control_period=0.005)
+
+
+def test_dm_control_environment_is_the_gymnasium_one_on_the_same_actions():
+    dm = load_dm("LegTracking-v0", participant="subject1-rl", duration=0.05, control_period=0.01)
+    gym_env = gymnasium.make(
+        "fesmj/LegTracking-v0", participant="subject1-rl", duration=0.05, control_period=0.01
+    )
+    first, (obs, _) = dm.reset(), gym_env.reset()
+    assert np.array_equal(np.concatenate(list(first.observation.values())), obs)
+    for a in (0.2, 0.5, 0.4, 0.9, 0.0):
+        step = dm.step(np.array([a]))
+        obs, reward, _, truncated, _ = gym_env.step(np.array([a]))
+        assert np.array_equal(np.concatenate(list(step.observation.values())), obs)
+        assert step.reward == reward
+    assert step.last() and truncated
+    assert dm.physics.sim.record()["stim/quadriceps/delivered"].max() == 81.0

@@ -182,15 +182,16 @@ class FesEnv(gym.Env):
         except FesmjError as exc:
             terminated, info["diverged"] = True, str(exc)
         obs = self._observation()
-        error = float(obs[self._reference_at]) - self._readings[self.angle]
-        reward = -((error / ERROR_SCALE) ** 2) - self.stimulation_cost * float(np.mean(fraction**2))
+        reward = self.reward(obs, fraction)
         info["time_s"] = self.sim.time
         truncated = not terminated and self.sim.state.k >= self.end
         return obs, (0.0 if terminated else reward), terminated, truncated, info
 
-    @property
-    def _reference_at(self) -> int:
-        return 1 + len(self._readings)
+    def reward(self, observation: np.ndarray, fraction: np.ndarray) -> float:
+        """The task's reward (module docstring) for ``observation`` after commands that were
+        ``fraction`` of the limits."""
+        error = float(observation[1 + len(self._readings)]) - self._readings[self.angle]
+        return -((error / ERROR_SCALE) ** 2) - self.stimulation_cost * float(np.mean(fraction**2))
 
     def _observation(self) -> np.ndarray:
         t = self.sim.time
