@@ -18,6 +18,7 @@ from __future__ import annotations
 import collections
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from dm_control.rl import control
 from dm_env import specs
@@ -86,6 +87,7 @@ class FesTask(control.Task):
 
     def action_spec(self, physics: FesPhysics) -> specs.BoundedArray:
         space = self.env.action_space
+        assert isinstance(space, gym.spaces.Box)
         return specs.BoundedArray(
             space.shape, np.float64, space.low, space.high, name="stimulation"
         )
