@@ -182,3 +182,40 @@ def test_dm_control_environment_is_the_gymnasium_one_on_the_same_actions():
         assert step.reward == reward
     assert step.last() and truncated
     assert dm.physics.sim.record()["stim/quadriceps/delivered"].max() == 81.0
+
+
+# ---------------------------------------------------------------- vector environment
+def test_the_vector_environment_steps_each_simulation_as_its_own_environment():
+    legs = ["subject1-rl", "subject2-ll", "subject3-rl"]
+    options = dict(duration=0.03, control_period=0.01)
+    vec = fe.FesVectorEnv("fesmj/LegTracking-v0", legs, seeds=[0, 0, 0], **options)
+    ref = gymnasium.vector.SyncVectorEnv(
+        [(lambda p=p: fe.FesEnv("fesmj/LegTracking-v0", participant=p, **options)) for p in legs],
+        autoreset_mode=gymnasium.vector.AutoresetMode.NEXT_STEP,
+    )
+    obs, _ = vec.reset()
+    expected, _ = ref.reset()
+    assert obs.shape == (3, 9) and np.array_equal(obs, expected)
+    actions = np.array([[0.3], [0.6], [0.9]])
+    for k in range(4):  # three steps end the 30 ms episodes; the fourth resets them
+        got = vec.step(actions)
+        want = ref.step(actions)
+        for a, b in zip(got[:4], want[:4], strict=True):
+            assert np.array_equal(a, b)
+        assert list(got[3]) == [k == 2] * 3
+    assert np.all(got[0][:, 0] == 0.0)  # the fourth step is each episode's reset
+    vec.close()
+    ref.close()
+
+
+def test_an_episode_streams_to_rerun_with_fesmj_runs_view(tmp_path):
+    from fesmj.view.rerun_sink import RerunSink
+
+    env = gymnasium.make("fesmj/LegTracking-v0", duration=0.3, control_period=0.01)
+    env.reset()
+    env.unwrapped.stream(RerunSink("save", tmp_path / "episode.rrd"))
+    for _ in range(30):
+        env.step(np.array([0.5]))
+    env.reset()  # closes the episode's sink
+    assert (tmp_path / "episode.rrd").stat().st_size > 10_000
+    env.close()

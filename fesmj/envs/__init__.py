@@ -14,8 +14,9 @@ import gymnasium
 from fesmj.envs.gym_env import FesEnv
 from fesmj.envs.policy import as_policy
 from fesmj.envs.tasks import TASKS, Task
+from fesmj.envs.vector import FesVectorEnv, make_vector
 
-__all__ = ["TASKS", "FesEnv", "Task", "as_policy", "register"]
+__all__ = ["TASKS", "FesEnv", "FesVectorEnv", "Task", "as_policy", "make_vector", "register"]
 
 
 def register() -> None:

@@ -127,6 +127,7 @@ class FesEnv(gym.Env):
         self.reference = first.reference
         self.reference.on_grid(self.period)
         self.angle = sim.rig.sensor_index(first.angle_sensor)
+        self._rows = self._references()
         return sim
 
     def _limit(self, output: str) -> float:
@@ -160,8 +161,15 @@ class FesEnv(gym.Env):
         return a
 
     # ------------------------------------------------------------ the Gymnasium interface
+    def stream(self, sink: Any) -> None:
+        """Stream this episode to ``sink`` (e.g. ``fesmj.view.rerun_sink.RerunSink("save",
+        "episode.rrd")``: the view of ``fesmj run --rerun``); the sink is closed at the next reset
+        or :meth:`close`."""
+        self.sim.add_sink(sink)
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
+        self.sim.close_sinks()
         if seed is not None and seed != self.seed:
             self._build(seed)
         else:
@@ -193,13 +201,25 @@ class FesEnv(gym.Env):
         error = float(observation[1 + len(self._readings)]) - self._readings[self.angle]
         return -((error / ERROR_SCALE) ** 2) - self.stimulation_cost * float(np.mean(fraction**2))
 
+    def _references(self) -> dict[int, np.ndarray]:
+        """The reference part of the observation at every step an agent acts at, evaluated once
+        per episode: ``[q_d, q_d']`` now (on the control grid, what a controller reads) and at each
+        look-ahead."""
+        ks = [*range(0, self.end, self.every), self.end]
+        return {k: self._reference_row(k) for k in ks}
+
+    def _reference_row(self, k: int) -> np.ndarray:
+        t = k * self.sim.timestep
+        q, qd, _ = self.reference.evaluate(np.array([t, *(t + h for h in self.lookahead)]))
+        q[0], qd[0], _ = self.reference(t)
+        return np.column_stack([q, qd]).ravel()
+
     def _observation(self) -> np.ndarray:
-        t = self.sim.time
-        times = np.array([t, *(t + h for h in self.lookahead)])
-        q, qd, _ = self.reference.evaluate(times)
-        q[0], qd[0], _ = self.reference(t)  # on the control grid: what a controller reads
-        ref = np.column_stack([q, qd]).ravel()
-        return np.concatenate([[t], self._readings, ref]).astype(np.float64)
+        k = self.sim.state.k
+        row = self._rows.get(k)
+        if row is None:  # a step that stopped early (a failure)
+            row = self._reference_row(k)
+        return np.concatenate([[k * self.sim.timestep], self._readings, row])
 
     def record(self) -> TrialRecord:
         """The episode's record so far (the columns of ``fesmj run``'s record.parquet)."""

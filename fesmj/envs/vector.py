@@ -1,0 +1,120 @@
+"""N simulations of one task stepped together per agent step (``gymnasium.vector.VectorEnv``).
+
+:class:`FesVectorEnv` holds one :class:`~fesmj.envs.gym_env.FesEnv` per participant (or per seed)
+in this process and, per agent step, advances each simulation by the agent period: one compiled
+block call per simulation (:mod:`fesmj.engine.compiled`; each call copies the parts' state in and
+out), N such calls in a row, not one fused call over N models. Batched observations, rewards and
+flags follow Gymnasium's vector API with its ``NextStep`` autoreset (the step after an episode's
+end resets that simulation and returns its first observation, reward 0).
+
+Across processes, when N exceeds the cores: ``make_vector(..., processes=True)`` returns
+Gymnasium's own ``AsyncVectorEnv`` of the same environments (one process per simulation; the
+compiled block loads from the on-disk cache in each). ``benchmarks/bench_envs.py`` measures what a
+step costs beside the bare ``mj_step`` of the same model.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from fesmj.envs.gym_env import FesEnv
+from fesmj.errors import ParameterError
+
+
+class FesVectorEnv(VectorEnv):
+    """``task_id`` on each of ``participants`` (None entries: the scenario's first) with
+    ``seeds`` (one per environment; default 0, 1, ...); ``options``: :class:`FesEnv`'s."""
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(
+        self,
+        task_id: str,
+        participants: Sequence[str | None],
+        seeds: Sequence[int] | None = None,
+        **options: Any,
+    ):
+        if not participants:
+            raise ParameterError("participants", participants, "one or more participants")
+        seeds = list(range(len(participants))) if seeds is None else list(seeds)
+        if len(seeds) != len(participants):
+            raise ParameterError("seeds", seeds, f"one seed per participant ({len(participants)})")
+        self.envs = [
+            FesEnv(task_id, participant=p, seed=s, **options)
+            for p, s in zip(participants, seeds, strict=True)
+        ]
+        self.seeds = seeds
+        self.num_envs = len(self.envs)
+        first = self.envs[0]
+        self.single_observation_space = first.observation_space
+        self.single_action_space = first.action_space
+        if any(e.action_space != first.action_space for e in self.envs):
+            raise ParameterError("participants", list(participants), "one action space for all")
+        self.observation_space = batch_space(first.observation_space, self.num_envs)
+        self.action_space = batch_space(first.action_space, self.num_envs)
+        self._ended = np.zeros(self.num_envs, dtype=bool)
+
+    def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
+        seeds: list[int | None]
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, int):
+            seeds = [seed + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+        observations: list[np.ndarray] = []
+        infos: dict[str, Any] = {}
+        for i, (env, s) in enumerate(zip(self.envs, seeds, strict=True)):
+            obs, info = env.reset(seed=s)
+            observations.append(obs)
+            infos = self._add_info(infos, info, i)
+        self._ended[:] = False
+        return np.stack(observations), infos
+
+    def step(self, actions):
+        actions = np.asarray(actions, dtype=np.float64)
+        obs = np.empty((self.num_envs, *self.single_observation_space.shape))  # type: ignore[misc]
+        rewards = np.zeros(self.num_envs)
+        terminated = np.zeros(self.num_envs, dtype=bool)
+        truncated = np.zeros(self.num_envs, dtype=bool)
+        infos: dict[str, Any] = {}
+        for i, env in enumerate(self.envs):
+            if self._ended[i]:
+                obs[i], info = env.reset()
+            else:
+                obs[i], rewards[i], terminated[i], truncated[i], info = env.step(actions[i])
+            infos = self._add_info(infos, info, i)
+        self._ended = terminated | truncated
+        return obs, rewards, terminated, truncated, infos
+
+    def close_extras(self, **kwargs: Any) -> None:
+        for env in self.envs:
+            env.close()
+
+
+def make_vector(
+    task_id: str,
+    participants: Sequence[str | None],
+    seeds: Sequence[int] | None = None,
+    processes: bool = False,
+    **options: Any,
+) -> VectorEnv:
+    """The vector environment of ``task_id`` over ``participants`` (and ``seeds``): in this process
+    (:class:`FesVectorEnv`), or one process per simulation (Gymnasium's ``AsyncVectorEnv``)."""
+    if not processes:
+        return FesVectorEnv(task_id, participants, seeds, **options)
+    seeds = list(range(len(participants))) if seeds is None else list(seeds)
+
+    def maker(p: str | None, s: int):
+        return lambda: FesEnv(task_id, participant=p, seed=s, **options)
+
+    return gym.vector.AsyncVectorEnv(
+        [maker(p, s) for p, s in zip(participants, seeds, strict=True)],
+        autoreset_mode=AutoresetMode.NEXT_STEP,
+    )
