@@ -219,3 +219,16 @@ def test_an_episode_streams_to_rerun_with_fesmj_runs_view(tmp_path):
     env.reset()  # closes the episode's sink
     assert (tmp_path / "episode.rrd").stat().st_size > 10_000
     env.close()
+
+
+def test_the_agent_can_take_the_tricycles_motors_with_their_controller_as_the_baseline():
+    env = gymnasium.make(
+        "fesmj/TricycleCadence-v0", participant="P2", duration=0.2, units=True, motors=True
+    )
+    u = env.unwrapped
+    assert u.outputs == ("u_h_left", "u_h_right", "motor_left", "motor_right")
+    assert list(u.action_space.low[2:]) == list(-u.action_space.high[2:])
+    run_episode(env, fe.as_policy(None, env))
+    baseline = run_trial(replace(u.baseline_spec, metrics=())).record
+    assert differing(env, baseline) == []
+    assert np.abs(u.record()["motor/motor_left/command"]).max() > 0.0

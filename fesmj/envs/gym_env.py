@@ -9,7 +9,9 @@ times, clips it to the comfort and device limits, rounds it to the device's reso
 delivers nothing below the device minimum, so an action outside [0, 1] is limited as on the real
 device (the action space is [0, 1]). Outputs that are a pattern's inputs (the tricycle's crank
 windows, paper 004's asynchronous channels) are scaled by the smallest limit of the channels.
-``units=True`` takes actions in the stimulator's units instead (``[0, limit]``).
+``units=True`` takes actions in the stimulator's units instead (``[0, limit]``). With
+``motors=True`` the agent also drives the task's motors (the tricycle's, in place of its adaptive
+admittance controller): one value per motor in [-1, 1] of the actuator's control range.
 
 **Observation** (float64): ``[t, readings..., q_d(t + h), q_d'(t + h) for h in (0, *lookahead)]``:
 the time (s), every sensor of the rig as a controller reads it (after the trial's measurement
@@ -69,7 +71,9 @@ class FesEnv(gym.Env):
     protocol's), ``seed``, ``control_period`` (s; None: the replaced controllers'), ``lookahead``
     (s), ``stimulation_cost``, ``render_mode`` (None or ``"rgb_array"``), ``protocol`` (the trial
     name's suffix; None: the task's), ``units`` (actions in the stimulator's units, ``[0, limit]``
-    per output, instead of normalised: every command exactly representable)."""
+    per output, instead of normalised: every command exactly representable), ``motors`` (the agent
+    drives the task's motors too, each in [-1, 1] of its actuator's control range, instead of the
+    task's motor controller: the tricycle's admittance controller)."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
@@ -85,6 +89,7 @@ class FesEnv(gym.Env):
         render_mode: str | None = None,
         protocol: str | None = None,
         units: bool = False,
+        motors: bool = False,
     ):
         self.task = task(task_id)
         if render_mode not in (None, "rgb_array"):
@@ -94,13 +99,15 @@ class FesEnv(gym.Env):
         self.stimulation_cost = float(stimulation_cost)
         self.participant, self.duration, self.protocol = participant, duration, protocol
         self.control_period = control_period
+        self.keep = () if motors else self.task.keep
         self.sim: Simulation = self._build(seed)
         n_obs = 1 + len(self.sim.rig.sensor_names) + 2 * (1 + len(self.lookahead))
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n_obs,), np.float64)
         self.units = bool(units)
         high = self.limits if self.units else np.ones(len(self.outputs))
+        low = np.where([o in self.sim.motor_names for o in self.outputs], -high, 0.0)
         self.scale = np.ones(len(self.outputs)) if self.units else self.limits
-        self.action_space = gym.spaces.Box(np.zeros(len(high)), high, dtype=np.float64)
+        self.action_space = gym.spaces.Box(low, high, dtype=np.float64)
         self._renderer: Renderer | None = None
 
     # ------------------------------------------------------------ building
@@ -108,7 +115,7 @@ class FesEnv(gym.Env):
         """Build the trial for ``seed`` (the scenario's spec with the agent's stand-in)."""
         base = scenario_spec(self.task, self.participant, self.duration, seed, self.protocol)
         self.spec_of_trial, self.replaced, self.period = agent_spec(
-            base, self.task.keep, self.control_period
+            base, self.keep, self.control_period
         )
         self.baseline_spec = base
         previous: Simulation | None = getattr(self, "sim", None)
