@@ -232,3 +232,19 @@ def test_the_agent_can_take_the_tricycles_motors_with_their_controller_as_the_ba
     baseline = run_trial(replace(u.baseline_spec, metrics=())).record
     assert differing(env, baseline) == []
     assert np.abs(u.record()["motor/motor_left/command"]).max() > 0.0
+
+
+def test_the_vector_environment_across_processes_gives_the_same_steps():
+    legs = ["subject1-rl", "subject2-ll"]
+    options = dict(duration=0.02, control_period=0.01)
+    local = fe.make_vector("fesmj/LegTracking-v0", legs, **options)
+    apart = fe.make_vector("fesmj/LegTracking-v0", legs, processes=True, **options)
+    try:
+        assert np.array_equal(local.reset()[0], apart.reset()[0])
+        for a in (0.3, 0.8):
+            got, want = apart.step(np.full((2, 1), a)), local.step(np.full((2, 1), a))
+            for x, y in zip(got[:4], want[:4], strict=True):
+                assert np.array_equal(x, y)
+    finally:
+        apart.close()
+        local.close()
