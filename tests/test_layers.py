@@ -35,6 +35,7 @@ LAYERS = (
     ("fesmj.device",),
     ("fesmj.controllers",),
     ("fesmj.scenarios",),
+    ("fesmj.envs",),
     ("fesmj.cli", "fesmj"),
 )
 
