@@ -16,8 +16,8 @@ from fesmj.cli_checks import Once, check_rerun_path, flag_warnings, stdout_close
 from fesmj.engine.record import CSV_MAX_ROWS
 from fesmj.errors import FesmjError, ParameterError, UnknownNameError
 from fesmj.experiment.executors import BACKENDS
+from fesmj.experiment.options import RERUN_MODES, RunOptions
 from fesmj.experiment.report import writable_folder
-from fesmj.experiment.scenario import RERUN_MODES, RunOptions
 from fesmj.experiment.sweep import MAX_JOBS
 from fesmj.interrupts import Interrupted, handled
 from fesmj.view.viewer import parse_bind, rerun_executable, web_pages
@@ -117,7 +117,8 @@ def _options(args: argparse.Namespace) -> RunOptions:
     parse_bind(args.bind)  # an address to listen on, checked before anything starts
     rerun = getattr(args, "rerun", None) or "none"
     return RunOptions(
-        controller=args.controller,
+        controller=",".join(args.controller) if args.controller else None,
+        name=getattr(args, "name", None),
         duration=args.duration,
         seed=args.seed,
         out=args.out,
@@ -151,9 +152,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     scenario.participant_names(options)
     result = scenario.run(options)
     print(
-        f"records: {options.out / scenario.name}/<trial>/record.parquet "
-        "(.json; .csv when short or --csv); "
-        f"metrics: {options.out / scenario.name / 'metrics.json'}"
+        f"run: {result.folder}/ (also {options.out / scenario.name / 'latest'}); records: "
+        "<trial>/record.parquet (.json; .csv when short or --csv); metrics.json, tables.txt"
     )
     _print_recordings(result.rrd_paths)
     if options.rerun == "web" and web_pages():  # (a viewer that could not start: saved instead)
@@ -211,8 +211,11 @@ def _common(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--controller",
-        action=Once,
-        help="controller name (default: the scenario's; see fesmj run SCENARIO --help)",
+        action="append",
+        metavar="NAME[,NAME...]",
+        help="controller name, or several (rise,pd, or the flag repeated): each runs on the same "
+        "participants and protocol, reported in one table (default: the scenario's; see fesmj "
+        "run SCENARIO --help)",
     )
     p.add_argument(
         "--duration",
@@ -339,7 +342,17 @@ def build_parser(epilog: str | None = None) -> argparse.ArgumentParser:
     )
     _fail_fast(run)
     run.add_argument(
-        "--out", action=Once, default="out", help="output folder for records (default: out)"
+        "--out",
+        action=Once,
+        default="out",
+        help="output folder: each run writes OUT/SCENARIO/RUN-ID/, OUT/SCENARIO/latest names the "
+        "newest (default: out)",
+    )
+    run.add_argument(
+        "--name",
+        action=Once,
+        help="the run's folder name, OUT/SCENARIO/NAME/ (a run of that name is written over; "
+        "default: the UTC time, the controllers and the participants)",
     )
     run.set_defaults(func=cmd_run)
     sweep = sub.add_parser(

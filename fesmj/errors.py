@@ -199,6 +199,29 @@ class RecordError(FesmjError, ValueError):
         super().__init__(f"record {self.path}: {problem}")
 
 
+class RunNotFoundError(FesmjError, FileNotFoundError):
+    """A path given as a run (``fesmj compare``, a reader of runs) holds no run: ``path`` and what
+    was looked for (a ``metrics.json`` there, or a ``latest`` pointing at a run folder that has
+    one)."""
+
+    def __init__(self, path: object, problem: str):
+        self.path, self.problem = str(path), problem
+        super().__init__(f"run {self.path}: {problem}")
+
+
+class MixedScenariosError(FesmjError, ValueError):
+    """Runs of different scenarios were given to be compared side by side: names the first two
+    scenarios and a run of each."""
+
+    def __init__(self, first: str, first_run: object, second: str, second_run: object):
+        self.first, self.second = first, second
+        self.first_run, self.second_run = str(first_run), str(second_run)
+        super().__init__(
+            f"runs of different scenarios cannot be compared: {self.first_run} is '{first}', "
+            f"{self.second_run} is '{second}'; give runs of one scenario"
+        )
+
+
 class RecordColumnError(RecordError, KeyError):
     """A record has no column of that name (a ``KeyError`` too, so ``name in record.columns`` and
     ``record.columns.get(name)`` work as for any mapping); the message lists the columns."""

@@ -1038,4 +1038,6 @@ def test_rerun_never_swallows_the_scenario(tmp_path):
         "--out",
         str(tmp_path / "out"),
     )(tmp_path)
-    assert code == 0 and (tmp_path / "out" / "leg-tracking" / "leg-tracking.rrd").is_file(), err
+    assert (
+        code == 0 and (tmp_path / "out" / "leg-tracking" / "latest" / "leg-tracking.rrd").is_file()
+    ), err

@@ -49,14 +49,14 @@ def test_run_saves_record_metrics_and_rrd(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "RMS error (deg)" in out and f"rerun recording: {rrd}" in out and f"rerun {rrd}" in out
     assert rrd.stat().st_size > 10_000
-    folder = tmp_path / "out" / "leg-tracking" / "rise-subject3-rl"
+    folder = tmp_path / "out" / "leg-tracking" / "latest" / "rise-subject3-rl"
     record = TrialRecord.load(folder)
     assert (
         len(record.time) == 2500 and record.meta["seed"] == 3 and "rms_error_deg" in record.metrics
     )
     csv = np.loadtxt(folder / "record.csv", delimiter=",", skiprows=1)
     np.testing.assert_allclose(csv[:, 0], record.time)
-    text = (tmp_path / "out" / "leg-tracking" / "metrics.json").read_text()
+    text = (tmp_path / "out" / "leg-tracking" / "latest" / "metrics.json").read_text()
     metrics = json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} in metrics.json"))
     assert metrics["trials"]["rise-subject3-rl"]["rms_error_deg"] == record.metrics["rms_error_deg"]
     assert metrics["summary"]["rise"]["rms_error_deg"] == record.metrics["rms_error_deg"]
@@ -65,7 +65,7 @@ def test_run_saves_record_metrics_and_rrd(tmp_path, capsys):
         == record.metrics["stimulation_rms_mA"]
     )
     assert (
-        (tmp_path / "out" / "leg-tracking" / "tables.txt")
+        (tmp_path / "out" / "leg-tracking" / "latest" / "tables.txt")
         .read_text()
         .startswith("\nleg-tracking: RISE")
     )
@@ -101,7 +101,7 @@ def test_the_command_line_runs_as_a_module(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     assert "leg-step-load: PD" in proc.stdout and "Warning" not in proc.stderr
-    assert (tmp_path / "leg-step-load" / "pd-subject3-rl" / "record.parquet").is_file()
+    assert (tmp_path / "leg-step-load" / "latest" / "pd-subject3-rl" / "record.parquet").is_file()
 
 
 def test_wrong_participants_and_controllers_are_named_with_what_the_scenario_takes(

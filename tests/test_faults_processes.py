@@ -113,7 +113,7 @@ def test_a_killed_worker_is_a_failed_trial_not_a_failed_run(kind, tmp_path, monk
     err = capsys.readouterr().err
     assert code == 3 and "Traceback" not in err, err
     assert "fesmj: error: faults: 1 trial failed, first job 2: WorkerLostError" in err
-    folder = tmp_path / "faults"
+    folder = tmp_path / "faults" / "latest"
     metrics = json.loads((folder / "metrics.json").read_text())
     assert metrics["partial"] is True and sorted(metrics["trials"]) == ["t0", "t1", "t2", "t3"]
     assert list(metrics["failed"]) == ["job 2"] and "WorkerLostError" in metrics["failed"]["job 2"]
@@ -130,7 +130,7 @@ def test_a_trial_that_raises_fails_alone(kind, tmp_path):
     with pytest.raises(TrialsFailedError) as info:
         _scenario(jobs).run(_options(tmp_path, kind))
     assert info.value.exit_status == 3 and list(info.value.failed) == ["bad"]
-    metrics = json.loads((tmp_path / "faults" / "metrics.json").read_text())
+    metrics = json.loads((tmp_path / "faults" / "latest" / "metrics.json").read_text())
     assert sorted(metrics["trials"]) == ["a", "c", "d"] and metrics["unfinished"] == []
     assert metrics["failed"]["bad"].startswith("UnknownNameError: unknown participant")
 
@@ -140,7 +140,7 @@ def test_fail_fast_stops_at_the_first_failure_and_lists_the_rest_as_not_run(tmp_
     with pytest.raises(TrialsFailedError) as info:
         _scenario(jobs).run(_options(tmp_path, "serial", fail_fast=True))
     assert info.value.not_run == ["c"]
-    metrics = json.loads((tmp_path / "faults" / "metrics.json").read_text())
+    metrics = json.loads((tmp_path / "faults" / "latest" / "metrics.json").read_text())
     assert list(metrics["trials"]) == ["a"] and list(metrics["failed"]) == ["bad"]
     assert metrics["not_started"] == ["c"]
 

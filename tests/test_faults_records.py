@@ -115,10 +115,11 @@ def test_a_second_run_into_a_held_folder_stops_at_once_naming_the_folder_and_pid
     """Issue 18, case 1: a run into a scenario folder another run writes stops before it writes
     anything (exit 2, one line naming the folder and the holder's PID); once the holder has
     ended, even by SIGKILL, the folder is free again."""
-    folder = tmp_path / "leg-tracking"
+    folder = tmp_path / "leg-tracking" / "r"
     child = hold_lock_in_child(folder)
     try:
-        assert main([*RUN, "--duration", "1", "--rerun", "none", "--out", str(tmp_path)]) == 2
+        argv = [*RUN, "--duration", "1", "--rerun", "none", "--out", str(tmp_path), "--name", "r"]
+        assert main(argv) == 2
         err = capsys.readouterr().err
         assert f"PID {child.pid}" in err and str(folder) in err and "Traceback" not in err
         assert sorted(p.name for p in folder.iterdir()) == [LOCK_NAME]  # nothing else written
@@ -201,17 +202,17 @@ def test_links_planted_in_the_output_folder_are_never_written_through(tmp_path, 
     run writes neither target; the record and the ``.rrd`` are files of their own."""
     out, outside = tmp_path / "o", tmp_path / "outside"
     outside.mkdir()
-    trial = out / "leg-tracking" / "rise-subject3-rl"
+    trial = out / "leg-tracking" / "r" / "rise-subject3-rl"
     trial.mkdir(parents=True)
     for name, link in (
         ("victim1", trial / ".record.0.parquet"),
-        ("victim2", out / "leg-tracking" / "leg-tracking.rrd"),
+        ("victim2", out / "leg-tracking" / "r" / "leg-tracking.rrd"),
         ("victim3", trial / "record.parquet"),
         ("victim4", trial / "record.csv"),
     ):
         (outside / name).write_text(name)
         link.symlink_to(outside / name)
-    assert main([*RUN, "--duration", "1", "--rerun", "save", "--out", str(out)]) == 0
+    assert main([*RUN, "--duration", "1", "--rerun", "save", "--out", str(out), "--name", "r"]) == 0
     for name in ("victim1", "victim2", "victim3", "victim4"):
         assert (outside / name).read_text() == name
     for path in (trial / "record.parquet", trial / "record.csv", trial.parent / "leg-tracking.rrd"):
@@ -223,9 +224,9 @@ def test_links_planted_in_the_output_folder_are_never_written_through(tmp_path, 
 def test_a_trial_folder_that_is_a_link_is_refused(tmp_path, capsys):
     out, outside = tmp_path / "o", tmp_path / "outside"
     outside.mkdir()
-    (out / "leg-tracking").mkdir(parents=True)
-    (out / "leg-tracking" / "rise-subject3-rl").symlink_to(outside, target_is_directory=True)
-    assert main([*RUN, "--duration", "1", "--rerun", "none", "--out", str(out)]) == 2
+    (out / "leg-tracking" / "r").mkdir(parents=True)
+    (out / "leg-tracking" / "r" / "rise-subject3-rl").symlink_to(outside, target_is_directory=True)
+    assert main([*RUN, "--duration", "1", "--rerun", "none", "--out", str(out), "--name", "r"]) == 2
     assert "symbolic link" in capsys.readouterr().err and list(outside.iterdir()) == []
 
 
@@ -446,8 +447,9 @@ def test_the_folder_a_sigkill_left_is_a_record_error_and_the_next_run_cleans_it(
     """SIGKILL of a run while it streams: the folder holds a part without its footer and no
     record.json; loading it says so; the next run into the same folder takes over the lock (the
     system released it) and removes the part."""
-    trial = tmp_path / "leg-tracking" / "rise-subject3-rl"
+    trial = tmp_path / "leg-tracking" / "r" / "rise-subject3-rl"
     cmd = [sys.executable, "-m", "fesmj.cli", *RUN, "--duration", "600", "--rerun", "none"]
+    cmd += ["--name", "r"]
     proc = subprocess.Popen([*cmd, "--out", str(tmp_path)], stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 60
     while proc.poll() is None and time.monotonic() < deadline and not list(trial.glob(".rec*")):
@@ -457,7 +459,10 @@ def test_the_folder_a_sigkill_left_is_a_record_error_and_the_next_run_cleans_it(
     assert list(trial.glob(".record.0.*.parquet")) and not (trial / "record.json").exists()
     with pytest.raises(RecordError, match="never completed.*a run killed before it saved"):
         TrialRecord.load(trial)
-    assert main([*RUN, "--duration", "1", "--rerun", "none", "--out", str(tmp_path)]) == 0
+    assert (
+        main([*RUN, "--duration", "1", "--rerun", "none", "--out", str(tmp_path), "--name", "r"])
+        == 0
+    )
     assert hidden_files(tmp_path) == [] and TrialRecord.load(trial).n_rows() == 1000
 
 
@@ -520,8 +525,8 @@ def test_what_a_crashed_trial_left_is_removed_at_the_end_of_the_run(tmp_path, mo
 
     monkeypatch.setattr(runner_module, "run_trial", crash)
     with caplog.at_level(logging.WARNING, logger="fesmj"), pytest.raises(RuntimeError):
-        main([*RUN, "--duration", "1", "--rerun", "none", "--out", str(tmp_path)])
-    trial = tmp_path / "leg-tracking" / "rise-subject3-rl"
+        main([*RUN, "--duration", "1", "--rerun", "none", "--out", str(tmp_path), "--name", "r"])
+    trial = tmp_path / "leg-tracking" / "r" / "rise-subject3-rl"
     assert list(trial.iterdir()) == [] and hidden_files(tmp_path) == []
     assert "removed what trials that did not end left" in caplog.text
     assert "rise-subject3-rl/.record.0.1-2.parquet" in caplog.text

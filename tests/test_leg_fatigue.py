@@ -128,7 +128,7 @@ def test_parallel_runs_equal_serial_runs_and_carry_fatigue_over(tmp_path):
     assert second["fatigue_estimate_start"] == pytest.approx(
         recovered(first["fatigue_estimate_end"], leg_fatigue_30s.REST_BETWEEN_TRIALS, T_r_hat)
     )
-    assert (tmp_path / "serial" / "leg-fatigue-30s" / "metrics.json").is_file()
+    assert (tmp_path / "serial" / "leg-fatigue-30s" / "latest" / "metrics.json").is_file()
 
 
 def test_the_fc_estimate_is_carried_into_its_next_trial():

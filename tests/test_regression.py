@@ -29,7 +29,7 @@ def run(scenario: str, case: str, tmp_path_factory) -> dict:
         options = RunOptions(out=out, rerun="none", progress=False, **fields)
         _results[scenario, case] = registry.table("scenario")[scenario].run(options).metrics
         written = json.loads(
-            (out / scenario / "metrics.json").read_text(),
+            (out / scenario / "latest" / "metrics.json").read_text(),
             parse_constant=lambda name: pytest.fail(f"{name} in {scenario}/metrics.json"),
         )
         assert written["summary"] and written["trials"] == plain(_results[scenario, case])
@@ -37,8 +37,8 @@ def run(scenario: str, case: str, tmp_path_factory) -> dict:
             assert values and all(
                 v is None or isinstance(v, (int, float)) for v in values.values()
             ), row
-        assert (out / scenario / "tables.txt").read_text().strip()
-        trials = [p for p in (out / scenario).iterdir() if (p / "record.json").is_file()]
+        assert (out / scenario / "latest" / "tables.txt").read_text().strip()
+        trials = [p for p in (out / scenario / "latest").iterdir() if (p / "record.json").is_file()]
         assert trials and all(
             (p / "figure.png").is_file() for p in trials
         )  # the paper-style trial figure

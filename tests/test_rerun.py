@@ -192,7 +192,7 @@ def test_a_viewer_that_cannot_open_falls_back_to_saving(behaviour, tmp_path, mon
     )
     assert time.monotonic() - start < 30
     err = capsys.readouterr().err
-    folder = tmp_path / "out" / "leg-tracking"
+    folder = (tmp_path / "out" / "leg-tracking" / "latest").resolve()
     assert (
         "rerun spawn:" in err
         and "Error:" in err
@@ -234,8 +234,8 @@ def test_an_unusable_display_finishes_and_saves(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     assert "no X server answers on DISPLAY=:55" in proc.stderr
-    assert (tmp_path / "leg-tracking" / "leg-tracking.rrd").stat().st_size > 0
-    assert (tmp_path / "leg-tracking" / "rise-subject3-rl" / "record.parquet").is_file()
+    assert (tmp_path / "leg-tracking" / "latest" / "leg-tracking.rrd").stat().st_size > 0
+    assert (tmp_path / "leg-tracking" / "latest" / "rise-subject3-rl" / "record.parquet").is_file()
 
 
 def _frames(entity: dict, component: str) -> tuple[np.ndarray, list]:

@@ -139,6 +139,8 @@ def test_a_signal_ends_the_run_cleanly_and_keeps_what_finished(tmp_path, executo
         "--no-progress",
         "--out",
         str(tmp_path),
+        "--name",
+        "r",
         "--executor",
         executor,
         "--workers",
@@ -161,7 +163,7 @@ def test_a_signal_ends_the_run_cleanly_and_keeps_what_finished(tmp_path, executo
         text=True,
         env=env,
     )
-    folder = out_dir / "leg-fatigue-2min"
+    folder = out_dir / "leg-fatigue-2min" / "r"
     deadline = time.monotonic() + 90
     while not finished_records(folder) and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -271,12 +273,14 @@ def test_ctrl_c_in_a_single_trial_keeps_its_partial_record(tmp_path):
         "--no-figures",
         "--out",
         str(tmp_path),
+        "--name",
+        "r",
         *SLOW_LOOP,
     ]
     proc = subprocess.Popen(
         cmd, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
-    parts = tmp_path / "leg-fatigue-2min" / "pd-subject1-rl"
+    parts = tmp_path / "leg-fatigue-2min" / "r" / "pd-subject1-rl"
     deadline = time.monotonic() + 60
     while (
         proc.poll() is None

@@ -13,6 +13,10 @@
   fails at once with :class:`~fesmj.errors.OutputLockedError` naming the folder and the holder's
   PID. The system releases the lock when its holder ends however it ends (even ``kill -9``), so the
   lock of a run that died is taken over (with a warning naming its PID).
+* **Runs side by side.** A scenario's runs are folders of their own, ``OUT/<scenario>/<run-id>/``
+  (:mod:`fesmj.experiment.runs`); :func:`point_latest` keeps ``OUT/<scenario>/latest`` naming the
+  newest: a relative symbolic link replaced atomically (made under a name of its own, renamed over
+  ``latest``), or on a filesystem without links a ``latest`` text file holding the run's name.
 * **Failures say where.** An ``OSError`` while writing (no space left, an I/O error, a read-only
   filesystem) becomes one :class:`~fesmj.errors.OutputWriteError` naming the file and the free space
   on its filesystem (:func:`write_error`); the temporary file is removed.
@@ -137,6 +141,30 @@ def real_folder(folder: Path) -> Path:
     except OSError as exc:
         raise write_error(exc, folder) from None
     return folder
+
+
+LATEST = "latest"  #: the name that points at a scenario's newest run (:func:`point_latest`)
+
+
+def point_latest(folder: Path, run: str) -> Path:
+    """Make ``folder/latest`` name the run folder ``folder/run``: a relative symbolic link, made
+    under a name of its own and renamed over ``latest`` (a reader sees the old run or the new one,
+    never none); where links cannot be made, a ``latest`` text file holding ``run`` (written
+    atomically). Returns the path of ``latest``."""
+    path = folder / LATEST
+    if path.is_dir() and not path.is_symlink():
+        raise OutputWriteError(path, "a folder is in the way of the link to the newest run")
+    tmp = unique_name(path)
+    try:
+        os.symlink(run, tmp)
+    except OSError:
+        write_atomic(path, run + "\n")
+        return path
+    try:
+        publish(tmp, path)
+    finally:
+        remove(tmp)
+    return path
 
 
 TEMPORARY = ".*.tmp"  #: what :func:`unique_name` names

@@ -43,13 +43,14 @@ class ScenarioResult:
     """What :meth:`~fesmj.experiment.scenario.Scenario.run` returns: every trial's metrics, the
     report's ``summary``, ``tables`` and ``comparisons`` (kept so a caller such as
     :mod:`fesmj.experiment.fidelity` can read the paper's cells without re-running the report), and
-    the ``.rrd`` files the run wrote."""
+    the ``.rrd`` files the run wrote and the run's ``folder``."""
 
     metrics: dict[str, dict[str, Any]] = field(default_factory=dict)
     summary: dict[str, dict[str, Any]] = field(default_factory=dict)
     tables: list[str] = field(default_factory=list)
     rrd_paths: list[Path] = field(default_factory=list)
     comparisons: list[Comparison] = field(default_factory=list)
+    folder: Path | None = None  #: the run's folder, OUT/<scenario>/<run-id>/
 
 
 def writable_folder(folder: Path) -> Path:
@@ -70,8 +71,20 @@ def writable_folder(folder: Path) -> Path:
     return folder
 
 
-def print_table(title: str, header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
-    """Print (and return) a plain-text table; floats with 2 decimals, missing values as '-'."""
+TABLE_WIDTH = 100  #: characters a printed table fits in (wider ones are split, :func:`print_table`)
+
+
+def print_table(
+    title: str,
+    header: Sequence[str],
+    rows: Sequence[Sequence[Any]],
+    width: int = TABLE_WIDTH,
+    labels: int | None = None,
+) -> str:
+    """Print (and return) a plain-text table; floats with 2 decimals, missing values as '-'. A
+    table wider than ``width`` characters is split into blocks of columns that fit, each repeating
+    the first ``labels`` columns (the row labels; by default the first column and the unnamed ones
+    after it), the later blocks headed ``(continued)``."""
 
     def fmt(v: Any) -> str:
         if v is None or (isinstance(v, float) and math.isnan(v)):
@@ -80,23 +93,61 @@ def print_table(title: str, header: Sequence[str], rows: Sequence[Sequence[Any]]
 
     cells = [[fmt(v) for v in row] for row in rows]
     widths = [
-        max(len(h), *(len(r[i]) for r in cells)) if cells else len(h) for i, h in enumerate(header)
+        max(len(h), *(len(r[i]) for r in cells if i < len(r))) if cells else len(h)
+        for i, h in enumerate(header)
     ]
-    lines = [
-        title,
-        "  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True)),
-        "  ".join("-" * w for w in widths),
-    ]
-    lines += [
-        "  ".join(
-            c.ljust(w) if i == 0 else c.rjust(w)
-            for i, (c, w) in enumerate(zip(r, widths, strict=False))
-        )
-        for r in cells
-    ]
+    if labels is None:  # the first column, and the unnamed ones after it
+        labels = 1
+        while labels < len(header) - 1 and not header[labels]:
+            labels += 1
+    lines = [title]
+    for n, block in enumerate(column_blocks(widths, width, labels)):
+        if n:
+            lines += ["", "(continued)"]
+        columns = [*range(labels), *block]
+        lines += [
+            "  ".join(header[i].ljust(widths[i]) for i in columns),
+            "  ".join("-" * widths[i] for i in columns),
+        ]
+        lines += [
+            "  ".join(
+                (r[i] if i < len(r) else "").ljust(widths[i])
+                if i == 0
+                else (r[i] if i < len(r) else "").rjust(widths[i])
+                for i in columns
+            ).rstrip()
+            for r in cells
+        ]
     text = "\n".join(lines)
     print(text)
     return text
+
+
+def column_blocks(
+    widths: Sequence[int], width: int = TABLE_WIDTH, labels: int = 1
+) -> list[list[int]]:
+    """The columns after the first ``labels`` (the row labels) in blocks that fit ``width``
+    characters beside them, two spaces between columns; a column too wide for any block gets one
+    of its own."""
+    blocks: list[list[int]] = [[]]
+    start = sum(widths[:labels]) + 2 * (min(labels, len(widths)) - 1)
+    used = start
+    for i in range(labels, len(widths)):
+        if blocks[-1] and used + 2 + widths[i] > width:
+            blocks.append([])
+            used = start
+        blocks[-1].append(i)
+        used += 2 + widths[i]
+    return blocks
+
+
+def controller_columns(controllers: Sequence[str], participants: Sequence[str]) -> list[str]:
+    """The headers of a table with one column per controller and participant (controllers
+    outer): the participants' names when one controller runs, ``<CONTROLLER> <participant>``
+    when several do (``--controller rise,pd``)."""
+    if len(controllers) == 1:
+        return list(participants)
+    return [f"{c.upper()} {who}" for c in controllers for who in participants]
 
 
 def write_outputs(

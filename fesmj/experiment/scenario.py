@@ -5,13 +5,17 @@ A :class:`Scenario` has two functions: ``plan(options) -> list of jobs`` (each a
 :class:`Task` for protocols whose later trials depend on fits of earlier ones) and
 ``report(results, options) -> Report`` (the printed tables and the ``summary`` rows;
 :mod:`fesmj.experiment.report`). :meth:`Scenario.run` runs the jobs through an executor (each worker
-saves its records), prints the tables and writes ``OUT/<scenario>/metrics.json`` (strict JSON:
-``summary`` row -> metric -> number, and every trial's metrics) and ``tables.txt``.
+saves its records), prints the tables and writes, in the run's own folder
+``OUT/<scenario>/<run-id>/`` (:mod:`fesmj.experiment.runs`; ``OUT/<scenario>/latest`` names the
+newest), ``metrics.json`` (strict JSON: the ``run`` (id, controllers, participants, duration,
+seed), ``summary`` row -> metric -> number, and every trial's metrics) and ``tables.txt``. What
+a run is asked to do is a :class:`~fesmj.experiment.options.RunOptions`.
 """
 
 from __future__ import annotations
 
 import json
+import logging
 import math
 import sys
 import uuid
@@ -20,100 +24,19 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
 
-from fesmj.engine.compiled import LOOPS
-from fesmj.engine.output_files import folder_lock
+from fesmj.engine.output_files import folder_lock, point_latest
 from fesmj.errors import ParameterError, TrialsFailedError, UnknownNameError
-from fesmj.experiment.executors import BACKENDS, loop_environment, make_executor
+from fesmj.experiment.executors import loop_environment, make_executor
 from fesmj.experiment.failures import FailFast, Failures, remove_leftovers
+from fesmj.experiment.options import RunOptions, controller_list
 from fesmj.experiment.report import Report, ScenarioResult, writable_folder, write_outputs
 from fesmj.experiment.runner import Runner, execute, remove_unfinished, resolve_rerun
-from fesmj.experiment.trial import MAX_DURATION, Chain, TrialResult, TrialSpec, seed_matters
+from fesmj.experiment.runs import new_run_folder, run_id
+from fesmj.experiment.trial import Chain, TrialResult, TrialSpec, seed_matters
 from fesmj.interrupts import check as check_signals
 from fesmj.interrupts import interrupt_of
-from fesmj.view.viewer import parse_bind
 
-RERUN_MODES = ("spawn", "save", "web", "none", "auto")
-
-
-@dataclass(frozen=True)
-class RunOptions:
-    """What the user asked for on the command line (or from a script)."""
-
-    controller: str | None = None
-    duration: float | None = None
-    participants: tuple[str, ...] | None = None  # None: the scenario's own list
-    seed: int = 0
-    out: Path = Path("out")
-    rerun: str = "none"  # spawn | save | web | none | auto
-    rerun_path: Path | None = None
-    progress: bool = True
-    executor: str = "process"  # serial | process | ray
-    workers: int | None = None
-    address: str | None = None
-    values: tuple[tuple[str, Any], ...] = ()  # (address, value) applied to every trial (sweeps)
-    csv: bool | None = None  # record.csv: True always, False never, None for short trials only
-    figures: bool = True  # PNG figures of the trials and of the tables beside the paper's
-    bind: str = "127.0.0.1"  # address the Rerun web viewer's servers listen on
-    loop: str | None = (
-        None  # auto | python | compiled: the step loop of every trial (None: $FESMJ_LOOP or auto)
-    )
-    fail_fast: bool = False  # a failed trial stops the run (the rest not run) instead of going on
-
-    def __post_init__(self) -> None:
-        """Check every field (a typed :class:`~fesmj.errors.ParameterError` naming it and its
-        range)."""
-        if self.controller is not None and not (
-            isinstance(self.controller, str) and self.controller
-        ):
-            raise ParameterError(
-                "controller",
-                self.controller,
-                "a controller name (fesmj list), or None for the default",
-            )
-        if self.duration is not None:
-            d = self.duration
-            if isinstance(d, bool) or not isinstance(d, (int, float)) or not 0 < d <= MAX_DURATION:
-                raise ParameterError(
-                    "duration", d, f"seconds in (0, {MAX_DURATION:g}], or None for the paper's"
-                )
-        if self.participants is not None:
-            if isinstance(self.participants, str) or not all(
-                isinstance(p, str) and p for p in self.participants
-            ):
-                raise ParameterError(
-                    "participants", self.participants, "a sequence of participant names"
-                )
-            object.__setattr__(self, "participants", tuple(self.participants))
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ParameterError("seed", self.seed, "an integer >= 0")
-        if not isinstance(self.out, (str, Path)) or not str(self.out) or Path(self.out).is_file():
-            raise ParameterError("out", str(self.out), "a folder path (not a file, not empty)")
-        object.__setattr__(self, "out", Path(self.out))
-        if self.rerun not in RERUN_MODES:
-            raise ParameterError("rerun", self.rerun, " | ".join(RERUN_MODES))
-        if self.rerun_path is not None:
-            object.__setattr__(self, "rerun_path", Path(self.rerun_path))
-            if self.rerun != "save" or self.rerun_path.suffix != ".rrd":
-                raise ParameterError(
-                    "rerun_path",
-                    str(self.rerun_path),
-                    "a file path ending in .rrd, with rerun='save'",
-                )
-        if self.executor not in BACKENDS:
-            raise ParameterError("executor", self.executor, " | ".join(BACKENDS))
-        if self.workers is not None and (
-            isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1
-        ):
-            raise ParameterError(
-                "workers", self.workers, "an integer >= 1, or None for the machine's cores"
-            )
-        if self.csv not in (None, True, False):
-            raise ParameterError(
-                "csv", self.csv, "True (always), False (never) or None (short trials only)"
-            )
-        parse_bind(self.bind, "bind")  # an address this machine can listen on, before any work
-        if self.loop is not None and self.loop not in LOOPS:
-            raise ParameterError("loop", self.loop, " | ".join(LOOPS))
+log = logging.getLogger("fesmj")
 
 
 @dataclass(frozen=True)
@@ -170,8 +93,10 @@ class Scenario:
         ]
 
     def controller_names(self, options: RunOptions) -> tuple[str, ...]:
-        """``--controller`` if given (one of ``controllers``, or with ``open_to_registered`` any
-        registered controller), else the default one, or all of them for a comparison."""
+        """The controllers a run with ``options`` runs, each on the same participants and
+        protocol: ``--controller`` if given (one name, or several, ``rise,pd``: each one of
+        ``controllers``, or with ``open_to_registered`` any registered controller that follows a
+        reference), else the default one, or all of them for a comparison."""
         if options.controller is None:
             return self.controllers if self.compare else (self.default_controller,)
         from fesmj.experiment import registry
@@ -185,18 +110,20 @@ class Scenario:
             if self.open_to_registered
             else []
         )
-        if options.controller not in allowed:
-            raise UnknownNameError(
-                f"controller for scenario '{self.name}'",
-                options.controller,
-                self.controllers,
-                note=(
-                    "or a controller you registered (fesmj.register) that follows a reference"
-                    if self.open_to_registered
-                    else ""
-                ),
-            )
-        return (options.controller,)
+        names = controller_list(options.controller)
+        for name in names:
+            if name not in allowed:
+                raise UnknownNameError(
+                    f"controller for scenario '{self.name}'",
+                    name,
+                    self.controllers,
+                    note=(
+                        "or a controller you registered (fesmj.register) that follows a reference"
+                        if self.open_to_registered
+                        else ""
+                    ),
+                )
+        return names
 
     def controller_name(self, options: RunOptions) -> str:
         names = self.controller_names(options)
@@ -245,6 +172,20 @@ class Scenario:
             raise ParameterError("duration", options.duration, "> 0 seconds")
         return float(options.duration)
 
+    def run_info(self, options: RunOptions, folder: Path) -> dict[str, Any]:
+        """What ``metrics.json`` says of the run (its ``run`` entry): the ``id`` (its folder's
+        name), the controllers and participants, the trials' duration (None: fixed by the
+        protocol) and the seed."""
+        return {
+            "id": folder.name,
+            "controllers": list(self.controller_names(options)),
+            "participants": list(self.participant_names(options)),
+            "duration_s": options.duration
+            if options.duration is not None
+            else self.default_duration,
+            "seed": options.seed,
+        }
+
     def regression_cases(self) -> list[tuple[str, dict[str, Any]]]:
         """(case name, RunOptions fields) pinned by ``tests/golden/scenarios.json``."""
         cases = (
@@ -280,12 +221,21 @@ class Scenario:
         into it stops at once with :class:`~fesmj.errors.OutputLockedError`; what trials that did
         not end left there is removed at its end (:func:`.runner.remove_unfinished`)."""
         jobs = self.jobs(options)
-        folder = writable_folder(options.out / self.name)
+        scenario_folder = writable_folder(options.out / self.name)
+        default = run_id(self.controller_names(options), self.participant_names(options))
+        folder = new_run_folder(scenario_folder, options.name, default)
         with folder_lock(folder):
             try:
-                return self._run_jobs(options, jobs, folder)
+                result = self._run_jobs(options, jobs, folder)
+                result.folder = folder
+                return result
             finally:
                 remove_unfinished(folder)  # a crashed worker's parts and temporaries
+                if (folder / "metrics.json").is_file():  # finished, or what finished written
+                    try:
+                        point_latest(scenario_folder, folder.name)
+                    except OSError as exc:
+                        log.warning("%s: 'latest' not updated (%s)", scenario_folder, exc)
 
     def _run_jobs(self, options: RunOptions, jobs: list[Job], folder: Path) -> ScenarioResult:
         specs = [
@@ -376,7 +326,8 @@ class Scenario:
         report = self.report(result.metrics, options)
         result.summary, result.tables = report.summary, report.tables
         result.comparisons = report.comparisons
-        write_outputs(folder, self.name, result.summary, result.metrics, report.tables)
+        info = {"run": self.run_info(options, folder)}
+        write_outputs(folder, self.name, result.summary, result.metrics, report.tables, info)
         if options.figures and report.comparisons:
             from fesmj.view.figures import comparison_figure
 
@@ -453,6 +404,7 @@ def write_interrupted(
     if signal_name is not None:
         marks["interrupted_by"] = signal_name
     marks |= {"unfinished": unfinished, "not_started": not_started, "failed": failed}
+    marks["run"] = scenario.run_info(options, runner.folder)
     write_outputs(
         runner.folder, scenario.name, report.summary, result.metrics, report.tables, marks
     )

@@ -136,74 +136,92 @@ def spec(c: str, who: str, duration: float, seed: int = 0) -> TrialSpec:
 
 
 def plan(options: RunOptions) -> list[TrialSpec]:
-    c, duration = SCENARIO.controller_name(options), SCENARIO.duration(options)
-    return [spec(c, who, duration, options.seed) for who in SCENARIO.participant_names(options)]
+    duration = SCENARIO.duration(options)
+    return [
+        spec(c, who, duration, options.seed)
+        for c in SCENARIO.controller_names(options)
+        for who in SCENARIO.participant_names(options)
+    ]
 
 
 def report(metrics: dict[str, dict], options: RunOptions) -> Report:
-    c, duration = SCENARIO.controller_name(options), SCENARIO.duration(options)
+    """Table IV per participant (a row per controller beside the paper's), summary rows
+    ``<participant>/<controller>`` and ``<controller>`` (the participants' mean), a chart per
+    controller and quantity."""
+    names, duration = SCENARIO.controller_names(options), SCENARIO.duration(options)
     who_all = SCENARIO.participant_names(options)
     out = Report()
     keys = [key(k, w) for k in ("rmse", "mean_u_triceps", "mean_u_biceps") for w in WINDOWS]
-    rows = [{k: metrics[f"{c}-{who}"][k] for k in keys} for who in who_all]
-    for who, row in zip(who_all, rows, strict=True):
-        out.summary[f"{who}/{c}"] = row
-    # the participants' mean (one deterministic trial each; paper 000 Table IV is one trial of one
-    # participant)
-    out.summary[c] = {k: mean_sd([r[k] for r in rows])[0] for k in keys}
+    for c in names:
+        rows = [{k: metrics[f"{c}-{who}"][k] for k in keys} for who in who_all]
+        for who, row in zip(who_all, rows, strict=True):
+            out.summary[f"{who}/{c}"] = row
+        # the participants' mean (one deterministic trial each; paper 000 Table IV is one trial of
+        # one participant)
+        out.summary[c] = {k: mean_sd([r[k] for r in rows])[0] for k in keys}
     for who in who_all:
-        out.tables.append(table_iv(metrics[f"{c}-{who}"], c, who, duration))
+        out.tables.append(table_iv([(c, metrics[f"{c}-{who}"]) for c in names], who, duration))
     short = {"before": f"t < {SPLIT:g} s", "after": f"t > {SPLIT:g} s", "entire": "entire"}
-    for what, label in (
-        ("rmse", "RMSE (deg)"),
-        ("mean_u_triceps", "mean u_e (triceps)"),
-        ("mean_u_biceps", "mean u_f (biceps)"),
-    ):
-        rows = [
-            row
-            for w, paper in zip(WINDOWS, PAPER_TABLE_IV[what], strict=True)
-            for row in common.mean_rows(
-                short[w],
-                who_all,
-                [metrics[f"{c}-{who}"][key(what, w)] for who in who_all],
-                (paper, None),
+    for c in names:
+        for what, label in (
+            ("rmse", "RMSE (deg)"),
+            ("mean_u_triceps", "mean u_e (triceps)"),
+            ("mean_u_biceps", "mean u_f (biceps)"),
+        ):
+            rows = [
+                row
+                for w, paper in zip(WINDOWS, PAPER_TABLE_IV[what], strict=True)
+                for row in common.mean_rows(
+                    short[w],
+                    who_all,
+                    [metrics[f"{c}-{who}"][key(what, w)] for who in who_all],
+                    (paper, None),
+                )
+            ]
+            out.comparisons.append(
+                Comparison(
+                    f"{c.upper()}, {', '.join(who_all)}, {duration:g} s "
+                    "(paper 000 Table IV: one trial)",
+                    label,
+                    rows,
+                )
             )
-        ]
-        out.comparisons.append(
-            Comparison(
-                f"{c.upper()}, {', '.join(who_all)}, {duration:g} s "
-                "(paper 000 Table IV: one trial)",
-                label,
-                rows,
-            )
-        )
     return out
 
 
-def table_iv(m: dict, c: str, who: str, duration: float) -> str:
+def table_iv(runs: list[tuple[str, dict]], who: str, duration: float) -> str:
+    """Table IV of one participant: per quantity a row per controller (``runs``: controller and
+    its trial's metrics), then the paper's; then each controller's ratios line."""
     rows = []
     for what in LABELS:
-        rows.append((LABELS[what], "simulated", *(m[key(what, w)] for w in WINDOWS)))
+        for i, (c, m) in enumerate(runs):
+            label = "simulated" if len(runs) == 1 else f"sim {c.upper()}"
+            rows.append(
+                (LABELS[what] if i == 0 else "", label, *(m[key(what, w)] for w in WINDOWS))
+            )
         if what in PAPER_TABLE_IV:
             rows.append(("", "paper 000", *PAPER_TABLE_IV[what]))
     text = print_table(
-        f"\narm-fatigue: {c.upper()}, {who}, 0-60 deg sinusoid of period 4 s for {duration:g} s; "
-        f"windows t < {SPLIT:g} s (before fatigue), t >= {SPLIT:g} s (during fatigue), entire "
-        "(one deterministic trial)",
+        f"\narm-fatigue: {' and '.join(c.upper() for c, _ in runs)}, {who}, 0-60 deg sinusoid of "
+        f"period 4 s for {duration:g} s; windows t < {SPLIT:g} s (before fatigue), "
+        f"t >= {SPLIT:g} s (during fatigue), entire (one deterministic trial)",
         ("", "", "before fatigue", "during fatigue", "entire duration"),
         rows,
     )
-    ratio = m[rmse_key("after")] / m[rmse_key("before")] if m[rmse_key("before")] > 0 else math.nan
-    line = (
-        f"RMSE after / before {SPLIT:g} s: {ratio:.2f} (paper 000: {27.4 / 6.68:.2f}); mean input "
-        "increase after "
-        f"{SPLIT:g} s: triceps {m['mean_u_triceps_increase_pct']:+.0f} %, biceps "
-        f"{m['mean_u_biceps_increase_pct']:+.0f} % "
-        f"(paper 000: +75 %, +158 %); whole-trial RMSE vs the first {SPLIT:g} s: "
-        f"{m['rmse_entire_vs_before_increase_pct']:+.0f} % (paper 000: +130 %)"
-    )
-    print(line)
-    return text + "\n" + line
+    lines = []
+    for c, m in runs:
+        before = m[rmse_key("before")]
+        ratio = m[rmse_key("after")] / before if before > 0 else math.nan
+        lines.append(
+            f"{c.upper() + ': ' if len(runs) > 1 else ''}RMSE after / before {SPLIT:g} s: "
+            f"{ratio:.2f} (paper 000: {27.4 / 6.68:.2f}); mean input increase after "
+            f"{SPLIT:g} s: triceps {m['mean_u_triceps_increase_pct']:+.0f} %, biceps "
+            f"{m['mean_u_biceps_increase_pct']:+.0f} % "
+            f"(paper 000: +75 %, +158 %); whole-trial RMSE vs the first {SPLIT:g} s: "
+            f"{m['rmse_entire_vs_before_increase_pct']:+.0f} % (paper 000: +130 %)"
+        )
+    print("\n".join(lines))
+    return text + "\n" + "\n".join(lines)
 
 
 SCENARIO = Scenario(

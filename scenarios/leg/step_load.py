@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from fesmj.experiment.metrics import mean_sd, settling_time
-from fesmj.experiment.report import Comparison, Report, print_table
+from fesmj.experiment.report import Comparison, Report, controller_columns, print_table
 from fesmj.experiment.scenario import RunOptions, Scenario
 from fesmj.experiment.trial import TrialSpec
 from fesmj.scenarios.leg import common
@@ -133,20 +133,27 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
     out = Report()
     duration = SCENARIO.duration(options)
     who_all = SCENARIO.participant_names(options)
-    for c in SCENARIO.controller_names(options):
+    names = SCENARIO.controller_names(options)
+    for c in names:
         trials = [metrics[trial_name(c, who)] for who in who_all]
         for who, m in zip(who_all, trials, strict=True):
             out.summary[f"{who}/{c}"] = {k: m[k] for _, k, _ in ROWS}
         out.summary[c] = {k: mean_sd([m[k] for m in trials])[0] for _, k, _ in ROWS}
-        rows = [(label, *(m[key] for m in trials), paper) for label, key, paper in ROWS]
-        out.tables.append(
-            print_table(
-                f"\nleg-step-load: {c.upper()}, steps 35 -> 20 -> 35 deg, +4.5 kg once settled, "
-                f"{duration:g} s",
-                ("metric", *who_all, "paper 002 Fig. 7"),
-                rows,
-            )
+    columns = [(c, who) for c in names for who in who_all]
+    rows = [
+        (label, *(metrics[trial_name(c, who)][key] for c, who in columns), paper)
+        for label, key, paper in ROWS
+    ]
+    out.tables.append(
+        print_table(
+            f"\nleg-step-load: {' and '.join(c.upper() for c in names)}, steps 35 -> 20 -> 35 deg, "
+            f"+4.5 kg once settled, {duration:g} s",
+            ("metric", *controller_columns(names, who_all), "paper 002 Fig. 7: RISE"),
+            rows,
         )
+    )
+    for c in names:
+        trials = [metrics[trial_name(c, who)] for who in who_all]
         who = common.leg_label(who_all[0]) if len(who_all) == 1 else f"{len(who_all)} legs"
         windows = (
             ("35° 4.5 kg", "steady_state_error_high_deg"),

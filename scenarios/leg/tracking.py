@@ -1,6 +1,6 @@
 """leg-tracking: RISE (or PD) on paper 002's two-period trajectory (Table II protocol).
 
-    fesmj run leg-tracking [--controller rise|pd] [--participant NAME ...] [--duration S]
+    fesmj run leg-tracking [--controller rise|pd|rise,pd] [--participant NAME ...] [--duration S]
         [--rerun ...]
 
 Default participant: the reference leg ``subject3-rl`` (the leg RISE was tuned on; the leg README
@@ -41,12 +41,12 @@ gains, 30-s RMS 4.59 deg (after 4 s: 2.33 against 2.23). Six legs, one set of ga
 from __future__ import annotations
 
 from fesmj.experiment.metrics import mean_sd
-from fesmj.experiment.report import Comparison, Report, print_table
+from fesmj.experiment.report import Comparison, Report, controller_columns, print_table
 from fesmj.experiment.scenario import RunOptions, Scenario
 from fesmj.experiment.trial import TrialSpec
-from fesmj.scenarios.leg import (
-    common,
-)  #: Paper 002 Table II: RMS error and maximum steady-state error (deg), five subjects, both legs.
+from fesmj.scenarios.leg import common
+
+#: Paper 002 Table II: RMS error and maximum steady-state error (deg), five subjects, both legs.
 
 PAPER_TABLE_II = {"rms_error_deg": (2.75, 0.53), "max_steady_state_error_deg": (6.32, 1.18)}
 ROWS = (
@@ -84,37 +84,45 @@ def plan(options: RunOptions) -> list[TrialSpec]:
 
 
 def report(metrics: dict[str, dict], options: RunOptions) -> Report:
+    """One table, a column per controller and participant beside Table II (RISE's published
+    values); summary rows ``<participant>/<controller>`` and ``<controller>`` (their mean)."""
     out = Report()
     duration = SCENARIO.duration(options)
-    for c in SCENARIO.controller_names(options):
-        who_all = SCENARIO.participant_names(options)
+    names, who_all = SCENARIO.controller_names(options), SCENARIO.participant_names(options)
+    columns = [(c, who) for c in names for who in who_all]
+    for c in names:
         trials = [metrics[trial_name(c, who)] for who in who_all]
         for who, m in zip(who_all, trials, strict=True):
             out.summary[f"{who}/{c}"] = {k: m[k] for _, k in ROWS}
         out.summary[c] = {k: mean_sd([m[k] for m in trials])[0] for _, k in ROWS}
-        rows = []
-        for label, key in ROWS:
-            paper = (
-                "{:.2f} +/- {:.2f}".format(*PAPER_TABLE_II[key]) if key in PAPER_TABLE_II else None
-            )
-            rows.append((label, *(m[key] for m in trials), paper))
-        out.tables.append(
-            print_table(
-                f"\nleg-tracking: {c.upper()} on the two-period trajectory (4 s + 6 s, 10-50 deg), "
-                f"{duration:g} s",
-                ("metric", *who_all, "paper 002 Table II (RISE, mean +/- sd)"),
-                rows,
-            )
+    rows = []
+    for label, key in ROWS:
+        paper = "{:.2f} +/- {:.2f}".format(*PAPER_TABLE_II[key]) if key in PAPER_TABLE_II else None
+        rows.append((label, *(metrics[trial_name(c, who)][key] for c, who in columns), paper))
+    out.tables.append(
+        print_table(
+            f"\nleg-tracking: {' and '.join(c.upper() for c in names)} on the two-period "
+            f"trajectory (4 s + 6 s, 10-50 deg), {duration:g} s",
+            (
+                "metric",
+                *controller_columns(names, who_all),
+                "paper 002 Table II: RISE (mean +/- sd)",
+            ),
+            rows,
         )
-        for who, m in zip(who_all, trials, strict=True):
-            line = (
-                f"stimulator ({who}, {c}): {m['quadriceps_pulses']:.0f} pulses, "
-                f"{m['quadriceps_comfort_limited']:.0f} "
-                f"comfort-limited, {m['quadriceps_device_limited']:.0f} device-limited, "
-                f"{m['quadriceps_below_minimum']:.0f} below minimum"
-            )
-            print(line)
-            out.tables.append(line)
+    )
+    for c, who in columns:
+        m = metrics[trial_name(c, who)]
+        line = (
+            f"stimulator ({who}, {c}): {m['quadriceps_pulses']:.0f} pulses, "
+            f"{m['quadriceps_comfort_limited']:.0f} "
+            f"comfort-limited, {m['quadriceps_device_limited']:.0f} device-limited, "
+            f"{m['quadriceps_below_minimum']:.0f} below minimum"
+        )
+        print(line)
+        out.tables.append(line)
+    for c in names:
+        trials = [metrics[trial_name(c, who)] for who in who_all]
         for key, metric in (
             ("rms_error_deg", "RMS error (deg)"),
             ("max_steady_state_error_deg", "max SS error, t > 4 s (deg)"),

@@ -71,54 +71,70 @@ def plan(options: RunOptions) -> list[TrialSpec]:
     ]
 
 
+def participant_table(
+    metrics: dict[str, dict], names: tuple[str, ...], who: str, duration: float
+) -> list[str]:
+    """One participant's table, a row per trajectory, each controller's RMS and maximum
+    steady-state error beside Table III's (RISE, one subject; columns ``sim`` for one
+    controller, named after each when several run), then the RMS orderings."""
+    tag = (lambda c: "sim") if len(names) == 1 else (lambda c: c.upper())
+    header = [
+        "trajectory",
+        *(f"RMS {tag(c)}" for c in names),
+        "RMS paper",
+        *(f"max SSE {tag(c)}" for c in names),
+        "max SSE paper",
+        *(f"stim RMS {tag(c) + ' ' if len(names) > 1 else ''}(mA)" for c in names),
+    ]
+    rows = []
+    for traj, (paper_rms, paper_sse) in PAPER_TABLE_III.items():
+        ms = [metrics[trial_name(c, who, traj)] for c in names]
+        rows.append(
+            (
+                LABELS[traj],
+                *(m["rms_error_deg"] for m in ms),
+                paper_rms,
+                *(m["max_steady_state_error_deg"] for m in ms),
+                paper_sse,
+                *(m["stimulation_rms_mA"] for m in ms),
+            )
+        )
+    tables = [
+        print_table(
+            f"\nleg-trajectories: {' and '.join(c.upper() for c in names)}, {duration:g} s per "
+            f"trajectory, participant {who}",
+            header,
+            rows,
+        )
+    ]
+    lines = []
+    for c in names:
+        order = sorted(
+            PAPER_TABLE_III, key=lambda k: metrics[trial_name(c, who, k)]["rms_error_deg"]
+        )
+        lines.append(
+            f"RMS ordering, simulated{'' if len(names) == 1 else ' ' + c.upper()}: "
+            + " < ".join(order)
+        )
+    lines.append("RMS ordering, paper 002: constant-6s < triple < constant-2s < triple-high-range")
+    print("\n".join(lines))
+    return [*tables, "\n".join(lines)]
+
+
 def report(metrics: dict[str, dict], options: RunOptions) -> Report:
     out = Report()
     duration = SCENARIO.duration(options)
     who_all = SCENARIO.participant_names(options)
-    for c in SCENARIO.controller_names(options):
+    names = SCENARIO.controller_names(options)
+    for c in names:
         for traj in PAPER_TABLE_III:
             trials = [metrics[trial_name(c, who, traj)] for who in who_all]
             for who, m in zip(who_all, trials, strict=True):
                 out.summary[f"{who}/{c}/{traj}"] = {k: m[k] for k in METRICS}
             out.summary[f"{c}/{traj}"] = {k: mean_sd([m[k] for m in trials])[0] for k in METRICS}
-        for who in who_all:
-            rows = []
-            for traj, (paper_rms, paper_sse) in PAPER_TABLE_III.items():
-                m = metrics[trial_name(c, who, traj)]
-                rows.append(
-                    (
-                        LABELS[traj],
-                        m["rms_error_deg"],
-                        paper_rms,
-                        m["max_steady_state_error_deg"],
-                        paper_sse,
-                        m["stimulation_rms_mA"],
-                    )
-                )
-            out.tables.append(
-                print_table(
-                    f"\nleg-trajectories: {c.upper()}, {duration:g} s per trajectory, participant "
-                    f"{who}",
-                    (
-                        "trajectory",
-                        "RMS sim",
-                        "RMS paper",
-                        "max SSE sim",
-                        "max SSE paper",
-                        "stim RMS (mA)",
-                    ),
-                    rows,
-                )
-            )
-            order = sorted(
-                PAPER_TABLE_III, key=lambda k: metrics[trial_name(c, who, k)]["rms_error_deg"]
-            )
-            lines = [
-                "RMS ordering, simulated: " + " < ".join(order),
-                "RMS ordering, paper 002: constant-6s < triple < constant-2s < triple-high-range",
-            ]
-            print("\n".join(lines))
-            out.tables.append("\n".join(lines))
+    for who in who_all:
+        out.tables += participant_table(metrics, names, who, duration)
+    for c in names:
         short = {
             "constant-6s": "const 6 s",
             "constant-2s": "const 2 s",

@@ -176,6 +176,7 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
                 "means and SDs)",
                 header,
                 rows,
+                labels=3,  # participant, protocol, simulated | paper: repeated in each block
             )
         ]
     )
