@@ -387,6 +387,9 @@ def build_parser(epilog: str | None = None) -> argparse.ArgumentParser:
     _calibrate_parser(sub, epilog)
     _fidelity_parser(sub)
     _validate_parser(sub)
+    from fesmj.experiment import compare_command
+
+    compare_command.add_parser(sub)
     return ap
 
 

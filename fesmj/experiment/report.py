@@ -112,7 +112,7 @@ def print_table(
         lines += [
             "  ".join(
                 (r[i] if i < len(r) else "").ljust(widths[i])
-                if i == 0
+                if i < labels
                 else (r[i] if i < len(r) else "").rjust(widths[i])
                 for i in columns
             ).rstrip()
