@@ -307,8 +307,12 @@ def scenario_help(name: str) -> str | None:
         else "fixed by the protocol"
     )
     lines.append(f"  duration:     {duration}")
-    n = sc.trial_count(RunOptions(progress=False))
+    from fesmj.experiment.estimate import help_line
+
+    defaults = RunOptions(progress=False)
+    n = sc.trial_count(defaults)
     lines.append(f"  trials:       {n} at the defaults (the progress line counts them)")
+    lines.append(f"  time:         {help_line(sc.jobs(defaults))}")
     return "\n".join(lines)
 
 

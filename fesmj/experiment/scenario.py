@@ -18,6 +18,7 @@ import json
 import logging
 import math
 import sys
+import time
 import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -26,8 +27,10 @@ from typing import Any, cast
 
 from fesmj.engine.output_files import folder_lock, point_latest
 from fesmj.errors import ParameterError, TrialsFailedError, UnknownNameError
+from fesmj.experiment.estimate import remaining_text
 from fesmj.experiment.executors import loop_environment, make_executor
 from fesmj.experiment.failures import FailFast, Failures, remove_leftovers
+from fesmj.experiment.notices import quiet_repeats
 from fesmj.experiment.options import RunOptions, controller_list
 from fesmj.experiment.report import Report, ScenarioResult, writable_folder, write_outputs
 from fesmj.experiment.runner import Runner, execute, remove_unfinished, resolve_rerun
@@ -224,7 +227,7 @@ class Scenario:
         scenario_folder = writable_folder(options.out / self.name)
         default = run_id(self.controller_names(options), self.participant_names(options))
         folder = new_run_folder(scenario_folder, options.name, default)
-        with folder_lock(folder):
+        with folder_lock(folder), quiet_repeats():  # a trial's notice once, not once per trial
             try:
                 result = self._run_jobs(options, jobs, folder)
                 result.folder = folder
@@ -280,18 +283,9 @@ class Scenario:
         kind = options.executor if mode not in ("spawn", "web") else "serial"
         executor = make_executor(kind, options.workers, options.address, len(jobs))
 
-        def done(i: int, n: int) -> None:  # trials, as --help counts them (a session is a job)
-            trials = sum(_count(jobs[k]) for k in finished)
-            jobs_done = f"{i}/{n} jobs, " if n != n_trials else ""
-            print(
-                f"{self.name}: {trials}/{n_trials} trials done ({jobs_done}{executor.workers} "
-                f"{executor.name} worker{'s' if executor.workers > 1 else ''})",
-                file=sys.stderr,
-                flush=True,
-            )
-
         verbose = options.progress and len(jobs) > 1
         finished: dict[int, list] = {}
+        done = _progress_line(self.name, jobs, finished, executor)
         failures = Failures(self.name, options.fail_fast, lambda i: _job_name(jobs[i], i))
 
         def partial(signal_name: str | None) -> dict[str, Any]:
@@ -337,6 +331,26 @@ class Scenario:
                 f"{self.name}: simulated beside {self.paper}",
             )
         return result
+
+
+def _progress_line(name: str, jobs: Sequence[Job], finished: dict[int, list], executor):
+    """The executor's progress callback: a line per finished job counting trials (as ``--help``
+    counts them; a session is a job) with the time left at the pace so far."""
+    start, n_trials = time.monotonic(), sum(map(_count, jobs))
+
+    def done(i: int, n: int) -> None:
+        trials = sum(_count(jobs[k]) for k in finished)
+        jobs_done = f"{i}/{n} jobs, " if n != n_trials else ""
+        left = remaining_text(time.monotonic() - start, trials, n_trials)
+        plural = "s" if executor.workers > 1 else ""
+        print(
+            f"{name}: {trials}/{n_trials} trials done{left} ({jobs_done}"
+            f"{executor.workers} {executor.name} worker{plural})",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    return done
 
 
 def _collect(outputs) -> ScenarioResult:

@@ -76,6 +76,7 @@ import numpy as np
 
 from fesmj.errors import CalibrationError, ParameterError
 from fesmj.experiment.executors import loop_environment
+from fesmj.experiment.notices import quiet_repeats
 from fesmj.experiment.trial import Chain, TrialSpec
 from fesmj.fit.problems import (
     MetricProblem,
@@ -83,7 +84,6 @@ from fesmj.fit.problems import (
     RecordProblem,
     is_number,
     load_record,
-    quiet_repeats,
     stimulator_channels,
 )
 from fesmj.fit.result import CalibrationResult, FitParameter

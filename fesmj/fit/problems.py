@@ -10,7 +10,6 @@ from __future__ import annotations
 import contextlib
 import csv
 import io
-import logging
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
@@ -281,34 +280,6 @@ def stimulator_channels(spec: TrialSpec) -> list[str]:
 
 
 # ----------------------------------------------------------- evaluating (in the executor's workers)
-
-
-class _Once(logging.Filter):
-    """Lets each distinct log message through once: a fit runs the same trial many times, and its
-    warnings (e.g. which loop runs) would repeat with every run."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.seen: set[str] = set()
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        message = record.getMessage()
-        if message in self.seen:
-            return False
-        self.seen.add(message)
-        return True
-
-
-@contextlib.contextmanager
-def quiet_repeats():
-    """Within it (a whole fit, in this process and in the workers the executors fork from it), each
-    distinct fesmj log message is shown once; the filter is removed after."""
-    logger, once = logging.getLogger("fesmj"), _Once()
-    logger.addFilter(once)
-    try:
-        yield
-    finally:
-        logger.removeFilter(once)
 
 
 def _run_values(values: Mapping[str, Any], spec: TrialSpec):
