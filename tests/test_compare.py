@@ -68,3 +68,14 @@ def test_runs_of_different_scenarios_are_a_typed_error_naming_both(two_runs, tmp
     err = capsys.readouterr().err
     assert err.startswith("fesmj: error: runs of different scenarios") and "Traceback" not in err
     assert main(["compare", str(tmp_path / "nothing")]) == 2
+
+
+def test_a_sweeps_folder_gives_an_arm_per_setting(tmp_path, capsys):
+    argv = ["sweep", "leg-tracking", *LEGS, "--set", "rise.ks=10,16.8", "--duration", "1"]
+    assert main([*argv, "--executor", "serial", "--no-progress", "--out", str(tmp_path)]) == 0
+    result = compare_runs([tmp_path])
+    assert [a.label for a in result.arms] == ["rise.ks=10", "rise.ks=16.8"]
+    mean = next(r for r in result.paper_rows if r["row"] == "mean")
+    assert mean["paper"] == 2.75 and None not in mean["values"]
+    paired = next(p for p in result.paired if p.get("metric") == "rms_error_deg")
+    assert paired["n"] == 2 and paired["arms"] == ["rise.ks=10", "rise.ks=16.8"]

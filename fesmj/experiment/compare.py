@@ -8,6 +8,7 @@ Each run read back (:mod:`fesmj.experiment.runs`) gives one *arm* per controller
   arms, each arm's value beside the paper's (mean and SD, or median, as the scenario says);
 * **every summary metric**: the ``summary`` rows aligned across arms (a row key without its
   controller, e.g. ``subject3-rl/rise`` -> ``subject3-rl``);
+* a sweep's folder (``sweep.csv``) gives one arm per combination of its ``--set`` values;
 * **paired statistics over participants**, each later arm against the first, per metric, where
   the design allows (the same participants in both, at least two): the paired t-test
   (``scipy.stats.ttest_rel``, as ``arm-tracking``) and the exact Wilcoxon signed-rank test
@@ -22,6 +23,7 @@ Written as ``compare.md``, ``compare.png`` (:mod:`fesmj.view.compare_figure`) an
 from __future__ import annotations
 
 import contextlib
+import csv
 import io
 import math
 import re
@@ -36,6 +38,7 @@ from fesmj.experiment.report import Comparison
 from fesmj.experiment.runs import Run, load_run, runs_in
 
 MIN_PAIRED = 2  #: participants a paired test needs at least
+SWEEP_TABLE = "sweep.csv"  #: what ``fesmj sweep`` writes (:mod:`fesmj.experiment.sweep`)
 
 
 @dataclass
@@ -73,6 +76,9 @@ def gather_runs(paths: Sequence[Path]) -> list[Run]:
     runs: list[Run] = []
     seen: set[Path] = set()
     for path in paths:
+        if (Path(path) / SWEEP_TABLE).is_file():
+            runs += sweep_runs(Path(path))
+            continue
         for folder in runs_in(Path(path)):
             if folder.resolve() not in seen:
                 seen.add(folder.resolve())
@@ -81,6 +87,50 @@ def gather_runs(paths: Sequence[Path]) -> list[Run]:
         if run.scenario != runs[0].scenario:
             raise MixedScenariosError(runs[0].scenario, runs[0].folder, run.scenario, run.folder)
     return runs
+
+
+def _value(text: str) -> Any:
+    """A sweep table's cell: a number where it is one, None where empty, else the text."""
+    if text == "":
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def sweep_runs(folder: Path) -> list[Run]:
+    """A sweep's folder (``sweep.csv``: a row per trial, its participant, the ``--set`` values and
+    its metrics) as one run per combination of values, labelled ``rise.ks=10``: its trials, a
+    summary row per participant (``<participant>/<label>``) and their mean (``<label>``)."""
+    with (folder / SWEEP_TABLE).open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        raise RunNotFoundError(folder, f"{SWEEP_TABLE} has no rows")
+    names = list(rows[0])
+    settings = [c for c in names if "." in c and c not in ("scenario", "participant", "trial")]
+    metrics = names[names.index("trial") + 1 :] if "trial" in names else []
+    groups: dict[str, list[dict[str, str]]] = {}
+    for row in rows:
+        label = ",".join(f"{c}={row[c]}" for c in settings) or "sweep"
+        groups.setdefault(label, []).append(row)
+    scenarios = sorted({row.get("scenario", "") for row in rows})
+    if len(scenarios) != 1:
+        raise RunNotFoundError(folder, f"{SWEEP_TABLE} mixes scenarios {scenarios}")
+    runs = []
+    for label, group in groups.items():
+        trials = {r["trial"]: {m: _value(r[m]) for m in metrics} for r in group}
+        summary = {f"{r['participant']}/{label}": trials[r["trial"]] for r in group}
+        summary[label] = {m: _mean([v[m] for v in summary.values()]) for m in metrics}
+        who = list(dict.fromkeys(r["participant"] for r in group))
+        info = {"run": {"controllers": [label], "participants": who, "sweep": True}}
+        runs.append(Run(folder, scenarios[0], summary, trials, info))
+    return runs
+
+
+def _mean(values: list[Any]) -> float | None:
+    numbers = [v for v in values if isinstance(v, float) and math.isfinite(v)]
+    return sum(numbers) / len(numbers) if numbers else None
 
 
 def _scenario(name: str):
@@ -114,8 +164,8 @@ def run_participants(run: Run, scenario) -> list[str]:
 
 def _arm_options(run: Run, controllers: Sequence[str], participants: Sequence[str]) -> RunOptions:
     info = run.info.get("run") or {}
-    return RunOptions(
-        controller=",".join(controllers),
+    return RunOptions(  # a sweep's arm is a setting of the scenario's own controller
+        controller=None if info.get("sweep") else ",".join(controllers),
         participants=tuple(participants) or None,
         duration=info.get("duration_s"),
         seed=int(info.get("seed", 0)),

@@ -7,6 +7,7 @@ folder with its ``metrics.json`` and ``tables.txt`` (:func:`writable_folder`,
 from __future__ import annotations
 
 import math
+import textwrap
 import uuid
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -84,7 +85,7 @@ def print_table(
     """Print (and return) a plain-text table; floats with 2 decimals, missing values as '-'. A
     table wider than ``width`` characters is split into blocks of columns that fit, each repeating
     the first ``labels`` columns (the row labels; by default the first column and the unnamed ones
-    after it), the later blocks headed ``(continued)``."""
+    after it), the later blocks headed ``(continued)``; a longer title is wrapped."""
 
     def fmt(v: Any) -> str:
         if v is None or (isinstance(v, float) and math.isnan(v)):
@@ -100,7 +101,9 @@ def print_table(
         labels = 1
         while labels < len(header) - 1 and not header[labels]:
             labels += 1
-    lines = [title]
+    lines = [
+        textwrap.fill(line, width) if len(line) > width else line for line in title.split("\n")
+    ]
     for n, block in enumerate(column_blocks(widths, width, labels)):
         if n:
             lines += ["", "(continued)"]
