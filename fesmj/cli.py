@@ -283,10 +283,10 @@ def scenario_help(name: str) -> str | None:
         return None
     sc = scenarios[name]
     runs = (
-        "all of them are compared unless --controller picks one"
+        "all of them are compared unless --controller picks some"
         if sc.compare
         else f"default {sc.default_controller}"
-    )
+    ) + ("; several in one table: --controller a,b" if len(sc.controllers) > 1 else "")
     lines = [
         f"scenario {sc.name}: {sc.summary}",
         f"  paper:        {sc.paper}",
