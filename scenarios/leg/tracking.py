@@ -102,12 +102,8 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
     out.tables.append(
         print_table(
             f"\nleg-tracking: {' and '.join(c.upper() for c in names)} on the two-period "
-            f"trajectory (4 s + 6 s, 10-50 deg), {duration:g} s",
-            (
-                "metric",
-                *controller_columns(names, who_all),
-                "paper 002 Table II: RISE (mean +/- sd)",
-            ),
+            f"trajectory (4 s + 6 s, 10-50 deg), {duration:g} s, beside Table II",
+            ("metric", *controller_columns(names, who_all), "paper 002 (RISE, mean+/-sd)"),
             rows,
         )
     )
