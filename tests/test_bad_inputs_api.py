@@ -635,7 +635,6 @@ def parsed(*argv: str) -> list[str]:
         (["--seed", "1", "--seed", "2", "--seed", "3"], ["--seed given 3 times", "the last, 3"]),
         (["--executor", "serial", "--workers", "4"], ["--workers 4 is ignored", "serial"]),
         (["--address", "10.0.0.1:6379"], ["--address 10.0.0.1:6379 is ignored", "--executor ray"]),
-        (["--controller", "pd", "--controller", "rise"], ["--controller given 2 times"]),
     ],
 )
 def test_a_repeated_or_ignored_flag_is_warned_naming_what_is_used(argv, says):
@@ -651,6 +650,7 @@ def test_a_repeated_or_ignored_flag_is_warned_naming_what_is_used(argv, says):
         ["--executor", "serial", "--executor", "serial"],
         ["--executor", "ray", "--address", "10.0.0.1:6379", "--workers", "4"],
         ["--executor", "process", "--workers", "2"],
+        ["--controller", "pd", "--controller", "rise"],  # both run (issue 21: the last alone did)
     ],
 )
 def test_flags_given_once_or_used_are_not_warned(argv):
