@@ -15,10 +15,10 @@ from pathlib import Path
 from fesmj.cli_checks import Once, check_rerun_path, flag_warnings, stdout_closed, sweep_settings
 from fesmj.engine.record import CSV_MAX_ROWS
 from fesmj.errors import FesmjError, ParameterError, UnknownNameError
-from fesmj.experiment import evaluate_command
+from fesmj.experiment import compare_command, evaluate_command
 from fesmj.experiment.executors import BACKENDS
+from fesmj.experiment.options import RERUN_MODES, RunOptions
 from fesmj.experiment.report import writable_folder
-from fesmj.experiment.scenario import RERUN_MODES, RunOptions
 from fesmj.experiment.sweep import MAX_JOBS
 from fesmj.interrupts import Interrupted, handled
 from fesmj.view.viewer import parse_bind, rerun_executable, web_pages
@@ -118,7 +118,8 @@ def _options(args: argparse.Namespace) -> RunOptions:
     parse_bind(args.bind)  # an address to listen on, checked before anything starts
     rerun = getattr(args, "rerun", None) or "none"
     return RunOptions(
-        controller=args.controller,
+        controller=",".join(args.controller) if args.controller else None,
+        name=getattr(args, "name", None),
         duration=args.duration,
         seed=args.seed,
         out=args.out,
@@ -152,9 +153,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     scenario.participant_names(options)
     result = scenario.run(options)
     print(
-        f"records: {options.out / scenario.name}/<trial>/record.parquet "
-        "(.json; .csv when short or --csv); "
-        f"metrics: {options.out / scenario.name / 'metrics.json'}"
+        f"run: {result.folder}/ (also {options.out / scenario.name / 'latest'}); records: "
+        "<trial>/record.parquet (.json; .csv when short or --csv); metrics.json, tables.txt"
     )
     _print_recordings(result.rrd_paths)
     if options.rerun == "web" and web_pages():  # (a viewer that could not start: saved instead)
@@ -212,8 +212,11 @@ def _common(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--controller",
-        action=Once,
-        help="controller name (default: the scenario's; see fesmj run SCENARIO --help)",
+        action="append",
+        metavar="NAME[,NAME...]",
+        help="controller name, or several (rise,pd, or the flag repeated): each runs on the same "
+        "participants and protocol, reported in one table (default: the scenario's; see fesmj "
+        "run SCENARIO --help)",
     )
     p.add_argument(
         "--duration",
@@ -281,10 +284,10 @@ def scenario_help(name: str) -> str | None:
         return None
     sc = scenarios[name]
     runs = (
-        "all of them are compared unless --controller picks one"
+        "all of them are compared unless --controller picks some"
         if sc.compare
         else f"default {sc.default_controller}"
-    )
+    ) + ("; several in one table: --controller a,b" if len(sc.controllers) > 1 else "")
     lines = [
         f"scenario {sc.name}: {sc.summary}",
         f"  paper:        {sc.paper}",
@@ -305,8 +308,12 @@ def scenario_help(name: str) -> str | None:
         else "fixed by the protocol"
     )
     lines.append(f"  duration:     {duration}")
-    n = sc.trial_count(RunOptions(progress=False))
+    from fesmj.experiment.estimate import help_line
+
+    defaults = RunOptions(progress=False)
+    n = sc.trial_count(defaults)
     lines.append(f"  trials:       {n} at the defaults (the progress line counts them)")
+    lines.append(f"  time:         {help_line(sc.jobs(defaults))}")
     return "\n".join(lines)
 
 
@@ -340,7 +347,17 @@ def build_parser(epilog: str | None = None) -> argparse.ArgumentParser:
     )
     _fail_fast(run)
     run.add_argument(
-        "--out", action=Once, default="out", help="output folder for records (default: out)"
+        "--out",
+        action=Once,
+        default="out",
+        help="output folder: each run writes OUT/SCENARIO/RUN-ID/, OUT/SCENARIO/latest names the "
+        "newest (default: out)",
+    )
+    run.add_argument(
+        "--name",
+        action=Once,
+        help="the run's folder name, OUT/SCENARIO/NAME/ (a run of that name is written over; "
+        "default: the UTC time, the controllers and the participants)",
     )
     run.set_defaults(func=cmd_run)
     sweep = sub.add_parser(
@@ -377,6 +394,7 @@ def build_parser(epilog: str | None = None) -> argparse.ArgumentParser:
     _validate_parser(sub)
     _device_parser(sub)
     evaluate_command.add_parser(sub)
+    compare_command.add_parser(sub)
     return ap
 
 
