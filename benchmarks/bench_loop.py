@@ -11,9 +11,15 @@ rounds, so machine noise hits all rows alike:
   bare mj_step (numba)       a numba loop of MuJoCo's C ``mj_step``: the true physics limit ("bare")
   python loop                fesmj's Python step loop (fesmj/engine/python_loop.py), with the record
   compiled loop              fesmj's compiled loop (fesmj/engine/compiled.py), with the record
-  ... + .rrd                 the same streaming every signal and the 3D scene to an .rrd file (the
-                             sink's per-trial set-up, the static scene and the blueprint, is written
-                             before the clock starts and reported on its own line)
+  ... + .rrd                 the same saving an .rrd as ``--rerun save`` does: the signals' min/max
+                             envelope at 50 Hz buckets, the 3D scene at 60 Hz (the sink's per-trial
+                             set-up, the static scene and the blueprint, is written before the clock
+                             starts and reported on its own line)
+  ... + full-rate .rrd       the same with every signal at every step and the scene at 30 Hz: what
+                             the sink streamed before the envelope (and what a full-rate recording
+                             costs)
+Per rig it prints the recording overhead over the compiled loop and the .rrd bytes per simulated
+second of both recordings.
 ``--trials`` also times whole trials end to end (``run_trial``: build, run, metrics): a 30 s leg
 trial and the two-minute fatigue-compensation leg trial of ``leg-fatigue-2min``. ``--compile-cost``
 times, in fresh processes with empty caches, the first compile of the leg trial's block function
@@ -92,21 +98,31 @@ def bare_numba(sim, n: int) -> float:
 SETUP: dict[str, list[float]] = {}
 
 
-def full(sim, n: int, rrd: Path | None = None, rig: str = "") -> float:
+RRD_BYTES: dict[tuple[str, str], float] = {}
+FULL_RATE = {"signal_rate": 0.0, "pose_rate": 30.0}  #: the sink's settings before the envelope
+
+
+def full(
+    sim, n: int, rrd: Path | None = None, rig: str = "", sink_options: dict | None = None
+) -> float:
     """The loop over ``n`` steps, with the record; with ``rrd`` also streaming to that file. The
     sink's set-up (scene, blueprint: once per trial, whatever its length) is written before the
     clock starts and timed apart in ``SETUP``; the streaming and the sink's closing flush are in."""
     sim.reset()
     if rrd is not None:
         t0 = time.perf_counter()
-        sink = RerunSink("save", rrd)
+        sink = RerunSink("save", rrd, **(sink_options or {}))
         sim.add_sink(sink)
         sink.rec.flush(timeout_sec=10.0)
         SETUP.setdefault(rig, []).append(time.perf_counter() - t0)
     t0 = time.perf_counter()
     sim.run(n * sim.timestep)
     sim.close_sinks()
-    return time.perf_counter() - t0
+    elapsed = time.perf_counter() - t0
+    if rrd is not None:
+        kind = "full-rate" if sink_options else "view"
+        RRD_BYTES[rig, kind] = rrd.stat().st_size / (n * sim.timestep)
+    return elapsed
 
 
 def rig_cases(name: str, seconds: float, tmp: Path) -> dict:
@@ -125,6 +141,7 @@ def rig_cases(name: str, seconds: float, tmp: Path) -> dict:
         "compiled loop": lambda: full(fast, n),
         "python loop + .rrd": lambda: full(python, n, rrd, name),
         "compiled loop + .rrd": lambda: full(fast, n, rrd, name),
+        "compiled + full-rate .rrd": lambda: full(fast, n, rrd, name, FULL_RATE),
     }, n
 
 
@@ -244,11 +261,11 @@ def main() -> None:
         f"median of {args.rounds} interleaved rounds, "
         f"{args.seconds:g} s of simulated time per row, 1 ms steps"
     )
-    print(f"{'rig':20s} {'case':22s} {'us/step':>8s} {'x bare':>7s}")
+    print(f"{'rig':20s} {'case':26s} {'us/step':>8s} {'x bare':>7s}")
     for r, (cases, n) in built.items():
         base = med[r, "bare mj_step (numba)"]
         for c in cases:
-            print(f"{r:20s} {c:22s} {med[r, c] / n * 1e6:8.2f} {med[r, c] / base:7.2f}")
+            print(f"{r:20s} {c:26s} {med[r, c] / n * 1e6:8.2f} {med[r, c] / base:7.2f}")
     for r in built:
         print(
             f"{r}: compiled loop "
@@ -256,6 +273,14 @@ def main() -> None:
             f"{100 * (med[r, 'compiled loop + .rrd'] / med[r, 'compiled loop'] - 1):+.1f} %; "
             "python loop "
             f"{med[r, 'python loop'] / med[r, 'bare mj_step (numba)']:.2f}x bare"
+        )
+    for r in built:
+        plain = med[r, "compiled loop"]
+        print(
+            f"{r}: recording overhead {100 * (med[r, 'compiled loop + .rrd'] / plain - 1):+.1f} %"
+            f" ({RRD_BYTES[r, 'view'] / 1e3:.0f} kB per simulated s); full-rate recording "
+            f"{100 * (med[r, 'compiled + full-rate .rrd'] / plain - 1):+.1f} %"
+            f" ({RRD_BYTES[r, 'full-rate'] / 1e3:.0f} kB per simulated s)"
         )
     print(
         "rerun sink set-up per trial (scene and blueprint, not in the rows above): "

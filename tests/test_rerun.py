@@ -15,7 +15,8 @@ from rerun.chunk import RrdReader
 from fesmj import Simulation
 from fesmj.controllers import RISE
 from fesmj.parts.trajectories import SumOfSinusoids
-from fesmj.view.rerun_sink import RerunSink, signal_group
+from fesmj.view.plot_groups import signal_group
+from fesmj.view.rerun_sink import RerunSink
 
 from .conftest import LEG, leg_stimulator
 
@@ -37,6 +38,16 @@ def read_rrd(path):
                 values = column.to_pylist()
             table.setdefault(name, []).extend(values)
     return out
+
+
+def _signal_rows(data: dict, group: str) -> tuple[np.ndarray, np.ndarray]:
+    """Times and ``(rows, series)`` values of the plot group entity ``signals/<group>``, in time
+    order."""
+    entity = data[f"/signals/{group}"]
+    column = [c for c in entity if c.endswith("Scalars:scalars")][0]
+    times = np.array(entity["time"], dtype=float)
+    order = np.argsort(times, kind="stable")
+    return times[order], np.array(entity[column], dtype=float)[order]
 
 
 def test_rrd_holds_scene_and_signals_equal_to_the_record(leg_participant, tmp_path):
@@ -65,22 +76,29 @@ def test_rrd_holds_scene_and_signals_equal_to_the_record(leg_participant, tmp_pa
         assert entity in data, entity
     shank = data["/world/shank"]
     assert len(shank["time"]) == 150  # 3 s at 50 Hz
-    # every signal of the record, in its plot group, equal to the record (angles shown in degrees)
+    # every signal of the record, in its plot group, as its min/max envelope over 20 ms buckets
+    # (angles shown in degrees): per bucket two rows at its first and last sample time, holding
+    # the bucket's extremes in the order they came
     names, units = list(record.columns), record.meta["units"]
-    assert set(sink.groups) == {signal_group(n, None, units.get(n, "")) for n in names} - {""}
+    expected = {signal_group(n, None, units.get(n, "")) for n in names} - {"", "stimulation"}
+    assert set(sink.groups) == expected | {"stimulation"}  # the leg's pattern has no gates
+    assert sink.bucket == 20
     for group, indices in sink.groups.items():
-        entity = data[f"/signals/{group}"]
-        column = [c for c in entity if c.endswith("Scalars:scalars")][0]
-        rows = np.array(entity[column], dtype=float)
-        members = [names[i] for i in indices]
-        times = np.array(entity["time"], dtype=float)
-        order = np.argsort(times, kind="stable")
-        np.testing.assert_allclose(times[order], record.time, atol=1e-9)
-        for j, name in enumerate(members):
+        times, rows = _signal_rows(data, group)
+        buckets = len(record.time) // 20
+        edges = np.column_stack([record.time[::20], record.time[19::20]]).reshape(-1)
+        np.testing.assert_allclose(times, edges, atol=1e-9, err_msg=group)
+        for j, name in enumerate(names[i] for i in indices):
             shown = (
                 np.degrees(record[name]) if units.get(name) in ("rad", "rad/s") else record[name]
+            ).reshape(buckets, 20)
+            pairs = rows[:, j].reshape(buckets, 2)
+            np.testing.assert_array_equal(pairs.min(axis=1), shown.min(axis=1), err_msg=name)
+            np.testing.assert_array_equal(pairs.max(axis=1), shown.max(axis=1), err_msg=name)
+            low_first = shown.argmin(axis=1) <= shown.argmax(axis=1)
+            np.testing.assert_array_equal(
+                pairs[:, 0], np.where(low_first, shown.min(axis=1), shown.max(axis=1))
             )
-            np.testing.assert_allclose(rows[order, j], shown, rtol=1e-15, atol=0, err_msg=name)
     assert [names[i] for i in sink.groups["tracking"]] == [
         "sensor/knee_angle",
         "controller/rise/q_d",
@@ -248,11 +266,14 @@ def _frames(entity: dict, component: str) -> tuple[np.ndarray, list]:
     return times[order], [values[i] for i in order]
 
 
+@pytest.mark.parametrize("signal_rate", [0.0, 50.0], ids=["full-rate", "envelope"])
 @pytest.mark.parametrize("rig", ["leg", "tricycle"])
-def test_rrd_holds_every_sample_and_every_frame(rig, leg_participant, tmp_path):
-    """Streamed in batches that straddle the record's blocks (700 rows per send, 1000-row blocks,
-    the rest sent at close): every scalar sample once per signal, the 3D frames at pose_rate, each
-    pose the forward kinematics of the recorded joint positions, each tendon its MuJoCo path."""
+def test_rrd_holds_every_sample_and_every_frame(rig, signal_rate, leg_participant, tmp_path):
+    """Streamed in batches that straddle the record's blocks and the envelope's buckets (710 rows
+    per send, 1000-row blocks, the rest sent at close): at full rate every scalar sample once per
+    signal; as an envelope two rows per 20-step bucket (a last partial bucket too), at the
+    bucket's first and last sample times; the 3D frames at pose_rate, each pose the forward
+    kinematics of the recorded joint positions, each tendon its MuJoCo path."""
     import mujoco
 
     if rig == "leg":
@@ -268,7 +289,7 @@ def test_rrd_holds_every_sample_and_every_frame(rig, leg_participant, tmp_path):
                 beta=10.0,
             ),
         )
-        duration = 2.5
+        duration = 2.51
     else:
         from fesmj.experiment.scenario import RunOptions
         from fesmj.experiment.trial import build_simulation
@@ -277,18 +298,24 @@ def test_rrd_holds_every_sample_and_every_frame(rig, leg_participant, tmp_path):
         sim = build_simulation(plan(RunOptions(duration=1.2))[0])
         duration = 1.2
     path = tmp_path / f"{rig}.rrd"
-    sink = RerunSink("save", path, pose_rate=30.0, send_every=700)
+    sink = RerunSink("save", path, pose_rate=30.0, signal_rate=signal_rate, send_every=710)
     sim.add_sink(sink)
     record = sim.run(duration)
     sim.close_sinks()
     data = read_rrd(path)
     rows = len(record.time)
     assert rows == round(duration / sim.timestep)
+    if signal_rate:
+        starts = np.arange(0, rows, sink.bucket)
+        ends = np.minimum(starts + sink.bucket, rows) - 1
+        expected = np.column_stack([record.time[starts], record.time[ends]]).reshape(-1)
+    else:
+        expected = record.time
     for group, indices in sink.groups.items():
         times, values = _frames(data[f"/signals/{group}"], "Scalars:scalars")
-        assert len(times) == rows, group  # every sample, none twice
+        assert len(times) == len(expected), group  # every sample or bucket, none twice
         assert all(len(v) == len(indices) for v in values)
-        np.testing.assert_allclose(times, record.time, atol=1e-9)
+        np.testing.assert_allclose(times, expected, atol=1e-9)
     every = round(1.0 / (30.0 * sim.timestep))  # 33 steps: 30 Hz of simulated time
     frames = np.arange(0, rows, every)
     m, d = sim.model, mujoco.MjData(sim.model)

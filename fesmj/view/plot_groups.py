@@ -4,6 +4,10 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+
+import numpy as np
+import rerun as rr
 
 #: Plot groups: each is one Rerun entity ``signals/<group>`` whose series are record columns.
 #: ``tracking`` (each joint tracker's q_d beside the angle it follows, or what a controller puts
@@ -13,6 +17,7 @@ GROUPS = (
     "tracking",
     "error",
     "stimulation",
+    "gates",
     "activation",
     "fatigue",
     "force",
@@ -23,6 +28,34 @@ GROUPS = (
     "angle",
     "torque",
     "sensors",
+)
+
+#: Plot titles where the group's name alone does not say what is plotted.
+TITLES = {"gates": "stimulation gates and inputs"}
+
+#: Series colours, none repeated within a plot of up to 20 series: matplotlib's "tab10" then the
+#: light halves of "tab20" (Vega / Tableau category palettes), as RGB.
+PALETTE = (
+    (31, 119, 180),
+    (255, 127, 14),
+    (44, 160, 44),
+    (214, 39, 40),
+    (148, 103, 189),
+    (140, 86, 75),
+    (227, 119, 194),
+    (127, 127, 127),
+    (188, 189, 34),
+    (23, 190, 207),
+    (174, 199, 232),
+    (255, 187, 120),
+    (152, 223, 138),
+    (255, 152, 150),
+    (197, 176, 213),
+    (196, 156, 148),
+    (247, 182, 210),
+    (199, 199, 199),
+    (219, 219, 141),
+    (158, 218, 229),
 )
 
 #: How SI units are shown: angles in degrees (the records stay in rad).
@@ -72,3 +105,56 @@ def signal_group(
 def display_unit(unit: str) -> tuple[str, float]:
     """(unit shown, factor from the SI value) for a column of SI ``unit``."""
     return DISPLAY.get(unit, (unit, 1.0))
+
+
+def signal_groups(
+    names: Sequence[str], controller_groups: dict[str, str], units: dict[str, str]
+) -> tuple[dict[str, list[int]], dict[str, str], np.ndarray]:
+    """The plot groups of record columns ``names`` (group -> column indices, in record order),
+    each group's display unit ("" when its members differ) and every column's display factor.
+    Two rules beyond :func:`signal_group`: in ``stimulation`` only the stimulator's commands and
+    delivered values (``stim/``, in mA or us) stay, the 0-1 gates, windows and normalised inputs a
+    pattern or a controller puts there go to ``gates``; a record without a ``tracking`` plot (an
+    isometric trial: nothing follows a trajectory) shows its torque sensors there, the outcome it
+    is about."""
+    groups: dict[str, list[int]] = {}
+    for i, col in enumerate(names):
+        g = signal_group(col, controller_groups, units.get(col, ""))
+        if g == "stimulation" and not col.startswith("stim/"):
+            g = "gates"
+        if g:
+            groups.setdefault(g, []).append(i)
+    if "tracking" not in groups:
+        torques = [
+            i
+            for i in groups.get("sensors", [])
+            if names[i].startswith("sensor/") and units.get(names[i]) == "N m"
+        ]
+        if torques:
+            groups = {"tracking": torques, **groups}
+            groups["sensors"] = [i for i in groups["sensors"] if i not in torques]
+            if not groups["sensors"]:
+                del groups["sensors"]
+    group_units: dict[str, str] = {}
+    for g, cols in groups.items():
+        shown = {display_unit(units.get(names[i], ""))[0] for i in cols}
+        group_units[g] = shown.pop() if len(shown) == 1 else ""
+    scale = np.array([display_unit(units.get(c, ""))[1] for c in names])
+    return groups, group_units, scale
+
+
+def legend_label(column: str) -> str:
+    """A legend label: the column without its kind (``controller/rise/q_d`` -> ``rise/q_d``)."""
+    return column.split("/", 1)[1] if "/" in column else column
+
+
+def series_style(columns: Sequence[str], envelope: bool) -> rr.SeriesLines:
+    """The lines of one plot: legend labels, a colour of :data:`PALETTE` each and, for an
+    ``envelope`` of min/max rows (:mod:`fesmj.view.envelope`), Rerun's own min/max aggregation when
+    zoomed out, so no extreme is averaged away by the viewer either."""
+    colors = [PALETTE[k % len(PALETTE)] for k in range(len(columns))]
+    return rr.SeriesLines(
+        names=[legend_label(c) for c in columns],
+        colors=colors,
+        aggregation_policy="MinMax" if envelope else None,
+    )

@@ -5,33 +5,52 @@ and poses."""
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from fesmj.view.plot_groups import GROUPS
+from fesmj.view.plot_groups import GROUPS, TITLES
 
 
 def blueprint(
-    m: mujoco.MjModel, title: str, groups: dict[str, list[int]], group_units: dict[str, str]
+    m: mujoco.MjModel | None,
+    title: str,
+    groups: dict[str, list[int]],
+    group_units: dict[str, str],
+    extents: dict[str, float] | None = None,
 ) -> rrb.Blueprint:
-    """The 3D rig on the left, framed on the model; on the right the tracking plot (q_d and the
-    measured angles, deg) large, the error below it, every other group in one tab bar."""
+    """The 3D rig on the left, framed on the model (none for ``m`` None: a record's signals
+    alone); on the right the tracking plot (q_d and the measured angles, deg) large, the error
+    below it, every other group in one tab bar. ``extents`` (group -> largest absolute value
+    shown) gives every error plot a y range symmetric about zero (:func:`error_range`)."""
     order = [g for g in GROUPS if g in groups] + [g for g in groups if g not in GROUPS]
+    extents = extents or {}
 
     def plot(g: str) -> rrb.TimeSeriesView:
         unit = group_units.get(g)
+        name = TITLES.get(g, g.replace("_", " "))
+        axis = (
+            rrb.ScalarAxis(range=error_range(extents[g]), zoom_lock=False)
+            if "error" in g and g in extents
+            else None
+        )
         return rrb.TimeSeriesView(
-            name=f"{g.replace('_', ' ')}{f' ({unit})' if unit else ''}",
+            name=f"{name}{f' ({unit})' if unit else ''}",
             origin=f"signals/{g}",  # legends where the traces rarely are
             plot_legend=rrb.PlotLegend(corner="RightBottom" if g == "tracking" else "RightTop"),
+            axis_y=axis,
         )
 
     top = [plot(g) for g in ("tracking", "error") if g in groups]
     rest = [plot(g) for g in order if g not in ("tracking", "error")]
     right = top + ([rrb.Tabs(*rest)] if rest else [])
     shares = {1: [1], 2: [3, 2], 3: [3, 2, 3]}.get(len(right), [1] * len(right))
+    plots = rrb.Vertical(*right, row_shares=shares)
+    if m is None:
+        return rrb.Blueprint(plots, collapse_panels=True)
     scene = rrb.Spatial3DView(
         name=title,
         origin="world",
@@ -39,9 +58,20 @@ def blueprint(
         line_grid=rrb.LineGrid3D(visible=False),
     )
     return rrb.Blueprint(
-        rrb.Horizontal(scene, rrb.Vertical(*right, row_shares=shares), column_shares=[1, 1]),
+        rrb.Horizontal(scene, plots, column_shares=[1, 1]),
         collapse_panels=True,
     )
+
+
+def error_range(extent: float) -> tuple[float, float]:
+    """A y range for an error plot whose largest absolute value is ``extent``: symmetric about
+    zero (the target) and rounded up to 1, 2 or 5 times a power of ten, so the axis carries
+    several tick labels whatever the error's size (a flat error of 0.3 deg gets -0.5..0.5)."""
+    if not math.isfinite(extent) or extent <= 0.0:
+        return (-1.0, 1.0)
+    decade = 10.0 ** math.floor(math.log10(extent))
+    top = next(k * decade for k in (1.0, 2.0, 5.0, 10.0) if k * decade >= extent * 1.05)
+    return (-top, top)
 
 
 def log_geom(

@@ -2,18 +2,24 @@
 
 A :class:`RerunSink` attached to a :class:`~fesmj.engine.simulation.Simulation` logs the static
 geometry and the blueprint once (:mod:`fesmj.view.rerun_scene`), buffers the recorded blocks and
-every ``send_every`` rows sends every signal at full rate (one ``send_columns`` call per plot group,
-the Arrow arrays built straight from the block) and the 3D scene at ``pose_rate`` (one call per
-moving body and per tendon for all the frames of the batch). Poses are computed by the sink from the
-recorded joint positions (the model's whole ``qpos``) with MuJoCo's ``mj_kinematics`` and
-``mj_tendon`` on its own ``MjData``, so the step loop does no extra work for the viewer.
+every ``send_every`` rows sends the signals and the 3D scene in large chunks:
 
-Cost, measured with Rerun 0.41 on the project's 2-core machine: a ``log`` call per scalar per step
-costs about 100 us; ``send_columns`` costs about 25 us per call plus, per row of an entity, about
-25 ns in the calling thread and 35 ns in Rerun's encoder threads, plus about 12 ns per float (the
-``.rrd`` file is LZ4-compressed). Every plot group is its own entity (the blueprint shows one plot
-per group), so the leg's 20 signals in 11 groups cost at least about 0.9 us per step and the
-tricycle's 132 signals in 16 groups about 2.5 us per step, however they are batched.
+* the signals of one plot group as one multi-series entity ``signals/<group>`` (one
+  ``send_columns`` call per group), as their min/max envelope at ``signal_rate`` buckets per
+  simulated second (:mod:`fesmj.view.envelope`: by default 50 Hz, two rows per 20 ms bucket, every
+  extreme kept) or, with ``signal_rate=0``, every physics step;
+* the 3D scene at ``pose_rate`` (60 Hz by default, a viewer's frame rate): one call per moving body
+  and per tendon for all the frames of the batch. Poses are computed by the sink from the recorded
+  joint positions (the model's whole ``qpos``) with MuJoCo's ``mj_kinematics`` and ``mj_tendon`` on
+  its own ``MjData``, so the step loop does no extra work for the viewer.
+
+Cost, measured with Rerun 0.41 on the project's 2-core machine: ``send_columns`` costs about 25 us
+per call plus, per row of an entity, about 25 ns in the calling thread and 35 ns in Rerun's encoder
+threads, plus about 12 ns per float (the ``.rrd`` file is LZ4-compressed). At full rate every plot
+group costs a row per physics step (the tricycle's 132 signals in 16 groups about 2.5 us per step,
+as much as its physics); the envelope sends a tenth of the rows. The full-rate truth is the trial's
+``record.parquet``; ``fesmj view RECORD_FOLDER`` (:mod:`fesmj.view.command`) makes a full-rate
+``.rrd`` of it.
 """
 
 from __future__ import annotations
@@ -31,7 +37,9 @@ import rerun.blueprint as rrb
 
 from fesmj.engine.output_files import create_new, publish, remove, unique_name
 from fesmj.errors import ParameterError
-from fesmj.view.plot_groups import display_unit, signal_group
+from fesmj.view.envelope import SIGNAL_RATE, bucket_rows, envelope
+from fesmj.view.kinematics import frames
+from fesmj.view.plot_groups import series_style, signal_groups
 from fesmj.view.rerun_scene import blueprint, body_moves, log_geom, transform
 from fesmj.view.viewer import (
     FLUSH_TIMEOUT,
@@ -97,9 +105,11 @@ class RerunSink:
     ``path``, or ``"web"`` serve the web viewer (:class:`fesmj.view.viewer.WebViewer`, on ``bind``).
     ``fallback``: an ``.rrd`` path to save to instead when a viewer cannot open (no usable display,
     a server that does not start), saying why. ``pose_rate`` (Hz) is how often the 3D scene is
-    updated; ``title`` names the 3D view. ``send_every``: rows buffered per send, by default as many
-    as hold :data:`SEND_FLOATS` values (every send costs Rerun a fixed encoding effort per entity,
-    so fewer, larger sends cost less); a live viewer also gets a send every :data:`LIVE_INTERVAL`.
+    updated; ``signal_rate`` (Hz) the envelope buckets of the plotted signals per simulated second
+    (0: every physics step, full rate); ``title`` names the 3D view. ``send_every``: rows
+    buffered per send, by default as many as hold :data:`SEND_FLOATS` values (every send costs
+    Rerun a fixed encoding effort per entity, so fewer, larger sends cost less); a live viewer
+    also gets a send every :data:`LIVE_INTERVAL`.
     """
 
     def __init__(
@@ -108,7 +118,8 @@ class RerunSink:
         path: str | Path | None = None,
         *,
         app_id: str = "fesmj",
-        pose_rate: float = 30.0,
+        pose_rate: float = 60.0,
+        signal_rate: float = SIGNAL_RATE,
         title: str = "rig",
         recording_id: str | None = None,
         send_every: int | None = None,
@@ -133,7 +144,18 @@ class RerunSink:
             isinstance(send_every, bool) or not isinstance(send_every, int) or send_every < 1
         ):
             raise ParameterError("rerun send_every", send_every, "a whole number of rows >= 1")
-        self.send_every = send_every
+        for name, rate, allowed in (
+            ("rerun pose_rate", pose_rate, "a rate in Hz > 0"),
+            ("rerun signal_rate", signal_rate, "a rate in Hz >= 0 (0: every physics step)"),
+        ):
+            if (
+                isinstance(rate, bool)
+                or not isinstance(rate, int | float)
+                or not rate >= (1e-9 if name.endswith("pose_rate") else 0.0)
+                or rate == float("inf")
+            ):
+                raise ParameterError(name, rate, allowed)
+        self.send_every, self.signal_rate = send_every, float(signal_rate)
 
     # ------------------------------------------------------------ set-up
     def start(self, sim) -> None:
@@ -143,27 +165,22 @@ class RerunSink:
         self.names = sim.recorder.names
         self.qpos_columns = [self.names.index(f"joint/{n}") for n in sim.rig.qpos_names]
         self.pose_every = max(1, round(1.0 / (self.pose_rate * sim.timestep)))
-        self._send_rows = self.send_every or max(
-            MIN_SEND, SEND_FLOATS // len(self.names)
-        )  # per trial
+        self.bucket = bucket_rows(self.signal_rate, sim.timestep)  # rows per envelope bucket
+        rows = self.send_every or max(MIN_SEND, SEND_FLOATS // len(self.names))  # per trial
+        self._send_rows = max(rows, self.bucket)
         self._rows_seen, self._pending_rows, self._last_send = 0, 0, monotonic()
         self._pending: list[np.ndarray] = []
-        self.groups: dict[str, list[int]] = {}
-        controller_groups, units = sim.stack.plot_groups(), sim.column_units()
-        self.scale = np.array([display_unit(units.get(c, ""))[1] for c in self.names])
-        self.group_units: dict[str, str] = {}
-        for i, col in enumerate(self.names):
-            g = signal_group(col, controller_groups, units.get(col, ""))
-            if g:
-                self.groups.setdefault(g, []).append(i)
-                shown = display_unit(units.get(col, ""))[0]
-                self.group_units[g] = shown if self.group_units.get(g, shown) == shown else ""
-        self._open(blueprint(self.model, self.title, self.groups, self.group_units))
+        units = sim.column_units()
+        self.groups, self.group_units, self.scale = signal_groups(
+            self.names, sim.stack.plot_groups(), units
+        )
+        self._layout = blueprint(self.model, self.title, self.groups, self.group_units)
+        self._open(self._layout)
         self._log_scene(sim)
         for g, cols in self.groups.items():
             self.rec.log(
                 f"signals/{g}",
-                rr.SeriesLines(names=[_short(self.names[i]) for i in cols]),
+                series_style([self.names[i] for i in cols], self.bucket > 2),
                 static=True,
             )
         self._signal_groups = [
@@ -300,61 +317,57 @@ class RerunSink:
         ):
             self._send()
 
-    def _send(self) -> None:
-        """Send the buffered rows: one ``send_columns`` call per plot group (every row) and, for the
-        rows at ``pose_rate``, one per moving body and one per tendon."""
+    def _send(self, final: bool = False) -> None:
+        """Send the buffered rows: one ``send_columns`` call per plot group (the envelope of the
+        whole buckets buffered, or every row at full rate; a partial bucket waits for its rest, but
+        for the ``final`` send) and, for the rows at ``pose_rate``, one per moving body and one per
+        tendon."""
         self._last_send = monotonic()
         if not self._pending:
             return
         block = np.concatenate(self._pending) if len(self._pending) > 1 else self._pending[0]
-        self._pending, self._pending_rows = [], 0
-        rec, n = self.rec, len(block)
-        times = [rr.TimeColumn("time", duration=block[:, 0])]
-        for entity, cols, scale in self._signal_groups:
-            values = block[:, cols]  # a contiguous (rows, signals) copy
-            if scale is not None:
-                values *= scale
-            offsets = np.arange(
-                0, (n + 1) * len(cols), len(cols), dtype=np.int32
-            )  # one row per step
-            column = rr.ComponentColumn(
-                _SCALARS, _Arrow(pa.array(values.reshape(-1))), offsets=offsets
-            )
-            rec.send_columns(entity, indexes=times, columns=[column])
+        whole = len(block) if final else len(block) // self.bucket * self.bucket
+        if whole == 0:
+            self._pending, self._pending_rows = [block], len(block)
+            return
+        block, rest = block[:whole], block[whole:]
+        self._pending, self._pending_rows = ([rest], len(rest)) if len(rest) else ([], 0)
+        self._send_signals(block)
         # the 3D scene at pose_rate (the global row index decides which rows are frames)
         start = (-self._rows_seen) % self.pose_every
-        self._rows_seen += n
+        self._rows_seen += len(block)
         rows = block[start :: self.pose_every]
         if len(rows):
             self._send_poses(rows)
 
+    def _send_signals(self, block: np.ndarray) -> None:
+        """One multi-series ``send_columns`` call per plot group: the rows' envelope over buckets of
+        :attr:`bucket` rows (a last partial bucket as its own smaller bucket), in display units."""
+        whole = len(block) // self.bucket * self.bucket
+        for entity, cols, scale in self._signal_groups:
+            values = block[:, cols]  # a contiguous (rows, signals) copy
+            if scale is not None:
+                values *= scale
+            times, shown = envelope(block[:whole, 0], values[:whole], self.bucket)
+            if whole < len(block):
+                tail = envelope(block[whole:, 0], values[whole:], len(block) - whole)
+                times, shown = np.concatenate([times, tail[0]]), np.concatenate([shown, tail[1]])
+            width = len(cols)
+            offsets = np.arange(0, (len(shown) + 1) * width, width, dtype=np.int32)
+            column = rr.ComponentColumn(
+                _SCALARS, _Arrow(pa.array(shown.reshape(-1))), offsets=offsets
+            )
+            self.rec.send_columns(
+                entity, indexes=[rr.TimeColumn("time", duration=times)], columns=[column]
+            )
+
     def _send_poses(self, rows: np.ndarray) -> None:
         """Body poses and tendon paths of the frames ``rows``: the recorded joint positions (the
         whole ``qpos``) through MuJoCo's forward kinematics and tendon pass on the sink's own
-        ``MjData``, then one column per entity."""
-        m, d, rec, n = self.model, self.scratch, self.rec, len(rows)
-        qpos = np.ascontiguousarray(rows[:, self.qpos_columns])
-        d_qpos, d_xpos, d_xquat = d.qpos, d.xpos, d.xquat
-        xpos, xquat = np.empty((n, m.nbody, 3)), np.empty((n, m.nbody, 4))
+        ``MjData`` (:func:`fesmj.view.kinematics.frames`), then one column per entity."""
+        m, rec, n = self.model, self.rec, len(rows)
         tendons = bool(self._tendons)
-        if tendons:
-            d_wrap, d_adr, d_num = d.wrap_xpos, d.ten_wrapadr, d.ten_wrapnum
-            wrap = np.empty((n,) + d_wrap.shape)
-            adr, num = (
-                np.empty((n, m.ntendon), dtype=np.int64),
-                np.empty((n, m.ntendon), dtype=np.int64),
-            )
-        kinematics, tendon = (
-            mujoco.mj_kinematics,
-            mujoco.mj_tendon,
-        )  # mj_tendon's wrap points need only kinematics
-        for r in range(n):
-            d_qpos[:] = qpos[r]
-            kinematics(m, d)
-            xpos[r], xquat[r] = d_xpos, d_xquat
-            if tendons:
-                tendon(m, d)
-                wrap[r], adr[r], num[r] = d_wrap, d_adr, d_num
+        xpos, xquat, wrap, adr, num = frames(m, self.scratch, rows[:, self.qpos_columns], tendons)
         times = [rr.TimeColumn("time", duration=rows[:, 0])]
         unit = np.arange(n + 1, dtype=np.int32)
         translation = xpos[:, self._moving].astype(np.float32)
@@ -408,7 +421,7 @@ class RerunSink:
         error drops this sink, the record is saved)."""
         failure = None
         try:
-            self._send()
+            self._send(final=True)
             self.rec.flush(timeout_sec=FLUSH_TIMEOUT)
         except Exception as exc:  # a viewer gone: the file sink beside it still has everything
             failure = exc
@@ -427,8 +440,3 @@ class RerunSink:
             )
         elif failure is not None:
             raise failure
-
-
-def _short(column: str) -> str:
-    """A legend label: the column without its kind (``controller/rise/q_d`` -> ``rise/q_d``)."""
-    return column.split("/", 1)[1] if "/" in column else column
