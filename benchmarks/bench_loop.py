@@ -99,6 +99,8 @@ SETUP: dict[str, list[float]] = {}
 
 
 RRD_BYTES: dict[tuple[str, str], float] = {}
+LONG_TIMES = 4  #: the recording is timed on trials of --seconds and of 4 times as long
+LONG = f"({LONG_TIMES}x longer)"
 FULL_RATE = {"signal_rate": 0.0, "pose_rate": 30.0}  #: the sink's settings before the envelope
 
 
@@ -132,6 +134,9 @@ def rig_cases(name: str, seconds: float, tmp: Path) -> dict:
     compiled.set_loop(python, "python")
     compiled.set_loop(fast, "compiled")
     fast.run(fast.timestep)  # compile or load before timing
+    long = build_simulation(dataclasses.replace(spec, duration=LONG_TIMES * seconds))
+    compiled.set_loop(long, "compiled")
+    long.run(long.timestep)
     n = round(seconds / fast.timestep)
     rrd = tmp / f"{module}.rrd"
     return {
@@ -142,7 +147,29 @@ def rig_cases(name: str, seconds: float, tmp: Path) -> dict:
         "python loop + .rrd": lambda: full(python, n, rrd, name),
         "compiled loop + .rrd": lambda: full(fast, n, rrd, name),
         "compiled + full-rate .rrd": lambda: full(fast, n, rrd, name, FULL_RATE),
+        f"compiled loop {LONG}": lambda: full(long, LONG_TIMES * n),
+        f"compiled loop + .rrd {LONG}": lambda: full(long, LONG_TIMES * n, rrd, name),
     }, n
+
+
+def recording_overheads(r: str, med: dict) -> None:
+    """Print rig ``r``'s recording overhead over the compiled loop (medians ``med``): for a trial of
+    --seconds, as it splits into a cost per simulated second (the slope between the trial and one
+    4 times as long: the rows sent) and a fixed cost per trial (what is left: Rerun's encoding of
+    each entity's chunk, the file's flush and close), and the .rrd bytes per simulated second;
+    beside it the full-rate recording (every step) of the same trial."""
+    plain, rec = med[r, "compiled loop"], med[r, "compiled loop + .rrd"]
+    plain_long, rec_long = med[r, f"compiled loop {LONG}"], med[r, f"compiled loop + .rrd {LONG}"]
+    per_second = ((rec_long - plain_long) - (rec - plain)) / (plain_long - plain)
+    fixed = (rec - plain) - per_second * plain
+    print(
+        f"{r}: recording overhead {100 * (rec / plain - 1):+.1f} % "
+        f"({100 * (rec_long / plain_long - 1):+.1f} % on a {LONG_TIMES}x longer trial: "
+        f"{100 * per_second:+.1f} % of the loop's time plus {1e3 * fixed:.0f} ms per trial), "
+        f"{RRD_BYTES[r, 'view'] / 1e3:.0f} kB per simulated s; full-rate recording "
+        f"{100 * (med[r, 'compiled + full-rate .rrd'] / plain - 1):+.1f} %, "
+        f"{RRD_BYTES[r, 'full-rate'] / 1e3:.0f} kB per simulated s"
+    )
 
 
 def short_calls(rounds: int, steps: int = 2000) -> None:
@@ -261,11 +288,12 @@ def main() -> None:
         f"median of {args.rounds} interleaved rounds, "
         f"{args.seconds:g} s of simulated time per row, 1 ms steps"
     )
-    print(f"{'rig':20s} {'case':26s} {'us/step':>8s} {'x bare':>7s}")
+    print(f"{'rig':20s} {'case':34s} {'us/step':>8s} {'x bare':>7s}")
     for r, (cases, n) in built.items():
         base = med[r, "bare mj_step (numba)"]
         for c in cases:
-            print(f"{r:20s} {c:26s} {med[r, c] / n * 1e6:8.2f} {med[r, c] / base:7.2f}")
+            k = LONG_TIMES if c.endswith(LONG) else 1
+            print(f"{r:20s} {c:34s} {med[r, c] / (k * n) * 1e6:8.2f} {med[r, c] / (k * base):7.2f}")
     for r in built:
         print(
             f"{r}: compiled loop "
@@ -275,13 +303,7 @@ def main() -> None:
             f"{med[r, 'python loop'] / med[r, 'bare mj_step (numba)']:.2f}x bare"
         )
     for r in built:
-        plain = med[r, "compiled loop"]
-        print(
-            f"{r}: recording overhead {100 * (med[r, 'compiled loop + .rrd'] / plain - 1):+.1f} %"
-            f" ({RRD_BYTES[r, 'view'] / 1e3:.0f} kB per simulated s); full-rate recording "
-            f"{100 * (med[r, 'compiled + full-rate .rrd'] / plain - 1):+.1f} %"
-            f" ({RRD_BYTES[r, 'full-rate'] / 1e3:.0f} kB per simulated s)"
-        )
+        recording_overheads(r, med)
     print(
         "rerun sink set-up per trial (scene and blueprint, not in the rows above): "
         + ", ".join(f"{r} {1e3 * statistics.median(SETUP[r]):.0f} ms" for r in built)

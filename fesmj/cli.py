@@ -373,6 +373,9 @@ def build_parser(epilog: str | None = None) -> argparse.ArgumentParser:
     sweep.set_defaults(func=cmd_sweep, bind="127.0.0.1")
     _calibrate_parser(sub, epilog)
     _fidelity_parser(sub)
+    from fesmj.view.command import add_parser as add_view_parser  # fesmj view RECORD_FOLDER
+
+    add_view_parser(sub)
     _validate_parser(sub)
     return ap
 

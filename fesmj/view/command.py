@@ -1,0 +1,220 @@
+"""``fesmj view RECORD_FOLDER``: a saved trial's record as a full-rate Rerun recording.
+
+The ``.rrd`` a run saves holds the signals' min/max envelope (:mod:`fesmj.view.envelope`) and the
+3D scene at 60 Hz; the trial's ``record.parquet`` holds every physics step. This command builds
+``RECORD_FOLDER/full-rate.rrd`` from the record, every signal at every step in the same plot
+groups (the plots only: the record has no geometry), written under a temporary name and renamed
+when complete, and rebuilt only when the record is newer than it. Then it opens it: in a native
+viewer (``--rerun spawn``, the default), in the web viewer (``--rerun web``, served on the
+loopback address unless ``--bind`` says otherwise, until Ctrl-C), or not at all (``--save``).
+Both viewers are :mod:`fesmj.view.viewer`'s, with its rules (free ports of its own, nothing beyond
+127.0.0.1 unless asked, a missing display said and the file kept).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import rerun as rr
+import rerun.blueprint as rrb
+from rerun.chunk import RrdReader
+
+from fesmj.engine.output_files import create_new, publish, remove, unique_name
+from fesmj.engine.record import TrialRecord
+from fesmj.interrupts import Interrupted
+from fesmj.view.plot_groups import series_style, signal_groups
+from fesmj.view.rerun_scene import blueprint
+from fesmj.view.viewer import (
+    BIND_HELP,
+    FLUSH_TIMEOUT,
+    display_problem,
+    native_viewer,
+    parse_bind,
+    rerun_executable,
+    web_viewer,
+)
+
+CACHE_NAME = "full-rate.rrd"  #: the full-rate recording's name in the record's folder
+MODES = ("spawn", "web", "save")
+
+_SCALARS = rr.Scalars.descriptor_scalars()
+
+
+class _Arrow:
+    """A ready Arrow array as a Rerun component batch (what :class:`rerun.ComponentColumn`
+    takes)."""
+
+    def __init__(self, array: pa.Array):
+        self.array = array
+
+    def as_arrow_array(self) -> pa.Array:
+        return self.array
+
+
+def add_parser(sub) -> None:
+    """The ``view`` subcommand of ``fesmj`` (``sub``: the parser's subparsers)."""
+    view = sub.add_parser(
+        "view",
+        help="open a saved trial record at full rate in the Rerun viewer",
+        description=__doc__.split("\n\n")[1],
+    )
+    view.add_argument(
+        "record",
+        metavar="RECORD_FOLDER",
+        help="a trial's folder, e.g. out/leg-tracking/rise-subject3-rl (record.parquet, .json)",
+    )
+    view.add_argument(
+        "--rerun",
+        choices=MODES,
+        default="spawn",
+        metavar="MODE",
+        help="spawn (a native viewer, the default), web (serve the web viewer), save (only write "
+        f"RECORD_FOLDER/{CACHE_NAME})",
+    )
+    view.add_argument(
+        "--save",
+        dest="rerun",
+        action="store_const",
+        const="save",
+        help=f"only write RECORD_FOLDER/{CACHE_NAME} (as --rerun save)",
+    )
+    view.add_argument("--bind", default="127.0.0.1", metavar="ADDR[:PORT]", help=BIND_HELP)
+    view.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Build (or reuse) the full-rate recording of ``args.record`` and open it as ``args.rerun``
+    says; a folder without a whole record is a :class:`~fesmj.errors.RecordError`."""
+    parse_bind(args.bind)  # a bad address is an error before anything is built
+    folder = Path(args.record)
+    record = TrialRecord.load(folder)
+    path, built = full_rate_rrd(folder, record)
+    print(
+        f"full-rate recording: {path} ({'built' if built else 'up to date'}, "
+        f"{path.stat().st_size / 1e6:.1f} MB)",
+        file=sys.stderr,
+    )
+    if args.rerun == "save":
+        return 0
+    layout = _layout(record, _extents(record))
+    if args.rerun == "spawn":
+        problem = display_problem()
+        if problem is None:
+            try:
+                viewer = native_viewer(args.bind).start()
+            except RuntimeError as exc:
+                problem = str(exc)
+        if problem is not None:
+            print(
+                f"rerun spawn: {problem}; open the recording with: {rerun_executable()} {path}",
+                file=sys.stderr,
+            )
+            return 0
+        _stream(path, record, lambda rec: rec.set_sinks(rr.GrpcSink(viewer.grpc_url)), layout)
+        return 0
+    _stream(path, record, lambda rec: web_viewer(args.bind).connect(rec, layout), layout)
+    print("serving the Rerun web viewer; press Ctrl-C to stop", file=sys.stderr)
+    try:
+        while True:
+            time.sleep(1.0)
+    except (KeyboardInterrupt, Interrupted):  # the way to stop serving
+        pass
+    return 0
+
+
+def full_rate_rrd(folder: Path, record: TrialRecord | None = None) -> tuple[Path, bool]:
+    """``(folder/full-rate.rrd, whether it was built now)``: built from the record in ``folder``
+    unless it is there already and newer than the record's ``.parquet`` and ``.json``."""
+    record = record or TrialRecord.load(folder)
+    path = folder / CACHE_NAME
+    sources = [folder / "record.parquet", folder / "record.json"]
+    fresh = path.is_file() and not path.is_symlink()
+    if fresh and path.stat().st_mtime >= max(p.stat().st_mtime for p in sources):
+        return path, False
+    write_full_rate(record, path)
+    return path, True
+
+
+def _recording(record: TrialRecord) -> rr.RecordingStream:
+    meta = record.meta
+    scenario, trial = meta.get("scenario", "record"), meta.get("trial", "trial")
+    return rr.RecordingStream(f"fesmj-{scenario}", recording_id=f"{scenario}-{trial}-full-rate")
+
+
+def _groups(
+    record: TrialRecord,
+) -> tuple[list[str], dict[str, list[int]], dict[str, str], np.ndarray]:
+    names = list(record.columns)
+    groups, units, scale = signal_groups(
+        names, record.meta.get("plot_groups") or {}, record.meta.get("units") or {}
+    )
+    return names, groups, units, scale
+
+
+def _layout(record: TrialRecord, extents: dict[str, float]) -> rrb.Blueprint:
+    _, groups, units, _ = _groups(record)
+    title = f"{record.meta.get('scenario', '')} {record.meta.get('trial', '')} (full rate)"
+    return blueprint(None, title.strip(), groups, units, extents)
+
+
+def _extents(record: TrialRecord) -> dict[str, float]:
+    """Per error plot, the largest absolute value shown (display units), for its y range."""
+    names, groups, _, scale = _groups(record)
+    out = {}
+    for g, cols in groups.items():
+        if "error" in g:
+            values = np.abs(np.concatenate([record[names[i]] * scale[i] for i in cols]))
+            finite = values[np.isfinite(values)]
+            if finite.size:
+                out[g] = float(finite.max())
+    return out
+
+
+def write_full_rate(record: TrialRecord, path: Path) -> None:
+    """Every signal of ``record`` at every recorded step, one multi-series entity
+    ``signals/<group>`` per plot group (the run's groups, units and colours), on the timeline
+    ``time``; written to a temporary file beside ``path``, renamed to ``path`` once flushed."""
+    names, groups, units, scale = _groups(record)
+    writing = unique_name(path)
+    create_new(writing).close()
+    rec = _recording(record)
+    try:
+        rec.save(writing, default_blueprint=_layout(record, {}))
+        for g, cols in groups.items():
+            rec.log(f"signals/{g}", series_style([names[i] for i in cols], False), static=True)
+        extents: dict[str, float] = {}
+        for block in record.batches():
+            times = [rr.TimeColumn("time", duration=block[:, 0])]
+            for g, cols in groups.items():
+                values = block[:, cols] * scale[cols]
+                if "error" in g and np.isfinite(values).any():
+                    extents[g] = max(extents.get(g, 0.0), float(np.nanmax(np.abs(values))))
+                offsets = np.arange(0, (len(block) + 1) * len(cols), len(cols), dtype=np.int32)
+                column = rr.ComponentColumn(
+                    _SCALARS, _Arrow(pa.array(values.reshape(-1))), offsets=offsets
+                )
+                rec.send_columns(f"signals/{g}", indexes=times, columns=[column])
+        rec.send_blueprint(_layout(record, extents), make_active=True, make_default=True)
+        rec.flush(timeout_sec=FLUSH_TIMEOUT)
+        rec.disconnect()
+        publish(writing, path)
+    finally:
+        remove(writing)
+
+
+def _stream(path: Path, record: TrialRecord, connect, layout: rrb.Blueprint) -> None:
+    """Send the recording at ``path`` to the viewer ``connect(rec)`` connects a new stream to,
+    with ``layout`` as its blueprint."""
+    rec = _recording(record)
+    connect(rec)
+    rec.send_blueprint(layout, make_active=True, make_default=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        rec.send_chunks(RrdReader(str(path)).stream())
+    rec.flush(timeout_sec=FLUSH_TIMEOUT)
