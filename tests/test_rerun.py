@@ -358,3 +358,37 @@ def test_bad_sink_arguments_are_typed_errors(tmp_path):
             RerunSink("save", tmp_path / "x.rrd", send_every=bad)
     with pytest.raises(ParameterError, match="rerun mode"):
         RerunSink("film", tmp_path / "x.rrd")
+
+
+def test_error_plots_get_a_range_with_several_ticks():
+    """The error plot's y range (sent with the blueprint when the recording closes): zero
+    included, ends rounded outwards to round numbers of the larger end's decade."""
+    from fesmj.view.rerun_scene import error_range
+
+    assert error_range(-8.0, 3.0) == (-10.0, 4.0)
+    assert error_range(0.0, 0.3) == (0.0, 0.4)
+    assert error_range(0.0, 115.0) == (0.0, 150.0)
+    assert error_range(-8.5, 8.2) == (-10.0, 10.0)
+    assert error_range(0.0, 0.0) == (-1.0, 1.0)
+    assert error_range(float("nan"), float("nan")) == (-1.0, 1.0)
+
+
+def test_stimulation_gates_have_a_plot_apart_from_the_commands():
+    """On the tricycle the crank-angle windows and the controllers' normalised inputs (0-1) are in
+    ``gates``, the stimulator's commands and delivered values (us) alone in ``stimulation``."""
+    from fesmj.experiment.scenario import RunOptions
+    from fesmj.experiment.trial import build_simulation
+    from fesmj.scenarios.tricycle.cadence import plan
+    from fesmj.view.plot_groups import PALETTE, series_style, signal_groups
+
+    sim = build_simulation(plan(RunOptions(duration=0.1))[0])
+    names = sim.recorder.names
+    groups, units, _ = signal_groups(names, sim.stack.plot_groups(), sim.column_units())
+    assert all(names[i].startswith("stim/") for i in groups["stimulation"])
+    assert units["stimulation"] == "us"
+    assert "pattern/sigma_quadriceps_left" in [names[i] for i in groups["gates"]]
+    style = series_style([names[i] for i in groups["estimates"]], True)
+    colors = style.as_component_batches()
+    assert len(groups["estimates"]) <= len(PALETTE) and colors
+    shown = [c for c in colors if "color" in str(c.component_descriptor()).lower()][0]
+    assert len(set(shown.as_arrow_array().to_pylist())) == len(groups["estimates"])

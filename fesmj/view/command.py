@@ -157,22 +157,22 @@ def _groups(
     return names, groups, units, scale
 
 
-def _layout(record: TrialRecord, extents: dict[str, float]) -> rrb.Blueprint:
+def _layout(record: TrialRecord, extents: dict[str, tuple[float, float]]) -> rrb.Blueprint:
     _, groups, units, _ = _groups(record)
     title = f"{record.meta.get('scenario', '')} {record.meta.get('trial', '')} (full rate)"
     return blueprint(None, title.strip(), groups, units, extents)
 
 
-def _extents(record: TrialRecord) -> dict[str, float]:
-    """Per error plot, the largest absolute value shown (display units), for its y range."""
+def _extents(record: TrialRecord) -> dict[str, tuple[float, float]]:
+    """Per error plot, the lowest and highest value shown (display units), for its y range."""
     names, groups, _, scale = _groups(record)
     out = {}
     for g, cols in groups.items():
         if "error" in g:
-            values = np.abs(np.concatenate([record[names[i]] * scale[i] for i in cols]))
+            values = np.concatenate([record[names[i]] * scale[i] for i in cols])
             finite = values[np.isfinite(values)]
             if finite.size:
-                out[g] = float(finite.max())
+                out[g] = (float(finite.min()), float(finite.max()))
     return out
 
 
@@ -188,13 +188,17 @@ def write_full_rate(record: TrialRecord, path: Path) -> None:
         rec.save(writing, default_blueprint=_layout(record, {}))
         for g, cols in groups.items():
             rec.log(f"signals/{g}", series_style([names[i] for i in cols], False), static=True)
-        extents: dict[str, float] = {}
+        extents: dict[str, tuple[float, float]] = {}
         for block in record.batches():
             times = [rr.TimeColumn("time", duration=block[:, 0])]
             for g, cols in groups.items():
                 values = block[:, cols] * scale[cols]
                 if "error" in g and np.isfinite(values).any():
-                    extents[g] = max(extents.get(g, 0.0), float(np.nanmax(np.abs(values))))
+                    low, high = extents.get(g, (0.0, 0.0))
+                    extents[g] = (
+                        min(low, float(np.nanmin(values))),
+                        max(high, float(np.nanmax(values))),
+                    )
                 offsets = np.arange(0, (len(block) + 1) * len(cols), len(cols), dtype=np.int32)
                 column = rr.ComponentColumn(
                     _SCALARS, _Arrow(pa.array(values.reshape(-1))), offsets=offsets

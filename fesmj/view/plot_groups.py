@@ -149,12 +149,13 @@ def legend_label(column: str) -> str:
 
 
 def series_style(columns: Sequence[str], envelope: bool) -> rr.SeriesLines:
-    """The lines of one plot: legend labels, a colour of :data:`PALETTE` each and, for an
-    ``envelope`` of min/max rows (:mod:`fesmj.view.envelope`), Rerun's own min/max aggregation when
-    zoomed out, so no extreme is averaged away by the viewer either."""
+    """The lines of one plot: legend labels and a colour of :data:`PALETTE` each. An ``envelope``
+    of min/max rows (:mod:`fesmj.view.envelope`) is drawn with Rerun's aggregation off: its points
+    are the extremes already, and the viewer's default when several points share a pixel
+    (averaging them) would wash out the spikes the envelope keeps."""
     colors = [PALETTE[k % len(PALETTE)] for k in range(len(columns))]
     return rr.SeriesLines(
         names=[legend_label(c) for c in columns],
         colors=colors,
-        aggregation_policy="MinMax" if envelope else None,
+        aggregation_policy="Off" if envelope else None,
     )

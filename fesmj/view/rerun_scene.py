@@ -20,12 +20,12 @@ def blueprint(
     title: str,
     groups: dict[str, list[int]],
     group_units: dict[str, str],
-    extents: dict[str, float] | None = None,
+    extents: dict[str, tuple[float, float]] | None = None,
 ) -> rrb.Blueprint:
     """The 3D rig on the left, framed on the model (none for ``m`` None: a record's signals
     alone); on the right the tracking plot (q_d and the measured angles, deg) large, the error
-    below it, every other group in one tab bar. ``extents`` (group -> largest absolute value
-    shown) gives every error plot a y range symmetric about zero (:func:`error_range`)."""
+    below it, every other group in one tab bar. ``extents`` (group -> lowest and highest value
+    shown) gives every error plot a y range that includes zero (:func:`error_range`)."""
     order = [g for g in GROUPS if g in groups] + [g for g in groups if g not in GROUPS]
     extents = extents or {}
 
@@ -33,7 +33,7 @@ def blueprint(
         unit = group_units.get(g)
         name = TITLES.get(g, g.replace("_", " "))
         axis = (
-            rrb.ScalarAxis(range=error_range(extents[g]), zoom_lock=False)
+            rrb.ScalarAxis(range=error_range(*extents[g]), zoom_lock=False)
             if "error" in g and g in extents
             else None
         )
@@ -63,15 +63,22 @@ def blueprint(
     )
 
 
-def error_range(extent: float) -> tuple[float, float]:
-    """A y range for an error plot whose largest absolute value is ``extent``: symmetric about
-    zero (the target) and rounded up to 1, 2 or 5 times a power of ten, so the axis carries
-    several tick labels whatever the error's size (a flat error of 0.3 deg gets -0.5..0.5)."""
-    if not math.isfinite(extent) or extent <= 0.0:
+def error_range(low: float, high: float) -> tuple[float, float]:
+    """A y range for an error plot whose values lie in ``[low, high]``: zero (the target) included,
+    each end rounded outwards to a round multiple (1, 1.5, 2, 2.5, 3, 4, 5, 6, 8 or 10) of the
+    larger end's power of ten, so the axis carries several tick labels whatever the error's size
+    (an error of -8..3 deg gets -10..4, a flat 0.3 deg error 0..0.4, 0..115 deg 0..150)."""
+    top = max(abs(low), abs(high), 0.0)
+    if not math.isfinite(top) or top <= 0.0:
         return (-1.0, 1.0)
-    decade = 10.0 ** math.floor(math.log10(extent))
-    top = next(k * decade for k in (1.0, 2.0, 5.0, 10.0) if k * decade >= extent * 1.05)
-    return (-top, top)
+    decade = 10.0 ** math.floor(math.log10(top))
+
+    def outwards(x: float) -> float:
+        if x <= 0.0:
+            return 0.0
+        return next(k * decade for k in (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0) if k * decade >= x * 1.05)
+
+    return (-outwards(-low), outwards(high))
 
 
 def log_geom(
