@@ -361,8 +361,8 @@ def test_bad_sink_arguments_are_typed_errors(tmp_path):
 
 
 def test_error_plots_get_a_range_with_several_ticks():
-    """The error plot's y range (sent with the blueprint when the recording closes): zero
-    included, ends rounded outwards to round numbers of the larger end's decade."""
+    """The error plot's y range of a full-rate recording (``fesmj view``): zero included, ends
+    rounded outwards to round numbers of the larger end's decade."""
     from fesmj.view.rerun_scene import error_range
 
     assert error_range(-8.0, 3.0) == (-10.0, 4.0)

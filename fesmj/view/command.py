@@ -179,32 +179,26 @@ def _extents(record: TrialRecord) -> dict[str, tuple[float, float]]:
 def write_full_rate(record: TrialRecord, path: Path) -> None:
     """Every signal of ``record`` at every recorded step, one multi-series entity
     ``signals/<group>`` per plot group (the run's groups, units and colours), on the timeline
-    ``time``; written to a temporary file beside ``path``, renamed to ``path`` once flushed."""
+    ``time``, every error plot with a y range that includes zero and ends at round numbers
+    (:func:`fesmj.view.rerun_scene.error_range`); written to a temporary file beside ``path``,
+    renamed to ``path`` once flushed."""
     names, groups, units, scale = _groups(record)
     writing = unique_name(path)
     create_new(writing).close()
     rec = _recording(record)
-    try:
-        rec.save(writing, default_blueprint=_layout(record, {}))
+    try:  # the error plots' ranges in the blueprint the file starts with (the one viewers apply)
+        rec.save(writing, default_blueprint=_layout(record, _extents(record)))
         for g, cols in groups.items():
             rec.log(f"signals/{g}", series_style([names[i] for i in cols], False), static=True)
-        extents: dict[str, tuple[float, float]] = {}
         for block in record.batches():
             times = [rr.TimeColumn("time", duration=block[:, 0])]
             for g, cols in groups.items():
                 values = block[:, cols] * scale[cols]
-                if "error" in g and np.isfinite(values).any():
-                    low, high = extents.get(g, (0.0, 0.0))
-                    extents[g] = (
-                        min(low, float(np.nanmin(values))),
-                        max(high, float(np.nanmax(values))),
-                    )
                 offsets = np.arange(0, (len(block) + 1) * len(cols), len(cols), dtype=np.int32)
                 column = rr.ComponentColumn(
                     _SCALARS, _Arrow(pa.array(values.reshape(-1))), offsets=offsets
                 )
                 rec.send_columns(f"signals/{g}", indexes=times, columns=[column])
-        rec.send_blueprint(_layout(record, extents), make_active=True, make_default=True)
         rec.flush(timeout_sec=FLUSH_TIMEOUT)
         rec.disconnect()
         publish(writing, path)

@@ -174,7 +174,6 @@ class RerunSink:
         self.groups, self.group_units, self.scale = signal_groups(
             self.names, sim.stack.plot_groups(), units
         )
-        self._extent: dict[str, tuple[float, float]] = {}  # error plot -> (lowest, highest) sent
         self._open(blueprint(self.model, self.title, self.groups, self.group_units))
         self._log_scene(sim)
         for g, cols in self.groups.items():
@@ -220,9 +219,9 @@ class RerunSink:
                 flush=True,
             )
             self.mode, self.path, self.viewer = "save", self.fallback, None
-        if self.mode == "save":  # the blueprint is sent at close, with the error plots' ranges
+        if self.mode == "save":
             assert self.path is not None  # __init__ requires it for "save"; or it is the fallback
-            self.rec.save(self._new_file(self.path))
+            self.rec.save(self._new_file(self.path), default_blueprint=layout)
 
     def _new_file(self, path: Path) -> Path:
         """Where the ``.rrd`` for ``path`` is written while the trial runs: a file of this sink's
@@ -352,12 +351,6 @@ class RerunSink:
             if whole < len(block):
                 tail = envelope(block[whole:, 0], values[whole:], len(block) - whole)
                 times, shown = np.concatenate([times, tail[0]]), np.concatenate([shown, tail[1]])
-            if "error" in entity and np.isfinite(shown).any():  # for the error plot's y range
-                low, high = self._extent.get(entity, (0.0, 0.0))
-                self._extent[entity] = (
-                    min(low, float(np.nanmin(shown))),
-                    max(high, float(np.nanmax(shown))),
-                )
             width = len(cols)
             offsets = np.arange(0, (len(shown) + 1) * width, width, dtype=np.int32)
             column = rr.ComponentColumn(
@@ -428,10 +421,6 @@ class RerunSink:
         failure = None
         try:
             self._send(final=True)
-            if self.mode == "save":
-                extents = {e.split("/", 1)[1]: v for e, v in self._extent.items()}
-                layout = blueprint(self.model, self.title, self.groups, self.group_units, extents)
-                self.rec.send_blueprint(layout, make_active=True, make_default=True)
             self.rec.flush(timeout_sec=FLUSH_TIMEOUT)
         except Exception as exc:  # a viewer gone: the file sink beside it still has everything
             failure = exc
