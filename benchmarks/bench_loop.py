@@ -13,8 +13,8 @@ rounds, so machine noise hits all rows alike:
   compiled loop              fesmj's compiled loop (fesmj/engine/compiled.py), with the record
   ... + .rrd                 the same saving an .rrd as ``--rerun save`` does: the signals' min/max
                              envelope at 50 Hz buckets, the 3D scene at 60 Hz (the sink's per-trial
-                             set-up, the static scene, is written before the clock starts and
-                             reported on its own line; the blueprint, sent at close, is timed)
+                             set-up, the static scene and the blueprint, is written before the clock
+                             starts and reported on its own line)
   ... + full-rate .rrd       the same with every signal at every step and the scene at 30 Hz: what
                              the sink streamed before the envelope (and what a full-rate recording
                              costs)
@@ -305,8 +305,7 @@ def main() -> None:
     for r in built:
         recording_overheads(r, med)
     print(
-        "rerun sink set-up per trial (the static scene, not in the rows above; a saved recording's "
-        "blueprint is sent when it closes, in the rows): "
+        "rerun sink set-up per trial (scene and blueprint, not in the rows above): "
         + ", ".join(f"{r} {1e3 * statistics.median(SETUP[r]):.0f} ms" for r in built)
     )
     if args.trials:

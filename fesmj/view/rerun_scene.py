@@ -76,7 +76,11 @@ def error_range(low: float, high: float) -> tuple[float, float]:
     def outwards(x: float) -> float:
         if x <= 0.0:
             return 0.0
-        return next(k * decade for k in (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0) if k * decade >= x * 1.05)
+        return next(
+            k * decade
+            for k in (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0)
+            if k * decade >= x * 1.05
+        )
 
     return (-outwards(-low), outwards(high))
 
