@@ -5,33 +5,52 @@ and poses."""
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from fesmj.view.plot_groups import GROUPS
+from fesmj.view.plot_groups import GROUPS, TITLES
 
 
 def blueprint(
-    m: mujoco.MjModel, title: str, groups: dict[str, list[int]], group_units: dict[str, str]
+    m: mujoco.MjModel | None,
+    title: str,
+    groups: dict[str, list[int]],
+    group_units: dict[str, str],
+    extents: dict[str, tuple[float, float]] | None = None,
 ) -> rrb.Blueprint:
-    """The 3D rig on the left, framed on the model; on the right the tracking plot (q_d and the
-    measured angles, deg) large, the error below it, every other group in one tab bar."""
+    """The 3D rig on the left, framed on the model (none for ``m`` None: a record's signals
+    alone); on the right the tracking plot (q_d and the measured angles, deg) large, the error
+    below it, every other group in one tab bar. ``extents`` (group -> lowest and highest value
+    shown) gives every error plot a y range that includes zero (:func:`error_range`)."""
     order = [g for g in GROUPS if g in groups] + [g for g in groups if g not in GROUPS]
+    extents = extents or {}
 
     def plot(g: str) -> rrb.TimeSeriesView:
         unit = group_units.get(g)
+        name = TITLES.get(g, g.replace("_", " "))
+        axis = (
+            rrb.ScalarAxis(range=error_range(*extents[g]), zoom_lock=False)
+            if "error" in g and g in extents
+            else None
+        )
         return rrb.TimeSeriesView(
-            name=f"{g.replace('_', ' ')}{f' ({unit})' if unit else ''}",
+            name=f"{name}{f' ({unit})' if unit else ''}",
             origin=f"signals/{g}",  # legends where the traces rarely are
             plot_legend=rrb.PlotLegend(corner="RightBottom" if g == "tracking" else "RightTop"),
+            axis_y=axis,
         )
 
     top = [plot(g) for g in ("tracking", "error") if g in groups]
     rest = [plot(g) for g in order if g not in ("tracking", "error")]
     right = top + ([rrb.Tabs(*rest)] if rest else [])
     shares = {1: [1], 2: [3, 2], 3: [3, 2, 3]}.get(len(right), [1] * len(right))
+    plots = rrb.Vertical(*right, row_shares=shares)
+    if m is None:
+        return rrb.Blueprint(plots, collapse_panels=True)
     scene = rrb.Spatial3DView(
         name=title,
         origin="world",
@@ -39,9 +58,31 @@ def blueprint(
         line_grid=rrb.LineGrid3D(visible=False),
     )
     return rrb.Blueprint(
-        rrb.Horizontal(scene, rrb.Vertical(*right, row_shares=shares), column_shares=[1, 1]),
+        rrb.Horizontal(scene, plots, column_shares=[1, 1]),
         collapse_panels=True,
     )
+
+
+def error_range(low: float, high: float) -> tuple[float, float]:
+    """A y range for an error plot whose values lie in ``[low, high]``: zero (the target) included,
+    each end rounded outwards to a round multiple (1, 1.5, 2, 2.5, 3, 4, 5, 6, 8 or 10) of the
+    larger end's power of ten, so the axis carries several tick labels whatever the error's size
+    (an error of -8..3 deg gets -10..4, a flat 0.3 deg error 0..0.4, 0..115 deg 0..150)."""
+    top = max(abs(low), abs(high), 0.0)
+    if not math.isfinite(top) or top <= 0.0:
+        return (-1.0, 1.0)
+    decade = 10.0 ** math.floor(math.log10(top))
+
+    def outwards(x: float) -> float:
+        if x <= 0.0:
+            return 0.0
+        return next(
+            k * decade
+            for k in (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0)
+            if k * decade >= x * 1.05
+        )
+
+    return (-outwards(-low), outwards(high))
 
 
 def log_geom(
