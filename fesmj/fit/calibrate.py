@@ -68,9 +68,9 @@ calibration), :mod:`fesmj.fit.result` (what is fitted and what a fit gives),
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
@@ -86,6 +86,7 @@ from fesmj.fit.problems import (
     quiet_repeats,
     stimulator_channels,
 )
+from fesmj.fit.progress import PENALTY, FitProgress, partial_result, point_budget
 from fesmj.fit.result import CalibrationResult, FitParameter
 from fesmj.participant import load_participant
 
@@ -98,7 +99,6 @@ DIFF_STEP = 0.01  #: default finite-difference step, a fraction of each paramete
 MAX_EVALUATIONS = (
     40  #: default limit of least-squares steps: each is 1 + n protocol runs (n fitted values)
 )
-PENALTY = 1e3  #: residual put in place of a non-finite simulated value during a fit
 
 
 # ---------------------------------------------------------------- what is fitted, to what
@@ -109,8 +109,9 @@ PENALTY = 1e3  #: residual put in place of a non-finite simulated value during a
 class _Evaluator:
     """Residual vectors at normalised points ``z``, many points in one executor call, cached."""
 
-    def __init__(self, problem, parameters: Sequence[FitParameter], executor):
+    def __init__(self, problem, parameters: Sequence[FitParameter], executor, progress=None):
         self.problem, self.parameters, self.executor = problem, list(parameters), executor
+        self.progress: FitProgress | None = progress
         self.lower = np.array([p.lower for p in parameters])
         self.width = np.array([p.upper - p.lower for p in parameters])
         self.cache: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
@@ -143,6 +144,8 @@ class _Evaluator:
                     [o for o, w in zip(outputs, owner, strict=True) if w == k]
                 )
                 self.cache[z.tobytes()] = (sim, self.problem.residuals(sim))
+            if self.progress is not None:
+                self.progress.points([(z, *self.cache[z.tobytes()]) for z in todo])
         return [self.cache[z.tobytes()] for z in zs]
 
     def residuals(self, z: np.ndarray) -> np.ndarray:
@@ -227,16 +230,27 @@ def calibrate(
     seed: int = 0,
     popsize: int = 6,
     generations: int = 10,
+    on_best: Callable[[CalibrationResult], None] | None = None,
+    progress: IO[str] | None = None,
 ) -> CalibrationResult:
     """Fit ``parameters`` (starting at ``start``, their units) so that ``problem``'s residuals
     (:class:`MetricProblem`, :class:`RecordProblem`) are least squares; see the module docstring for
     the methods and the uncertainty. ``executor``: :func:`fesmj.experiment.executors.make_executor`
     (default serial). ``global``: ``popsize`` and ``generations`` of differential evolution
-    first."""
+    first. ``progress``: where a line goes after every batch of points (:mod:`fesmj.fit.progress`);
+    ``on_best``: called with the best point so far as a partial result whenever it improves."""
     from fesmj.experiment.executors import SerialExecutor
 
     parameters = _checked(parameters, start, method, diff_step, max_evaluations)
-    ev = _Evaluator(problem, parameters, executor or SerialExecutor())
+
+    def best(z: np.ndarray, sim: np.ndarray, cost: float) -> None:
+        if on_best is not None:
+            rows, m = problem.rows(sim), len(problem.residuals(sim))
+            on_best(partial_result(parameters, start, ev.x(z), rows, m, tracker, ev.trials, method))
+
+    budget = point_budget(len(parameters), method, max_evaluations, popsize, generations)
+    tracker = FitProgress(budget, best, progress)
+    ev = _Evaluator(problem, parameters, executor or SerialExecutor(), tracker)
     z0 = (np.array(start, float) - ev.lower) / ev.width
     sim0, r0 = ev.batch([z0])[0]
     rows0 = problem.rows(sim0)

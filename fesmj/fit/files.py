@@ -349,7 +349,11 @@ def write_participant(
         f"# Calibrated by fesmj calibrate from {base.name}: {result.command or '(Python API)'}",
         f"# cost {result.start_cost:.6g} -> {result.cost:.6g}; uncertainty {result.uncertainty}; "
         "every value's provenance is in the [provenance] table at the end.",
-    ]
+    ] + (
+        [f"# PARTIAL: best point after {result.evaluations} evaluations (the fit did not end)"]
+        if result.partial
+        else []
+    )
     body = "\n".join(header + lines).rstrip() + "\n\n"
     body += (
         "[provenance]   # dotted path -> "

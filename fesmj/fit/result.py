@@ -97,6 +97,7 @@ class CalibrationResult:
     participant: str = ""
     rig: str = ""
     warnings: list[str] = field(default_factory=list)
+    partial: bool = False  # the best point of an unfinished fit (fesmj.fit.progress)
 
     def fitted(self) -> dict[str, float]:
         return {p.address: v for p, v in zip(self.parameters, self.values, strict=True)}
@@ -109,6 +110,7 @@ class CalibrationResult:
             "method": self.method,
             "command": self.command,
             "success": self.success,
+            "partial": self.partial,
             "message": self.message,
             "parameters": [
                 {
