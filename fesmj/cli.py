@@ -19,6 +19,7 @@ from fesmj.experiment.executors import BACKENDS
 from fesmj.experiment.report import writable_folder
 from fesmj.experiment.scenario import RERUN_MODES, RunOptions
 from fesmj.experiment.sweep import MAX_JOBS
+from fesmj.experiment.warm import add_parser as add_warm_parser
 from fesmj.interrupts import Interrupted, handled
 from fesmj.view.viewer import parse_bind, rerun_executable, web_pages
 
@@ -374,6 +375,7 @@ def build_parser(epilog: str | None = None) -> argparse.ArgumentParser:
     _calibrate_parser(sub, epilog)
     _fidelity_parser(sub)
     _validate_parser(sub)
+    add_warm_parser(sub)
     return ap
 
 
