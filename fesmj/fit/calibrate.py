@@ -244,9 +244,9 @@ def calibrate(
     parameters = _checked(parameters, start, method, diff_step, max_evaluations)
 
     def best(z: np.ndarray, sim: np.ndarray, cost: float) -> None:
+        x = list(ev.x(z))
         if on_best is not None:
-            rows, m = problem.rows(sim), len(problem.residuals(sim))
-            on_best(partial_result(parameters, start, ev.x(z), rows, m, tracker, ev.trials, method))
+            on_best(partial_result(parameters, start, x, problem, sim, tracker, ev.trials, method))
 
     budget = point_budget(len(parameters), method, max_evaluations, popsize, generations)
     tracker = FitProgress(budget, best, progress)

@@ -95,14 +95,16 @@ def partial_result(
     parameters: list[FitParameter],
     start: Sequence[float],
     values: Sequence[float],
-    residuals: list[dict[str, Any]],
-    m: int,
+    problem: Any,
+    simulated: np.ndarray,
     progress: FitProgress,
     trials: int,
     method: str,
 ) -> CalibrationResult:
-    """The best point so far as a :class:`CalibrationResult` marked ``partial`` (no standard errors:
-    the Jacobian at the end of a fit gives them)."""
+    """The best point so far (its ``values`` and ``simulated`` values of ``problem``, a
+    :class:`~fesmj.fit.problems.MetricProblem` or :class:`~fesmj.fit.problems.RecordProblem`) as a
+    :class:`CalibrationResult` marked ``partial`` (no standard errors: the Jacobian at the end of a
+    fit gives them)."""
     return CalibrationResult(
         parameters=parameters,
         start=[float(v) for v in start],
@@ -113,8 +115,8 @@ def partial_result(
         uncertainty="not computed: the fit has not finished (partial result)",
         cost=progress.best_cost,
         start_cost=progress.start_cost,
-        residuals=residuals,
-        m=m,
+        residuals=problem.rows(simulated),
+        m=len(problem.residuals(simulated)),
         evaluations=progress.evaluations,
         trials=trials,
         method=method,
