@@ -16,11 +16,12 @@ rounds, so machine noise hits all rows alike:
                              before the clock starts and reported on its own line)
 ``--trials`` also times whole trials end to end (``run_trial``: build, run, metrics): a 30 s leg
 trial and the two-minute fatigue-compensation leg trial of ``leg-fatigue-2min``. ``--compile-cost``
-times, in fresh processes with empty caches, the first compile of the leg trial's block function
-and then its load from the cache. ``--short-calls`` times only a user's loop of ``sim.step(k)``
-calls (k = 1, 4, 16) with the compiled loop forced, with ``auto`` and with the Python loop. The last
-two lines are ``full loop vs bare: X.XXx`` (compiled loop, leg, RISE, against the numba bare loop)
-and ``recording overhead: +Y.Y %`` (the same with .rrd).
+(alone) times fresh processes' first leg trial from launch to stepping, with an empty cache (the
+first compile of the block function) and then loading it from the cache. ``--short-calls`` times
+only a user's loop of ``sim.step(k)`` calls (k = 1, 4, 16) with the compiled loop forced, with
+``auto`` and with the Python loop. The last two lines are ``full loop vs bare: X.XXx`` (compiled
+loop, leg, RISE, against the numba bare loop) and ``recording overhead: +Y.Y %`` (the same with
+.rrd).
 """
 
 from __future__ import annotations
@@ -176,21 +177,27 @@ def trials() -> None:
 
 
 COMPILE = """
-import time
+import sys, time
 t0 = time.perf_counter()
 from fesmj.experiment.scenario import RunOptions
 from fesmj.scenarios.leg.tracking import plan
 from fesmj.experiment.trial import build_simulation
-sim = build_simulation(plan(RunOptions(duration=1.0))[0])
 t1 = time.perf_counter()
-sim.run(0.001)                       # the first step compiles the block function, or loads it
+sim = build_simulation(plan(RunOptions(duration=1.0))[0])
 t2 = time.perf_counter()
+sim.run(0.004)                       # the first steps compile the block function, or load it
+t3 = time.perf_counter()
+stepping = time.time() - float(sys.argv[1])
 sim.run(1.0)
-print(f"{t2 - t1:.2f} {time.perf_counter() - t2:.3f}")
+print(f"{stepping:.3f} {t1 - t0:.3f} {t2 - t1:.3f} {t3 - t2:.3f} {time.perf_counter() - t3:.3f}")
 """
 
 
-def compile_cost() -> None:
+def compile_cost(rounds: int) -> None:
+    """A fresh process's first trial of the leg's RISE structure: from its launch to its first
+    steps done (the interpreter, fesmj's and MuJoCo's imports, the build, numba's import and the
+    block's compile or load), with empty caches (a cold compile) and then with the cache it left
+    (median of ``rounds`` processes)."""
     with tempfile.TemporaryDirectory() as cache:
         env = {
             **os.environ,
@@ -198,15 +205,24 @@ def compile_cost() -> None:
             "FESMJ_COMPILED_CACHE": cache,
             "FESMJ_LOOP": "compiled",
         }
-        for label in ("cold cache (first compile)", "warm cache (load)"):
-            out = subprocess.run(
-                [sys.executable, "-c", COMPILE], env=env, capture_output=True, text=True, check=True
+        for label, n in (("cold cache (first compile)", 1), ("warm cache (load)", rounds)):
+            runs = []
+            for _ in range(n):
+                out = subprocess.run(
+                    [sys.executable, "-c", COMPILE, repr(time.time())],
+                    env=env,
+                    capture_output=True,
+                    text=True,
+                    check=True,
+                )
+                runs.append([float(v) for v in out.stdout.split()])
+            stepping, imports, build, first, run = (
+                statistics.median(c) for c in zip(*runs, strict=True)
             )
-            build, run = out.stdout.split()
             print(
-                f"leg RISE block function, {label}: first step {build} s "
-                "(numba start-up and compile or load), "
-                f"then 1 s of trial in {run} s"
+                f"leg RISE trial in a fresh process, {label}: stepping {stepping:.2f} s after "
+                f"launch (imports {imports:.2f} s, build {build:.2f} s, first steps {first:.2f} s: "
+                f"numba's start-up and the compile or load), then 1 s of trial in {run:.3f} s"
             )
 
 
@@ -219,7 +235,7 @@ def main() -> None:
     ap.add_argument(
         "--compile-cost",
         action="store_true",
-        help="time a cold compile and a warm load (fresh caches)",
+        help="only time a fresh process's first trial: a cold compile, then loads (fresh caches)",
     )
     ap.add_argument(
         "--trials",
@@ -232,6 +248,8 @@ def main() -> None:
     args = ap.parse_args()
     if args.short_calls:
         return short_calls(args.rounds)
+    if args.compile_cost:
+        return compile_cost(args.rounds)
     tmp = Path(tempfile.mkdtemp())
     built = {name: rig_cases(name, args.seconds, tmp) for name in RIGS}
     times = {(r, c): [] for r, (cases, _) in built.items() for c in cases}
@@ -263,8 +281,6 @@ def main() -> None:
     )
     if args.trials:
         trials()
-    if args.compile_cost:
-        compile_cost()
     leg = "leg (RISE)"
     print(f"full loop vs bare: {med[leg, 'compiled loop'] / med[leg, 'bare mj_step (numba)']:.2f}x")
     print(
