@@ -335,14 +335,14 @@ class CompiledLoop:
         count = (stop - 1) // se - (-(-first // se)) + 1 if stop > first else 0
         return self.sim.rng.standard_normal(max(count, 0) * n)
 
-    def _rows(self) -> np.ndarray:
-        if self._buffer is None or self._fill >= len(self._buffer):
-            self._buffer, self._fill, self._fill_start = (
-                np.empty((self.sim.plan.chunk, self.layout.n_columns)),
-                0,
-                0,
-            )
-        return self._buffer
+    def _rows(self, k: int) -> np.ndarray:
+        """The chunk buffer the block writes rows into: a new one when it is full or when a chunk
+        starts at step ``k`` (rows stay aligned with the chunks: one block call per chunk)."""
+        buffer, chunk = self._buffer, self.sim.plan.chunk
+        if buffer is None or self._fill >= len(buffer) or (k % chunk == 0 and self._fill):
+            buffer = self._buffer = np.empty((chunk, self.layout.n_columns))
+            self._fill = self._fill_start = 0
+        return buffer
 
     def _hand_rows(self) -> None:
         if self._buffer is not None and self._fill:
@@ -373,7 +373,7 @@ class CompiledLoop:
                 if ev >= 0:
                     stop = ev + 1
                 stop = k + min(stop - k, self._references(k, stop))
-                rows = self._rows()
+                rows = self._rows(k)
                 stop = min(stop, k + len(rows) - self._fill)
                 drawn = sim.rng.bit_generator.state if lay.n_noise and lay.conditions else None
                 noise = self._noise(k, stop, bool(resume))

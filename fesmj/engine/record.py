@@ -12,6 +12,7 @@ record that cannot be read raises :class:`~fesmj.errors.RecordError` naming the 
 
 from __future__ import annotations
 
+import _signal
 import json
 import math
 import signal
@@ -241,7 +242,7 @@ def strict_json(value: Any) -> str:
     return json.dumps(plain(value), indent=2, allow_nan=False) + "\n"
 
 
-SIGNALS = (signal.SIGINT, signal.SIGTERM)
+SIGNALS = (int(signal.SIGINT), int(signal.SIGTERM))
 
 
 @contextmanager
@@ -254,23 +255,27 @@ def _signals_held() -> Iterator[None]:
     any thread not blocking it, pyarrow's and numba's included, and Python then runs the handler in
     the main thread.) Nested blocks pass a signal on to the outermost. Python runs signal handlers
     only in the main thread, so elsewhere nothing needs holding."""
+    # _signal, the C module under signal: signal's wrappers turn every handler into an enum by
+    # trying Handlers(handler), a raised ValueError for a function, about 55 us per block held
     if threading.current_thread() is not threading.main_thread() or None in map(
-        signal.getsignal, SIGNALS
+        _signal.getsignal, SIGNALS
     ):  # (None: a handler installed outside Python, which Python cannot put back)
         yield
         return
     caught: list[tuple[int, Any]] = []
-    previous = {
-        s: signal.signal(s, lambda signum, frame: caught.append((signum, frame))) for s in SIGNALS
-    }
+
+    def note(signum: int, frame: Any) -> None:
+        caught.append((signum, frame))
+
+    previous = {s: _signal.signal(s, note) for s in SIGNALS}
     try:
         yield
     finally:
         for s, handler in previous.items():
-            signal.signal(s, handler)
+            _signal.signal(s, handler)
         if caught:
             signum, frame = caught[0]
-            handler = previous[signal.Signals(signum)]
+            handler = previous[signum]
             if callable(handler):
                 handler(signum, frame)  # raises KeyboardInterrupt or Interrupted here
             elif handler == signal.SIG_DFL:
