@@ -11,6 +11,8 @@ rounds, so machine noise hits all rows alike:
   bare mj_step (numba)       a numba loop of MuJoCo's C ``mj_step``: the true physics limit ("bare")
   python loop                fesmj's Python step loop (fesmj/engine/python_loop.py), with the record
   compiled loop              fesmj's compiled loop (fesmj/engine/compiled.py), with the record
+  compiled block alone       the time of that run spent inside the block function (the rest is
+                             the loop's per-chunk Python and the record's bookkeeping)
   ... + .rrd                 the same streaming every signal and the 3D scene to an .rrd file (the
                              sink's per-trial set-up, the static scene and the blueprint, is written
                              before the clock starts and reported on its own line)
@@ -110,6 +112,26 @@ def full(sim, n: int, rrd: Path | None = None, rig: str = "") -> float:
     return time.perf_counter() - t0
 
 
+def block_alone(sim, n: int) -> float:
+    """The time spent inside the compiled block function during :func:`full` (the rest of the
+    compiled loop's time is its per-chunk Python and the record's bookkeeping)."""
+    loop = sim._compiled
+    block, spent = loop.block, [0.0]
+
+    def timed(*args):
+        t0 = time.perf_counter()
+        out = block(*args)
+        spent[0] += time.perf_counter() - t0
+        return out
+
+    loop.block = timed
+    try:
+        full(sim, n)
+    finally:
+        loop.block = block
+    return spent[0]
+
+
 def rig_cases(name: str, seconds: float, tmp: Path) -> dict:
     module, controller = RIGS[name]
     spec = spec_of(module, controller, seconds)
@@ -124,6 +146,7 @@ def rig_cases(name: str, seconds: float, tmp: Path) -> dict:
         "bare mj_step (numba)": lambda: bare_numba(fast, n),
         "python loop": lambda: full(python, n),
         "compiled loop": lambda: full(fast, n),
+        "compiled block alone": lambda: block_alone(fast, n),
         "python loop + .rrd": lambda: full(python, n, rrd, name),
         "compiled loop + .rrd": lambda: full(fast, n, rrd, name),
     }, n
@@ -268,9 +291,12 @@ def main() -> None:
         for c in cases:
             print(f"{r:20s} {c:22s} {med[r, c] / n * 1e6:8.2f} {med[r, c] / base:7.2f}")
     for r in built:
+        bare = med[r, "bare mj_step (numba)"]
         print(
             f"{r}: compiled loop "
-            f"{med[r, 'compiled loop'] / med[r, 'bare mj_step (numba)']:.2f}x bare, recording "
+            f"{med[r, 'compiled loop'] / med[r, 'bare mj_step (numba)']:.2f}x bare (its block "
+            f"function alone {med[r, 'compiled block alone'] / bare:.2f}x)"
+            ", recording "
             f"{100 * (med[r, 'compiled loop + .rrd'] / med[r, 'compiled loop'] - 1):+.1f} %; "
             "python loop "
             f"{med[r, 'python loop'] / med[r, 'bare mj_step (numba)']:.2f}x bare"
