@@ -11,6 +11,8 @@ rounds, so machine noise hits all rows alike:
   bare mj_step (numba)       a numba loop of MuJoCo's C ``mj_step``: the true physics limit ("bare")
   python loop                fesmj's Python step loop (fesmj/engine/python_loop.py), with the record
   compiled loop              fesmj's compiled loop (fesmj/engine/compiled.py), with the record
+  compiled block alone       the time of that run spent inside the block function (the rest is
+                             the loop's per-chunk Python and the record's bookkeeping)
   ... + .rrd                 the same saving an .rrd as ``--rerun save`` does: the signals' min/max
                              envelope at 50 Hz buckets, the 3D scene at 60 Hz (the sink's per-trial
                              set-up, the static scene and the blueprint, is written before the clock
@@ -22,11 +24,12 @@ Per rig it prints the recording overhead over the compiled loop and the .rrd byt
 second of both recordings.
 ``--trials`` also times whole trials end to end (``run_trial``: build, run, metrics): a 30 s leg
 trial and the two-minute fatigue-compensation leg trial of ``leg-fatigue-2min``. ``--compile-cost``
-times, in fresh processes with empty caches, the first compile of the leg trial's block function
-and then its load from the cache. ``--short-calls`` times only a user's loop of ``sim.step(k)``
-calls (k = 1, 4, 16) with the compiled loop forced, with ``auto`` and with the Python loop. The last
-two lines are ``full loop vs bare: X.XXx`` (compiled loop, leg, RISE, against the numba bare loop)
-and ``recording overhead: +Y.Y %`` (the same with .rrd).
+(alone) times fresh processes' first leg trial from launch to stepping, with an empty cache (the
+first compile of the block function) and then loading it from the cache. ``--short-calls`` times
+only a user's loop of ``sim.step(k)`` calls (k = 1, 4, 16) with the compiled loop forced, with
+``auto`` and with the Python loop. The last two lines are ``full loop vs bare: X.XXx`` (compiled
+loop, leg, RISE, against the numba bare loop) and ``recording overhead: +Y.Y %`` (the same with
+.rrd).
 """
 
 from __future__ import annotations
@@ -127,6 +130,26 @@ def full(
     return elapsed
 
 
+def block_alone(sim, n: int) -> float:
+    """The time spent inside the compiled block function during :func:`full` (the rest of the
+    compiled loop's time is its per-chunk Python and the record's bookkeeping)."""
+    loop = sim._compiled
+    block, spent = loop.block, [0.0]
+
+    def timed(*args):
+        t0 = time.perf_counter()
+        out = block(*args)
+        spent[0] += time.perf_counter() - t0
+        return out
+
+    loop.block = timed
+    try:
+        full(sim, n)
+    finally:
+        loop.block = block
+    return spent[0]
+
+
 def rig_cases(name: str, seconds: float, tmp: Path) -> dict:
     module, controller = RIGS[name]
     spec = spec_of(module, controller, seconds)
@@ -144,6 +167,7 @@ def rig_cases(name: str, seconds: float, tmp: Path) -> dict:
         "bare mj_step (numba)": lambda: bare_numba(fast, n),
         "python loop": lambda: full(python, n),
         "compiled loop": lambda: full(fast, n),
+        "compiled block alone": lambda: block_alone(fast, n),
         "python loop + .rrd": lambda: full(python, n, rrd, name),
         "compiled loop + .rrd": lambda: full(fast, n, rrd, name),
         "compiled + full-rate .rrd": lambda: full(fast, n, rrd, name, FULL_RATE),
@@ -220,21 +244,27 @@ def trials() -> None:
 
 
 COMPILE = """
-import time
+import sys, time
 t0 = time.perf_counter()
 from fesmj.experiment.scenario import RunOptions
 from fesmj.scenarios.leg.tracking import plan
 from fesmj.experiment.trial import build_simulation
-sim = build_simulation(plan(RunOptions(duration=1.0))[0])
 t1 = time.perf_counter()
-sim.run(0.001)                       # the first step compiles the block function, or loads it
+sim = build_simulation(plan(RunOptions(duration=1.0))[0])
 t2 = time.perf_counter()
+sim.run(0.004)                       # the first steps compile the block function, or load it
+t3 = time.perf_counter()
+stepping = time.time() - float(sys.argv[1])
 sim.run(1.0)
-print(f"{t2 - t1:.2f} {time.perf_counter() - t2:.3f}")
+print(f"{stepping:.3f} {t1 - t0:.3f} {t2 - t1:.3f} {t3 - t2:.3f} {time.perf_counter() - t3:.3f}")
 """
 
 
-def compile_cost() -> None:
+def compile_cost(rounds: int) -> None:
+    """A fresh process's first trial of the leg's RISE structure: from its launch to its first
+    steps done (the interpreter, fesmj's and MuJoCo's imports, the build, numba's import and the
+    block's compile or load), with empty caches (a cold compile) and then with the cache it left
+    (median of ``rounds`` processes)."""
     with tempfile.TemporaryDirectory() as cache:
         env = {
             **os.environ,
@@ -242,15 +272,24 @@ def compile_cost() -> None:
             "FESMJ_COMPILED_CACHE": cache,
             "FESMJ_LOOP": "compiled",
         }
-        for label in ("cold cache (first compile)", "warm cache (load)"):
-            out = subprocess.run(
-                [sys.executable, "-c", COMPILE], env=env, capture_output=True, text=True, check=True
+        for label, n in (("cold cache (first compile)", 1), ("warm cache (load)", rounds)):
+            runs = []
+            for _ in range(n):
+                out = subprocess.run(
+                    [sys.executable, "-c", COMPILE, repr(time.time())],
+                    env=env,
+                    capture_output=True,
+                    text=True,
+                    check=True,
+                )
+                runs.append([float(v) for v in out.stdout.split()])
+            stepping, imports, build, first, run = (
+                statistics.median(c) for c in zip(*runs, strict=True)
             )
-            build, run = out.stdout.split()
             print(
-                f"leg RISE block function, {label}: first step {build} s "
-                "(numba start-up and compile or load), "
-                f"then 1 s of trial in {run} s"
+                f"leg RISE trial in a fresh process, {label}: stepping {stepping:.2f} s after "
+                f"launch (imports {imports:.2f} s, build {build:.2f} s, first steps {first:.2f} s: "
+                f"numba's start-up and the compile or load), then 1 s of trial in {run:.3f} s"
             )
 
 
@@ -263,7 +302,7 @@ def main() -> None:
     ap.add_argument(
         "--compile-cost",
         action="store_true",
-        help="time a cold compile and a warm load (fresh caches)",
+        help="only time a fresh process's first trial: a cold compile, then loads (fresh caches)",
     )
     ap.add_argument(
         "--trials",
@@ -276,6 +315,8 @@ def main() -> None:
     args = ap.parse_args()
     if args.short_calls:
         return short_calls(args.rounds)
+    if args.compile_cost:
+        return compile_cost(args.rounds)
     tmp = Path(tempfile.mkdtemp())
     built = {name: rig_cases(name, args.seconds, tmp) for name in RIGS}
     times = {(r, c): [] for r, (cases, _) in built.items() for c in cases}
@@ -295,9 +336,12 @@ def main() -> None:
             k = LONG_TIMES if c.endswith(LONG) else 1
             print(f"{r:20s} {c:34s} {med[r, c] / (k * n) * 1e6:8.2f} {med[r, c] / (k * base):7.2f}")
     for r in built:
+        bare = med[r, "bare mj_step (numba)"]
         print(
             f"{r}: compiled loop "
-            f"{med[r, 'compiled loop'] / med[r, 'bare mj_step (numba)']:.2f}x bare, recording "
+            f"{med[r, 'compiled loop'] / med[r, 'bare mj_step (numba)']:.2f}x bare (its block "
+            f"function alone {med[r, 'compiled block alone'] / bare:.2f}x)"
+            ", recording "
             f"{100 * (med[r, 'compiled loop + .rrd'] / med[r, 'compiled loop'] - 1):+.1f} %; "
             "python loop "
             f"{med[r, 'python loop'] / med[r, 'bare mj_step (numba)']:.2f}x bare"
@@ -310,8 +354,6 @@ def main() -> None:
     )
     if args.trials:
         trials()
-    if args.compile_cost:
-        compile_cost()
     leg = "leg (RISE)"
     print(f"full loop vs bare: {med[leg, 'compiled loop'] / med[leg, 'bare mj_step (numba)']:.2f}x")
     print(

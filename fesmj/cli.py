@@ -4,6 +4,7 @@ calibrate a participant, report the scenarios' fidelity to the papers."""
 from __future__ import annotations
 
 import argparse
+import importlib
 import logging
 import re
 import shutil
@@ -15,13 +16,22 @@ from pathlib import Path
 from fesmj.cli_checks import Once, check_rerun_path, flag_warnings, stdout_closed, sweep_settings
 from fesmj.engine.record import CSV_MAX_ROWS
 from fesmj.errors import FesmjError, ParameterError, UnknownNameError
-from fesmj.experiment import compare_command, evaluate_command
 from fesmj.experiment.executors import BACKENDS
 from fesmj.experiment.options import RERUN_MODES, RunOptions
 from fesmj.experiment.report import writable_folder
 from fesmj.experiment.sweep import MAX_JOBS
 from fesmj.interrupts import Interrupted, handled
 from fesmj.view.viewer import parse_bind, rerun_executable, web_pages
+
+#: The subcommands that live in modules of their own, each with ``add_parser(subparsers)``
+#: (``fesmj view``, ``evaluate``, ``compare``, ``warm``, ``device``).
+COMMANDS = (
+    "fesmj.view.command",
+    "fesmj.experiment.evaluate_command",
+    "fesmj.experiment.compare_command",
+    "fesmj.experiment.warm",
+    "fesmj.device.command",
+)
 
 
 def _registry():
@@ -391,13 +401,9 @@ def build_parser(epilog: str | None = None) -> argparse.ArgumentParser:
     sweep.set_defaults(func=cmd_sweep, bind="127.0.0.1")
     _calibrate_parser(sub, epilog)
     _fidelity_parser(sub)
-    from fesmj.view.command import add_parser as add_view_parser  # fesmj view RECORD_FOLDER
-
-    add_view_parser(sub)
     _validate_parser(sub)
-    _device_parser(sub)
-    evaluate_command.add_parser(sub)
-    compare_command.add_parser(sub)
+    for module in COMMANDS:
+        importlib.import_module(module).add_parser(sub)
     return ap
 
 
@@ -443,13 +449,6 @@ def _fidelity_parser(sub) -> None:
     from fesmj.experiment.fidelity_doc import add_parser
 
     add_parser(sub, __version__)
-
-
-def _device_parser(sub) -> None:
-    """``fesmj device serve``: :mod:`fesmj.device.command`."""
-    from fesmj.device.command import add_parser
-
-    add_parser(sub)
 
 
 def _epilog(argv: list[str]) -> str | None:
