@@ -10,7 +10,6 @@ import re
 import shutil
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 from fesmj.cli_checks import Once, check_rerun_path, flag_warnings, stdout_closed, sweep_settings
@@ -21,7 +20,7 @@ from fesmj.experiment.options import RERUN_MODES, RunOptions
 from fesmj.experiment.report import writable_folder
 from fesmj.experiment.sweep import MAX_JOBS
 from fesmj.interrupts import Interrupted, handled
-from fesmj.view.viewer import parse_bind, rerun_executable, web_pages
+from fesmj.view.viewer import parse_bind, rerun_executable, serve_until_interrupted, web_pages
 
 #: The subcommands that live in modules of their own, each with ``add_parser(subparsers)``
 #: (``fesmj view``, ``evaluate``, ``compare``, ``warm``, ``device``).
@@ -168,12 +167,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     )
     _print_recordings(result.rrd_paths)
     if options.rerun == "web" and web_pages():  # (a viewer that could not start: saved instead)
-        print("serving the Rerun web viewer; press Ctrl-C to stop", file=sys.stderr)
-        try:
-            while True:
-                time.sleep(1.0)
-        except (KeyboardInterrupt, Interrupted):  # the way to stop serving
-            pass
+        serve_until_interrupted()
     return 0
 
 

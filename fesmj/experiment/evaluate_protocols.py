@@ -11,10 +11,10 @@ reference and the set-up arguments of the slot's component its constructor names
 I's ``thresholds``, ``saturations`` (us) and the EMD ``tau`` (s); the tricycle: ``channel``
 (``u_h_left`` / ``u_h_right``), ``angle_sensor``, ``velocity_sensor``, ``t_on`` (s), ``rho`` (the
 comfort limit, us), ``align``), and it runs under the slot's name, so the scenario's report
-finds it where it finds the built-in (the tricycle's metrics read the rig's signals). Paper 001's fatigue scenarios
-(``leg-fatigue-30s``, ``leg-fatigue-2min``) are not here: their controllers are built from the
-paper's identified estimates and their metrics rerun paper 001's fatigue estimator on the
-controller's output, which a user's controller does not have.
+finds it where it finds the built-in (the tricycle's metrics read the rig's signals). Paper 001's
+fatigue scenarios (``leg-fatigue-30s``, ``leg-fatigue-2min``) are not here: their controllers are
+built from the paper's identified estimates and their metrics rerun paper 001's fatigue estimator
+on the controller's output, which a user's controller does not have.
 
 Each :class:`Protocol` has its metrics (the first ranks: lower is better), a ``score`` that reads
 a controller's numbers from the scenario's own ``summary`` rows, and the paper's values of the

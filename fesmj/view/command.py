@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 import warnings
 from pathlib import Path
 
@@ -27,9 +26,9 @@ from rerun.chunk import RrdReader
 
 from fesmj.engine.output_files import create_new, publish, remove, unique_name
 from fesmj.engine.record import TrialRecord
-from fesmj.interrupts import Interrupted
 from fesmj.view.plot_groups import series_style, signal_groups
 from fesmj.view.rerun_scene import blueprint
+from fesmj.view.rerun_sink import _Arrow
 from fesmj.view.viewer import (
     BIND_HELP,
     FLUSH_TIMEOUT,
@@ -37,6 +36,7 @@ from fesmj.view.viewer import (
     native_viewer,
     parse_bind,
     rerun_executable,
+    serve_until_interrupted,
     web_viewer,
 )
 
@@ -44,17 +44,6 @@ CACHE_NAME = "full-rate.rrd"  #: the full-rate recording's name in the record's 
 MODES = ("spawn", "web", "save")
 
 _SCALARS = rr.Scalars.descriptor_scalars()
-
-
-class _Arrow:
-    """A ready Arrow array as a Rerun component batch (what :class:`rerun.ComponentColumn`
-    takes)."""
-
-    def __init__(self, array: pa.Array):
-        self.array = array
-
-    def as_arrow_array(self) -> pa.Array:
-        return self.array
 
 
 def add_parser(sub) -> None:
@@ -119,12 +108,7 @@ def run(args: argparse.Namespace) -> int:
         _stream(path, record, lambda rec: rec.set_sinks(rr.GrpcSink(viewer.grpc_url)), layout)
         return 0
     _stream(path, record, lambda rec: web_viewer(args.bind).connect(rec, layout), layout)
-    print("serving the Rerun web viewer; press Ctrl-C to stop", file=sys.stderr)
-    try:
-        while True:
-            time.sleep(1.0)
-    except (KeyboardInterrupt, Interrupted):  # the way to stop serving
-        pass
+    serve_until_interrupted()
     return 0
 
 

@@ -38,7 +38,7 @@ from pathlib import Path
 from urllib.parse import quote
 
 from fesmj.errors import ParameterError
-from fesmj.interrupts import parent_death_signal
+from fesmj.interrupts import Interrupted, parent_death_signal
 
 START_TIMEOUT = 15.0  #: s to wait for a viewer or server process to listen
 VIEWER_GRACE = 1.5  #: s a freshly started native viewer must survive after it listens (it opens its
@@ -348,3 +348,14 @@ def web_pages() -> list[str]:
     """The pages of the web viewers this process serves now (none when a viewer never started or
     died: then a run saved its recording instead and there is nothing to wait for)."""
     return [v.page for v in _WEB_VIEWERS.values() if v.serving()]
+
+
+def serve_until_interrupted() -> None:
+    """Keep this process (and the web viewer it serves) alive until Ctrl-C or SIGTERM: the way a
+    user ends ``--rerun web``."""
+    print("serving the Rerun web viewer; press Ctrl-C to stop", file=sys.stderr)
+    try:
+        while True:
+            time.sleep(1.0)
+    except (KeyboardInterrupt, Interrupted):
+        pass
