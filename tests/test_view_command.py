@@ -20,7 +20,8 @@ from .test_rerun import _signal_rows, read_rrd
 
 @pytest.fixture(scope="module")
 def saved_run(tmp_path_factory):
-    """A 1.2 s leg-tracking trial saved with its .rrd (the run's own recording)."""
+    """The folder of a run of one 1.2 s leg-tracking trial saved with its .rrd (the run's own
+    recording)."""
     out = tmp_path_factory.mktemp("view")
     registry.table("scenario")["leg-tracking"].run(
         RunOptions(
@@ -32,7 +33,7 @@ def saved_run(tmp_path_factory):
             figures=False,
         )
     )
-    return out / "leg-tracking"
+    return out / "leg-tracking" / "latest"  # the run's own folder
 
 
 def test_view_builds_a_full_rate_rrd_equal_to_the_record(saved_run, capsys):
