@@ -48,14 +48,22 @@ class Interrupted(SystemExit):
 
 def interrupt_of(exc: BaseException) -> Interrupted | None:
     """The interruption ``exc`` stands for (a ``KeyboardInterrupt`` is SIGINT), or None; an
-    interruption seen here has been delivered (:func:`check` does not raise it again)."""
-    stop = (
-        exc
-        if isinstance(exc, Interrupted)
-        else Interrupted(signal.SIGINT)
-        if isinstance(exc, KeyboardInterrupt)
-        else None
-    )
+    interruption seen here has been delivered (:func:`check` does not raise it again).
+
+    Python wraps some exceptions in others: one raised while a class is created (in a descriptor's
+    ``__set_name__``, as when a signal lands while matplotlib is first imported) becomes a
+    ``RuntimeError`` whose ``__cause__`` is the original. So the chain of causes and contexts is
+    searched: an error that an interruption caused is that interruption."""
+    seen: set[int] = set()
+    link: BaseException | None = exc
+    stop = None
+    while link is not None and id(link) not in seen and stop is None:
+        seen.add(id(link))
+        if isinstance(link, Interrupted):
+            stop = link
+        elif isinstance(link, KeyboardInterrupt):
+            stop = Interrupted(signal.SIGINT)
+        link = link.__cause__ or link.__context__
     if stop is not None:
         _HANDLER.undelivered = None
     return stop
@@ -193,6 +201,11 @@ class Guarded:
             return self.fn(item)
         except Interrupted as stop:
             os._exit(stop.code)
+        except Exception as exc:
+            wrapped = interrupt_of(exc)  # an interruption Python wrapped in another error
+            if wrapped is not None:
+                os._exit(wrapped.code)
+            raise
 
 
 def worker_init() -> None:

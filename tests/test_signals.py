@@ -336,3 +336,21 @@ def test_a_signal_python_dropped_is_raised_at_the_next_check(capfd):
         assert interrupt_of(stop.value) is stop.value
         check()  # delivered normally: check does not repeat it
     assert "Exception ignored" not in capfd.readouterr().err
+
+
+def test_an_interruption_python_wrapped_in_another_error_is_still_an_interruption():
+    """A signal landing while a class is created (a descriptor's ``__set_name__``, as when it lands
+    while matplotlib is first imported for a trial's figure) reaches the trial as the
+    ``RuntimeError`` Python wraps it in; the run must still see the interruption (it once recorded
+    the trial as failed with "Error calling __set_name__ ...")."""
+    from fesmj.interrupts import Interrupted, interrupt_of
+
+    class Signalled:
+        def __set_name__(self, owner, name):
+            raise Interrupted(signal.SIGINT)
+
+    with pytest.raises(RuntimeError) as wrapped:
+        type("Owner", (), {"format": Signalled()})
+    stop = interrupt_of(wrapped.value)
+    assert isinstance(stop, Interrupted) and stop.code == 130
+    assert interrupt_of(RuntimeError("a plain failure")) is None

@@ -77,6 +77,8 @@ class SerialExecutor:
             try:
                 out[i] = fn(item)
             except Exception as exc:
+                if (stop := interrupts.interrupt_of(exc)) is not None:
+                    raise stop from exc  # an interruption Python wrapped: not a failed item
                 if on_error is None:
                     raise
                 on_error(i, exc)

@@ -55,6 +55,8 @@ def _worker(fn: Callable[[Any], Any], tasks: Connection, results: Connection, pa
             try:
                 reply: tuple = ("ok", i, fn(item))
             except Exception as exc:
+                if (stop := interrupts.interrupt_of(exc)) is not None:
+                    raise stop from exc  # an interruption Python wrapped: the worker stops
                 reply = ("error", i, picklable(exc), traceback.format_exc())
             results.send(reply)
 
