@@ -298,7 +298,7 @@ def test_the_signal_test_finds_duplicates_when_signals_are_not_held(tmp_path, mo
     """The check above can fail: with the bookkeeping open to signals, a SIGINT right after a row
     group was written leaves it in memory too, and the partial record holds it twice."""
     monkeypatch.setattr(record_module, "ROW_GROUP", 300)
-    monkeypatch.setattr(record_module, "_signals_held", nullcontext)
+    monkeypatch.setattr(record_module, "signals_held", nullcontext)
     with loop_environment("compiled"):
         stages: list[str] = []
         monkeypatch.setattr(Recorder, "hook", stages.append)

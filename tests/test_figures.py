@@ -161,3 +161,26 @@ def test_figures_are_written_for_a_long_trial_and_a_censored_median(tmp_path):
 def test_labels_of_marks_closer_than_the_gap_are_written_once():
     marks = [(10.0, "impulse 1"), (10.2, "impulse 1 released"), (20.0, "impulse 2")]
     assert figures._spaced(marks, 1.0) == [(10.0, "impulse 1"), (20.0, "impulse 2")]
+
+
+def test_a_signal_while_a_figure_is_drawn_takes_effect_once_it_is_written(tmp_path, monkeypatch):
+    """Ctrl-C inside matplotlib's Agg drawing came out as "ValueError: Invalid bounding box" (the
+    C++ code lost the KeyboardInterrupt) and the run went on; signals are held while the PNG is
+    drawn and written, so the KeyboardInterrupt comes after, with the figure whole."""
+    import os
+    import signal
+
+    from matplotlib.figure import Figure
+
+    draw = Figure.savefig
+
+    def interrupted_savefig(self, *args, **kwargs):
+        os.kill(os.getpid(), signal.SIGINT)  # lands in the middle of drawing
+        return draw(self, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", interrupted_savefig)
+    path = tmp_path / "figure.png"
+    plots = [{"title": "knee angle", "columns": ["controller/rise/q_d", "sensor/knee_angle"]}]
+    with pytest.raises(KeyboardInterrupt):
+        figures.trial_figure(_record(2.0), plots, path)
+    assert path.read_bytes().startswith(b"\x89PNG") and path.stat().st_size > 10_000

@@ -246,7 +246,7 @@ SIGNALS = (int(signal.SIGINT), int(signal.SIGTERM))
 
 
 @contextmanager
-def _signals_held() -> Iterator[None]:
+def signals_held() -> Iterator[None]:
     """A block SIGINT and SIGTERM cannot cut in two: a signal arriving meanwhile is noted and handed
     to the handler that was in force (Python's ``KeyboardInterrupt``, :mod:`fesmj.interrupts`,
     the default action) when the block ends, so the record's bookkeeping (rows moved, a row group
@@ -329,7 +329,7 @@ class Recorder:
         """Move the Python loop's buffered row tuples into an array block (before array rows
         follow)."""
         if self.rows:
-            with _signals_held():
+            with signals_held():
                 self.pending.append(np.array(self.rows, dtype=np.float64))
                 self._at("rows converted")
                 self.rows.clear()
@@ -345,7 +345,7 @@ class Recorder:
         """Convert the buffered rows into a block (kept for the record) and return it."""
         if not self.rows and not self.pending:
             return None
-        with _signals_held():
+        with signals_held():
             self.convert_rows()
             block = self.pending[0] if len(self.pending) == 1 else np.concatenate(self.pending)
             self._at("block taken")
@@ -362,7 +362,7 @@ class Recorder:
     def _write(self) -> None:
         if not self.blocks or self.failed is not None:
             return
-        with _signals_held():
+        with signals_held():
             if self._writer is None:
                 self._open_part()
             assert self._writer is not None

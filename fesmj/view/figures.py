@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from fesmj.engine.record import atomic
+from fesmj.engine.record import atomic, signals_held
 from fesmj.view.labels import column_labels, metric_label, metric_unit
 from fesmj.view.plot_groups import display_unit, signal_group
 
@@ -53,9 +53,14 @@ def _finish(plt, fig, path: Path, title: str) -> Path:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - 0.35 / fig.get_figheight()) if title else None)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic(path) as f:
-        fig.savefig(f, format="png", dpi=110)
-    plt.close(fig)
+    # Held: a signal landing inside Agg's C++ drawing comes out as "ValueError: Invalid bounding
+    # box" and the interruption is lost (the run went on with a failed trial); held, it takes
+    # effect once the figure is written.
+    try:
+        with signals_held(), atomic(path) as f:
+            fig.savefig(f, format="png", dpi=110)
+    finally:
+        plt.close(fig)
     return path
 
 
