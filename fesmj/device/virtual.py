@@ -222,8 +222,7 @@ class VirtualRehastim:
         except DeviceError as exc:
             problems = [str(exc)]
         if problems:
-            self.problems.extend(problems)
-            self._ack("InitChannelListModeAck", (sm.PARAMETER_ERROR & 0xFF,))
+            self._refuse("InitChannelListModeAck", problems, sm.PARAMETER_ERROR)
             return
         self._change(mode=1, init=init, channels={})
         self._ack("InitChannelListModeAck", (sm.OK,))
@@ -231,21 +230,26 @@ class VirtualRehastim:
     def _start(self, packet: sm.Packet) -> None:
         init = self.state.init
         if init is None or self.state.mode == 0:
-            self.problems.append("StartChannelListMode before InitChannelListMode")
-            self._ack("StartChannelListModeAck", (sm.WRONG_MODE_ERROR & 0xFF,))
+            problem = "StartChannelListMode before InitChannelListMode"
+            self._refuse("StartChannelListModeAck", [problem], sm.WRONG_MODE_ERROR)
             return
         try:
             updates = sm.channel_updates(packet.data, len(init.channels))
-            pairs = zip(init.channels, updates, strict=True)
-            problems = [f"channel {c}: {p}" for c, u in pairs for p in u.problems()]
+            channels = dict(zip(init.channels, updates, strict=True))
+            problems = [f"channel {c}: {p}" for c, u in channels.items() for p in u.problems()]
         except DeviceError as exc:
             problems = [str(exc)]
         if problems:
-            self.problems.extend(problems)
-            self._ack("StartChannelListModeAck", (sm.PARAMETER_ERROR & 0xFF,))
+            self._refuse("StartChannelListModeAck", problems, sm.PARAMETER_ERROR)
             return
-        self._change(mode=2, channels=dict(zip(init.channels, updates, strict=True)))
+        self._change(mode=2, channels=channels)
         self._ack("StartChannelListModeAck", (sm.OK,))
+
+    def _refuse(self, ack: str, problems: list[str], error: int) -> None:
+        """Note ``problems`` and answer with the acknowledgement ``ack`` carrying the (negative)
+        ``error`` code as the device's signed byte."""
+        self.problems.extend(problems)
+        self._ack(ack, (error & 0xFF,))
 
     def _change(self, **fields) -> None:
         with self._lock:
