@@ -11,7 +11,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from fesmj.engine.output_files import atomic, write_atomic
+from fesmj.engine.output_files import write_atomic
 from fesmj.experiment.evaluate import Entry, Evaluation, ProtocolResult
 
 QUICK_NOTE = (
@@ -147,11 +147,9 @@ def as_json(ev: Evaluation) -> dict[str, Any]:
 def figure(result: ProtocolResult, path: Path, quick: bool) -> None:
     """One chart: a panel per metric, a horizontal bar per controller (ranked from the top; the
     user's in orange), the paper's values as black diamonds; the legend below the panels."""
-    import matplotlib
+    from fesmj.view.figures import pyplot, save_png
 
-    matplotlib.use("Agg")  # files only: no display needed
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     p, entries = result.protocol, result.entries
     n = len(p.metrics)
     fig, axes = plt.subplots(1, n, figsize=(3.0 * n + 1.5, 0.5 * len(entries) + 2.6), squeeze=False)
@@ -197,10 +195,7 @@ def figure(result: ProtocolResult, path: Path, quick: bool) -> None:
     )
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
     fig.tight_layout(rect=(0, 0.1, 1, 0.95))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic(path) as f:
-        fig.savefig(f, format="png", dpi=110)
-    plt.close(fig)
+    save_png(plt, fig, path)
 
 
 def write_report(ev: Evaluation, out: Path, figures: bool = True) -> list[Path]:

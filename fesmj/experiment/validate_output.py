@@ -88,9 +88,9 @@ def figure(v: Validation, path: Path) -> Path:
     through the measured angle, drawn within :data:`STIFFNESS_SPAN` of it: the band bounds the
     slope there, not the curve elsewhere); the force-frequency panel shows Ding et al. (2003)'s
     quadriceps model as a reference curve (the check is the shape, no band)."""
-    from fesmj.view.figures import _finish, _pyplot
+    from fesmj.view.figures import finish, pyplot
 
-    plt = _pyplot()
+    plt = pyplot()
     muscles = [k for k, c in v.curves.items() if "force_frequency" in c]
     joints = [k for k, c in v.curves.items() if "stiffness" in c]
     rows = len(muscles) + (1 if joints else 0)
@@ -148,7 +148,7 @@ def figure(v: Validation, path: Path) -> Path:
     for i in range(len(joints[:3]) if joints else 3, 3):
         if joints:
             axes[rows - 1][i].axis("off")
-    return _finish(plt, fig, path, f"fesmj validate {v.participant} ({v.rig})")
+    return finish(plt, fig, path, f"fesmj validate {v.participant} ({v.rig})")
 
 
 def write(v: Validation, out: Path) -> list[Path]:

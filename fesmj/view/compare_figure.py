@@ -11,18 +11,11 @@ from typing import Any
 
 import numpy as np
 
-from fesmj.engine.record import atomic
+from fesmj.view.figures import paper_label, pyplot, save_png
 
 MAX_PANELS = 12  #: quantities drawn at most (the rest are in compare.md and compare.json)
 COLOURS = ("#4c72b0", "#55a868", "#c44e52", "#8172b2", "#937860", "#da8bc3", "#8c8c8c")
 PAPER_COLOUR = "#dd8452"
-
-
-def paper_label(statistic: str, has_sd: bool) -> str:
-    """What the paper's bar is, said plainly."""
-    if statistic == "median":
-        return "paper (median)"
-    return "paper (mean +/- SD)" if has_sd else "paper"
 
 
 def _panels(rows: Sequence[dict[str, Any]]) -> list[tuple[str, str, list[dict[str, Any]]]]:
@@ -41,11 +34,7 @@ def comparison_chart(
     panels = _panels(rows)
     if not panels:
         return None
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, axes = plt.subplots(len(panels), 1, figsize=(10, 2.9 * len(panels) + 0.8), squeeze=False)
     for ax, (quantity, chart, panel) in zip(axes[:, 0], panels, strict=True):
         labels = [r["row"] for r in panel]
@@ -82,8 +71,4 @@ def comparison_chart(
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - 0.4 / fig.get_figheight()))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic(path) as f:
-        fig.savefig(f, format="png", dpi=110)
-    plt.close(fig)
-    return path
+    return save_png(plt, fig, path)

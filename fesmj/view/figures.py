@@ -38,30 +38,46 @@ SCALES = {
 }  #: display unit -> factor from the SI value
 
 
-def _pyplot():
+def pyplot():
+    """matplotlib's pyplot on the Agg backend (files only: no display needed), imported on first
+    use so that a trial without figures never loads matplotlib."""
     import matplotlib
 
-    matplotlib.use("Agg")  # files only: no display needed
+    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     return plt
 
 
-def _finish(plt, fig, path: Path, title: str) -> Path:
-    """Title the figure (above its panels), save it atomically as PNG and close it."""
-    if title:
-        fig.suptitle(title, fontsize=10)
-    fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - 0.35 / fig.get_figheight()) if title else None)
+def save_png(plt, fig, path: Path) -> Path:
+    """Save ``fig`` to ``path`` as PNG, atomically, and close it (also when saving fails).
+
+    Signals are held while it is drawn: a signal landing inside Agg's C++ drawing comes out as
+    "ValueError: Invalid bounding box" and the interruption is lost (the run went on with a failed
+    trial); held, it takes effect once the figure is written."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    # Held: a signal landing inside Agg's C++ drawing comes out as "ValueError: Invalid bounding
-    # box" and the interruption is lost (the run went on with a failed trial); held, it takes
-    # effect once the figure is written.
     try:
         with signals_held(), atomic(path) as f:
             fig.savefig(f, format="png", dpi=110)
     finally:
         plt.close(fig)
     return path
+
+
+def finish(plt, fig, path: Path, title: str) -> Path:
+    """Title the figure (above its panels), lay it out and :func:`save_png` it."""
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - 0.35 / fig.get_figheight()) if title else None)
+    return save_png(plt, fig, path)
+
+
+def paper_label(statistic: str, has_sd: bool) -> str:
+    """What a paper's bar is, said plainly: ``paper (median)``, ``paper (mean +/- SD)`` with its SD
+    as an error bar, or ``paper`` for a value given alone."""
+    if statistic == "median":
+        return "paper (median)"
+    return "paper (mean +/- SD)" if has_sd else "paper"
 
 
 def default_plots(record) -> list[dict[str, Any]]:
@@ -203,7 +219,7 @@ def trial_figure(record, plots: Sequence[Mapping[str, Any]], path: Path, title: 
     legend entries (:func:`fesmj.view.labels.column_labels`) outside the data, the trial's marks
     (:func:`trial_marks`) as dashed lines, and for a long trial a zoom (:func:`zoom_window`) beside
     each panel's overview."""
-    plt = _pyplot()
+    plt = pyplot()
     t_all = np.asarray(record.time)
     duration = float(t_all[-1]) if len(t_all) else 0.0
     zoom, marks = zoom_window(record, duration), trial_marks(record)
@@ -257,7 +273,7 @@ def trial_figure(record, plots: Sequence[Mapping[str, Any]], path: Path, title: 
     axes[-1, 0].set_xlabel("time (s)")
     if zoom:
         axes[-1, 1].set_xlabel(f"time (s), {zoom[1] - zoom[0]:.0f} s shown")
-    return _finish(plt, fig, path, title)
+    return finish(plt, fig, path, title)
 
 
 def comparison_figure(comparisons: Sequence[Any], path: Path, title: str = "") -> Path:
@@ -266,7 +282,7 @@ def comparison_figure(comparisons: Sequence[Any], path: Path, title: str = "") -
     "median"), the axis labelled in words with its unit (:func:`fesmj.view.labels.metric_label`),
     and a censored row's simulated bar hatched and marked ``+`` (a lower bound), the legend
     outside the data."""
-    plt = _pyplot()
+    plt = pyplot()
     n = len(comparisons)
     fig, axes = plt.subplots(n, 1, figsize=(10.5, 2.8 * n + 0.6), squeeze=False)
     for ax, c in zip(axes[:, 0], comparisons, strict=True):
@@ -298,8 +314,8 @@ def comparison_figure(comparisons: Sequence[Any], path: Path, title: str = "") -
                     fontsize=11,
                     fontweight="bold",
                 )
-        paper_label = "paper (mean, SD)" if statistic == "mean" else f"paper ({statistic})"
-        ax.bar(x + 0.2, paper, 0.4, yerr=sd, capsize=3, label=paper_label, color="#dd8452")
+        label = paper_label(statistic, any(v == v for v in sd))  # (NaN: no SD)
+        ax.bar(x + 0.2, paper, 0.4, yerr=sd, capsize=3, label=label, color="#dd8452")
         if censored:
             ax.bar([], [], color="#4c72b0", hatch="//", edgecolor="white", label="+: a lower bound")
         crowded = sum(len(lab) + 2 for lab in labels) > 90  # more text than fits under the axis
@@ -314,4 +330,4 @@ def comparison_figure(comparisons: Sequence[Any], path: Path, title: str = "") -
         ax.set_title(c.title, fontsize=9)
         ax.grid(axis="y", alpha=0.3)
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-    return _finish(plt, fig, path, title)
+    return finish(plt, fig, path, title)
