@@ -13,7 +13,7 @@ from fesmj.cli import main
 from fesmj.errors import ParameterError
 from fesmj.experiment.evaluate import Entry, rank_key
 from fesmj.experiment.evaluate_load import load_controller, parse_params
-from fesmj.experiment.evaluate_protocols import PROTOCOLS, protocols
+from fesmj.experiment.evaluate_protocols import RIGS, every_protocol, protocols
 
 ROOT = Path(__file__).resolve().parents[1]
 BANG_BANG = f"{ROOT / 'examples/controllers/bang_bang.py'}:BangBang"
@@ -113,8 +113,11 @@ def test_missing_values_rank_last_and_every_rig_has_protocols():
         Entry("c", "c", True, {leg.primary.key: 1.0}),
     ]
     assert [e.label for e in sorted(entries, key=rank_key(leg))] == ["c", "b", "a"]
-    assert {p.rig for p in PROTOCOLS} == {"leg", "arm", "tricycle"}
-    for p in PROTOCOLS:  # the paper's values name metrics of the protocol
+    everything = every_protocol()
+    assert {p.rig for p in everything} == {"leg", "arm", "tricycle"}
+    for rig in RIGS:  # the rig's order lists its papers' protocols, each declared by its scenario
+        assert [p.scenario for p in protocols(rig)] == list(RIGS[rig].order)
+    for p in everything:  # the paper's values name metrics of the protocol
         keys = {m.key for m in p.metrics}
         assert all(set(values) <= keys for values in p.paper.values()), p.scenario
         assert set(p.paper) <= set(p.builtins), p.scenario

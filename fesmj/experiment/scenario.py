@@ -28,6 +28,7 @@ from typing import Any, cast
 from fesmj.engine.output_files import folder_lock, point_latest
 from fesmj.errors import ParameterError, TrialsFailedError, UnknownNameError
 from fesmj.experiment.estimate import remaining_text
+from fesmj.experiment.evaluate_protocols import Protocol
 from fesmj.experiment.executors import loop_environment, make_executor
 from fesmj.experiment.failures import FailFast, Failures, remove_leftovers
 from fesmj.experiment.notices import quiet_repeats
@@ -61,7 +62,8 @@ class Scenario:
     """A paper protocol. ``controllers``: the controllers its table compares (``compare=True``: all
     of them run unless ``--controller`` picks one); ``participants``: who can run it (empty: a
     single fixed participant), ``default_participants`` who runs by default; ``regression``: the
-    option sets pinned by ``tests/golden/scenarios.json`` (default: each controller)."""
+    option sets pinned by ``tests/golden/scenarios.json`` (default: each controller);
+    ``evaluation``: how ``fesmj evaluate`` scores a user's controller on it (None: it does not)."""
 
     name: str
     summary: str
@@ -79,6 +81,7 @@ class Scenario:
     #: ``(seconds, what needs them)``: a ``--duration`` no longer than ``seconds`` is said to
     #: leave ``what`` out (a metric's window, the protocol's shortest run) before anything runs.
     duration_needs: tuple[tuple[float, str], ...] = ()
+    evaluation: Protocol | None = None
 
     def trial_count(self, options: RunOptions) -> int:
         """How many trials a run with ``options`` has (a task counts the trials it runs)."""

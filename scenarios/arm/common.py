@@ -69,6 +69,11 @@ MEASUREMENTS = {
     },
 }
 TITLE = "arm orthosis"
+#: ``fesmj evaluate``: the built-in controllers' row labels, and the set-up arguments a user's
+#: controller in PD-DC's slot is given if its constructor names them (Table I's thresholds and
+#: saturations, the EMD's tau)
+EVALUATION_LABELS = {"pd-dc": "PD-DC (paper 000)", "pd-a": "PD-A (paper 000)"}
+EVALUATION_SETUP = ("thresholds", "saturations", "tau")
 
 
 def stimulator(frequency: float = FREQUENCY) -> dict[str, Any]:

@@ -35,6 +35,7 @@ import math
 
 import numpy as np
 
+from fesmj.experiment.evaluate_protocols import Metric, Protocol, mean_of
 from fesmj.experiment.metrics import mean_sd, settling_time, steady_value
 from fesmj.experiment.report import Comparison, Report, print_table
 from fesmj.experiment.scenario import RunOptions, Scenario
@@ -273,6 +274,24 @@ def table_iii(metrics: dict, names, who_all, duration: float) -> str:
     )
 
 
+def evaluation_score(summary: dict, row: str) -> dict[str, float]:
+    """``fesmj evaluate``'s numbers of controller ``row``: the mean 5 % settling time after the
+    impulses and of the step (s), the undisturbed trial's steady-state error (deg)."""
+    return {
+        "settling_time_after_disturbance_mean_s": mean_of(
+            [
+                summary[f"{row}/{t}"]["settling_time_after_disturbance_s"]
+                for t in TRIALS
+                if TRIALS[t]
+            ]
+        ),
+        "step_settling_time_mean_s": mean_of(
+            [summary[f"{row}/{t}"]["settling_time_s"] for t in TRIALS]
+        ),
+        "steady_state_error_deg": float(summary[f"{row}/none"]["steady_state_error_deg"]),
+    }
+
+
 SCENARIO = Scenario(
     "arm-disturbance",
     "regulation at 60 deg with flexing / extending impulse torques at the hand",
@@ -284,4 +303,31 @@ SCENARIO = Scenario(
     participants=common.PARTICIPANTS,
     default_duration=30.0,
     regression=({"controller": "pd-dc", "participants": ("S1",)},),
+    evaluation=Protocol(
+        "arm-disturbance",
+        "arm",
+        "regulation at 60 deg, flexing and extending impulses at 10 and 20 s, paper 000 Table III",
+        common.CONTROLLERS,
+        common.EVALUATION_LABELS,
+        (
+            Metric("settling_time_after_disturbance_mean_s", "5 % settling after impulses (s)"),
+            Metric("step_settling_time_mean_s", "5 % settling of the step (s)"),
+            Metric("steady_state_error_deg", "steady-state error (deg)"),
+        ),
+        evaluation_score,
+        {
+            "pd-dc": {
+                "settling_time_after_disturbance_mean_s": mean_of(
+                    [after for _step, after in PAPER_TABLE_III.values() if after is not None]
+                ),
+                "step_settling_time_mean_s": mean_of(
+                    [step for step, _after in PAPER_TABLE_III.values()]
+                ),
+            }
+        },
+        "paper 000 Table III (PD-DC)",
+        run_as="pd-dc",
+        slots=("pd-dc",),
+        setup_keys=common.EVALUATION_SETUP,
+    ),
 )

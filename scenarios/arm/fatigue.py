@@ -39,6 +39,7 @@ import math
 
 import numpy as np
 
+from fesmj.experiment.evaluate_protocols import Metric, Protocol, picked
 from fesmj.experiment.metrics import mean_sd, rms
 from fesmj.experiment.report import Comparison, Report, print_table
 from fesmj.experiment.scenario import RunOptions, Scenario
@@ -238,5 +239,29 @@ SCENARIO = Scenario(
     regression=({"controller": "pd-dc", "participants": ("S1",)},),
     duration_needs=(
         (70.0, "that Table IV's window during fatigue starts at: its metrics are missing"),
+    ),
+    evaluation=Protocol(
+        "arm-fatigue",
+        "arm",
+        "the tracking task for 2 minutes, before and after 70 s, paper 000 Table IV",
+        common.CONTROLLERS,
+        common.EVALUATION_LABELS,
+        (
+            Metric(rmse_key("entire"), "RMSE, whole trial (deg)"),
+            Metric(rmse_key("before"), f"RMSE, t < {SPLIT:g} s (deg)"),
+            Metric(rmse_key("after"), f"RMSE, t > {SPLIT:g} s (deg)"),
+        ),
+        picked(tuple(rmse_key(w) for w in ("entire", "before", "after"))),
+        {
+            "pd-dc": {
+                rmse_key(w): dict(zip(WINDOWS, PAPER_TABLE_IV["rmse"], strict=True))[w]
+                for w in ("entire", "before", "after")
+            }
+        },
+        "paper 000 Table IV (PD-DC, one participant)",
+        run_as="pd-dc",
+        slots=("pd-dc",),
+        setup_keys=common.EVALUATION_SETUP,
+        quick_duration=80.0,
     ),
 )

@@ -35,6 +35,7 @@ import math
 
 import numpy as np
 
+from fesmj.experiment.evaluate_protocols import Metric, Protocol, picked
 from fesmj.experiment.metrics import mean_sd, rms, tracking_metrics
 from fesmj.experiment.report import Comparison, Report, print_table
 from fesmj.experiment.scenario import RunOptions, Scenario
@@ -364,5 +365,26 @@ SCENARIO = Scenario(
     regression=(
         {"controller": "pd-dc", "participants": ("S1", "S2")},
         {"controller": "pd-a", "participants": ("S1", "S2")},
+    ),
+    evaluation=Protocol(
+        "arm-tracking",
+        "arm",
+        "0-60 deg, 4 s period, 8 periods, paper 000 Table II",
+        common.CONTROLLERS,
+        common.EVALUATION_LABELS,
+        tuple(Metric(key, f"{LABELS[key]} (deg)") for key in METRICS),
+        picked(("rms_error_deg", "max_steady_state_error_deg", "steady_state_rms_error_deg")),
+        {
+            c: {
+                key: mean
+                for key, (mean, _sd) in zip(METRICS, PAPER_TABLE_II["average"][c], strict=True)
+            }
+            for c in common.CONTROLLERS
+        },
+        "paper 000 Table II (average of S1-S4)",
+        run_as="pd-dc",
+        slots=("pd-dc",),
+        setup_keys=common.EVALUATION_SETUP,
+        quick_duration=16.0,
     ),
 )

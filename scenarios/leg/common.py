@@ -43,6 +43,9 @@ STIMULATOR = {
 }
 MEASUREMENTS = {"knee_angle": {"type": "encoder", "counts_per_rev": 10000}}
 TITLE = "leg extension machine"
+#: ``fesmj evaluate``'s row labels of the built-in controllers, and the tracking metrics it reads
+EVALUATION_LABELS = {"rise": "RISE (paper 002)", "pd": "PD (paper 001's)"}
+TRACKING_METRICS = ("rms_error_deg", "max_steady_state_error_deg", "steady_state_rms_error_deg")
 
 
 def trajectories() -> dict[str, dict[str, Any]]:

@@ -23,6 +23,7 @@ import math
 
 import numpy as np
 
+from fesmj.experiment.evaluate_protocols import Metric, Protocol, mean_of
 from fesmj.experiment.metrics import mean_sd, settling_time
 from fesmj.experiment.report import Comparison, Report, controller_columns, print_table
 from fesmj.experiment.scenario import RunOptions, Scenario
@@ -190,6 +191,22 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
     return out
 
 
+def evaluation_score(summary: dict, row: str) -> dict[str, float]:
+    """``fesmj evaluate``'s numbers of controller ``row``: the steady-state errors (mean of the
+    three set points, after the load; deg), the maximum error after the load (deg), the settling
+    times (s)."""
+    m = summary[row]
+    return {
+        "steady_state_error_set_points_deg": mean_of(
+            [m[f"steady_state_error_{w}_deg"] for w in ("high", "low", "final")]
+        ),
+        "steady_state_error_after_load_deg": float(m["steady_state_error_after_load_deg"]),
+        "max_error_after_load_deg": float(m["max_error_after_load_deg"]),
+        "settling_time_step_down_s": float(m["settling_time_step_down_s"]),
+        "settling_time_step_up_s": float(m["settling_time_step_up_s"]),
+    }
+
+
 SCENARIO = Scenario(
     "leg-step-load",
     "15 deg steps with +4.5 kg added once the limb settles",
@@ -202,4 +219,24 @@ SCENARIO = Scenario(
     default_participants=(common.REFERENCE_PARTICIPANT,),
     default_duration=45.0,
     open_to_registered=True,
+    evaluation=Protocol(
+        "leg-step-load",
+        "leg",
+        "15 deg steps (35 -> 20 -> 35 deg), +4.5 kg once settled, paper 002 Fig. 7",
+        common.CONTROLLERS,
+        common.EVALUATION_LABELS,
+        (
+            Metric("steady_state_error_set_points_deg", "steady-state abs. error, 35-20-35 (deg)"),
+            Metric("steady_state_error_after_load_deg", "steady-state abs. error, +4.5 kg (deg)"),
+            Metric("max_error_after_load_deg", "max abs. error after the load (deg)"),
+            Metric("settling_time_step_down_s", "1-deg settling, step down (s)"),
+            Metric("settling_time_step_up_s", "1-deg settling, step up (s)"),
+        ),
+        evaluation_score,
+        {"rise": {"max_error_after_load_deg": PAPER["max_error_after_load_deg"]}},
+        "paper 002 Fig. 7 (RISE: max 3 deg after the load, steady state within 1 deg)",
+        note="The load is added once the knee has settled (within 1.5 deg for 2 s): a controller "
+        "that never settles has no after-load values; a mean over legs is missing when one leg's "
+        "value is.",
+    ),
 )

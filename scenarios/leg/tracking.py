@@ -40,6 +40,7 @@ gains, 30-s RMS 4.59 deg (after 4 s: 2.33 against 2.23). Six legs, one set of ga
 
 from __future__ import annotations
 
+from fesmj.experiment.evaluate_protocols import Metric, Protocol, picked
 from fesmj.experiment.metrics import mean_sd
 from fesmj.experiment.report import Comparison, Report, controller_columns, print_table
 from fesmj.experiment.scenario import RunOptions, Scenario
@@ -147,4 +148,21 @@ SCENARIO = Scenario(
     default_duration=30.0,
     open_to_registered=True,
     duration_needs=((4.0, "that the steady-state metrics skip (paper 002): they are missing"),),
+    evaluation=Protocol(
+        "leg-tracking",
+        "leg",
+        "two-period trajectory (4 s + 6 s, 10-50 deg), paper 002 Table II",
+        common.CONTROLLERS,
+        common.EVALUATION_LABELS,
+        (
+            Metric("rms_error_deg", "RMS error (deg)"),
+            Metric("max_steady_state_error_deg", "max error, t > 4 s (deg)"),
+            Metric("steady_state_rms_error_deg", "RMS error, t > 4 s (deg)"),
+            Metric("stimulation_rms_mA", "stimulation RMS (mA)"),
+        ),
+        picked((*common.TRACKING_METRICS, "stimulation_rms_mA")),
+        {"rise": {key: mean for key, (mean, _sd) in PAPER_TABLE_II.items()}},
+        "paper 002 Table II (RISE, mean of 5 subjects' 10 legs)",
+        quick_duration=8.0,
+    ),
 )

@@ -22,14 +22,14 @@ the 4.5 kg.
 
 from __future__ import annotations
 
+from fesmj.experiment.evaluate_protocols import Metric, Protocol, mean_of
 from fesmj.experiment.metrics import mean_sd
 from fesmj.experiment.report import Comparison, Report, print_table
 from fesmj.experiment.scenario import RunOptions, Scenario
 from fesmj.experiment.trial import TrialSpec
-from fesmj.scenarios.leg import (
-    common,
-)  #: Paper 002 Table III: (RMS error, maximum steady-state error) in deg, one subject, RISE.
+from fesmj.scenarios.leg import common
 
+#: Paper 002 Table III: (RMS error, maximum steady-state error) in deg, one subject, RISE.
 PAPER_TABLE_III = {
     "constant-6s": (2.88, 6.13),
     "constant-2s": (4.11, 10.67),
@@ -169,6 +169,17 @@ def report(metrics: dict[str, dict], options: RunOptions) -> Report:
     return out
 
 
+def evaluation_score(summary: dict, row: str) -> dict[str, float]:
+    """``fesmj evaluate``'s numbers of controller ``row``: the RMS error per trajectory and their
+    mean (deg)."""
+    per = {t: float(summary[f"{row}/{t}"]["rms_error_deg"]) for t in PAPER_TABLE_III}
+    return {"rms_error_mean_of_4_deg": mean_of(per.values())} | {
+        f"rms_error_{t}_deg": v for t, v in per.items()
+    }
+
+
+PAPER_RMS = {t: rms for t, (rms, _max) in PAPER_TABLE_III.items()}
+
 SCENARIO = Scenario(
     "leg-trajectories",
     "the four trajectories of Table III (periods and range of motion)",
@@ -181,4 +192,24 @@ SCENARIO = Scenario(
     default_participants=(common.REFERENCE_PARTICIPANT,),
     default_duration=30.0,
     open_to_registered=True,
+    evaluation=Protocol(
+        "leg-trajectories",
+        "leg",
+        "four trajectories (constant 6 s, 2 s, triple periodic, 65 deg range), paper 002 Table III",
+        common.CONTROLLERS,
+        common.EVALUATION_LABELS,
+        (
+            Metric("rms_error_mean_of_4_deg", "RMS error, mean of the 4 (deg)"),
+            *(Metric(f"rms_error_{t}_deg", f"RMS {t} (deg)") for t in PAPER_TABLE_III),
+        ),
+        evaluation_score,
+        {
+            "rise": {
+                "rms_error_mean_of_4_deg": mean_of(PAPER_RMS.values()),
+                **{f"rms_error_{t}_deg": v for t, v in PAPER_RMS.items()},
+            }
+        },
+        "paper 002 Table III (RISE, one subject)",
+        quick_duration=8.0,
+    ),
 )

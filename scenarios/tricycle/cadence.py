@@ -21,6 +21,7 @@ the stimulation), the reduction ``admitted_cadence_error_sd_reduction_pct`` in t
 
 from __future__ import annotations
 
+from fesmj.experiment.evaluate_protocols import Metric, Protocol, mean_of
 from fesmj.experiment.metrics import mean_sd
 from fesmj.experiment.report import Comparison, Report, print_table
 from fesmj.experiment.scenario import RunOptions, Scenario
@@ -251,6 +252,26 @@ def comparisons(metrics: dict, who_all) -> list[Comparison]:
     ]
 
 
+def evaluation_score(summary: dict, row: str) -> dict[str, float]:
+    """``fesmj evaluate``'s numbers (the protocols' rows; one controller runs per run): the SD of
+    the cadence and of the admitted cadence error xi' in Protocols A and B, the mean cadence in A
+    (RPM)."""
+    a, b = summary["A"], summary["B"]
+    return {
+        "cadence_sd_A_rpm": float(a["cadence_sd_rpm"]),
+        "cadence_sd_B_rpm": float(b["cadence_sd_rpm"]),
+        "admitted_cadence_error_sd_A_rpm": float(a["admitted_cadence_error_sd_rpm"]),
+        "admitted_cadence_error_sd_B_rpm": float(b["admitted_cadence_error_sd_rpm"]),
+        "cadence_mean_A_rpm": float(a["cadence_mean_rpm"]),
+    }
+
+
+def paper_both_sides(protocol: str, column: str, which: int) -> float:
+    """Table I's mean over both sides of ``column`` (``which`` 0: the mean, 1: the SD)."""
+    row = PAPER_MEAN[protocol]
+    return mean_of([row[f"{column}_left"][which], row[f"{column}_right"][which]])
+
+
 SCENARIO = Scenario(
     "tricycle-cadence",
     "split-crank FES tricycle: Protocols A and B, 180 s, P1-P4",
@@ -262,4 +283,38 @@ SCENARIO = Scenario(
     participants=common.PARTICIPANTS,
     default_duration=common.DURATION,
     regression=({"controller": "adaptive-admittance", "participants": ("P4",)},),
+    evaluation=Protocol(
+        "tricycle-cadence",
+        "tricycle",
+        "50 RPM after a 20 s motor ramp, Protocols A (adaptive admittance) and B, "
+        "paper 003 Table I",
+        ("adaptive-admittance",),
+        {"adaptive-admittance": "cadence (paper 003 eq 8)"},
+        (
+            Metric("cadence_sd_A_rpm", "cadence SD, A (RPM)"),
+            Metric("cadence_sd_B_rpm", "cadence SD, B (RPM)"),
+            Metric("admitted_cadence_error_sd_A_rpm", "SD of xi', A (RPM)"),
+            Metric("admitted_cadence_error_sd_B_rpm", "SD of xi', B (RPM)"),
+            Metric("cadence_mean_A_rpm", "cadence mean, A (RPM; 50 asked)"),
+        ),
+        evaluation_score,
+        {
+            "adaptive-admittance": {
+                "cadence_sd_A_rpm": paper_both_sides("A", "cadence_rpm", 1),
+                "cadence_sd_B_rpm": paper_both_sides("B", "cadence_rpm", 1),
+                "admitted_cadence_error_sd_A_rpm": paper_both_sides(
+                    "A", "admitted_cadence_error_rpm", 1
+                ),
+                "admitted_cadence_error_sd_B_rpm": paper_both_sides(
+                    "B", "admitted_cadence_error_rpm", 1
+                ),
+                "cadence_mean_A_rpm": paper_both_sides("A", "cadence_rpm", 0),
+            }
+        },
+        "paper 003 Table I (mean of P1-P4, both sides)",
+        run_as="adaptive-admittance",
+        slots=("cadence-left", "cadence-right"),
+        setup_keys=("channel", "angle_sensor", "velocity_sensor", "t_on", "rho", "align"),
+        quick_duration=40.0,
+    ),
 )
