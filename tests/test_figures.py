@@ -113,6 +113,40 @@ def test_a_censored_failure_time_is_not_marked_as_if_measured():
     assert figures.trial_marks(record) == []
 
 
+def test_levels_known_before_or_measured_by_the_trial_are_drawn_in_their_signals_panel(
+    tmp_path, monkeypatch
+):
+    """A desired torque (a number) and paper 004's fatigue criterion (80 % of the first
+    contraction's torque, a metric) become dotted lines of the panel that shows the load cell; a
+    missing metric leaves its level out."""
+    tags = {
+        "levels": {
+            "desired torque": ["sensor/load_cell", 20.0],
+            "80% of the first contraction": ["sensor/load_cell", "first_torque_Nm", 0.8],
+            "never measured": ["sensor/load_cell", "missing_Nm", 0.5],
+        }
+    }
+    base = _record(2.0, tags=tags, metrics={"first_torque_Nm": 15.0})
+    columns = {**base.columns, "sensor/load_cell": np.linspace(0.0, 16.0, len(base.time))}
+    record = TrialRecord(columns, [], base.meta, base.metrics)
+    assert figures.trial_levels(record) == [
+        ("sensor/load_cell", 20.0, "desired torque"),
+        ("sensor/load_cell", 0.8 * 15.0, "80% of the first contraction"),
+    ]
+    drawn = {}
+    finish = figures.finish
+
+    def keep(plt, fig, path, title):
+        drawn.update({line.get_label(): line.get_ydata()[0] for line in fig.axes[0].lines})
+        return finish(plt, fig, path, title)
+
+    monkeypatch.setattr(figures, "finish", keep)
+    plots = [{"title": "knee torque", "columns": ["sensor/load_cell"], "unit": "N m"}]
+    figures.trial_figure(record, plots, tmp_path / "figure.png")
+    assert drawn["desired torque"] == 20.0 and drawn["80% of the first contraction"] == 12.0
+    assert "never measured" not in drawn
+
+
 def test_long_trials_zoom_on_the_failure_or_the_end_short_ones_do_not():
     assert figures.zoom_window(_record(2.0), 2.0) is None
     assert figures.zoom_window(_record(2.0), 120.0) == (110.0, 120.0)

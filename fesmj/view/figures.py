@@ -7,9 +7,10 @@ table beside the published one.
   anything else is the axis label as it is), or by default :func:`default_plots`: desired and
   measured angles, the error, the stimulation, the fatigue, like the tracking figures of the papers.
   Legends name signals in words outside the data; the events and instants that explain a trace
-  are dashed lines (:func:`trial_marks`); a trial longer than a minute gets a 10-s zoom beside its
-  overview (:func:`zoom_window`); a signal denser than the figure is drawn as its min-max band
-  (:func:`envelope`).
+  are dashed lines (:func:`trial_marks`), the levels a signal is judged against dotted ones
+  (:func:`trial_levels`: a desired torque, a fatigue criterion); a trial longer than a minute gets
+  a 10-s zoom beside its overview (:func:`zoom_window`); a signal denser than the figure is drawn
+  as its min-max band (:func:`envelope`).
 * :func:`comparison_figure`: the scenario report's :class:`~fesmj.experiment.report.Comparison`
   charts, simulated values as bars beside the paper's (mean with its SD as an error bar, or
   median, as the comparison says), lower bounds hatched.
@@ -149,6 +150,25 @@ def trial_marks(record) -> list[tuple[float, str]]:
     return sorted(m for m in marks if math.isfinite(m[0]))
 
 
+def trial_levels(record) -> list[tuple[str, float, str]]:
+    """The levels a trial's signals are judged against, as ``(column, value in the column's
+    unit, label)``, from its ``tags["levels"]``: ``{label: [column, value]}`` for a level known
+    before the trial (a desired torque), or ``{label: [column, metric, factor]}`` for one it
+    measured (``factor`` times the metric: 80 % of the first contraction's torque). A level
+    whose metric is missing or not finite is left out."""
+    levels = []
+    for label, entry in (_tags(record).get("levels") or {}).items():
+        column, *rest = entry
+        if len(rest) == 2:
+            measured = record.metrics.get(rest[0])
+            value = None if measured is None else float(rest[1]) * float(measured)
+        else:
+            value = float(rest[0])
+        if value is not None and math.isfinite(value):
+            levels.append((str(column), value, str(label)))
+    return levels
+
+
 def zoom_window(record, duration: float) -> tuple[float, float] | None:
     """The part of a long trial drawn again beside its overview: ``tags["zoom"]`` (``[t0, t1]``
     s), else for a trial longer than :data:`LONG_TRIAL` the :data:`ZOOM` seconds around the first
@@ -217,12 +237,13 @@ def _panel_unit(record, plot: Mapping[str, Any]) -> str:
 def trial_figure(record, plots: Sequence[Mapping[str, Any]], path: Path, title: str = "") -> Path:
     """The panels ``plots`` (module docstring) of ``record`` over time, stacked, in one PNG: human
     legend entries (:func:`fesmj.view.labels.column_labels`) outside the data, the trial's marks
-    (:func:`trial_marks`) as dashed lines, and for a long trial a zoom (:func:`zoom_window`) beside
-    each panel's overview."""
+    (:func:`trial_marks`) as dashed lines, the levels (:func:`trial_levels`) as dotted ones in the
+    panels of their signals, and for a long trial a zoom (:func:`zoom_window`) beside each panel's
+    overview."""
     plt = pyplot()
     t_all = np.asarray(record.time)
     duration = float(t_all[-1]) if len(t_all) else 0.0
-    zoom, marks = zoom_window(record, duration), trial_marks(record)
+    zoom, marks, levels = zoom_window(record, duration), trial_marks(record), trial_levels(record)
     fig, axes = plt.subplots(
         len(plots),
         2 if zoom else 1,
@@ -248,6 +269,9 @@ def trial_figure(record, plots: Sequence[Mapping[str, Any]], path: Path, title: 
             for at, _ in marks:
                 if t0 <= at <= t1:
                     ax.axvline(at, color="0.35", lw=0.8, ls="--")
+            shown = [level for level in levels if level[0] in columns]
+            for j, (_column, value, label) in enumerate(shown):
+                ax.axhline(value * scale, color="0.2", lw=1.0, ls=(0, (1, 1 + j)), label=label)
             ax.grid(alpha=0.3)
         name = plot.get("title", "")
         axes[row, 0].set_ylabel(f"{name} ({unit})" if unit else name)

@@ -49,6 +49,8 @@ ISOMETRIC_EDITS = leg.SPEC_EDITS + [
 FREE_EDITS = leg.SPEC_EDITS
 TORQUE = "sensor/load_cell"
 UNITS = {"amplitude": "mA", "pulse_width": "us"}
+#: paper 004 section 2.1.6: a muscle is fatigued once a contraction falls below 80 % of the first
+FATIGUE_CRITERION = 0.8
 
 
 def legs(cohort: str) -> tuple[str, ...]:
@@ -234,7 +236,7 @@ def contractions(
     rise: float,
     hold: float,
     start: float = 0.0,
-    criterion: float = 0.8,
+    criterion: float = FATIGUE_CRITERION,
 ) -> dict[str, float]:
     """Paper 004 section 2.1.6 on ``n`` trapezoid contractions every ``period`` s: each
     contraction's torque is its mean over the plateau (``rise`` to ``rise + hold`` s after its

@@ -65,9 +65,16 @@ def contraction_metric(n: int) -> dict[str, Any]:
 
 
 def contraction_spec(
-    leg: str, protocol: str, current: float, n: int, seed: int, name: str | None = None
+    leg: str,
+    protocol: str,
+    current: float,
+    n: int,
+    seed: int,
+    name: str | None = None,
+    target: float | None = None,
 ):
-    """``n`` contractions of ``protocol`` at ``current`` mA on ``leg`` (n = 1: a probe)."""
+    """``n`` contractions of ``protocol`` at ``current`` mA on ``leg`` (n = 1: a probe); a
+    ``target`` (N m, the desired torque) and the fatigue criterion are drawn beside the torque."""
     p = asy.protocol(protocol)
     schedule = common.trapezoids(current, n, PERIOD, RISE, HOLD, FALL)
     duration = n * PERIOD if n > 1 else RISE + HOLD + FALL + 0.5
@@ -81,7 +88,18 @@ def contraction_spec(
         fixed=PULSE_WIDTH,
         seed=seed,
         metrics=[contraction_metric(n)],
-        tags={"cohort": cohort_of(leg), "current_mA": current},
+        tags={
+            "cohort": cohort_of(leg),
+            "current_mA": current,
+            "levels": {
+                **({} if target is None else {"desired torque": [common.TORQUE, target]}),
+                f"{common.FATIGUE_CRITERION:.0%} of the first contraction": [
+                    common.TORQUE,
+                    "first_torque_Nm",
+                    common.FATIGUE_CRITERION,
+                ],
+            },
+        },
     )
 
 
@@ -117,7 +135,7 @@ def fatigue_leg(item: dict[str, Any], runner) -> list[TrialResult]:
     out = []
     for protocol in PROTOCOLS:
         current = matched_current(leg, protocol, target, seed)
-        result = runner(contraction_spec(leg, protocol, current, n, seed))
+        result = runner(contraction_spec(leg, protocol, current, n, seed, target=target))
         result.metrics.update(
             current_mA=current,
             target_Nm=target,

@@ -43,7 +43,10 @@ MVC_FRACTION = 0.2
 
 
 def train_spec(leg: str, protocol: str, current: float, seed: int, name: str | None = None):
+    """One train of ``protocol`` at ``current`` mA on ``leg`` (section 3.1), its torque drawn
+    beside the 20 % MVC the current was chosen for."""
     p = asy.protocol(protocol)
+    mvc = load_participant(common.RIG, leg).estimates["lab"]["mvc_Nm"]
     schedule = common.trapezoids(current, 1, 1.0, RISE, HOLD, FALL, start=START)
     metrics = [{"type": "async_ripple", "on": START, "rise": RISE, "hold": HOLD}]
     return common.isometric_trial(
@@ -56,7 +59,10 @@ def train_spec(leg: str, protocol: str, current: float, seed: int, name: str | N
         fixed=PULSE_WIDTH,
         seed=seed,
         metrics=metrics,
-        tags={"current_mA": current},
+        tags={
+            "current_mA": current,
+            "levels": {f"{MVC_FRACTION:.0%} MVC": [common.TORQUE, MVC_FRACTION * mvc]},
+        },
     )
 
 
