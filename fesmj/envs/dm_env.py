@@ -7,6 +7,7 @@ and observation of :mod:`fesmj.envs.gym_env`), with ``dm_env`` specs::
     env = load("LegTracking-v0", participant="subject1-rl", duration=2.0)
     step = env.reset()
     step = env.step(np.array([0.4]))     # step.observation: time, readings, reference
+                                         # (and fatigue, with observe_fatigue=True)
 
 One environment step is one agent period (the task's control period); the episode ends at the
 protocol's duration (``time_limit``). A diverging simulation raises ``control.PhysicsError`` with
@@ -95,18 +96,26 @@ class FesTask(control.Task):
     def observation_spec(self, physics: FesPhysics) -> collections.OrderedDict:
         n = len(self.env.sim.rig.sensor_names)
         refs = 2 * (1 + len(self.env.lookahead))
-        return collections.OrderedDict(
+        out = collections.OrderedDict(
             time=specs.Array((1,), np.float64, name="time"),
             readings=specs.Array((n,), np.float64, name="readings"),
             reference=specs.Array((refs,), np.float64, name="reference"),
         )
+        if self.env.hidden is not None:
+            shape = (len(self.env.hidden.names),)
+            out["fatigue"] = specs.Array(shape, np.float64, name="fatigue")
+        return out
 
     def get_observation(self, physics: FesPhysics) -> collections.OrderedDict:
         obs = self.env._observation()
         n = len(self.env.sim.rig.sensor_names)
-        return collections.OrderedDict(
-            time=obs[:1], readings=obs[1 : 1 + n], reference=obs[1 + n :]
+        refs = 1 + n + 2 * (1 + len(self.env.lookahead))
+        out = collections.OrderedDict(
+            time=obs[:1], readings=obs[1 : 1 + n], reference=obs[1 + n : refs]
         )
+        if self.env.hidden is not None:
+            out["fatigue"] = obs[refs:]
+        return out
 
     def get_reward(self, physics: FesPhysics) -> float:
         return self.env.reward(self.env._observation(), self._fraction)

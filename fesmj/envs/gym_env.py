@@ -15,8 +15,12 @@ admittance controller): one value per motor in [-1, 1] of the actuator's control
 
 **Observation** (float64): ``[t, readings..., q_d(t + h), q_d'(t + h) for h in (0, *lookahead)]``:
 the time (s), every sensor of the rig as a controller reads it (after the trial's measurement
-models: encoder counts, velocity estimates; never the muscles' hidden state), and the reference
-(rad, rad/s) of the replaced controller now and ``lookahead`` seconds ahead.
+models: encoder counts, velocity estimates; not the muscles' hidden state), and the reference
+(rad, rad/s) of the replaced controller now and ``lookahead`` seconds ahead. With
+``observe_fatigue=True`` the muscles' hidden fatigue state follows (:mod:`fesmj.envs.hidden`: each
+muscle's fitness ``phi``, and each recruitment group's on a pulse-level muscle). The names of the
+entries, in order, are :attr:`FesEnv.observation_names` (``"time_s"``, ``"sensor/<sensor>"``,
+``"reference/angle@+<h>s"``, ``"reference/velocity@+<h>s"``, ``"muscle/<muscle>/fatigue/phi"``).
 
 **Reward** per agent step: ``-(e / 10 deg)^2 - stimulation_cost * mean((command / limit)^2)``,
 with ``e`` the tracking error ``q_d(t) - q(t)`` (rad) of the replaced controller's angle sensor
@@ -39,6 +43,7 @@ import numpy as np
 from fesmj.engine.record import TrialRecord
 from fesmj.engine.simulation import Simulation
 from fesmj.envs.agent import AgentCommand, peek_readings
+from fesmj.envs.hidden import HiddenFatigue
 from fesmj.envs.render import Renderer
 from fesmj.envs.tasks import AGENT, agent_spec, scenario_spec, task
 from fesmj.errors import FesmjError, ParameterError
@@ -73,7 +78,8 @@ class FesEnv(gym.Env):
     name's suffix; None: the task's), ``units`` (actions in the stimulator's units, ``[0, limit]``
     per output, instead of normalised: every command exactly representable), ``motors`` (the agent
     drives the task's motors too, each in [-1, 1] of its actuator's control range, instead of the
-    task's motor controller: the tricycle's admittance controller)."""
+    task's motor controller: the tricycle's admittance controller), ``observe_fatigue`` (the
+    observation ends with the muscles' hidden fatigue state, :mod:`fesmj.envs.hidden`)."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
@@ -90,6 +96,7 @@ class FesEnv(gym.Env):
         protocol: str | None = None,
         units: bool = False,
         motors: bool = False,
+        observe_fatigue: bool = False,
     ):
         self.task = task(task_id)
         if render_mode not in (None, "rgb_array"):
@@ -100,9 +107,13 @@ class FesEnv(gym.Env):
         self.participant, self.duration, self.protocol = participant, duration, protocol
         self.control_period = control_period
         self.keep = () if motors else self.task.keep
+        self.observe_fatigue = bool(observe_fatigue)
         self.sim: Simulation = self._build(seed)
-        n_obs = 1 + len(self.sim.rig.sensor_names) + 2 * (1 + len(self.lookahead))
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n_obs,), np.float64)
+        n_obs, n_hidden = len(self.observation_names), len(self.hidden.names) if self.hidden else 0
+        low = np.full(n_obs, -np.inf)
+        high = np.full(n_obs, np.inf)
+        low[n_obs - n_hidden :], high[n_obs - n_hidden :] = 0.0, 1.0  # fitness is in [0, 1]
+        self.observation_space = gym.spaces.Box(low, high, dtype=np.float64)
         self.units = bool(units)
         high = self.limits if self.units else np.ones(len(self.outputs))
         low = np.where([o in self.sim.motor_names for o in self.outputs], -high, 0.0)
@@ -135,7 +146,17 @@ class FesEnv(gym.Env):
         self.reference.on_grid(self.period)
         self.angle = sim.rig.sensor_index(first.angle_sensor)
         self._rows = self._references()
+        self.hidden = HiddenFatigue(sim) if self.observe_fatigue else None
         return sim
+
+    @property
+    def observation_names(self) -> list[str]:
+        """The name of each entry of the observation, in order (module docstring)."""
+        refs = [
+            f"reference/{q}@+{h:g}s" for h in (0.0, *self.lookahead) for q in ("angle", "velocity")
+        ]
+        hidden = [] if self.hidden is None else self.hidden.names
+        return ["time_s", *(f"sensor/{n}" for n in self.sim.rig.sensor_names), *refs, *hidden]
 
     def _limit(self, output: str) -> float:
         stim = self.sim.stimulator
@@ -227,7 +248,9 @@ class FesEnv(gym.Env):
         row = self._rows.get(k)
         if row is None:  # a step that stopped early (a failure)
             row = self._reference_row(k)
-        return np.concatenate([[k * self.sim.timestep], self._readings, row])
+        if self.hidden is None:
+            return np.concatenate([[k * self.sim.timestep], self._readings, row])
+        return np.concatenate([[k * self.sim.timestep], self._readings, row, self.hidden.values()])
 
     def record(self) -> TrialRecord:
         """The episode's record so far (the columns of ``fesmj run``'s record.parquet)."""

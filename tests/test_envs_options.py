@@ -1,0 +1,108 @@
+"""fesmj.envs options: the hidden fatigue state in the observation (``observe_fatigue``), a
+controller as a policy bound without the environment object, and an episode streamed to Rerun with
+``fesmj run``'s view. Episodes are a fraction of a second."""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+from gymnasium.utils.env_checker import check_env
+
+import fesmj.envs as fe
+from fesmj.envs.dm_env import load as load_dm
+from fesmj.envs.hidden import _variables
+from fesmj.parts.muscle import NoFatigue, PulseFatigue, RienerFatigue
+
+
+def fatigue_seen(env, action: float) -> dict[int, np.ndarray]:
+    """The fatigue part of the observation after every agent step (by step index), at ``action``
+    on every output."""
+    u = env.unwrapped
+    n = len(u.hidden.names)
+    obs, _ = env.reset()
+    seen = {0: obs[-n:]}
+    done = False
+    while not done:
+        obs, _, terminated, truncated, _ = env.step(np.full(env.action_space.shape, action))
+        seen[u.sim.state.k] = obs[-n:]
+        done = terminated or truncated
+    return seen
+
+
+def test_the_observation_has_no_hidden_state_by_default():
+    env = fe.FesEnv("fesmj/LegFatigueTracking-v0", participant="subject2-ll", duration=0.02)
+    assert env.hidden is None and env.observation_space.shape == (9,)
+    assert not [n for n in env.observation_names if n.startswith("muscle/")]
+    assert (
+        env.observation_names[:3]
+        == ["time_s", *(f"sensor/{n}" for n in env.sim.rig.sensor_names)][:3]
+    )
+
+
+def test_each_fatigue_stage_gives_its_fitness_variables():
+    riener, none, pulse = (
+        RienerFatigue(43.3, 183.0, 0.125, initial=0.8),
+        NoFatigue(),
+        PulseFatigue(700.0, 183.0, 0.125, units=3),
+    )
+    assert [n for n, _ in _variables(riener)] == ["phi"] == [n for n, _ in _variables(none)]
+    assert [n for n, _ in _variables(pulse)] == ["phi", "phi_0", "phi_1", "phi_2"]
+    assert [riener.s[r] if isinstance(r, int) else r(riener) for _, r in _variables(riener)] == [
+        0.8
+    ]
+    assert _variables(none)[0][1](none) == 1.0
+
+
+def test_leg_fatigue_observes_the_quadriceps_fitness_as_the_record_has_it():
+    env = gymnasium.make(
+        "fesmj/LegFatigueTracking-v0",
+        participant="subject2-ll",
+        duration=0.3,
+        control_period=0.01,
+        observe_fatigue=True,
+    )
+    u = env.unwrapped
+    names = u.hidden.names
+    assert (
+        names[0] == "muscle/quadriceps/fatigue/phi" and u.observation_names[-len(names) :] == names
+    )
+    assert env.observation_space.shape == (len(u.observation_names),)
+    seen = fatigue_seen(env, 0.9)
+    phi = u.record()["muscle/quadriceps/fatigue"]  # row k: after step k's pulses (hidden.py)
+    assert all(seen[k][0] == phi[k - 1] for k in seen if 0 < k <= len(phi))
+    assert seen[0][0] == 1.0 and seen[max(seen)][0] < 0.999  # the muscle tires at 0.9 of the limit
+    check_env(fe.FesEnv("fesmj/LegFatigueTracking-v0", duration=0.05, observe_fatigue=True))
+
+
+def test_a_rig_of_six_muscles_observes_each_muscles_fatigue():
+    env = gymnasium.make(
+        "fesmj/TricycleCadence-v0",
+        participant="P1",
+        duration=0.2,
+        control_period=0.01,
+        observe_fatigue=True,
+    )
+    u = env.unwrapped
+    phis = [i for i, n in enumerate(u.hidden.names) if n.endswith("/fatigue/phi")]
+    muscles = [u.hidden.names[i].split("/")[1] for i in phis]
+    assert muscles == [m.name for m in u.sim.muscles] and len(muscles) == 6
+    seen = fatigue_seen(env, 1.0)
+    record = u.record()
+    for i, m in zip(phis, muscles, strict=True):
+        column = record[f"muscle/{m}/fatigue"]
+        assert all(seen[k][i] == column[k - 1] for k in seen if 0 < k <= len(column)), m
+    assert min(seen[max(seen)][phis]) < 1.0
+    check_env(fe.FesEnv("fesmj/TricycleCadence-v0", duration=0.05, observe_fatigue=True))
+
+
+def test_the_dm_control_environment_observes_the_same_fatigue():
+    options = dict(participant="S1", duration=0.05, control_period=0.01, observe_fatigue=True)
+    dm = load_dm("ArmTracking-v0", **options)
+    gym_env = fe.FesEnv("fesmj/ArmTracking-v0", **options)
+    dm.reset(), gym_env.reset()
+    assert list(dm.observation_spec()) == ["time", "readings", "reference", "fatigue"]
+    for _ in range(3):
+        step = dm.step(np.array([0.7, 0.2]))
+        obs = gym_env.step(np.array([0.7, 0.2]))[0]
+        assert np.array_equal(np.concatenate(list(step.observation.values())), obs)
+    assert step.observation["fatigue"].shape == (len(gym_env.hidden.names),)
