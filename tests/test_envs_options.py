@@ -4,14 +4,21 @@ controller as a policy bound without the environment object, and an episode stre
 
 from __future__ import annotations
 
+import pickle
+from dataclasses import replace
+
 import gymnasium
 import numpy as np
+import pytest
 from gymnasium.utils.env_checker import check_env
 
 import fesmj.envs as fe
 from fesmj.envs.dm_env import load as load_dm
 from fesmj.envs.hidden import _variables
+from fesmj.errors import ParameterError
+from fesmj.experiment.trial import run_trial
 from fesmj.parts.muscle import NoFatigue, PulseFatigue, RienerFatigue
+from tests.test_envs import differing
 
 
 def fatigue_seen(env, action: float) -> dict[int, np.ndarray]:
@@ -106,3 +113,39 @@ def test_the_dm_control_environment_observes_the_same_fatigue():
         obs = gym_env.step(np.array([0.7, 0.2]))[0]
         assert np.array_equal(np.concatenate(list(step.observation.values())), obs)
     assert step.observation["fatigue"].shape == (len(gym_env.hidden.names),)
+
+
+# ---------------------------------------------------------------- a policy bound without the env
+def run_with(env, policy) -> None:
+    obs, _ = env.reset()
+    done = False
+    while not done:
+        obs, _, terminated, truncated, _ = env.step(policy(obs))
+        done = terminated or truncated
+
+
+def test_a_policy_bound_from_the_environments_spec_gives_run_trials_record():
+    env = gymnasium.make(
+        "fesmj/LegTracking-v0", participant="subject2-ll", duration=0.2, units=True
+    )
+    policy = pickle.loads(pickle.dumps(fe.as_policy(None, env.spec)))  # unbound: it pickles
+    assert policy.env is None
+    run_with(env, policy)
+    assert policy.env is not env.unwrapped  # bound at the first call to its own copy of the env
+    baseline = run_trial(replace(env.unwrapped.baseline_spec, metrics=())).record
+    assert env.unwrapped.record().n_rows() == baseline.n_rows() == 200
+    assert differing(env, baseline) == []
+
+
+def test_a_policy_without_an_environment_binds_when_told_and_not_before():
+    env = gymnasium.make("fesmj/ArmTracking-v0", participant="S1", duration=0.1, units=True)
+    obs, _ = env.reset()
+    unbound = fe.as_policy(None)
+    with pytest.raises(ParameterError, match="env"):
+        unbound(obs)
+    assert unbound.bind(env) is unbound
+    bound = fe.as_policy(None, env)
+    for _ in range(20):
+        action = unbound(obs)
+        assert np.array_equal(action, bound(obs))
+        obs = env.step(action)[0]

@@ -8,6 +8,12 @@ observation (float64, so bit for bit what a controller in the trial reads) and r
 normalised action that asks for exactly the controllers' commands. Run through the environment, a
 controller therefore gives the record of ``run_trial`` of the scenario's spec
 (``tests/test_envs.py`` checks it bit for bit on every rig).
+
+The binding needs the environment's rig, outputs and limits, so ``as_policy(controller, env)``
+binds at once; ``as_policy(controller, env.spec)`` (Gymnasium's ``EnvSpec``, or an id such as
+``"fesmj/LegTracking-v0"``) binds at the first call, to an environment ``gymnasium.make`` builds
+from the spec in the process where the policy runs (so the unbound policy pickles: a worker builds
+its own); ``as_policy(controller)`` waits for :meth:`ControllerPolicy.bind`.
 """
 
 from __future__ import annotations
@@ -15,7 +21,9 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import gymnasium
 import numpy as np
+from gymnasium.envs.registration import EnvSpec
 
 from fesmj.errors import ParameterError
 from fesmj.experiment import registry
@@ -23,10 +31,21 @@ from fesmj.parts.controller import Controller, ControlStack
 
 
 class ControllerPolicy:
-    """``policy(observation) -> action`` computing fesmj controllers' laws; resets them at t = 0."""
+    """``policy(observation) -> action`` computing fesmj controllers' laws; resets them at t = 0.
+    ``env``: an environment (bound now), its spec or id (bound at the first call) or None (bound by
+    :meth:`bind`)."""
 
-    def __init__(self, controllers: Any, env: Any):
+    def __init__(self, controllers: Any, env: Any = None):
+        self.controllers = controllers
+        self.env: Any = None
+        self.spec = env if isinstance(env, str | EnvSpec) else None
+        if env is not None and self.spec is None:
+            self.bind(env)
+
+    def bind(self, env: Any) -> ControllerPolicy:
+        """Bind the controllers to ``env``'s rig at its agent period; returns the policy."""
         self.env = env.unwrapped
+        controllers = self.controllers
         if controllers is None:
             controllers = {
                 c["name"]: registry.build({k: v for k, v in c.items() if k != "name"})
@@ -47,8 +66,21 @@ class ControllerPolicy:
         self._index = [
             list(self.env.outputs).index(o) for c in self.stack.controllers for o in c.outputs
         ]
+        return self
+
+    def _bind_lazily(self) -> None:
+        if self.spec is None:
+            raise ParameterError(
+                "env",
+                None,
+                "an environment or its spec to bind the controllers to: as_policy(controller, "
+                "env), as_policy(controller, env.spec), or policy.bind(env) before the first call",
+            )
+        self.bind(gymnasium.make(self.spec))
 
     def __call__(self, observation: np.ndarray) -> np.ndarray:
+        if self.env is None:
+            self._bind_lazily()
         t = float(observation[0])
         if t == 0.0:
             self.stack.reset()
@@ -63,7 +95,9 @@ class ControllerPolicy:
 
 
 def as_policy(
-    controller: Controller | Sequence[Controller] | Mapping[str, Controller] | None, env: Any
+    controller: Controller | Sequence[Controller] | Mapping[str, Controller] | None,
+    env: Any = None,
 ) -> ControllerPolicy:
-    """``controller`` (None: the task's own, from the scenario) as a policy of ``env``."""
+    """``controller`` (None: the task's own, from the scenario) as a policy of ``env`` (an
+    environment; its spec or id: bound at the first call; None: bound by ``policy.bind(env)``)."""
     return ControllerPolicy(controller, env)
