@@ -11,12 +11,23 @@ from __future__ import annotations
 
 import gymnasium
 
+from fesmj.envs.backends import make_vector
 from fesmj.envs.gym_env import FesEnv
 from fesmj.envs.policy import as_policy
+from fesmj.envs.ray_vector import RayVectorEnv
 from fesmj.envs.tasks import TASKS, Task
-from fesmj.envs.vector import FesVectorEnv, make_vector
+from fesmj.envs.vector import FesVectorEnv
 
-__all__ = ["TASKS", "FesEnv", "FesVectorEnv", "Task", "as_policy", "make_vector", "register"]
+__all__ = [
+    "TASKS",
+    "FesEnv",
+    "FesVectorEnv",
+    "RayVectorEnv",
+    "Task",
+    "as_policy",
+    "make_vector",
+    "register",
+]
 
 
 def register() -> None:

@@ -7,10 +7,9 @@ out), N such calls in a row, not one fused call over N models. Batched observati
 flags follow Gymnasium's vector API with its ``NextStep`` autoreset (the step after an episode's
 end resets that simulation and returns its first observation, reward 0).
 
-Across processes, when N exceeds the cores: ``make_vector(..., processes=True)`` returns
-Gymnasium's own ``AsyncVectorEnv`` of the same environments (one process per simulation; the
-compiled block loads from the on-disk cache in each). ``benchmarks/bench_envs.py`` measures what a
-step costs beside the bare ``mj_step`` of the same model.
+Across processes and machines: :func:`fesmj.envs.backends.make_vector`.
+``benchmarks/bench_envs.py`` measures what a step costs beside the bare ``mj_step`` of the same
+model.
 """
 
 from __future__ import annotations
@@ -18,7 +17,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -68,53 +66,50 @@ class FesVectorEnv(VectorEnv):
             seeds = [seed + i for i in range(self.num_envs)]
         else:
             seeds = list(seed)
+        observations, each = self.reset_each(seeds)
+        return observations, self.merge_infos(each)
+
+    def reset_each(self, seeds: Sequence[int | None]) -> tuple[np.ndarray, list[dict[str, Any]]]:
+        """Reset every environment (with its seed, None: its own); the observations and each
+        environment's info (:class:`~fesmj.envs.ray_vector.RayVectorEnv` merges slices of them)."""
         observations: list[np.ndarray] = []
-        infos: dict[str, Any] = {}
-        for i, (env, s) in enumerate(zip(self.envs, seeds, strict=True)):
+        infos: list[dict[str, Any]] = []
+        for env, s in zip(self.envs, seeds, strict=True):
             obs, info = env.reset(seed=s)
             observations.append(obs)
-            infos = self._add_info(infos, info, i)
+            infos.append(info)
         self._ended[:] = False
         return np.stack(observations), infos
 
     def step(self, actions):
+        *batch, each = self.step_each(actions)
+        return (*batch, self.merge_infos(each))
+
+    def step_each(self, actions) -> tuple[Any, ...]:
+        """One agent step of every environment (an ended one resets: ``NextStep`` autoreset):
+        observations, rewards, terminated, truncated and each environment's info."""
         actions = np.asarray(actions, dtype=np.float64)
         obs = np.empty((self.num_envs, *self.single_observation_space.shape))  # type: ignore[misc]
         rewards = np.zeros(self.num_envs)
         terminated = np.zeros(self.num_envs, dtype=bool)
         truncated = np.zeros(self.num_envs, dtype=bool)
-        infos: dict[str, Any] = {}
+        infos: list[dict[str, Any]] = []
         for i, env in enumerate(self.envs):
             if self._ended[i]:
                 obs[i], info = env.reset()
             else:
                 obs[i], rewards[i], terminated[i], truncated[i], info = env.step(actions[i])
-            infos = self._add_info(infos, info, i)
+            infos.append(info)
         self._ended = terminated | truncated
         return obs, rewards, terminated, truncated, infos
+
+    def merge_infos(self, each: Sequence[dict[str, Any]]) -> dict[str, Any]:
+        """Gymnasium's batched info dict of one info per environment."""
+        infos: dict[str, Any] = {}
+        for i, info in enumerate(each):
+            infos = self._add_info(infos, info, i)
+        return infos
 
     def close_extras(self, **kwargs: Any) -> None:
         for env in self.envs:
             env.close()
-
-
-def make_vector(
-    task_id: str,
-    participants: Sequence[str | None],
-    seeds: Sequence[int] | None = None,
-    processes: bool = False,
-    **options: Any,
-) -> VectorEnv:
-    """The vector environment of ``task_id`` over ``participants`` (and ``seeds``): in this process
-    (:class:`FesVectorEnv`), or one process per simulation (Gymnasium's ``AsyncVectorEnv``)."""
-    if not processes:
-        return FesVectorEnv(task_id, participants, seeds, **options)
-    seeds = list(range(len(participants))) if seeds is None else list(seeds)
-
-    def maker(p: str | None, s: int):
-        return lambda: FesEnv(task_id, participant=p, seed=s, **options)
-
-    return gym.vector.AsyncVectorEnv(
-        [maker(p, s) for p, s in zip(participants, seeds, strict=True)],
-        autoreset_mode=AutoresetMode.NEXT_STEP,
-    )
