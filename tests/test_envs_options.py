@@ -5,12 +5,16 @@ controller as a policy bound without the environment object, and an episode stre
 from __future__ import annotations
 
 import pickle
+import subprocess
+import sys
+import warnings
 from dataclasses import replace
 
 import gymnasium
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from rerun.chunk import RrdReader
 
 import fesmj.envs as fe
 from fesmj.envs.dm_env import load as load_dm
@@ -149,3 +153,73 @@ def test_a_policy_without_an_environment_binds_when_told_and_not_before():
         action = unbound(obs)
         assert np.array_equal(action, bound(obs))
         obs = env.step(action)[0]
+
+
+# ---------------------------------------------------------------- the Rerun view of an episode
+def view_of(path) -> tuple[list[str], list[tuple[str, ...]]]:
+    """The entity paths of an ``.rrd``'s recording and its blueprint's views (kind, title, origin;
+    the views' ids are random)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        reader = RrdReader(str(path))
+        entities = sorted({c.entity_path for c in reader.stream()})
+        views = []
+        for chunk in reader.stream(store=reader.blueprints()[0]):
+            batch = chunk.to_record_batch().to_pydict()
+            fields = {k.split(":")[-1]: v for k, v in batch.items()}
+            if "class_identifier" in fields:
+                views += [
+                    (kind[0], name[0], origin[0])
+                    for kind, name, origin in zip(
+                        fields["class_identifier"],
+                        fields["display_name"],
+                        fields["space_origin"],
+                        strict=True,
+                    )
+                ]
+    return entities, sorted(views)
+
+
+def test_an_episode_streams_with_the_view_of_fesmj_run(tmp_path):
+    cli = [sys.executable, "-m", "fesmj", "run", "leg-tracking", "--participant", "subject1-rl"]
+    options = ["--duration", "0.3", "--executor", "serial", "--rerun", "save", "--no-figures"]
+    subprocess.run([*cli, *options, "--out", str(tmp_path)], check=True, capture_output=True)
+    ran = view_of(next((tmp_path / "leg-tracking" / "latest").glob("*.rrd")))
+    env = gymnasium.make(
+        "fesmj/LegTracking-v0", participant="subject1-rl", duration=0.3, units=True
+    )
+    policy = fe.as_policy(None, env)
+    obs, _ = env.reset()
+    env.unwrapped.stream("save", str(tmp_path / "episode.rrd"))  # until the next reset
+    done = False
+    while not done:
+        obs, _, terminated, truncated, _ = env.step(policy(obs))
+        done = terminated or truncated
+    env.close()
+    record = env.unwrapped.record()
+    streamed = view_of(tmp_path / "episode.rrd")
+    assert "/signals/tracking" in ran[0] and "/signals/error" in ran[0]
+    assert streamed == ran
+    baseline = run_trial(replace(env.unwrapped.baseline_spec, metrics=())).record
+    for signal in ("q_d", "error"):  # the agent plots what RISE plotted
+        assert np.array_equal(
+            record[f"controller/agent/{signal}"], baseline[f"controller/rise/{signal}"]
+        )
+
+
+def test_the_agents_view_signals_are_the_same_in_both_loops(monkeypatch):
+    records = []
+    for loop in ("compiled", "python"):
+        monkeypatch.setenv("FESMJ_LOOP", loop)
+        env = gymnasium.make("fesmj/ArmTracking-v0", participant="S1", duration=0.05, units=True)
+        run_with(env, fe.as_policy(None, env))
+        records.append(env.unwrapped.record())
+    compiled, python = records
+    assert [c for c in compiled.columns if c.startswith("controller/agent/")] == [
+        "controller/agent/q_d",
+        "controller/agent/error",
+        "controller/agent/command_biceps",
+        "controller/agent/command_triceps",
+    ]
+    assert list(compiled.columns) == list(python.columns)
+    assert all(np.array_equal(compiled[c], python[c]) for c in compiled.columns)

@@ -23,39 +23,72 @@ from typing import TYPE_CHECKING
 
 import mujoco
 
+from fesmj.errors import ParameterError
 from fesmj.kernel import part_state, restore_part
-from fesmj.parts.controller import KernelController
+from fesmj.parts.controller import KernelController, bind_reference
 
 if TYPE_CHECKING:
     from fesmj.engine.simulation import Simulation
+    from fesmj.parts.trajectories import Trajectory
+    from fesmj.rig.rig import Rig
 
 
 def agent_command_kernel(p, s, t, reference, readings, out, signals) -> None:
     """Kernel: ``out[i] = s[i]``, the agent's latest command per output (stimulator or motor
-    units)."""
+    units); tracking a reference, also the signals ``q_d``, ``error = q_d - q`` (rad, ``q`` the
+    reading ``p[0]``) and each command."""
     for i in range(len(out)):
         out[i] = s[i]
+    if len(signals) > 0:
+        signals[0] = reference[0]
+        signals[1] = reference[0] - readings[int(p[0])]
+        for i in range(len(out)):
+            signals[2 + i] = s[i]
 
 
 class AgentCommand(KernelController):
     """Drives ``outputs`` (stimulation channels, inputs of the trial's pattern or motors) with the
     command an agent set last (``s``, one value per output; 0 after a reset), every
-    ``control_period`` (s; None: the simulation's). Records no signals."""
+    ``control_period`` (s; None: the simulation's).
+
+    Given the ``reference`` (a trajectory) and ``angle_sensor`` of the controller it stands in for,
+    it records what that controller's view shows (``fesmj run``'s Rerun view and figures): ``q_d``
+    beside the angle in the tracking plot, the ``error`` q_d - q (rad) and each output's command
+    (``command_<output>``, in the control plot); these signals change nothing in the trial. Without
+    them it records no signals."""
 
     name = "agent"
     kernel = agent_command_kernel
+    _handles = ("reference_at",)  # the reference's bound call, set by bind (not state)
+    plot_groups = {"q_d": "tracking"}
 
     def __init__(
         self,
         outputs: Sequence[str],
         control_period: float | None = None,
         units: str = "",
+        reference: Trajectory | None = None,
+        angle_sensor: str | None = None,
     ):
         self.outputs = tuple(str(o) for o in outputs)
         self.control_period = control_period
         self.units = units
+        if (reference is None) != (angle_sensor is None):
+            raise ParameterError(
+                "agent-command angle_sensor", angle_sensor, "given with a reference, and only then"
+            )
+        self.reference, self.angle_sensor = reference, angle_sensor
+        if reference is not None:
+            self.signal_names = ("q_d", "error", *(f"command_{o}" for o in self.outputs))
+            self.signal_units = {"q_d": "rad", "error": "rad"}
         self.p = [0.0]
         self.s = [0.0] * len(self.outputs)
+
+    def bind(self, rig: Rig, period: float) -> None:
+        if self.angle_sensor is not None:
+            self.p[0] = float(rig.sensor_index(self.angle_sensor))
+            bind_reference(self, period)
+        super().bind(rig, period)
 
     def reset(self) -> None:
         super().reset()

@@ -190,11 +190,27 @@ class FesEnv(gym.Env):
         return a
 
     # ------------------------------------------------------------ the Gymnasium interface
-    def stream(self, sink: Any) -> None:
-        """Stream this episode to ``sink`` (e.g. ``fesmj.view.rerun_sink.RerunSink("save",
-        "episode.rrd")``: the view of ``fesmj run --rerun``); the sink is closed at the next reset
-        or :meth:`close`."""
+    def stream(self, sink: Any, path: str | None = None) -> Any:
+        """Stream this episode to Rerun with the view of ``fesmj run --rerun``: ``sink`` a mode of
+        :class:`~fesmj.view.rerun_sink.RerunSink` (``"save"`` to the ``.rrd`` at ``path``,
+        ``"spawn"`` a viewer, ``"web"``), which gets the run's application id, 3D-view title and
+        recording id, or a sink of your own; the sink (returned) is closed at the next reset or
+        :meth:`close`. The agent's stand-in records the replaced controller's reference and error,
+        so the plots are the run's (:class:`~fesmj.envs.agent.AgentCommand`)."""
+        if isinstance(sink, str):
+            from fesmj.view.rerun_sink import RerunSink
+
+            spec, scenario = self.spec_of_trial, self.task.scenario
+            sink = RerunSink(
+                sink,
+                path if sink == "save" else None,
+                app_id=f"fesmj-{scenario}",
+                title=spec.tags.get("title", spec.rig.replace("_", " ")),
+                recording_id=f"{scenario}-{spec.name}",
+                fallback=path,
+            )
         self.sim.add_sink(sink)
+        return sink
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)

@@ -113,7 +113,8 @@ def agent_spec(
 ) -> tuple[TrialSpec, list[dict[str, Any]], float]:
     """``spec`` with its controllers except those of a type in ``keep`` replaced by one
     :class:`~fesmj.envs.agent.AgentCommand` (where the first of them was, driving all their
-    outputs); also the replaced controllers' components and the agent's period (s)."""
+    outputs, recording the first one's reference and error); also the replaced controllers'
+    components and the agent's period (s)."""
     replaced: list[dict[str, Any]] = [
         dict(c) for c in spec.controllers if c.get("type") not in keep
     ]
@@ -128,12 +129,16 @@ def agent_spec(
     if control_period is None and len(periods) != 1:
         raise ParameterError("control_period", None, f"one period for the agent ({periods})")
     period = float(control_period if control_period is not None else periods.pop())
-    stand_in = {
+    stand_in: dict[str, Any] = {
         "name": AGENT,
         "type": "agent-command",
         "outputs": outputs,
         "control_period": period,
     }
+    first = registry.build({k: v for k, v in replaced[0].items() if k != "name"})
+    if "reference" in replaced[0] and isinstance(getattr(first, "angle_sensor", None), str):
+        # the view of the replaced controller: its reference and error (AgentCommand)
+        stand_in.update(reference=replaced[0]["reference"], angle_sensor=first.angle_sensor)
     controllers: list[Mapping[str, Any]] = []
     for kept in spec.controllers:
         if kept.get("type") in keep:
