@@ -44,16 +44,11 @@ def run_episode(env, policy) -> list[np.ndarray]:
 
 def differing(env, baseline) -> list[str]:
     """The columns of the baseline record (except the replaced controllers' own signals) that the
-    environment's record does not reproduce bit for bit, and any column only the environment has
-    (but the agent's own signals, which its view plots)."""
+    environment's record does not reproduce bit for bit, and any column only the environment has."""
     u = env.unwrapped
     own = tuple(f"controller/{c['name']}/" for c in u.replaced)
     record = u.record()
-    extra = [
-        c
-        for c in record.columns
-        if c not in baseline.columns and not c.startswith("controller/agent/")
-    ]
+    extra = [c for c in record.columns if c not in baseline.columns]
     return extra + [
         c
         for c in baseline.columns

@@ -190,7 +190,9 @@ def test_an_episode_streams_with_the_view_of_fesmj_run(tmp_path):
     )
     policy = fe.as_policy(None, env)
     obs, _ = env.reset()
+    assert not [c for c in env.unwrapped.sim.recorder.names if c.startswith("controller/agent/")]
     env.unwrapped.stream("save", str(tmp_path / "episode.rrd"))  # until the next reset
+    assert env.unwrapped.view_signals  # turned on: the trial rebuilt before its first step
     done = False
     while not done:
         obs, _, terminated, truncated, _ = env.step(policy(obs))
@@ -211,7 +213,9 @@ def test_the_agents_view_signals_are_the_same_in_both_loops(monkeypatch):
     records = []
     for loop in ("compiled", "python"):
         monkeypatch.setenv("FESMJ_LOOP", loop)
-        env = gymnasium.make("fesmj/ArmTracking-v0", participant="S1", duration=0.05, units=True)
+        env = gymnasium.make(
+            "fesmj/ArmTracking-v0", participant="S1", duration=0.05, units=True, view_signals=True
+        )
         run_with(env, fe.as_policy(None, env))
         records.append(env.unwrapped.record())
     compiled, python = records

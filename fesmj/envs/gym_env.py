@@ -79,7 +79,10 @@ class FesEnv(gym.Env):
     per output, instead of normalised: every command exactly representable), ``motors`` (the agent
     drives the task's motors too, each in [-1, 1] of its actuator's control range, instead of the
     task's motor controller: the tricycle's admittance controller), ``observe_fatigue`` (the
-    observation ends with the muscles' hidden fatigue state, :mod:`fesmj.envs.hidden`)."""
+    observation ends with the muscles' hidden fatigue state, :mod:`fesmj.envs.hidden`),
+    ``view_signals`` (the agent's stand-in records the replaced controller's reference and error
+    and its own commands, ``controller/agent/...``, for the view of ``fesmj run``; 4-8 % of an agent
+    step at 1 ms, ``benchmarks/bench_agent_view.py``; off unless :meth:`stream` turns it on)."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
@@ -97,6 +100,7 @@ class FesEnv(gym.Env):
         units: bool = False,
         motors: bool = False,
         observe_fatigue: bool = False,
+        view_signals: bool = False,
     ):
         self.task = task(task_id)
         if render_mode not in (None, "rgb_array"):
@@ -108,6 +112,7 @@ class FesEnv(gym.Env):
         self.control_period = control_period
         self.keep = () if motors else self.task.keep
         self.observe_fatigue = bool(observe_fatigue)
+        self.view_signals = bool(view_signals)
         self.sim: Simulation = self._build(seed)
         n_obs, n_hidden = len(self.observation_names), len(self.hidden.names) if self.hidden else 0
         low = np.full(n_obs, -np.inf)
@@ -126,7 +131,7 @@ class FesEnv(gym.Env):
         """Build the trial for ``seed`` (the scenario's spec with the agent's stand-in)."""
         base = scenario_spec(self.task, self.participant, self.duration, seed, self.protocol)
         self.spec_of_trial, self.replaced, self.period = agent_spec(
-            base, self.keep, self.control_period
+            base, self.keep, self.control_period, self.view_signals
         )
         self.baseline_spec = base
         previous: Simulation | None = getattr(self, "sim", None)
@@ -195,8 +200,14 @@ class FesEnv(gym.Env):
         :class:`~fesmj.view.rerun_sink.RerunSink` (``"save"`` to the ``.rrd`` at ``path``,
         ``"spawn"`` a viewer, ``"web"``), which gets the run's application id, 3D-view title and
         recording id, or a sink of your own; the sink (returned) is closed at the next reset or
-        :meth:`close`. The agent's stand-in records the replaced controller's reference and error,
-        so the plots are the run's (:class:`~fesmj.envs.agent.AgentCommand`)."""
+        :meth:`close`. For the run's plots the agent's stand-in records the replaced controller's
+        reference and error (``view_signals``, :class:`~fesmj.envs.agent.AgentCommand`): called
+        before the episode's first step, this turns them on (the trial is rebuilt, with the same
+        seed and the same first observation); later, the episode streams without those plots."""
+        if not self.view_signals and self.sim.state.k == 0:
+            self.view_signals = True
+            self._build(self.seed)
+            self._readings = peek_readings(self.sim)
         if isinstance(sink, str):
             from fesmj.view.rerun_sink import RerunSink
 

@@ -109,12 +109,12 @@ def scenario_spec(
 
 
 def agent_spec(
-    spec: TrialSpec, keep: tuple[str, ...], control_period: float | None
+    spec: TrialSpec, keep: tuple[str, ...], control_period: float | None, view: bool = False
 ) -> tuple[TrialSpec, list[dict[str, Any]], float]:
     """``spec`` with its controllers except those of a type in ``keep`` replaced by one
     :class:`~fesmj.envs.agent.AgentCommand` (where the first of them was, driving all their
-    outputs, recording the first one's reference and error); also the replaced controllers'
-    components and the agent's period (s)."""
+    outputs; with ``view``, recording the first one's reference and error for the view of
+    ``fesmj run``); also the replaced controllers' components and the agent's period (s)."""
     replaced: list[dict[str, Any]] = [
         dict(c) for c in spec.controllers if c.get("type") not in keep
     ]
@@ -136,7 +136,11 @@ def agent_spec(
         "control_period": period,
     }
     first = registry.build({k: v for k, v in replaced[0].items() if k != "name"})
-    if "reference" in replaced[0] and isinstance(getattr(first, "angle_sensor", None), str):
+    if (
+        view
+        and "reference" in replaced[0]
+        and isinstance(getattr(first, "angle_sensor", None), str)
+    ):
         # the view of the replaced controller: its reference and error (AgentCommand)
         stand_in.update(reference=replaced[0]["reference"], angle_sensor=first.angle_sensor)
     controllers: list[Mapping[str, Any]] = []
