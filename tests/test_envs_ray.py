@@ -43,6 +43,7 @@ def test_the_ray_vector_environment_steps_as_the_sync_one():
     )
     try:
         assert isinstance(vec, fe.RayVectorEnv) and vec.slices == [range(0, 2), range(2, 3)]
+        assert [n["NodeManagerAddress"] for n in ray.nodes()] == ["127.0.0.1"]  # loopback only
         assert vec.observation_space == ref.observation_space
         obs, info = vec.reset(seed=5)
         expected, expected_info = ref.reset(seed=5)
