@@ -15,8 +15,12 @@ admittance controller): one value per motor in [-1, 1] of the actuator's control
 
 **Observation** (float64): ``[t, readings..., q_d(t + h), q_d'(t + h) for h in (0, *lookahead)]``:
 the time (s), every sensor of the rig as a controller reads it (after the trial's measurement
-models: encoder counts, velocity estimates; never the muscles' hidden state), and the reference
-(rad, rad/s) of the replaced controller now and ``lookahead`` seconds ahead.
+models: encoder counts, velocity estimates; not the muscles' hidden state), and the reference
+(rad, rad/s) of the replaced controller now and ``lookahead`` seconds ahead. With
+``observe_fatigue=True`` the muscles' hidden fatigue state follows (:mod:`fesmj.envs.hidden`: each
+muscle's fitness ``phi``, and each recruitment group's on a pulse-level muscle). The names of the
+entries, in order, are :attr:`FesEnv.observation_names` (``"time_s"``, ``"sensor/<sensor>"``,
+``"reference/angle@+<h>s"``, ``"reference/velocity@+<h>s"``, ``"muscle/<muscle>/fatigue/phi"``).
 
 **Reward** per agent step: ``-(e / 10 deg)^2 - stimulation_cost * mean((command / limit)^2)``,
 with ``e`` the tracking error ``q_d(t) - q(t)`` (rad) of the replaced controller's angle sensor
@@ -39,6 +43,7 @@ import numpy as np
 from fesmj.engine.record import TrialRecord
 from fesmj.engine.simulation import Simulation
 from fesmj.envs.agent import AgentCommand, peek_readings
+from fesmj.envs.hidden import HiddenFatigue
 from fesmj.envs.render import Renderer
 from fesmj.envs.tasks import AGENT, agent_spec, scenario_spec, task
 from fesmj.errors import FesmjError, ParameterError
@@ -73,7 +78,11 @@ class FesEnv(gym.Env):
     name's suffix; None: the task's), ``units`` (actions in the stimulator's units, ``[0, limit]``
     per output, instead of normalised: every command exactly representable), ``motors`` (the agent
     drives the task's motors too, each in [-1, 1] of its actuator's control range, instead of the
-    task's motor controller: the tricycle's admittance controller)."""
+    task's motor controller: the tricycle's admittance controller), ``observe_fatigue`` (the
+    observation ends with the muscles' hidden fatigue state, :mod:`fesmj.envs.hidden`),
+    ``view_signals`` (the agent's stand-in records the replaced controller's reference and error
+    and its own commands, ``controller/agent/...``, for the view of ``fesmj run``; 4-8 % of an agent
+    step at 1 ms, ``benchmarks/bench_agent_view.py``; off unless :meth:`stream` turns it on)."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
 
@@ -90,6 +99,8 @@ class FesEnv(gym.Env):
         protocol: str | None = None,
         units: bool = False,
         motors: bool = False,
+        observe_fatigue: bool = False,
+        view_signals: bool = False,
     ):
         self.task = task(task_id)
         if render_mode not in (None, "rgb_array"):
@@ -100,9 +111,14 @@ class FesEnv(gym.Env):
         self.participant, self.duration, self.protocol = participant, duration, protocol
         self.control_period = control_period
         self.keep = () if motors else self.task.keep
+        self.observe_fatigue = bool(observe_fatigue)
+        self.view_signals = bool(view_signals)
         self.sim: Simulation = self._build(seed)
-        n_obs = 1 + len(self.sim.rig.sensor_names) + 2 * (1 + len(self.lookahead))
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n_obs,), np.float64)
+        n_obs, n_hidden = len(self.observation_names), len(self.hidden.names) if self.hidden else 0
+        low = np.full(n_obs, -np.inf)
+        high = np.full(n_obs, np.inf)
+        low[n_obs - n_hidden :], high[n_obs - n_hidden :] = 0.0, 1.0  # fitness is in [0, 1]
+        self.observation_space = gym.spaces.Box(low, high, dtype=np.float64)
         self.units = bool(units)
         high = self.limits if self.units else np.ones(len(self.outputs))
         low = np.where([o in self.sim.motor_names for o in self.outputs], -high, 0.0)
@@ -115,7 +131,7 @@ class FesEnv(gym.Env):
         """Build the trial for ``seed`` (the scenario's spec with the agent's stand-in)."""
         base = scenario_spec(self.task, self.participant, self.duration, seed, self.protocol)
         self.spec_of_trial, self.replaced, self.period = agent_spec(
-            base, self.keep, self.control_period
+            base, self.keep, self.control_period, self.view_signals
         )
         self.baseline_spec = base
         previous: Simulation | None = getattr(self, "sim", None)
@@ -135,7 +151,17 @@ class FesEnv(gym.Env):
         self.reference.on_grid(self.period)
         self.angle = sim.rig.sensor_index(first.angle_sensor)
         self._rows = self._references()
+        self.hidden = HiddenFatigue(sim) if self.observe_fatigue else None
         return sim
+
+    @property
+    def observation_names(self) -> list[str]:
+        """The name of each entry of the observation, in order (module docstring)."""
+        refs = [
+            f"reference/{q}@+{h:g}s" for h in (0.0, *self.lookahead) for q in ("angle", "velocity")
+        ]
+        hidden = [] if self.hidden is None else self.hidden.names
+        return ["time_s", *(f"sensor/{n}" for n in self.sim.rig.sensor_names), *refs, *hidden]
 
     def _limit(self, output: str) -> float:
         stim = self.sim.stimulator
@@ -169,11 +195,33 @@ class FesEnv(gym.Env):
         return a
 
     # ------------------------------------------------------------ the Gymnasium interface
-    def stream(self, sink: Any) -> None:
-        """Stream this episode to ``sink`` (e.g. ``fesmj.view.rerun_sink.RerunSink("save",
-        "episode.rrd")``: the view of ``fesmj run --rerun``); the sink is closed at the next reset
-        or :meth:`close`."""
+    def stream(self, sink: Any, path: str | None = None) -> Any:
+        """Stream this episode to Rerun with the view of ``fesmj run --rerun``: ``sink`` a mode of
+        :class:`~fesmj.view.rerun_sink.RerunSink` (``"save"`` to the ``.rrd`` at ``path``,
+        ``"spawn"`` a viewer, ``"web"``), which gets the run's application id, 3D-view title and
+        recording id, or a sink of your own; the sink (returned) is closed at the next reset or
+        :meth:`close`. For the run's plots the agent's stand-in records the replaced controller's
+        reference and error (``view_signals``, :class:`~fesmj.envs.agent.AgentCommand`): called
+        before the episode's first step, this turns them on (the trial is rebuilt, with the same
+        seed and the same first observation); later, the episode streams without those plots."""
+        if not self.view_signals and self.sim.state.k == 0:
+            self.view_signals = True
+            self._build(self.seed)
+            self._readings = peek_readings(self.sim)
+        if isinstance(sink, str):
+            from fesmj.view.rerun_sink import RerunSink
+
+            spec, scenario = self.spec_of_trial, self.task.scenario
+            sink = RerunSink(
+                sink,
+                path if sink == "save" else None,
+                app_id=f"fesmj-{scenario}",
+                title=spec.tags.get("title", spec.rig.replace("_", " ")),
+                recording_id=f"{scenario}-{spec.name}",
+                fallback=path,
+            )
         self.sim.add_sink(sink)
+        return sink
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -227,7 +275,9 @@ class FesEnv(gym.Env):
         row = self._rows.get(k)
         if row is None:  # a step that stopped early (a failure)
             row = self._reference_row(k)
-        return np.concatenate([[k * self.sim.timestep], self._readings, row])
+        if self.hidden is None:
+            return np.concatenate([[k * self.sim.timestep], self._readings, row])
+        return np.concatenate([[k * self.sim.timestep], self._readings, row, self.hidden.values()])
 
     def record(self) -> TrialRecord:
         """The episode's record so far (the columns of ``fesmj run``'s record.parquet)."""
