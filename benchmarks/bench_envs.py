@@ -37,7 +37,7 @@ import mujoco
 import numpy as np
 
 import fesmj.envs as fe
-from fesmj.engine import compiled
+from fesmj.engine import numba_calls
 
 TASK = "fesmj/LegTracking-v0"
 WHO = "subject1-rl"
@@ -48,7 +48,7 @@ def bare_numba(model: mujoco.MjModel, n: int) -> float:
     if not _LOOP:
         import numba
 
-        step = compiled.mujoco_calls()[2]
+        step = numba_calls.mujoco_calls()[2]
 
         @numba.njit
         def loop(m, d, n):

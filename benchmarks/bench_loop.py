@@ -46,7 +46,7 @@ from pathlib import Path
 
 import mujoco
 
-from fesmj.engine import compiled
+from fesmj.engine import compiled, numba_calls
 from fesmj.experiment.executors import loop_environment
 from fesmj.experiment.scenario import RunOptions
 from fesmj.experiment.trial import build_simulation, run_trial
@@ -83,7 +83,7 @@ def bare_numba(sim, n: int) -> float:
     if not _NUMBA_LOOP:
         import numba
 
-        step = compiled.mujoco_calls()[2]
+        step = numba_calls.mujoco_calls()[2]
 
         @numba.njit
         def loop(m, d, n):

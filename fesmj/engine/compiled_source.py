@@ -82,7 +82,7 @@ class Layout:
             f"# fesmj compiled block v{VERSION}; kernels "
             f"{hashlib.sha256(kernels.encode()).hexdigest()[:16]}",
             "import numba",
-            "from fesmj.engine.compiled import jit, mujoco_calls",
+            "from fesmj.engine.numba_calls import jit, mujoco_calls",
             "mj_step1, mj_step2, _ = mujoco_calls()",
         ]
         head += [

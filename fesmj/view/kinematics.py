@@ -1,8 +1,9 @@
 """The Rerun sink's 3D frames: for each frame of a batch, MuJoCo's own ``mj_kinematics`` and
 ``mj_tendon`` on the sink's ``MjData``, the body positions, orientations and tendon wrap points
 copied out, in one numba loop (MuJoCo's C functions called from numba as the compiled loop calls
-``mj_step``, :func:`fesmj.engine.compiled.mujoco_calls`; cached by numba, ``cache=True``). A Python
-loop over the frames costs about 20 us per frame in ``MjData`` copies, more than the kinematics.
+``mj_step``, :func:`fesmj.engine.numba_calls.mujoco_call`; cached by numba, ``cache=True``). A
+Python loop over the frames costs about 20 us per frame in ``MjData`` copies, more than the
+kinematics.
 """
 
 from __future__ import annotations
@@ -10,11 +11,10 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from fesmj.engine import compiled
+from fesmj.engine.numba_calls import mujoco_call
 
-compiled.mujoco_calls()  # libmujoco's symbols for the calls below (before any compile or load)
-_KINEMATICS = compiled._mujoco_call("mj_kinematics")
-_TENDON = compiled._mujoco_call("mj_tendon")
+_KINEMATICS = mujoco_call("mj_kinematics")
+_TENDON = mujoco_call("mj_tendon")
 
 
 @numba.njit(cache=True)
