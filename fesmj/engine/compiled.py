@@ -38,7 +38,10 @@ from fesmj.engine.numba_calls import load_block
 from fesmj.errors import ControllerOutputError, ParameterError
 
 LOOPS = ("auto", "python", "compiled")
-REF_CACHE = 4096  # reference samples evaluated at once per controller
+REF_CACHE = 4096  #: reference samples cached per controller
+#: fewest reference samples evaluated at once (a run of short calls evaluates one stretch per
+#: this many control steps)
+REF_MIN = 1024
 #: steps: shorter auto calls run the Python loop (compiled set-up per call:
 #: bench_loop.py --short-calls)
 SHORT_RUN = 4
@@ -83,8 +86,16 @@ def set_loop(sim, loop: str | None) -> None:
 
 
 def part_ids(sim) -> tuple[int, ...]:
-    """The identities of a simulation's parts (a swapped part changes them)."""
-    return tuple(map(id, sim.parts().values())) + tuple(id(fn) for _, _, fn in sim.plan.passive)
+    """The identities of a simulation's parts (a swapped part changes them): the objects of
+    :meth:`Simulation.parts` (the stimulator, the pattern, the controllers, each muscle's parts and
+    each event's condition; the measurements and passive moments are the plan's, fixed), walked
+    without building their names (checked before every call: ``tests/test_compiled.py``)."""
+    ids = [id(sim.stimulator), id(sim.pattern)]
+    ids += [id(c) for _, c in sim.stack.entries]
+    for mu in sim.muscles:
+        ids += map(id, mu.parts().values())
+    ids += [id(ev.when) for ev in sim.events]
+    return tuple(ids)
 
 
 def advance(sim, n: int, progress=None) -> None:
@@ -137,9 +148,19 @@ class CompiledLoop:
         self.parts = part_ids(sim)
         self.layout = Layout(sim)
         self.block: Any = None  # the compiled block function, once compile() has run
-        self._ref_base = np.full(max(len(self.layout.refs), 1), -(1 << 40), dtype=np.int64)
-        self._refs = np.zeros((3 * max(len(self.layout.refs), 1), REF_CACHE))
+        n_refs = max(len(self.layout.refs), 1)
+        self._ref_base = np.full(n_refs, -(1 << 40), dtype=np.int64)
+        self._ref_span = [(-(1 << 40), 0)] * n_refs  # per reference: (first index, samples) cached
+        self._refs = np.zeros((3 * n_refs, REF_CACHE))
         self._buffer, self._fill = None, 0
+        # what every call passes the block, made once: its exit ([0] the step it stopped at, [2]
+        # why: 0 stop reached, 1 an event may fire, 2 a non-finite controller output, 3 a
+        # non-finite command; [3] which one), the empty noise and condition arrays, the
+        # stimulator's scratch list of due channels and the MuJoCo arrays (of ``_views_of``)
+        self._exit = np.zeros(4, dtype=np.int64)
+        self._no_noise, self._no_conditions = np.zeros(1), np.zeros(2, dtype=np.int64)
+        self._views: tuple = ()
+        self._views_of: Any = None
 
     @property
     def sim(self):
@@ -150,22 +171,26 @@ class CompiledLoop:
             self.block = load_block(self.layout.source, self.layout.digest)
 
     # ------------------------------------------------------------ Python side of a block
-    def _references(self, k0: int, k1: int) -> int:
+    def _references(self, k0: int, k1: int, end: int) -> int:
         """Make the reference cache cover the control steps in ``[k0, k1)``; return how many steps
-        from k0 it covers (at least one control period)."""
+        from k0 it covers (at least one control period). A new stretch is evaluated up to the
+        call's ``end`` (at least :data:`REF_MIN`, at most :data:`REF_CACHE` samples): a run's
+        last stretch evaluates no samples it will not use."""
         room = k1 - k0
         for j, (_ctl, every, traj) in enumerate(self.layout.refs):
             first, last = -(-k0 // every), (k1 - 1) // every
             if last < first:
                 continue
-            base = int(self._ref_base[j])
-            if first < base or last >= base + REF_CACHE:
-                if first < base or first >= base + REF_CACHE:
+            base, count = self._ref_span[j]
+            if first < base or last >= base + count:
+                if first < base or first >= base + count:
                     base = first
-                    q, qd, qdd = traj.evaluate((base + np.arange(REF_CACHE)) * traj._grid)
-                    self._refs[3 * j], self._refs[3 * j + 1], self._refs[3 * j + 2] = q, qd, qdd
-                    self._ref_base[j] = base
-                room = min(room, (base + REF_CACHE) * every - k0)
+                    count = min(REF_CACHE, max(REF_MIN, (end - 1) // every - base + 1))
+                    q, qd, qdd = traj.evaluate((base + np.arange(count)) * traj._grid)
+                    rows = self._refs[3 * j : 3 * j + 3, :count]
+                    rows[0], rows[1], rows[2] = q, qd, qdd
+                    self._ref_base[j], self._ref_span[j] = base, (base, count)
+                room = min(room, (base + count) * every - k0)
         return room
 
     def _noise(self, k: int, stop: int, resume: bool) -> np.ndarray:
@@ -191,22 +216,24 @@ class CompiledLoop:
             self.sim.recorder.add_rows(self._buffer[self._fill_start : self._fill])
         self._fill_start = self._fill
 
+    def _mujoco_views(self, sim) -> tuple:
+        """The block's MuJoCo arrays of ``sim.data`` (made again only for another ``MjData``)."""
+        if self._views_of is not sim.data:
+            self._views, self._views_of = self.layout.views(sim.data), sim.data
+        return self._views
+
     def run(self, n: int, progress=None) -> None:
         """Advance the simulation ``n`` physics steps (flushing at chunk boundaries, firing
         events)."""
         self.compile()
-        self._no_noise, self._no_conditions = np.zeros(1), np.zeros(2, dtype=np.int64)
-        sim, lay = self.sim, self.layout
+        sim, lay, EXIT = self.sim, self.layout, self._exit
         sim.recorder.convert_rows()  # rows the Python loop left in this chunk come first
-        self._fill_start = (
-            self._fill
-        )  # the chunk buffer carries on (a short call does not take one)
+        self._fill_start = self._fill  # the chunk buffer carries on (a short call takes none)
         P, S = lay.load_params(), lay.load_state()
-        # the block's exit: [0] the step it stopped at, [2] why (0 stop reached, 1 an event may
-        # fire, 2 a non-finite controller output, 3 a non-finite command), [3] which one
-        EXIT = np.zeros(4, dtype=np.int64)
         m, d = sim.model._address, sim.data._address
-        views = lay.views(sim.data)
+        views = self._mujoco_views(sim)
+        # the state goes back to the parts' lists at a chunk's end only for whoever looks then
+        watched = progress is not None or bool(sim.sinks)
         chunk, k, end, resume = sim.plan.chunk, sim.state.k, sim.state.k + n, 0
         try:
             while k < end:
@@ -214,7 +241,7 @@ class CompiledLoop:
                 ev = self._next_event(k, stop, resume)
                 if ev >= 0:
                     stop = ev + 1
-                stop = k + min(stop - k, self._references(k, stop))
+                stop = k + min(stop - k, self._references(k, stop, end))
                 rows = self._rows(k)
                 stop = min(stop, k + len(rows) - self._fill)
                 drawn = sim.rng.bit_generator.state if lay.n_noise and lay.conditions else None
@@ -258,7 +285,8 @@ class CompiledLoop:
                 if k % chunk == 0 or self._fill >= len(rows):
                     self._hand_rows()
                     if k % chunk == 0:
-                        lay.store_state(S, k)  # sinks and progress see the trial as it is now
+                        if watched:  # sinks and progress see the trial as it is now
+                            lay.store_state(S, k)
                         flush(sim)
                         if progress is not None:
                             progress(k)
