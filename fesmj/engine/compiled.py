@@ -92,8 +92,11 @@ def part_ids(sim) -> tuple[int, ...]:
     without building their names (checked before every call: ``tests/test_compiled.py``)."""
     ids = [id(sim.stimulator), id(sim.pattern)]
     ids += [id(c) for _, c in sim.stack.entries]
-    for mu in sim.muscles:
-        ids += map(id, mu.parts().values())
+    for mu in sim.muscles:  # Muscle.parts without its names: a quarter of the time
+        ids += (id(mu.force_length), id(mu.force_velocity))
+        for pool in mu.pools:
+            ids.append(id(pool))
+            ids += map(id, pool.parts().values())
     ids += [id(ev.when) for ev in sim.events]
     return tuple(ids)
 
