@@ -27,9 +27,11 @@ trial and the two-minute fatigue-compensation leg trial of ``leg-fatigue-2min``.
 (alone) times fresh processes' first leg trial from launch to stepping, with an empty cache (the
 first compile of the block function) and then loading it from the cache. ``--short-calls`` times
 only a user's loop of ``sim.step(k)`` calls (k = 1, 4, 16) with the compiled loop forced, with
-``auto`` and with the Python loop. The last two lines are ``full loop vs bare: X.XXx`` (compiled
-loop, leg, RISE, against the numba bare loop) and ``recording overhead: +Y.Y %`` (the same with
-.rrd).
+``auto`` and with the Python loop. Per rig the summary gives the compiled loop's and its block's
+ratios to the bare loop as medians of each round's ratio, and the rest (the loop's Python per chunk
+and the record's bookkeeping) in us per chunk. The last two lines are ``full loop vs bare: X.XXx``
+(compiled loop, leg, RISE, against the numba bare loop) and ``recording overhead: +Y.Y %`` (the
+same with .rrd).
 """
 
 from __future__ import annotations
@@ -293,6 +295,16 @@ def compile_cost(rounds: int) -> None:
             )
 
 
+CHUNK = 250  #: the scenarios' recorded block (Simulation's default chunk)
+
+
+def paired(times: dict, r: str, case: str) -> float:
+    """Rig ``r``'s ``case`` over the bare numba loop: the median of each round's ratio (a round
+    times both within seconds, so a busy machine slows both alike)."""
+    bare = times[r, "bare mj_step (numba)"]
+    return statistics.median(a / b for a, b in zip(times[r, case], bare, strict=True))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -335,13 +347,18 @@ def main() -> None:
         for c in cases:
             k = LONG_TIMES if c.endswith(LONG) else 1
             print(f"{r:20s} {c:34s} {med[r, c] / (k * n) * 1e6:8.2f} {med[r, c] / (k * base):7.2f}")
-    for r in built:
-        bare = med[r, "bare mj_step (numba)"]
+    for r, (_, n) in built.items():
+        rest = statistics.median(
+            a - b
+            for a, b in zip(
+                times[r, "compiled loop"], times[r, "compiled block alone"], strict=True
+            )
+        )
         print(
-            f"{r}: compiled loop "
-            f"{med[r, 'compiled loop'] / med[r, 'bare mj_step (numba)']:.2f}x bare (its block "
-            f"function alone {med[r, 'compiled block alone'] / bare:.2f}x)"
-            ", recording "
+            f"{r}: compiled loop {paired(times, r, 'compiled loop'):.2f}x bare (its block "
+            f"function alone {paired(times, r, 'compiled block alone'):.2f}x; the rest, the "
+            f"loop's Python and the record's, {1e6 * rest / (n / CHUNK):.0f} us per {CHUNK}-step "
+            "chunk), recording "
             f"{100 * (med[r, 'compiled loop + .rrd'] / med[r, 'compiled loop'] - 1):+.1f} %; "
             "python loop "
             f"{med[r, 'python loop'] / med[r, 'bare mj_step (numba)']:.2f}x bare"
@@ -355,7 +372,7 @@ def main() -> None:
     if args.trials:
         trials()
     leg = "leg (RISE)"
-    print(f"full loop vs bare: {med[leg, 'compiled loop'] / med[leg, 'bare mj_step (numba)']:.2f}x")
+    print(f"full loop vs bare: {paired(times, leg, 'compiled loop'):.2f}x")
     print(
         "recording overhead: "
         f"{100 * (med[leg, 'compiled loop + .rrd'] / med[leg, 'compiled loop'] - 1):+.1f} %"

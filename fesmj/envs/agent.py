@@ -18,6 +18,7 @@ step ``k`` reads (tested bit for bit in ``tests/test_envs.py``).
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -25,6 +26,7 @@ import mujoco
 
 from fesmj.kernel import part_state, restore_part
 from fesmj.parts.controller import KernelController
+from fesmj.parts.sensors import GaussianNoise, measurement_has_kernel
 
 if TYPE_CHECKING:
     from fesmj.engine.simulation import Simulation
@@ -66,6 +68,27 @@ class AgentCommand(KernelController):
         self.s[:] = [float(v) for v in values]
 
 
+def _peek_plan(sim: Simulation) -> tuple[list, bool]:
+    """What :func:`peek_readings` must put back after the measurement models run: the models that
+    keep state, and whether any may draw from the random generator. A model with a kernel other
+    than :class:`~fesmj.parts.sensors.GaussianNoise` computes what its kernel does, without the
+    generator (:func:`~fesmj.parts.sensors.measurement_has_kernel`), and one with an empty ``s``
+    keeps no state (an encoder's counts); anything else is put back. Worked out once per
+    simulation (its plan never changes)."""
+    plan = _PEEK.get(sim)
+    if plan is None:
+        fns = [fn for _, fn, _ in sim.plan.measurements]
+        pure = [measurement_has_kernel(fn) and not isinstance(fn, GaussianNoise) for fn in fns]
+        stateful = [
+            fn for fn, p in zip(fns, pure, strict=True) if not (p and not getattr(fn, "s", ()))
+        ]
+        plan = _PEEK[sim] = (stateful, not all(pure))
+    return plan
+
+
+_PEEK: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
 def peek_readings(sim: Simulation) -> list[float]:
     """The sensor readings (measured, as the controllers read them) at the simulation's current
     step, with the trial unchanged (module docstring)."""
@@ -73,11 +96,13 @@ def peek_readings(sim: Simulation) -> list[float]:
     readings = sim.data.sensordata.tolist()
     measures = sim.plan.measurements
     if measures:
-        saved = [part_state(fn) for _, fn, _ in measures]
-        drawn = sim.rng.bit_generator.state
+        stateful, draws = _peek_plan(sim)
+        saved = [part_state(fn) for fn in stateful]
+        drawn = sim.rng.bit_generator.state if draws else None
         for i, fn, src in measures:
             readings[i] = fn(readings[src], sim.rng)
-        for (_, fn, _), state in zip(measures, saved, strict=True):
+        for fn, state in zip(stateful, saved, strict=True):
             restore_part(fn, state)
-        sim.rng.bit_generator.state = drawn
+        if drawn is not None:
+            sim.rng.bit_generator.state = drawn
     return readings
