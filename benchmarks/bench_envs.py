@@ -19,7 +19,8 @@ actions from a fixed pseudo-random sequence. Rows:
                               install myosuite`` at ``--myosuite`` (default
                               ``~/.cache/fesmj/myosuite-venv``) unless ``--no-myosuite``; its env
                               step is ``frame_skip`` physics steps of its model
-Columns: env steps/s, physics steps/s, and us per physics step relative to the bare loop ("x bare";
+Columns: env steps/s, physics steps/s, and us per physics step relative to the bare loop ("x bare":
+the median of each round's ratio to that round's bare loop;
 the issue's target: an agent step at most 1.2x the bare physics it contains).
 """
 
@@ -152,13 +153,15 @@ def main() -> None:
             for k in range(steps):
                 vec.step(batch[k % len(batch)])
             add(f"vector {size}, period 10 ms", steps * size, n * size, time.perf_counter() - t0)
-    bare = statistics.median(r[1] for r in rows["bare mj_step (numba)"])
+    bare = [r[1] for r in rows["bare mj_step (numba)"]]
     print(f"\n{TASK} on {WHO}, {args.seconds:g} s per timing, median of {args.rounds} rounds")
     print(f"{'':34s} {'env steps/s':>12s} {'physics steps/s':>16s} {'x bare':>8s}")
     for name, values in rows.items():
         e = statistics.median(v[0] for v in values)
         ph = statistics.median(v[1] for v in values)
-        print(f"{name:34s} {e:12.0f} {ph:16.0f} {bare / ph:8.2f}")
+        # each round's ratio to that round's bare loop (a busy machine slows both alike)
+        ratio = statistics.median(b / v[1] for b, v in zip(bare, values, strict=True))
+        print(f"{name:34s} {e:12.0f} {ph:16.0f} {ratio:8.2f}")
     if args.no_myosuite:
         print("MyoSuite: skipped (--no-myosuite)")
         return
