@@ -1,7 +1,7 @@
 """Step-loop cost on the three rigs, the physics limit and both fesmj loops side by side in one
 process.
 
-    python benchmarks/bench_loop.py [--seconds 5] [--rounds 3] [--compile-cost] [--trials]
+    python benchmarks/bench_loop.py [--seconds 5] [--rounds 3] [--cpu] [--compile-cost] [--trials]
     python benchmarks/bench_loop.py --short-calls [--rounds 3]
 
 Per rig (leg extension machine with RISE, arm orthosis with PD-DC, split-crank tricycle with the
@@ -70,12 +70,21 @@ def spec_of(scenario: str, controller: str | None, duration: float):
     ]
 
 
+#: the clock of the loop rows: wall time, or with --cpu this thread's CPU time (a shared machine's
+#: other processes then cost nothing; the .rrd rows then miss Rerun's own threads' work)
+CLOCK = {"clock": time.perf_counter}
+
+
+def clock() -> float:
+    return CLOCK["clock"]()
+
+
 def bare_python(sim, n: int) -> float:
     m, d = sim.model, mujoco.MjData(sim.model)
-    t0 = time.perf_counter()
+    t0 = clock()
     for _ in range(n):
         mujoco.mj_step(m, d)
-    return time.perf_counter() - t0
+    return clock() - t0
 
 
 _NUMBA_LOOP = []
@@ -95,9 +104,9 @@ def bare_numba(sim, n: int) -> float:
         _NUMBA_LOOP.append(loop)
     m, d = sim.model, mujoco.MjData(sim.model)
     _NUMBA_LOOP[0](m._address, d._address, 1)
-    t0 = time.perf_counter()
+    t0 = clock()
     _NUMBA_LOOP[0](m._address, d._address, n)
-    return time.perf_counter() - t0
+    return clock() - t0
 
 
 SETUP: dict[str, list[float]] = {}
@@ -117,15 +126,15 @@ def full(
     clock starts and timed apart in ``SETUP``; the streaming and the sink's closing flush are in."""
     sim.reset()
     if rrd is not None:
-        t0 = time.perf_counter()
+        t0 = clock()
         sink = RerunSink("save", rrd, **(sink_options or {}))
         sim.add_sink(sink)
         sink.rec.flush(timeout_sec=10.0)
-        SETUP.setdefault(rig, []).append(time.perf_counter() - t0)
-    t0 = time.perf_counter()
+        SETUP.setdefault(rig, []).append(clock() - t0)
+    t0 = clock()
     sim.run(n * sim.timestep)
     sim.close_sinks()
-    elapsed = time.perf_counter() - t0
+    elapsed = clock() - t0
     if rrd is not None:
         kind = "full-rate" if sink_options else "view"
         RRD_BYTES[rig, kind] = rrd.stat().st_size / (n * sim.timestep)
@@ -139,9 +148,9 @@ def block_alone(sim, n: int) -> float:
     block, spent = loop.block, [0.0]
 
     def timed(*args):
-        t0 = time.perf_counter()
+        t0 = clock()
         out = block(*args)
-        spent[0] += time.perf_counter() - t0
+        spent[0] += clock() - t0
         return out
 
     loop.block = timed
@@ -216,10 +225,10 @@ def short_calls(rounds: int, steps: int = 2000) -> None:
             for _ in range(rounds):
                 for loop, sim in sims.items():
                     sim.reset()
-                    t0 = time.perf_counter()
+                    t0 = clock()
                     for _ in range(steps // k):
                         sim.step(k)
-                    times[loop].append((time.perf_counter() - t0) / (steps // k * k))
+                    times[loop].append((clock() - t0) / (steps // k * k))
             row[k] = {loop: statistics.median(v) * 1e6 for loop, v in times.items()}
         print(
             f"  {name:20s} "
@@ -312,6 +321,12 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per measurement")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument(
+        "--cpu",
+        action="store_true",
+        help="time the loops in this thread's CPU time (stable on a busy machine; the .rrd rows "
+        "then leave out Rerun's own threads)",
+    )
+    ap.add_argument(
         "--compile-cost",
         action="store_true",
         help="only time a fresh process's first trial: a cold compile, then loads (fresh caches)",
@@ -325,6 +340,8 @@ def main() -> None:
         "--short-calls", action="store_true", help="only time repeated sim.step(1 | 4 | 16) calls"
     )
     args = ap.parse_args()
+    if args.cpu:
+        CLOCK["clock"] = time.thread_time
     if args.short_calls:
         return short_calls(args.rounds)
     if args.compile_cost:
@@ -338,6 +355,7 @@ def main() -> None:
                 times[r, c].append(fn())
     med = {k: statistics.median(v) for k, v in times.items()}
     print(
+        f"{'thread CPU time' if args.cpu else 'wall time'}, "
         f"median of {args.rounds} interleaved rounds, "
         f"{args.seconds:g} s of simulated time per row, 1 ms steps"
     )
