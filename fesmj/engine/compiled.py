@@ -235,8 +235,6 @@ class CompiledLoop:
         P, S = lay.load_params(), lay.load_state()
         m, d = sim.model._address, sim.data._address
         views = self._mujoco_views(sim)
-        # the state goes back to the parts' lists at a chunk's end only for whoever looks then
-        watched = progress is not None or bool(sim.sinks)
         chunk, k, end, resume = sim.plan.chunk, sim.state.k, sim.state.k + n, 0
         try:
             while k < end:
@@ -288,8 +286,8 @@ class CompiledLoop:
                 if k % chunk == 0 or self._fill >= len(rows):
                     self._hand_rows()
                     if k % chunk == 0:
-                        if watched:  # sinks and progress see the trial as it is now
-                            lay.store_state(S, k)
+                        if sim.sinks or progress is not None:  # they see the trial as it
+                            lay.store_state(S, k)  # is now (nobody else looks until the end)
                         flush(sim)
                         if progress is not None:
                             progress(k)
