@@ -11,9 +11,10 @@ copies the parts' state into the block on each call.
 :func:`peek_readings` gives the readings the loop's controllers see at the current step ``k`` (after
 ``mj_step1``, through the trial's measurement models) without changing the trial: ``mj_step1``
 computes positions, velocities and sensors from the state alone (the step that follows recomputes
-the same values), and every measurement model's state and the trial's random generator are put
-back after it runs. So an agent deciding at step ``k`` reads exactly what a fesmj controller at
-step ``k`` reads (tested bit for bit in ``tests/test_envs.py``).
+the same values), and what the measurement models change is put back after they run (the state
+of those that keep one, the random generator if one may draw from it). So an agent deciding at
+step ``k`` reads exactly what a fesmj controller at step ``k`` reads (tested bit for bit in
+``tests/test_envs.py`` and ``tests/test_envs_peek.py``).
 """
 
 from __future__ import annotations
