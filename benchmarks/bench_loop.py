@@ -3,6 +3,7 @@ process.
 
     python benchmarks/bench_loop.py [--seconds 5] [--rounds 3] [--cpu] [--compile-cost] [--trials]
     python benchmarks/bench_loop.py --short-calls [--rounds 3]
+    python benchmarks/bench_loop.py --breakdown [--seconds 5]
 
 Per rig (leg extension machine with RISE, arm orthosis with PD-DC, split-crank tricycle with the
 adaptive admittance stack; each trial built as its scenario builds it), median over interleaved
@@ -254,6 +255,69 @@ def trials() -> None:
                 print(f"{label}, {loop} loop: {time.perf_counter() - t0:.3f} s end to end")
 
 
+def breakdown(rounds: int, seconds: float) -> None:
+    """Where a compiled trial's time goes (thread CPU time, median of ``rounds`` runs of
+    ``seconds`` s per rig): the block function, and outside it each piece of the loop's Python and
+    of the record's bookkeeping, every method timed by a wrapper (the wrappers' own cost lands in
+    "the rest")."""
+    import numpy as np
+
+    from fesmj.engine import checkpoint
+
+    for name, (module, controller) in RIGS.items():
+        sim = build_simulation(spec_of(module, controller, seconds))
+        compiled.set_loop(sim, "compiled")
+        sim.run(0.01)
+        loop, spent = sim._compiled, {}
+        pieces = {
+            "block function": (loop, "block"),
+            "reference evaluation": (loop, "_references"),
+            "chunk checks and hand-over (flush)": (compiled, "flush"),
+            "  of it: finite check": (np, "isfinite"),
+            "  of it: MuJoCo warning counters": (checkpoint, "warning_counts"),
+            "state written back to the parts": (loop.layout, "store_state"),
+            "TrialRecord at the end (record)": (sim, "record"),
+            "  of it: metadata": (sim, "metadata"),
+            "reference range check (advisories)": (sim.stack, "advisories"),
+        }
+        originals = {key: getattr(obj, attr) for key, (obj, attr) in pieces.items()}
+        for key, (obj, attr) in pieces.items():
+            setattr(obj, attr, _timed(originals[key], spent, key))
+        totals: dict[str, list[float]] = {}
+        try:
+            for _ in range(rounds):
+                sim.reset()
+                spent.clear()
+                t0 = time.thread_time()
+                sim.run(seconds)
+                totals.setdefault("trial", []).append(time.thread_time() - t0)
+                for key in pieces:
+                    totals.setdefault(key, []).append(spent.get(key, 0.0))
+        finally:
+            for key, (obj, attr) in pieces.items():
+                setattr(obj, attr, originals[key])
+        med = {k: 1e3 * statistics.median(v) for k, v in totals.items()}
+        print(
+            f"{name}, {seconds:g} s trial, thread CPU time (median of {rounds}): "
+            f"{med['trial']:.2f} ms"
+        )
+        for key in pieces:
+            print(f"  {key:40s} {med[key]:7.2f} ms")
+        rest = med["trial"] - sum(med[k] for k in pieces if not k.startswith(" "))
+        print(f"  {'the rest (the loop between its blocks)':40s} {rest:7.2f} ms")
+
+
+def _timed(fn, spent: dict, key: str):
+    def timed(*args, **kwargs):
+        t0 = time.thread_time()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            spent[key] = spent.get(key, 0.0) + time.thread_time() - t0
+
+    return timed
+
+
 COMPILE = """
 import sys, time
 t0 = time.perf_counter()
@@ -339,11 +403,18 @@ def main() -> None:
     ap.add_argument(
         "--short-calls", action="store_true", help="only time repeated sim.step(1 | 4 | 16) calls"
     )
+    ap.add_argument(
+        "--breakdown",
+        action="store_true",
+        help="only print where a compiled trial's CPU time goes (block, references, chunks, ...)",
+    )
     args = ap.parse_args()
     if args.cpu:
         CLOCK["clock"] = time.thread_time
     if args.short_calls:
         return short_calls(args.rounds)
+    if args.breakdown:
+        return breakdown(max(args.rounds, 7), args.seconds)
     if args.compile_cost:
         return compile_cost(args.rounds)
     tmp = Path(tempfile.mkdtemp())
