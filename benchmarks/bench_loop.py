@@ -1,8 +1,9 @@
 """Step-loop cost on the three rigs, the physics limit and both fesmj loops side by side in one
 process.
 
-    python benchmarks/bench_loop.py [--seconds 5] [--rounds 3] [--compile-cost] [--trials]
+    python benchmarks/bench_loop.py [--seconds 5] [--rounds 3] [--cpu] [--compile-cost] [--trials]
     python benchmarks/bench_loop.py --short-calls [--rounds 3]
+    python benchmarks/bench_loop.py --breakdown [--seconds 5]
 
 Per rig (leg extension machine with RISE, arm orthosis with PD-DC, split-crank tricycle with the
 adaptive admittance stack; each trial built as its scenario builds it), median over interleaved
@@ -27,9 +28,11 @@ trial and the two-minute fatigue-compensation leg trial of ``leg-fatigue-2min``.
 (alone) times fresh processes' first leg trial from launch to stepping, with an empty cache (the
 first compile of the block function) and then loading it from the cache. ``--short-calls`` times
 only a user's loop of ``sim.step(k)`` calls (k = 1, 4, 16) with the compiled loop forced, with
-``auto`` and with the Python loop. The last two lines are ``full loop vs bare: X.XXx`` (compiled
-loop, leg, RISE, against the numba bare loop) and ``recording overhead: +Y.Y %`` (the same with
-.rrd).
+``auto`` and with the Python loop. Per rig the summary gives the compiled loop's and its block's
+ratios to the bare loop as medians of each round's ratio, and the rest (the loop's Python per chunk
+and the record's bookkeeping) in us per chunk. The last two lines are ``full loop vs bare: X.XXx``
+(compiled loop, leg, RISE, against the numba bare loop) and ``recording overhead: +Y.Y %`` (the
+same with .rrd).
 """
 
 from __future__ import annotations
@@ -46,7 +49,7 @@ from pathlib import Path
 
 import mujoco
 
-from fesmj.engine import compiled
+from fesmj.engine import compiled, numba_calls
 from fesmj.experiment.executors import loop_environment
 from fesmj.experiment.scenario import RunOptions
 from fesmj.experiment.trial import build_simulation, run_trial
@@ -68,12 +71,21 @@ def spec_of(scenario: str, controller: str | None, duration: float):
     ]
 
 
+#: the clock of the loop rows: wall time, or with --cpu this thread's CPU time (a shared machine's
+#: other processes then cost nothing; the .rrd rows then miss Rerun's own threads' work)
+CLOCK = {"clock": time.perf_counter}
+
+
+def clock() -> float:
+    return CLOCK["clock"]()
+
+
 def bare_python(sim, n: int) -> float:
     m, d = sim.model, mujoco.MjData(sim.model)
-    t0 = time.perf_counter()
+    t0 = clock()
     for _ in range(n):
         mujoco.mj_step(m, d)
-    return time.perf_counter() - t0
+    return clock() - t0
 
 
 _NUMBA_LOOP = []
@@ -83,7 +95,7 @@ def bare_numba(sim, n: int) -> float:
     if not _NUMBA_LOOP:
         import numba
 
-        step = compiled.mujoco_calls()[2]
+        step = numba_calls.mujoco_calls()[2]
 
         @numba.njit
         def loop(m, d, n):
@@ -93,9 +105,9 @@ def bare_numba(sim, n: int) -> float:
         _NUMBA_LOOP.append(loop)
     m, d = sim.model, mujoco.MjData(sim.model)
     _NUMBA_LOOP[0](m._address, d._address, 1)
-    t0 = time.perf_counter()
+    t0 = clock()
     _NUMBA_LOOP[0](m._address, d._address, n)
-    return time.perf_counter() - t0
+    return clock() - t0
 
 
 SETUP: dict[str, list[float]] = {}
@@ -115,15 +127,15 @@ def full(
     clock starts and timed apart in ``SETUP``; the streaming and the sink's closing flush are in."""
     sim.reset()
     if rrd is not None:
-        t0 = time.perf_counter()
+        t0 = clock()
         sink = RerunSink("save", rrd, **(sink_options or {}))
         sim.add_sink(sink)
         sink.rec.flush(timeout_sec=10.0)
-        SETUP.setdefault(rig, []).append(time.perf_counter() - t0)
-    t0 = time.perf_counter()
+        SETUP.setdefault(rig, []).append(clock() - t0)
+    t0 = clock()
     sim.run(n * sim.timestep)
     sim.close_sinks()
-    elapsed = time.perf_counter() - t0
+    elapsed = clock() - t0
     if rrd is not None:
         kind = "full-rate" if sink_options else "view"
         RRD_BYTES[rig, kind] = rrd.stat().st_size / (n * sim.timestep)
@@ -137,9 +149,9 @@ def block_alone(sim, n: int) -> float:
     block, spent = loop.block, [0.0]
 
     def timed(*args):
-        t0 = time.perf_counter()
+        t0 = clock()
         out = block(*args)
-        spent[0] += time.perf_counter() - t0
+        spent[0] += clock() - t0
         return out
 
     loop.block = timed
@@ -214,10 +226,10 @@ def short_calls(rounds: int, steps: int = 2000) -> None:
             for _ in range(rounds):
                 for loop, sim in sims.items():
                     sim.reset()
-                    t0 = time.perf_counter()
+                    t0 = clock()
                     for _ in range(steps // k):
                         sim.step(k)
-                    times[loop].append((time.perf_counter() - t0) / (steps // k * k))
+                    times[loop].append((clock() - t0) / (steps // k * k))
             row[k] = {loop: statistics.median(v) * 1e6 for loop, v in times.items()}
         print(
             f"  {name:20s} "
@@ -241,6 +253,69 @@ def trials() -> None:
                 t0 = time.perf_counter()
                 run_trial(spec)
                 print(f"{label}, {loop} loop: {time.perf_counter() - t0:.3f} s end to end")
+
+
+def breakdown(rounds: int, seconds: float) -> None:
+    """Where a compiled trial's time goes (thread CPU time, median of ``rounds`` runs of
+    ``seconds`` s per rig): the block function, and outside it each piece of the loop's Python and
+    of the record's bookkeeping, every method timed by a wrapper (the wrappers' own cost lands in
+    "the rest")."""
+    import numpy as np
+
+    from fesmj.engine import checkpoint
+
+    for name, (module, controller) in RIGS.items():
+        sim = build_simulation(spec_of(module, controller, seconds))
+        compiled.set_loop(sim, "compiled")
+        sim.run(0.01)
+        loop, spent = sim._compiled, {}
+        pieces = {
+            "block function": (loop, "block"),
+            "reference evaluation": (loop, "_references"),
+            "chunk checks and hand-over (flush)": (compiled, "flush"),
+            "  of it: finite check": (np, "isfinite"),
+            "  of it: MuJoCo warning counters": (checkpoint, "warning_counts"),
+            "state written back to the parts": (loop.layout, "store_state"),
+            "TrialRecord at the end (record)": (sim, "record"),
+            "  of it: metadata": (sim, "metadata"),
+            "reference range check (advisories)": (sim.stack, "advisories"),
+        }
+        originals = {key: getattr(obj, attr) for key, (obj, attr) in pieces.items()}
+        for key, (obj, attr) in pieces.items():
+            setattr(obj, attr, _timed(originals[key], spent, key))
+        totals: dict[str, list[float]] = {}
+        try:
+            for _ in range(rounds):
+                sim.reset()
+                spent.clear()
+                t0 = time.thread_time()
+                sim.run(seconds)
+                totals.setdefault("trial", []).append(time.thread_time() - t0)
+                for key in pieces:
+                    totals.setdefault(key, []).append(spent.get(key, 0.0))
+        finally:
+            for key, (obj, attr) in pieces.items():
+                setattr(obj, attr, originals[key])
+        med = {k: 1e3 * statistics.median(v) for k, v in totals.items()}
+        print(
+            f"{name}, {seconds:g} s trial, thread CPU time (median of {rounds}): "
+            f"{med['trial']:.2f} ms"
+        )
+        for key in pieces:
+            print(f"  {key:40s} {med[key]:7.2f} ms")
+        rest = med["trial"] - sum(med[k] for k in pieces if not k.startswith(" "))
+        print(f"  {'the rest (the loop between its blocks)':40s} {rest:7.2f} ms")
+
+
+def _timed(fn, spent: dict, key: str):
+    def timed(*args, **kwargs):
+        t0 = time.thread_time()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            spent[key] = spent.get(key, 0.0) + time.thread_time() - t0
+
+    return timed
 
 
 COMPILE = """
@@ -293,12 +368,28 @@ def compile_cost(rounds: int) -> None:
             )
 
 
+CHUNK = 250  #: the scenarios' recorded block (Simulation's default chunk)
+
+
+def paired(times: dict, r: str, case: str) -> float:
+    """Rig ``r``'s ``case`` over the bare numba loop: the median of each round's ratio (a round
+    times both within seconds, so a busy machine slows both alike)."""
+    bare = times[r, "bare mj_step (numba)"]
+    return statistics.median(a / b for a, b in zip(times[r, case], bare, strict=True))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     ap.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per measurement")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument(
+        "--cpu",
+        action="store_true",
+        help="time the loops in this thread's CPU time (stable on a busy machine; the .rrd rows "
+        "then leave out Rerun's own threads)",
+    )
     ap.add_argument(
         "--compile-cost",
         action="store_true",
@@ -312,9 +403,18 @@ def main() -> None:
     ap.add_argument(
         "--short-calls", action="store_true", help="only time repeated sim.step(1 | 4 | 16) calls"
     )
+    ap.add_argument(
+        "--breakdown",
+        action="store_true",
+        help="only print where a compiled trial's CPU time goes (block, references, chunks, ...)",
+    )
     args = ap.parse_args()
+    if args.cpu:
+        CLOCK["clock"] = time.thread_time
     if args.short_calls:
         return short_calls(args.rounds)
+    if args.breakdown:
+        return breakdown(max(args.rounds, 7), args.seconds)
     if args.compile_cost:
         return compile_cost(args.rounds)
     tmp = Path(tempfile.mkdtemp())
@@ -326,6 +426,7 @@ def main() -> None:
                 times[r, c].append(fn())
     med = {k: statistics.median(v) for k, v in times.items()}
     print(
+        f"{'thread CPU time' if args.cpu else 'wall time'}, "
         f"median of {args.rounds} interleaved rounds, "
         f"{args.seconds:g} s of simulated time per row, 1 ms steps"
     )
@@ -335,13 +436,18 @@ def main() -> None:
         for c in cases:
             k = LONG_TIMES if c.endswith(LONG) else 1
             print(f"{r:20s} {c:34s} {med[r, c] / (k * n) * 1e6:8.2f} {med[r, c] / (k * base):7.2f}")
-    for r in built:
-        bare = med[r, "bare mj_step (numba)"]
+    for r, (_, n) in built.items():
+        rest = statistics.median(
+            a - b
+            for a, b in zip(
+                times[r, "compiled loop"], times[r, "compiled block alone"], strict=True
+            )
+        )
         print(
-            f"{r}: compiled loop "
-            f"{med[r, 'compiled loop'] / med[r, 'bare mj_step (numba)']:.2f}x bare (its block "
-            f"function alone {med[r, 'compiled block alone'] / bare:.2f}x)"
-            ", recording "
+            f"{r}: compiled loop {paired(times, r, 'compiled loop'):.2f}x bare (its block "
+            f"function alone {paired(times, r, 'compiled block alone'):.2f}x; the rest, the "
+            f"loop's Python and the record's, {1e6 * rest / (n / CHUNK):.0f} us per {CHUNK}-step "
+            "chunk), recording "
             f"{100 * (med[r, 'compiled loop + .rrd'] / med[r, 'compiled loop'] - 1):+.1f} %; "
             "python loop "
             f"{med[r, 'python loop'] / med[r, 'bare mj_step (numba)']:.2f}x bare"
@@ -355,7 +461,7 @@ def main() -> None:
     if args.trials:
         trials()
     leg = "leg (RISE)"
-    print(f"full loop vs bare: {med[leg, 'compiled loop'] / med[leg, 'bare mj_step (numba)']:.2f}x")
+    print(f"full loop vs bare: {paired(times, leg, 'compiled loop'):.2f}x")
     print(
         "recording overhead: "
         f"{100 * (med[leg, 'compiled loop + .rrd'] / med[leg, 'compiled loop'] - 1):+.1f} %"

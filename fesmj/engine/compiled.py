@@ -29,18 +29,19 @@ from __future__ import annotations
 
 import importlib.util
 import math
-import types
 from typing import Any
 
 import numpy as np
 
 from fesmj.engine.checkpoint import flush
+from fesmj.engine.numba_calls import load_block
 from fesmj.errors import ControllerOutputError, ParameterError
 
 LOOPS = ("auto", "python", "compiled")
-_JITTED: dict[Any, Any] = {}
-_BLOCKS: dict[str, Any] = {}  # source hash -> compiled block function (this process)
-REF_CACHE = 4096  # reference samples evaluated at once per controller
+REF_CACHE = 4096  #: reference samples cached per controller
+#: fewest reference samples evaluated at once (a run of short calls evaluates one stretch per
+#: this many control steps)
+REF_MIN = 1024
 #: steps: shorter auto calls run the Python loop (compiled set-up per call:
 #: bench_loop.py --short-calls)
 SHORT_RUN = 4
@@ -85,8 +86,19 @@ def set_loop(sim, loop: str | None) -> None:
 
 
 def part_ids(sim) -> tuple[int, ...]:
-    """The identities of a simulation's parts (a swapped part changes them)."""
-    return tuple(map(id, sim.parts().values())) + tuple(id(fn) for _, _, fn in sim.plan.passive)
+    """The identities of a simulation's parts (a swapped part changes them): the objects of
+    :meth:`Simulation.parts` (the stimulator, the pattern, the controllers, each muscle's parts and
+    each event's condition; the measurements and passive moments are the plan's, fixed), walked
+    without building their names (checked before every call: ``tests/test_compiled.py``)."""
+    ids = [id(sim.stimulator), id(sim.pattern)]
+    ids += [id(c) for _, c in sim.stack.entries]
+    for mu in sim.muscles:  # Muscle.parts without its names: a quarter of the time
+        ids += (id(mu.force_length), id(mu.force_velocity))
+        for pool in mu.pools:
+            ids.append(id(pool))
+            ids += map(id, pool.parts().values())
+    ids += [id(ev.when) for ev in sim.events]
+    return tuple(ids)
 
 
 def advance(sim, n: int, progress=None) -> None:
@@ -125,165 +137,6 @@ def advance(sim, n: int, progress=None) -> None:
             progress(done / n)
 
 
-# ---------------------------------------------------------------- numba pieces (imported lazily)
-def jit(fn):
-    """``numba.njit`` of a kernel, the plain functions it calls registered with ``register_jitable``
-    (kernels and modules unchanged). Not cached on their own (numba would check only each kernel's
-    own file, not its helpers' in other modules): the block's cache holds their machine code."""
-    if fn not in _JITTED:
-        import numba
-
-        _install_fsum()
-        _register_helpers(fn, set())
-        _JITTED[fn] = numba.njit(fn)
-    return _JITTED[fn]
-
-
-def _register_helpers(fn, seen: set) -> None:
-    from numba.extending import register_jitable
-
-    for name in fn.__code__.co_names:
-        obj = fn.__globals__.get(name)
-        if isinstance(obj, types.FunctionType) and obj is not fn and obj not in seen:
-            seen.add(obj)
-            _register_helpers(obj, seen)
-            if obj not in _JITTED.setdefault("helpers", set()):
-                register_jitable(obj)
-                _JITTED["helpers"].add(obj)
-
-
-def exact_sum(a) -> float:
-    """The correctly rounded sum of the finite floats ``a``: CPython's ``math.fsum`` algorithm
-    (Shewchuk's partials with its half-even correction), so numba code gets the same number."""
-    partials = np.empty(len(a) + 1)
-    n = 0
-    for v in a:
-        x, i = v, 0
-        for j in range(n):
-            y = partials[j]
-            if abs(x) < abs(y):
-                x, y = y, x
-            hi = x + y
-            lo = y - (hi - x)
-            if lo != 0.0:
-                partials[i] = lo
-                i += 1
-            x = hi
-        n = i
-        if x != 0.0:
-            partials[n] = x
-            n += 1
-    if n == 0:
-        return 0.0
-    n -= 1
-    hi, lo = partials[n], 0.0
-    while n > 0:
-        x = hi
-        n -= 1
-        y = partials[n]
-        hi = x + y
-        lo = y - (hi - x)
-        if lo != 0.0:
-            break
-    if n > 0 and ((lo < 0.0 and partials[n - 1] < 0.0) or (lo > 0.0 and partials[n - 1] > 0.0)):
-        y = lo * 2.0
-        x = hi + y
-        if y == x - hi:
-            hi = x
-    return hi
-
-
-def _install_fsum() -> None:
-    """Teach numba ``math.fsum`` of a float64 array (kernels re-sum ring buffers exactly with
-    it)."""
-    if "fsum" in _JITTED:
-        return
-    from numba import types as nt
-    from numba.extending import overload, register_jitable
-
-    exact = register_jitable(exact_sum)
-
-    @overload(math.fsum)
-    def _fsum(a):
-        if isinstance(a, nt.Array):
-            return lambda a: exact(a)
-
-    _JITTED["fsum"] = _fsum
-
-
-def _mujoco_call(name: str):
-    """A numba intrinsic ``name(model_address, data_address)`` calling MuJoCo's C function
-    directly."""
-    from llvmlite import ir
-    from numba import types as nt
-    from numba.core import cgutils
-    from numba.extending import intrinsic
-
-    @intrinsic
-    def call(typingctx, m, d):
-        def codegen(context, builder, signature, args):
-            ptr = ir.IntType(8).as_pointer()
-            fn = cgutils.get_or_insert_function(
-                builder.module, ir.FunctionType(ir.VoidType(), [ptr, ptr]), name
-            )
-            builder.call(fn, [builder.inttoptr(args[0], ptr), builder.inttoptr(args[1], ptr)])
-            return context.get_dummy_value()
-
-        return nt.void(nt.int64, nt.int64), codegen
-
-    return call
-
-
-def mujoco_calls():
-    """``(mj_step1, mj_step2, mj_step)`` for numba code (libmujoco loaded into LLVM's symbol
-    table)."""
-    if "mj" not in _JITTED:
-        import glob
-        import os
-
-        import llvmlite.binding as llvm
-        import mujoco
-
-        folder = os.path.dirname(mujoco.__file__)
-        llvm.load_library_permanently(sorted(glob.glob(os.path.join(folder, "libmujoco.so*")))[0])
-        _JITTED["mj"] = tuple(_mujoco_call(n) for n in ("mj_step1", "mj_step2", "mj_step"))
-    return _JITTED["mj"]
-
-
-def load_block(source: str, digest: str):
-    """Write ``source`` to the cache folder (atomically, once) and return its compiled ``block``."""
-    if digest in _BLOCKS:
-        return _BLOCKS[digest]
-    import os
-    from pathlib import Path
-
-    folder = Path(
-        os.environ.get("FESMJ_COMPILED_CACHE") or Path.home() / ".cache" / "fesmj" / "compiled"
-    )
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"block_{digest}.py"
-    if not path.exists() or path.read_text() != source:
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        tmp.write_text(source)
-        os.replace(tmp, path)
-    import sys
-
-    from fesmj import interrupts
-
-    # A signal raised inside an extension module's initialisation (numba, llvmlite) leaves the
-    # interpreter broken ("ImportError: initialization failed", then a fatal error at exit): the
-    # imports finish first and a signal takes effect when they have (interrupts.deferred).
-    with interrupts.deferred():
-        mujoco_calls()
-        spec = importlib.util.spec_from_file_location(f"fesmj_block_{digest}", path)
-        assert spec is not None and spec.loader is not None  # a .py file path always has both
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[spec.name] = module  # numba's cache finds the module by name when it loads
-        spec.loader.exec_module(module)
-    _BLOCKS[digest] = module.block
-    return module.block
-
-
 # ---------------------------------------------------------------- the loop
 class CompiledLoop:
     """Runs a :class:`Simulation` with its compiled block function (module docstring). Built when
@@ -298,9 +151,19 @@ class CompiledLoop:
         self.parts = part_ids(sim)
         self.layout = Layout(sim)
         self.block: Any = None  # the compiled block function, once compile() has run
-        self._ref_base = np.full(max(len(self.layout.refs), 1), -(1 << 40), dtype=np.int64)
-        self._refs = np.zeros((3 * max(len(self.layout.refs), 1), REF_CACHE))
+        n_refs = max(len(self.layout.refs), 1)
+        self._ref_base = np.full(n_refs, -(1 << 40), dtype=np.int64)
+        self._ref_span = [(-(1 << 40), 0)] * n_refs  # per reference: (first index, samples) cached
+        self._refs = np.zeros((3 * n_refs, REF_CACHE))
         self._buffer, self._fill = None, 0
+        # what every call passes the block, made once: its exit ([0] the step it stopped at, [2]
+        # why: 0 stop reached, 1 an event may fire, 2 a non-finite controller output, 3 a
+        # non-finite command; [3] which one), the empty noise and condition arrays, the
+        # stimulator's scratch list of due channels and the MuJoCo arrays (of ``_views_of``)
+        self._exit = np.zeros(4, dtype=np.int64)
+        self._no_noise, self._no_conditions = np.zeros(1), np.zeros(2, dtype=np.int64)
+        self._views: tuple = ()
+        self._views_of: Any = None
 
     @property
     def sim(self):
@@ -311,22 +174,26 @@ class CompiledLoop:
             self.block = load_block(self.layout.source, self.layout.digest)
 
     # ------------------------------------------------------------ Python side of a block
-    def _references(self, k0: int, k1: int) -> int:
+    def _references(self, k0: int, k1: int, end: int) -> int:
         """Make the reference cache cover the control steps in ``[k0, k1)``; return how many steps
-        from k0 it covers (at least one control period)."""
+        from k0 it covers (at least one control period). A new stretch is evaluated up to the
+        call's ``end`` (at least :data:`REF_MIN`, at most :data:`REF_CACHE` samples): a run's
+        last stretch evaluates no samples it will not use."""
         room = k1 - k0
         for j, (_ctl, every, traj) in enumerate(self.layout.refs):
             first, last = -(-k0 // every), (k1 - 1) // every
             if last < first:
                 continue
-            base = int(self._ref_base[j])
-            if first < base or last >= base + REF_CACHE:
-                if first < base or first >= base + REF_CACHE:
+            base, count = self._ref_span[j]
+            if first < base or last >= base + count:
+                if first < base or first >= base + count:
                     base = first
-                    q, qd, qdd = traj.evaluate((base + np.arange(REF_CACHE)) * traj._grid)
-                    self._refs[3 * j], self._refs[3 * j + 1], self._refs[3 * j + 2] = q, qd, qdd
-                    self._ref_base[j] = base
-                room = min(room, (base + REF_CACHE) * every - k0)
+                    count = min(REF_CACHE, max(REF_MIN, (end - 1) // every - base + 1))
+                    q, qd, qdd = traj.evaluate((base + np.arange(count)) * traj._grid)
+                    rows = self._refs[3 * j : 3 * j + 3, :count]
+                    rows[0], rows[1], rows[2] = q, qd, qdd
+                    self._ref_base[j], self._ref_span[j] = base, (base, count)
+                room = min(room, (base + count) * every - k0)
         return room
 
     def _noise(self, k: int, stop: int, resume: bool) -> np.ndarray:
@@ -352,22 +219,22 @@ class CompiledLoop:
             self.sim.recorder.add_rows(self._buffer[self._fill_start : self._fill])
         self._fill_start = self._fill
 
+    def _mujoco_views(self, sim) -> tuple:
+        """The block's MuJoCo arrays of ``sim.data`` (made again only for another ``MjData``)."""
+        if self._views_of is not sim.data:
+            self._views, self._views_of = self.layout.views(sim.data), sim.data
+        return self._views
+
     def run(self, n: int, progress=None) -> None:
         """Advance the simulation ``n`` physics steps (flushing at chunk boundaries, firing
         events)."""
         self.compile()
-        self._no_noise, self._no_conditions = np.zeros(1), np.zeros(2, dtype=np.int64)
-        sim, lay = self.sim, self.layout
+        sim, lay, EXIT = self.sim, self.layout, self._exit
         sim.recorder.convert_rows()  # rows the Python loop left in this chunk come first
-        self._fill_start = (
-            self._fill
-        )  # the chunk buffer carries on (a short call does not take one)
+        self._fill_start = self._fill  # the chunk buffer carries on (a short call takes none)
         P, S = lay.load_params(), lay.load_state()
-        # the block's exit: [0] the step it stopped at, [2] why (0 stop reached, 1 an event may
-        # fire, 2 a non-finite controller output, 3 a non-finite command), [3] which one
-        EXIT = np.zeros(4, dtype=np.int64)
         m, d = sim.model._address, sim.data._address
-        views = lay.views(sim.data)
+        views = self._mujoco_views(sim)
         chunk, k, end, resume = sim.plan.chunk, sim.state.k, sim.state.k + n, 0
         try:
             while k < end:
@@ -375,7 +242,7 @@ class CompiledLoop:
                 ev = self._next_event(k, stop, resume)
                 if ev >= 0:
                     stop = ev + 1
-                stop = k + min(stop - k, self._references(k, stop))
+                stop = k + min(stop - k, self._references(k, stop, end))
                 rows = self._rows(k)
                 stop = min(stop, k + len(rows) - self._fill)
                 drawn = sim.rng.bit_generator.state if lay.n_noise and lay.conditions else None
@@ -419,7 +286,8 @@ class CompiledLoop:
                 if k % chunk == 0 or self._fill >= len(rows):
                     self._hand_rows()
                     if k % chunk == 0:
-                        lay.store_state(S, k)  # sinks and progress see the trial as it is now
+                        if sim.sinks or progress is not None:  # they see the trial as it
+                            lay.store_state(S, k)  # is now (nobody else looks until the end)
                         flush(sim)
                         if progress is not None:
                             progress(k)
