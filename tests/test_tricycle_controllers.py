@@ -111,6 +111,23 @@ def test_windows_can_be_given_explicitly(rig):
         CrankWindows(threshold=1.5)
 
 
+def test_the_kernels_parameters_are_built_once_and_again_when_advance_or_the_windows_change(rig):
+    """A compiled call gathers them every time (about 1450 values): the same list while nothing
+    changed, a new one when ``advance`` changes or a bind gives other windows."""
+    pattern = CrankWindows(advance=0.1)
+    pattern.bind(rig, ["quadriceps_left", "quadriceps_right"])
+    first = pattern.kernel_params()
+    assert pattern.kernel_params() is first and first[0] == 0.1
+    pattern.advance = 0.05
+    assert pattern.kernel_params()[0] == 0.05 and pattern.kernel_params()[4:] == first[4:]
+    tables = len(first) - len(pattern.tables[0])
+    pattern.explicit = {"quadriceps_left": [[300.0, 40.0]], "quadriceps_right": [[120.0, 220.0]]}
+    pattern.bind(rig, ["quadriceps_left", "quadriceps_right"])
+    rebuilt = pattern.kernel_params()
+    assert rebuilt[tables:] == [float(v) for v in pattern.tables[1]]
+    assert rebuilt[tables:] != first[tables:]
+
+
 # ---------------------------------------------------------------- cadence controller (eqs 5, 6, 8)
 
 

@@ -188,6 +188,7 @@ class CrankWindows(Pattern):
             c: [list(map(float, w)) for w in spans] for c, spans in (windows or {}).items()
         }
         self.p = [self.advance, CELLS / TWO_PI]
+        self._flat: list[float] | None = None  # kernel_params, built once per bind and advance
 
     def bind(self, rig, channels: Sequence[str]) -> None:
         model = rig.model
@@ -210,6 +211,7 @@ class CrankWindows(Pattern):
         if unknown:
             raise UnknownNameError("stimulator channel (windows)", unknown[0], channels)
         self.ratios, self.channel_crank = ratios, {c: owner[c][0] for c in channels}
+        self._flat = None
         self.tables = [
             list(
                 table_from_intervals(self.explicit[c])
@@ -249,10 +251,16 @@ class CrankWindows(Pattern):
     kernel = staticmethod(crank_windows_flat)
 
     def kernel_params(self) -> list[float]:
-        p = [self.advance, CELLS / TWO_PI, float(CELLS), float(len(self.legs))]
-        for iq, iv, iu, channels in self.legs:
-            p += [float(iq), float(iv), float(iu), float(len(channels)), *map(float, channels)]
-        return p + [float(v) for table in self.tables for v in table]
+        """The kernel's flat parameters: advance, cells per rad, cells, legs, each leg's sensor
+        and input indices and channels, then every channel's window table (about 1450 values on
+        the tricycle). The tables are fixed at :meth:`bind`, so the list is built again only when
+        ``advance`` changes (a compiled call gathers it every time)."""
+        if self._flat is None or self._flat[0] != self.advance:
+            p = [self.advance, CELLS / TWO_PI, float(CELLS), float(len(self.legs))]
+            for iq, iv, iu, channels in self.legs:
+                p += [float(iq), float(iv), float(iu), float(len(channels)), *map(float, channels)]
+            self._flat = p + [float(v) for table in self.tables for v in table]
+        return self._flat
 
     def apply(self, t, readings, values, commands) -> None:
         crank_windows(self.p, self.tables, self.legs, readings, values, commands, self.signals)
