@@ -40,6 +40,25 @@ def read_rrd(path):
     return out
 
 
+def body_poses(data: dict, body: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Times, translations ``(n, 3)`` and quaternions ``(n, 4)``, xyzw) of body ``body``'s frames,
+    in time order: the rows of the one poses entity ``world/body_poses`` whose child frame is the
+    body's (``tf#/world/<body>``)."""
+    entity = data["/world/body_poses"]
+    frame = [c for c in entity if c.endswith("Transform3D:child_frame")][0]
+    translation = [c for c in entity if c.endswith("Transform3D:translation")][0]
+    quaternion = [c for c in entity if c.endswith("Transform3D:quaternion")][0]
+    mine = [i for i, f in enumerate(entity[frame]) if f == [f"tf#/world/{body}"]]
+    times = np.array([entity["time"][i] for i in mine], dtype=float)
+    order = np.argsort(times, kind="stable")
+    take = [mine[i] for i in order]
+    return (
+        times[order],
+        np.array([entity[translation][i][0] for i in take], dtype=float).reshape(-1, 3),
+        np.array([entity[quaternion][i][0] for i in take], dtype=float).reshape(-1, 4),
+    )
+
+
 def _signal_rows(data: dict, group: str) -> tuple[np.ndarray, np.ndarray]:
     """Times and ``(rows, series)`` values of the plot group entity ``signals/<group>``, in time
     order."""
@@ -71,11 +90,11 @@ def test_rrd_holds_scene_and_signals_equal_to_the_record(leg_participant, tmp_pa
         "/world/shank/shank_skin",
         "/world/weight_plates/plate_1",
         "/world/lever/ankle_pad",
-        "/world/tendons/quadriceps_tendon",
+        "/world/tendons",
+        "/world/body_poses",
     ):
         assert entity in data, entity
-    shank = data["/world/shank"]
-    assert len(shank["time"]) == 150  # 3 s at 50 Hz
+    assert len(body_poses(data, "shank")[0]) == 150  # 3 s at 50 Hz
     # every signal of the record, in its plot group, as its min/max envelope over 20 ms buckets
     # (angles shown in degrees): per bucket two rows at its first and last sample time, holding
     # the bucket's extremes in the order they came
@@ -324,29 +343,25 @@ def test_rrd_holds_every_sample_and_every_frame(rig, signal_rate, leg_participan
     moving = [m.body(b).name for b in sink._moving]
     tendons = [t for t in range(m.ntendon) if m.tendon_num[t] > 1]
     assert moving and tendons
-    poses = {name: _frames(data[f"/world/{name}"], "Transform3D:translation") for name in moving}
-    turns = {name: _frames(data[f"/world/{name}"], "Transform3D:quaternion")[1] for name in moving}
-    strips = {
-        t: _frames(data[f"/world/tendons/{m.tendon(t).name}"], "LineStrips3D:strips")
-        for t in tendons
-    }
+    poses = {name: body_poses(data, name) for name in moving}
+    times, strips = _frames(data["/world/tendons"], "LineStrips3D:strips")
+    np.testing.assert_allclose(times, record.time[frames], atol=1e-9)
+    assert all(len(row) == len(tendons) for row in strips)  # one strip per tendon and frame
     for name in moving:
         np.testing.assert_allclose(poses[name][0], record.time[frames], atol=1e-9, err_msg=name)
-    for t in tendons:
-        assert len(strips[t][1]) == len(frames)
     for k in (0, len(frames) // 2, len(frames) - 1):
         d.qpos[:] = qpos[frames[k]]
         mujoco.mj_fwdPosition(m, d)
         for name in moving:
             b = m.body(name).id
-            np.testing.assert_allclose(poses[name][1][k][0], d.xpos[b], atol=1e-6, err_msg=name)
+            np.testing.assert_allclose(poses[name][1][k], d.xpos[b], atol=1e-6, err_msg=name)
             np.testing.assert_allclose(
-                turns[name][k][0], d.xquat[b][[1, 2, 3, 0]], atol=1e-6, err_msg=name
+                poses[name][2][k], d.xquat[b][[1, 2, 3, 0]], atol=1e-6, err_msg=name
             )
-        for t in tendons:
+        for j, t in enumerate(tendons):
             adr, num = d.ten_wrapadr[t], d.ten_wrapnum[t]
             np.testing.assert_allclose(
-                strips[t][1][k][0], d.wrap_xpos.reshape(-1, 3)[adr : adr + num], atol=1e-6
+                strips[k][j], d.wrap_xpos.reshape(-1, 3)[adr : adr + num], atol=1e-6
             )
 
 
@@ -361,16 +376,25 @@ def test_bad_sink_arguments_are_typed_errors(tmp_path):
 
 
 def test_error_plots_get_a_range_with_several_ticks():
-    """The error plot's y range of a full-rate recording (``fesmj view``): zero included, ends
-    rounded outwards to round numbers of the larger end's decade."""
-    from fesmj.view.rerun_scene import error_range
+    """An error plot's y range: zero and the data included, 2 to 8 labels of Rerun's plots
+    (multiples of a power of ten) inside, not one "0" (an error of +-8 deg, auto-ranged,
+    got only "0": 1-deg labels too dense for its panel, 10-deg ones outside)."""
+    from fesmj.view.plot_extents import error_range
 
-    assert error_range(-8.0, 3.0) == (-10.0, 4.0)
-    assert error_range(0.0, 0.3) == (0.0, 0.4)
-    assert error_range(0.0, 115.0) == (0.0, 150.0)
-    assert error_range(-8.5, 8.2) == (-10.0, 10.0)
+    assert error_range(-8.0, 3.0) == (-12.0, 4.0)  # labels -10, 0
+    assert error_range(-8.5, 8.2) == (-12.0, 12.0)  # -10, 0, 10
+    assert error_range(0.0, 0.3) == (0.0, 0.32)  # 0, 0.1, 0.2, 0.3
+    assert error_range(0.0, 115.0) == (0.0, 140.0)  # 0, 100
     assert error_range(0.0, 0.0) == (-1.0, 1.0)
     assert error_range(float("nan"), float("nan")) == (-1.0, 1.0)
+    rng = np.random.default_rng(3)
+    for low, high in zip(-(10.0 ** rng.uniform(-3, 3, 300)), 10.0 ** rng.uniform(-3, 3, 300)):
+        for case in ((low, high), (0.0, high), (low, 0.0)):
+            lo, hi = error_range(*case)
+            assert lo <= min(case[0], 0.0) and hi >= max(case[1], 0.0)
+            step = 10.0 ** math.ceil(math.log10((hi - lo) / 8.0))  # the labels' step
+            labels = [k for k in range(-9, 10) if lo <= k * step <= hi]
+            assert 2 <= len(labels) <= 8, (case, lo, hi, labels)
 
 
 def test_stimulation_gates_have_a_plot_apart_from_the_commands():

@@ -165,22 +165,16 @@ def test_a_trial_resumes_bit_for_bit_from_a_snapshot():
 
 
 def test_the_rider_pedals_in_the_rerun_recording(tmp_path):
-    from rerun.chunk import RrdReader
-
     from fesmj.view.rerun_sink import RerunSink
+
+    from .test_rerun import body_poses, read_rrd
 
     path = tmp_path / "tri.rrd"
     run_trial(
         TrialSpec(**common.trial("test", "rrd", "P2", "A", 3.0, t_on=1.0)),
         sinks=[RerunSink("save", path)],
     )
-    translations = []
-    for chunk in RrdReader(path).stream():
-        if str(chunk.entity_path) == "/world/shank_left":
-            batch = chunk.to_record_batch()
-            column = [c for c in batch.schema.names if c.endswith("translation")][0]
-            translations += [row for row in batch.column(column).to_pylist() if row]
-    points = np.array([np.array(r).reshape(-1)[:3] for r in translations])
+    points = body_poses(read_rrd(path), "shank_left")[1]
     assert len(points) > 50 and np.ptp(points[:, 2]) > 0.05  # the knee rises and falls
 
 

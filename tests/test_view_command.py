@@ -15,7 +15,7 @@ from fesmj.experiment import registry
 from fesmj.experiment.scenario import RunOptions
 from fesmj.view.plot_groups import signal_groups
 
-from .test_rerun import _signal_rows, read_rrd
+from .test_rerun import _signal_rows, body_poses, read_rrd
 
 
 @pytest.fixture(scope="module")
@@ -79,8 +79,7 @@ def test_a_saved_recording_holds_the_poses_at_the_stated_rate(saved_run):
     """``--rerun save``: the 3D frames every round(1 / (60 Hz * 1 ms)) = 17 steps, from the first
     step to the end; the signals as their envelope at 50 Hz (two rows per 20 ms)."""
     data = read_rrd(saved_run / "leg-tracking.rrd")
-    shank = data["/world/shank"]
-    times = np.sort(np.array(shank["time"], dtype=float))
+    times = body_poses(data, "shank")[0]
     record = TrialRecord.load(saved_run / "rise-subject3-rl")
     np.testing.assert_allclose(times, record.time[::17], atol=1e-9)
     tracking, rows = _signal_rows(data, "tracking")

@@ -28,7 +28,7 @@ from fesmj.engine.output_files import create_new, publish, remove, unique_name
 from fesmj.engine.record import TrialRecord
 from fesmj.view.plot_groups import series_style, signal_groups
 from fesmj.view.rerun_scene import blueprint
-from fesmj.view.rerun_sink import _Arrow
+from fesmj.view.scene_columns import Arrow as _Arrow
 from fesmj.view.viewer import (
     BIND_HELP,
     FLUSH_TIMEOUT,

@@ -5,13 +5,12 @@ and poses."""
 
 from __future__ import annotations
 
-import math
-
 import mujoco
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from fesmj.view.plot_extents import error_range
 from fesmj.view.plot_groups import GROUPS, TITLES
 
 
@@ -21,13 +20,17 @@ def blueprint(
     groups: dict[str, list[int]],
     group_units: dict[str, str],
     extents: dict[str, tuple[float, float]] | None = None,
+    corners: dict[str, str] | None = None,
 ) -> rrb.Blueprint:
     """The 3D rig on the left, framed on the model (none for ``m`` None: a record's signals
     alone); on the right the tracking plot (q_d and the measured angles, deg) large, the error
     below it, every other group in one tab bar. ``extents`` (group -> lowest and highest value
-    shown) gives every error plot a y range that includes zero (:func:`error_range`)."""
+    shown) gives every error plot a y range with readable labels that includes zero
+    (:func:`~fesmj.view.plot_extents.error_range`); ``corners`` (group -> a ``Corner2D`` name)
+    places legends, by default the tracking plot's at the bottom right and the others' at the top
+    right. A plot of one series has no legend: its title names it."""
     order = [g for g in GROUPS if g in groups] + [g for g in groups if g not in GROUPS]
-    extents = extents or {}
+    extents, corners = extents or {}, corners or {}
 
     def plot(g: str) -> rrb.TimeSeriesView:
         unit = group_units.get(g)
@@ -37,10 +40,16 @@ def blueprint(
             if "error" in g and g in extents
             else None
         )
+        corner = corners.get(g, "RightBottom" if g == "tracking" else "RightTop")
+        legend = (
+            rrb.PlotLegend(visible=False)
+            if len(groups[g]) == 1
+            else rrb.PlotLegend(corner=rrb.components.Corner2D[corner])
+        )
         return rrb.TimeSeriesView(
             name=f"{name}{f' ({unit})' if unit else ''}",
-            origin=f"signals/{g}",  # legends where the traces rarely are
-            plot_legend=rrb.PlotLegend(corner="RightBottom" if g == "tracking" else "RightTop"),
+            origin=f"signals/{g}",
+            plot_legend=legend,
             axis_y=axis,
         )
 
@@ -63,28 +72,6 @@ def blueprint(
     )
 
 
-def error_range(low: float, high: float) -> tuple[float, float]:
-    """A y range for an error plot whose values lie in ``[low, high]``: zero (the target) included,
-    each end rounded outwards to a round multiple (1, 1.5, 2, 2.5, 3, 4, 5, 6, 8 or 10) of the
-    larger end's power of ten, so the axis carries several tick labels whatever the error's size
-    (an error of -8..3 deg gets -10..4, a flat 0.3 deg error 0..0.4, 0..115 deg 0..150)."""
-    top = max(abs(low), abs(high), 0.0)
-    if not math.isfinite(top) or top <= 0.0:
-        return (-1.0, 1.0)
-    decade = 10.0 ** math.floor(math.log10(top))
-
-    def outwards(x: float) -> float:
-        if x <= 0.0:
-            return 0.0
-        return next(
-            k * decade
-            for k in (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0)
-            if k * decade >= x * 1.05
-        )
-
-    return (-outwards(-low), outwards(high))
-
-
 def log_geom(
     rec: rr.RecordingStream,
     m: mujoco.MjModel,
@@ -105,10 +92,14 @@ def log_geom(
     if m.geom_group[g] > 2 or rgba[3] <= 0.0:
         rec.log(path, rr.Clear(recursive=False), static=static)
         return
-    rec.log(path, transform(m.geom_pos[g], m.geom_quat[g]), static=True)
+    place = transform(m.geom_pos[g], m.geom_quat[g])
     shape = geom_shape(m, g, (np.clip(rgba, 0, 1) * 255).astype(np.uint8))
+    if static:  # one log call, one chunk (Rerun's cost is per chunk)
+        rec.log(path, place, *([shape] if shape is not None else []), static=True)
+        return
+    rec.log(path, place, static=True)
     if shape is not None:
-        rec.log(path, shape, static=static)
+        rec.log(path, shape)
 
 
 def eye(m: mujoco.MjModel) -> rrb.EyeControls3D:

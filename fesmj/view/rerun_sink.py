@@ -39,8 +39,19 @@ from fesmj.engine.output_files import create_new, publish, remove, unique_name
 from fesmj.errors import ParameterError
 from fesmj.view.envelope import SIGNAL_RATE, bucket_rows, envelope
 from fesmj.view.kinematics import frames
+from fesmj.view.plot_extents import PlotExtents, error_range
 from fesmj.view.plot_groups import series_style, signal_groups
 from fesmj.view.rerun_scene import blueprint, body_moves, log_geom, transform
+from fesmj.view.scene_columns import (
+    BODY_POSES,
+    SCALARS,
+    TENDONS,
+    Arrow,
+    activation_rgba,
+    body_frames,
+    pose_columns,
+    tendon_columns,
+)
 from fesmj.view.viewer import (
     FLUSH_TIMEOUT,
     display_problem,
@@ -59,43 +70,6 @@ SEND_FLOATS = 2_000_000
 send."""
 MIN_SEND = 5000
 """Rows per send at least, by default."""
-
-# Rerun component descriptors and Arrow types of the streamed columns (Rerun 0.41)
-_SCALARS = rr.Scalars.descriptor_scalars()
-_TRANSLATION, _QUATERNION = (
-    rr.Transform3D.descriptor_translation(),
-    rr.Transform3D.descriptor_quaternion(),
-)
-_STRIP, _COLOR = rr.LineStrips3D.descriptor_strips(), rr.LineStrips3D.descriptor_colors()
-_VEC3 = rr.components.Translation3DBatch._ARROW_DATATYPE
-_QUAT = rr.components.RotationQuatBatch._ARROW_DATATYPE
-_STRIPS = rr.components.LineStrip3DBatch._ARROW_DATATYPE
-
-
-class _Arrow:
-    """A ready Arrow array as a Rerun component batch (what :class:`rerun.ComponentColumn`
-    takes)."""
-
-    def __init__(self, array: pa.Array):
-        self.array = array
-
-    def as_arrow_array(self) -> pa.Array:
-        return self.array
-
-
-def _fixed(values: np.ndarray, size: int, type_: pa.DataType) -> pa.Array:
-    """``(n, size)`` floats as an Arrow fixed-size-list array of float32 (points, quaternions)."""
-    flat = np.ascontiguousarray(values, dtype=np.float32).reshape(-1)
-    return pa.FixedSizeListArray.from_arrays(pa.array(flat), type=type_)
-
-
-def _activation_rgba(act: np.ndarray) -> np.ndarray:
-    """Tendon colour for activation ``act`` in [0, 1]: dark red at rest to bright red, RGBA
-    uint32."""
-    rest = 60.0 * (1.0 - act) + 40.0
-    return np.column_stack([80.0 + 175.0 * act, rest, rest, np.full(len(act), 255.0)]).astype(
-        np.uint32
-    )
 
 
 class RerunSink:
@@ -174,7 +148,11 @@ class RerunSink:
         self.groups, self.group_units, self.scale = signal_groups(
             self.names, sim.stack.plot_groups(), units
         )
-        self._open(blueprint(self.model, self.title, self.groups, self.group_units))
+        self.extents = PlotExtents()
+        # a saved file gets its layout when it closes, from what was drawn (the error plots' y
+        # ranges, the legends' corners; Rerun applies a blueprint sent last); a viewer at once
+        self._layout_at_close = self.mode == "save"
+        self._open(None if self._layout_at_close else self.layout())
         self._log_scene(sim)
         for g, cols in self.groups.items():
             self.rec.log(
@@ -184,14 +162,31 @@ class RerunSink:
             )
         self._signal_groups = [
             (
-                f"signals/{g}",
+                g,
                 np.array(cols),
                 None if (self.scale[cols] == 1.0).all() else self.scale[cols],
             )
             for g, cols in self.groups.items()
         ]
 
-    def _open(self, layout: rrb.Blueprint) -> None:
+    def layout(self) -> rrb.Blueprint:
+        """The blueprint (:func:`fesmj.view.rerun_scene.blueprint`) with what was sent so far:
+        every error plot's y range from its values, every legend in the corner its curves cross
+        least (:class:`fesmj.view.plot_extents.PlotExtents`)."""
+        extents = {
+            g: e for g in self.groups if "error" in g and (e := self.extents.extent(g)) is not None
+        }
+        corners = {
+            g: self.extents.corner(
+                g,
+                error_range(*extents[g]) if g in extents else None,
+                "RightBottom" if g == "tracking" else "RightTop",
+            )
+            for g in self.groups
+        }
+        return blueprint(self.model, self.title, self.groups, self.group_units, extents, corners)
+
+    def _open(self, layout: rrb.Blueprint | None) -> None:
         """Connect the stream to its viewer or file. A spawned viewer also gets the recording saved
         to ``fallback`` (both sinks get every message), so a viewer that dies loses nothing; a
         viewer that cannot open makes the sink save to ``fallback`` instead, saying why."""
@@ -212,6 +207,7 @@ class RerunSink:
         except Exception as exc:
             if self.fallback is None:
                 raise
+            self._layout_at_close, layout = True, None
             print(
                 f"rerun {self.mode}: {exc}; saving the recording to {self.fallback} instead "
                 f"(open it with: {rerun_executable()} {self.fallback})",
@@ -236,8 +232,14 @@ class RerunSink:
 
     def release(self) -> None:
         """Stop writing the ``.rrd`` and give it its name (renamed over a link there, never
-        through it); also for a sink dropped after a failure, so no temporary file stays."""
-        self.rec.disconnect()
+        through it); also for a sink dropped after a failure, so no temporary file stays. A saved
+        file gets its layout first (:meth:`layout`)."""
+        try:
+            if self._layout_at_close:
+                self._layout_at_close = False
+                self.rec.send_blueprint(self.layout(), make_active=True, make_default=True)
+        finally:
+            self.rec.disconnect()
         if self._writing is not None and self.path is not None:
             publish(self._writing, self.path)
             self._writing = None
@@ -286,23 +288,19 @@ class RerunSink:
                     ]
                     if cols:
                         self._tendon_activation[t] = cols
-        self._body_entities = [f"world/{m.body(b).name}" for b in self._moving]
-        self._tendon_entities = [f"world/tendons/{m.tendon(t).name}" for t in self._tendons]
-        # width, and colour without a muscle
-        for t, entity in zip(self._tendons, self._tendon_entities, strict=True):
+        # every moving body's pose on one entity (its rows name the body's frame, the frame its
+        # geoms' entities are in) and every tendon as one strip of one entity: two chunks per
+        # send whatever the rig (Rerun's cost is per entity chunk)
+        self._body_frames = body_frames([m.body(b).name for b in self._moving])
+        self._tendon_rest = activation_rgba(np.zeros(len(self._tendons)))
+        if self._tendons:
             rec.log(
-                entity,
-                rr.LineStrips3D.from_fields(radii=[max(float(m.tendon_width[t]), 0.004)]),
+                TENDONS,
+                rr.LineStrips3D.from_fields(
+                    radii=[max(float(m.tendon_width[t]), 0.004) for t in self._tendons]
+                ),
                 static=True,
             )
-            if t not in self._tendon_activation:
-                rec.log(
-                    entity,
-                    rr.LineStrips3D.from_fields(
-                        colors=_activation_rgba(np.zeros(1)).astype(np.uint8)
-                    ),
-                    static=True,
-                )
 
     def geom_changed(self, time: float, g: int) -> None:
         log_geom(self.rec, self.model, g, time=time)
@@ -343,7 +341,7 @@ class RerunSink:
         """One multi-series ``send_columns`` call per plot group: the rows' envelope over buckets of
         :attr:`bucket` rows (a last partial bucket as its own smaller bucket), in display units."""
         whole = len(block) // self.bucket * self.bucket
-        for entity, cols, scale in self._signal_groups:
+        for group, cols, scale in self._signal_groups:
             values = block[:, cols]  # a contiguous (rows, signals) copy
             if scale is not None:
                 values *= scale
@@ -352,67 +350,40 @@ class RerunSink:
                 tail = envelope(block[whole:, 0], values[whole:], len(block) - whole)
                 times, shown = np.concatenate([times, tail[0]]), np.concatenate([shown, tail[1]])
             width = len(cols)
+            self.extents.add(group, times, shown.reshape(-1, width))
             offsets = np.arange(0, (len(shown) + 1) * width, width, dtype=np.int32)
             column = rr.ComponentColumn(
-                _SCALARS, _Arrow(pa.array(shown.reshape(-1))), offsets=offsets
+                SCALARS, Arrow(pa.array(shown.reshape(-1))), offsets=offsets
             )
             self.rec.send_columns(
-                entity, indexes=[rr.TimeColumn("time", duration=times)], columns=[column]
+                f"signals/{group}",
+                indexes=[rr.TimeColumn("time", duration=times)],
+                columns=[column],
             )
 
     def _send_poses(self, rows: np.ndarray) -> None:
         """Body poses and tendon paths of the frames ``rows``: the recorded joint positions (the
         whole ``qpos``) through MuJoCo's forward kinematics and tendon pass on the sink's own
-        ``MjData`` (:func:`fesmj.view.kinematics.frames`), then one column per entity."""
-        m, rec, n = self.model, self.rec, len(rows)
+        ``MjData`` (:func:`fesmj.view.kinematics.frames`), then one ``send_columns`` call for all
+        the bodies and one for all the tendons (:mod:`fesmj.view.scene_columns`)."""
         tendons = bool(self._tendons)
-        xpos, xquat, wrap, adr, num = frames(m, self.scratch, rows[:, self.qpos_columns], tendons)
-        times = [rr.TimeColumn("time", duration=rows[:, 0])]
-        unit = np.arange(n + 1, dtype=np.int32)
-        translation = xpos[:, self._moving].astype(np.float32)
-        quaternion = xquat[:, self._moving][:, :, [1, 2, 3, 0]].astype(np.float32)  # wxyz -> xyzw
-        for j, entity in enumerate(self._body_entities):
-            rec.send_columns(
-                entity,
-                indexes=times,
-                columns=[
-                    rr.ComponentColumn(
-                        _TRANSLATION, _Arrow(_fixed(translation[:, j], 3, _VEC3)), offsets=unit
-                    ),
-                    rr.ComponentColumn(
-                        _QUATERNION, _Arrow(_fixed(quaternion[:, j], 4, _QUAT)), offsets=unit
-                    ),
-                ],
+        xpos, xquat, wrap, adr, num = frames(
+            self.model, self.scratch, rows[:, self.qpos_columns], tendons
+        )
+        if self._moving:
+            self.rec.send_columns(
+                BODY_POSES,
+                **pose_columns(rows[:, 0], xpos, xquat, self._moving, self._body_frames),
             )
-        if not tendons:
-            return
-        points = wrap.reshape(n, -1, 3)
-        for t, entity in zip(self._tendons, self._tendon_entities, strict=True):
-            lengths = num[:, t]
-            first = adr[:, t]
-            if (lengths == lengths[0]).all() and (first == first[0]).all():
-                path = points[:, first[0] : first[0] + lengths[0]].reshape(-1, 3)
-            else:
-                path = np.concatenate(
-                    [points[r, first[r] : first[r] + lengths[r]] for r in range(n)]
-                )
-            ends = np.zeros(n + 1, dtype=np.int32)
-            np.cumsum(lengths, out=ends[1:])
-            strips = pa.ListArray.from_arrays(
-                pa.array(ends), _fixed(path.astype(np.float32), 3, _VEC3), type=_STRIPS
+        if tendons:
+            rgba = np.broadcast_to(self._tendon_rest, (len(rows), len(self._tendons), 4)).copy()
+            for j, t in enumerate(self._tendons):
+                cols = self._tendon_activation.get(t)
+                if cols:  # the activation of the muscle pulling on the tendon
+                    rgba[:, j] = activation_rgba(np.clip(rows[:, cols].mean(axis=1), 0.0, 1.0))
+            self.rec.send_columns(
+                TENDONS, **tendon_columns(rows[:, 0], wrap, adr, num, self._tendons, rgba)
             )
-            columns = [rr.ComponentColumn(_STRIP, _Arrow(strips), offsets=unit)]
-            cols = self._tendon_activation.get(t)
-            if cols:  # one colour per frame: the activation of the muscle pulling on the tendon
-                act = np.clip(rows[:, cols].mean(axis=1), 0.0, 1.0)
-                rgba = _activation_rgba(act)
-                packed = (rgba[:, 0] << 24) | (rgba[:, 1] << 16) | (rgba[:, 2] << 8) | rgba[:, 3]
-                columns.append(
-                    rr.ComponentColumn(
-                        _COLOR, _Arrow(pa.array(packed, type=pa.uint32())), offsets=unit
-                    )
-                )
-            rec.send_columns(entity, indexes=times, columns=columns)
 
     def close(self) -> None:
         """Send what is buffered and flush, waiting at most

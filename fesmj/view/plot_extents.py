@@ -1,0 +1,115 @@
+"""What each plot of a recording draws, in coarse pieces, for the layout written when it closes:
+every error plot's y range (:func:`error_range`) and every legend's corner where the curves are not
+(:meth:`PlotExtents.corner`).
+
+Rerun's time series plots (egui_plot) label the y axis at multiples of a power of ten only, and
+leave labels out where they would be closer than about 25 px. An error of about +-8 deg in a
+170 px panel then gets one label, "0" (labels at every 1 deg would be 10 px apart, at every 10 deg
+only 0 is inside). :func:`error_range` chooses ends that put two to eight labels inside. Rerun 0.41
+places a legend only in a corner of its plot (``PlotLegend.corner``); the corner chosen is the
+one the curves cross least.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+PIECE_ROWS = 50
+"""Rows of a plot (an envelope's 100 rows per simulated second: half a second) per piece kept."""
+CORNERS = ("RightBottom", "RightTop", "LeftTop", "LeftBottom")
+"""Rerun 0.41's legend corners (``rerun.blueprint.components.Corner2D``)."""
+LEGEND_WIDTH = 0.3
+"""Share of a plot's width a legend covers (about 400 px of a 1300 px wide plot)."""
+LEGEND_ROW = 0.08
+"""Share of a plot's height one legend entry covers (about 18 px of a 230 px tall plot)."""
+
+
+def error_range(low: float, high: float) -> tuple[float, float]:
+    """A y range for an error plot whose values lie in ``[low, high]``: zero (the target) included,
+    each end 5 % beyond the data rounded outwards to a fifth of the label step, the step the
+    smallest power of ten at which the range spans at most 7 steps, and at least to the first
+    label beside zero on the larger side (so 2 to 8 labels are drawn); an end that would fall on
+    a label is moved a fifth of a step out so the label shows (-8..3 deg gives -12..4, labelled
+    -10 and 0; 0..0.3 gives 0..0.32, labelled every 0.1; 0..115 gives 0..140)."""
+    top = max(abs(low), abs(high), 0.0)
+    if not math.isfinite(top) or top <= 0.0:
+        return (-1.0, 1.0)
+    lo, hi = min(0.0, low * 1.05), max(0.0, high * 1.05)
+    step = 10.0 ** (math.floor(math.log10(top)) - 1)
+    while (hi - lo) / step > 7.0:
+        step *= 10.0
+    if max(-lo, hi) < step:  # the step outgrew the data: the larger end to the first label
+        lo, hi = (min(lo, -step), hi) if -lo >= hi else (lo, max(hi, step))
+
+    def outwards(x: float) -> float:
+        if x <= 0.0:
+            return 0.0
+        fifths = math.ceil(x / step * 5.0 - 1e-9)
+        if fifths % 5 == 0:  # on a label: a fifth of a step beyond it
+            fifths += 1
+        return round(fifths * step / 5.0, 12)
+
+    return (-outwards(-lo) + 0.0, outwards(hi))  # + 0.0: no negative zero
+
+
+class PlotExtents:
+    """Per plot group, the time span and each series' lowest and highest value of every
+    :data:`PIECE_ROWS` rows sent (NaNs left out)."""
+
+    def __init__(self) -> None:
+        self._pieces: dict[str, list[tuple[float, float, np.ndarray, np.ndarray]]] = {}
+
+    def add(self, group: str, times: np.ndarray, values: np.ndarray) -> None:
+        """Rows ``values`` (``(rows, series)``, display units) at ``times`` of plot ``group``."""
+        pieces = self._pieces.setdefault(group, [])
+        for start in range(0, len(times), PIECE_ROWS):
+            piece = values[start : start + PIECE_ROWS]
+            finite = np.isfinite(piece)
+            low = np.where(finite, piece, np.inf).min(axis=0)
+            high = np.where(finite, piece, -np.inf).max(axis=0)
+            span = times[start : start + PIECE_ROWS]
+            pieces.append((float(span[0]), float(span[-1]), low, high))
+
+    def extent(self, group: str) -> tuple[float, float] | None:
+        """Lowest and highest value of ``group`` (None: nothing finite sent)."""
+        pieces = self._pieces.get(group)
+        if not pieces:
+            return None
+        low = min(float(p[2].min()) for p in pieces)
+        high = max(float(p[3].max()) for p in pieces)
+        return (low, high) if math.isfinite(low) and math.isfinite(high) else None
+
+    def corner(self, group: str, y_range: tuple[float, float] | None, preferred: str) -> str:
+        """The legend corner of ``group`` that its curves cross least: the plot's time span by
+        ``y_range`` (its data's, when None) cut into the legend's box at each corner
+        (:data:`LEGEND_WIDTH` wide, :data:`LEGEND_ROW` per series tall), each counting the pieces
+        of a series that enter it; ties go to ``preferred``, then in :data:`CORNERS` order."""
+        pieces = self._pieces.get(group)
+        extent = self.extent(group)
+        if not pieces or extent is None:
+            return preferred
+        low, high = y_range or extent
+        if not high > low:
+            return preferred
+        t0, t1 = pieces[0][0], pieces[-1][1]
+        width = LEGEND_WIDTH * (t1 - t0)
+        height = min(0.9, 0.05 + LEGEND_ROW * len(pieces[0][2])) * (high - low)
+        boxes = {
+            "RightBottom": (t1 - width, t1, low, low + height),
+            "RightTop": (t1 - width, t1, high - height, high),
+            "LeftTop": (t0, t0 + width, high - height, high),
+            "LeftBottom": (t0, t0 + width, low, low + height),
+        }
+        order = [preferred] + [c for c in CORNERS if c != preferred]
+
+        def crossings(corner: str) -> int:
+            x0, x1, y0, y1 = boxes[corner]
+            return sum(
+                int(((p[2] <= y1) & (p[3] >= y0)).sum())
+                for p in pieces
+                if p[1] >= x0 and p[0] <= x1
+            )
+
+        return min(order, key=lambda c: (crossings(c), order.index(c)))
