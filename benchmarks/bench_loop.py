@@ -14,9 +14,9 @@ rounds, so machine noise hits all rows alike:
   compiled block alone       the time of that run spent inside the block function (the rest is
                              the loop's per-chunk Python and the record's bookkeeping)
   ... + .rrd                 the same saving an .rrd as ``--rerun save`` does: the signals' min/max
-                             envelope at 50 Hz buckets, the 3D scene at 60 Hz (the sink's per-trial
-                             set-up, the static scene and the blueprint, is written before the clock
-                             starts and reported on its own line)
+                             envelope at 50 Hz buckets, the 3D scene at 60 Hz, with the sink's
+                             per-trial set-up (stream, static scene) and closing (layout, flush):
+                             what a user waits for (the set-up is also reported on its own line)
   ... + full-rate .rrd       the same with every signal at every step and the scene at 30 Hz: what
                              the sink streamed before the envelope (and what a full-rate recording
                              costs)
@@ -110,17 +110,16 @@ FULL_RATE = {"signal_rate": 0.0, "pose_rate": 30.0}  #: the sink's settings befo
 def full(
     sim, n: int, rrd: Path | None = None, rig: str = "", sink_options: dict | None = None
 ) -> float:
-    """The loop over ``n`` steps, with the record; with ``rrd`` also streaming to that file. The
-    sink's set-up (scene, blueprint: once per trial, whatever its length) is written before the
-    clock starts and timed apart in ``SETUP``; the streaming and the sink's closing flush are in."""
+    """The loop over ``n`` steps, with the record; with ``rrd`` also streaming to that file. With
+    everything a user waits for: the sink's set-up (stream, static scene: once per trial, whatever
+    its length; also timed alone in ``SETUP``), the streaming and the sink's closing (layout,
+    flush, rename)."""
     sim.reset()
+    t0 = time.perf_counter()
     if rrd is not None:
-        t0 = time.perf_counter()
         sink = RerunSink("save", rrd, **(sink_options or {}))
         sim.add_sink(sink)
-        sink.rec.flush(timeout_sec=10.0)
         SETUP.setdefault(rig, []).append(time.perf_counter() - t0)
-    t0 = time.perf_counter()
     sim.run(n * sim.timestep)
     sim.close_sinks()
     elapsed = time.perf_counter() - t0
@@ -349,7 +348,7 @@ def main() -> None:
     for r in built:
         recording_overheads(r, med)
     print(
-        "rerun sink set-up per trial (scene and blueprint, not in the rows above): "
+        "rerun sink set-up per trial (stream and static scene, included in the rows above): "
         + ", ".join(f"{r} {1e3 * statistics.median(SETUP[r]):.0f} ms" for r in built)
     )
     if args.trials:

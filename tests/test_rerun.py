@@ -416,3 +416,104 @@ def test_stimulation_gates_have_a_plot_apart_from_the_commands():
     assert len(groups["estimates"]) <= len(PALETTE) and colors
     shown = [c for c in colors if "color" in str(c.component_descriptor()).lower()][0]
     assert len(set(shown.as_arrow_array().to_pylist())) == len(groups["estimates"])
+
+
+def _blueprint_views(path) -> dict[str, dict[str, list]]:
+    """View title -> its blueprint components (``PlotLegend:*``, ``ScalarAxis:*``) in the
+    ``.rrd`` at ``path``, read as a viewer gets them."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        reader = RrdReader(str(path))
+        chunks = [c for store in reader.blueprints() for c in reader.stream(store=store)]
+    entities: dict[str, dict[str, list]] = {}
+    for chunk in chunks:
+        batch = chunk.to_record_batch()
+        entity = entities.setdefault(str(chunk.entity_path), {})
+        for name in batch.schema.names:
+            entity[name.split(":", 1)[-1] if "ViewBlueprint" in name else name] = batch.column(
+                name
+            ).to_pylist()[-1]
+    views = {}
+    for path_, entity in entities.items():
+        if "display_name" in entity:
+            props = {
+                k: v
+                for sub, comps in entities.items()
+                if sub.startswith(path_ + "/")
+                for k, v in comps.items()
+                if k.startswith(("PlotLegend:", "ScalarAxis:"))
+            }
+            views[entity["display_name"][0]] = props
+    return views
+
+
+def test_a_saved_file_gets_its_layout_from_what_was_drawn(leg_participant, tmp_path):
+    """The blueprint of a saved ``.rrd`` (written when it closes, from the values sent): the error
+    plot's y range is :func:`error_range` of the error drawn, its legend hidden (one series, named
+    in the title), the tracking plot's legend in a corner; the layout is the one a viewer opens."""
+    from fesmj.view.plot_extents import error_range
+
+    path = tmp_path / "trial.rrd"
+    reference = SumOfSinusoids(math.radians(10), math.radians(50), (4.0, 6.0))
+    sim = Simulation(
+        LEG,
+        leg_participant,
+        leg_stimulator(),
+        RISE(reference, ks=16.0, alpha1=2.0, alpha2=2.0, beta=10.0),
+    )
+    sink = RerunSink("save", path)
+    sim.add_sink(sink)
+    sim.run(1.5)
+    sim.close_sinks()
+    views = _blueprint_views(path)
+    _, error = _signal_rows(read_rrd(path), "error")
+    expected = error_range(float(error.min()), float(error.max()))
+    assert views["error (deg)"]["ScalarAxis:range"] == [list(expected)]
+    assert views["error (deg)"]["PlotLegend:visible"] == [False]
+    assert views["tracking (deg)"]["PlotLegend:corner"][0] in (1, 2, 3, 4)
+    assert "ScalarAxis:range" not in views["tracking (deg)"]
+
+
+def test_a_legend_goes_to_the_corner_its_curves_leave_free():
+    """:meth:`PlotExtents.corner`: a cadence rising to a plateau leaves the bottom right free (the
+    tracking default); a response that decays to the bottom takes its legend to the top right;
+    nothing drawn keeps the preferred corner."""
+    from fesmj.view.plot_extents import PlotExtents
+
+    times = np.linspace(0.0, 30.0, 3000)
+    rising = np.column_stack([30 * (1 - np.exp(-times / 3)), 30 * (1 - np.exp(-times / 4))])
+    decaying = np.column_stack([30 * np.exp(-times / 3), 20 * np.exp(-times / 2)])
+    extents = PlotExtents()
+    extents.add("rise", times, rising)
+    extents.add("decay", times, decaying)
+    assert extents.corner("rise", None, "RightBottom") == "RightBottom"
+    assert extents.corner("rise", None, "RightTop") == "RightBottom"
+    assert extents.corner("decay", None, "RightBottom") == "RightTop"
+    assert extents.corner("empty", None, "LeftTop") == "LeftTop"
+    assert extents.extent("rise") == (float(rising.min()), float(rising.max()))
+
+
+def test_a_plot_of_one_series_names_it_in_its_title(tmp_path):
+    """No legend on a one-series plot: the title says what it is when the plot's name does not
+    (the asynchronous trials' torque in the tracking plot), and stays as it is when it does."""
+    import rerun as rr
+
+    from fesmj.view.rerun_scene import blueprint
+
+    names = [
+        "time",
+        "sensor/load_cell",
+        "controller/rise/error",
+        "stim/ch1/command",
+        "stim/ch2/command",
+    ]
+    groups = {"tracking": [1], "error": [2], "stimulation": [3, 4]}
+    units = {"tracking": "N m", "error": "deg", "stimulation": "mA"}
+    path = tmp_path / "layout.rrd"
+    rec = rr.RecordingStream("layout")
+    rec.save(path, default_blueprint=blueprint(None, "t", groups, units, names=names))
+    rec.disconnect()
+    views = _blueprint_views(path)
+    assert set(views) == {"tracking: load_cell (N m)", "error (deg)", "stimulation (mA)"}
+    assert views["tracking: load_cell (N m)"]["PlotLegend:visible"] == [False]
+    assert views["stimulation (mA)"]["PlotLegend:corner"] == [2]  # RightTop, no data to judge

@@ -142,9 +142,9 @@ def _groups(
 
 
 def _layout(record: TrialRecord, extents: dict[str, tuple[float, float]]) -> rrb.Blueprint:
-    _, groups, units, _ = _groups(record)
+    names, groups, units, _ = _groups(record)
     title = f"{record.meta.get('scenario', '')} {record.meta.get('trial', '')} (full rate)"
-    return blueprint(None, title.strip(), groups, units, extents)
+    return blueprint(None, title.strip(), groups, units, extents, names=names)
 
 
 def _extents(record: TrialRecord) -> dict[str, tuple[float, float]]:

@@ -11,7 +11,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from fesmj.view.plot_extents import error_range
-from fesmj.view.plot_groups import GROUPS, TITLES
+from fesmj.view.plot_groups import GROUPS, TITLES, legend_label
 
 
 def blueprint(
@@ -21,6 +21,7 @@ def blueprint(
     group_units: dict[str, str],
     extents: dict[str, tuple[float, float]] | None = None,
     corners: dict[str, str] | None = None,
+    names: list[str] | None = None,
 ) -> rrb.Blueprint:
     """The 3D rig on the left, framed on the model (none for ``m`` None: a record's signals
     alone); on the right the tracking plot (q_d and the measured angles, deg) large, the error
@@ -28,13 +29,18 @@ def blueprint(
     shown) gives every error plot a y range with readable labels that includes zero
     (:func:`~fesmj.view.plot_extents.error_range`); ``corners`` (group -> a ``Corner2D`` name)
     places legends, by default the tracking plot's at the bottom right and the others' at the top
-    right. A plot of one series has no legend: its title names it."""
+    right. A plot of one series has no legend: its title names it (the series' legend label from
+    ``names``, the columns, when it is not just the plot's name: ``tracking: load_cell (N m)``)."""
     order = [g for g in GROUPS if g in groups] + [g for g in groups if g not in GROUPS]
     extents, corners = extents or {}, corners or {}
 
     def plot(g: str) -> rrb.TimeSeriesView:
         unit = group_units.get(g)
         name = TITLES.get(g, g.replace("_", " "))
+        if len(groups[g]) == 1 and names is not None:
+            label = legend_label(names[groups[g][0]])
+            if label.rsplit("/", 1)[-1] != g:
+                name = f"{name}: {label}"
         axis = (
             rrb.ScalarAxis(range=error_range(*extents[g]), zoom_lock=False)
             if "error" in g and g in extents

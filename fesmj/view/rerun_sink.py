@@ -184,7 +184,9 @@ class RerunSink:
             )
             for g in self.groups
         }
-        return blueprint(self.model, self.title, self.groups, self.group_units, extents, corners)
+        return blueprint(
+            self.model, self.title, self.groups, self.group_units, extents, corners, self.names
+        )
 
     def _open(self, layout: rrb.Blueprint | None) -> None:
         """Connect the stream to its viewer or file. A spawned viewer also gets the recording saved
