@@ -56,29 +56,40 @@ def error_range(low: float, high: float) -> tuple[float, float]:
 
 class PlotExtents:
     """Per plot group, the time span and each series' lowest and highest value of every
-    :data:`PIECE_ROWS` rows sent (NaNs left out)."""
+    :data:`PIECE_ROWS` rows sent (NaNs left out), computed with a few numpy reductions per send."""
 
     def __init__(self) -> None:
-        self._pieces: dict[str, list[tuple[float, float, np.ndarray, np.ndarray]]] = {}
+        self._pieces: dict[str, list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]] = {}
 
     def add(self, group: str, times: np.ndarray, values: np.ndarray) -> None:
         """Rows ``values`` (``(rows, series)``, display units) at ``times`` of plot ``group``."""
-        pieces = self._pieces.setdefault(group, [])
-        for start in range(0, len(times), PIECE_ROWS):
-            piece = values[start : start + PIECE_ROWS]
-            finite = np.isfinite(piece)
-            low = np.where(finite, piece, np.inf).min(axis=0)
-            high = np.where(finite, piece, -np.inf).max(axis=0)
-            span = times[start : start + PIECE_ROWS]
-            pieces.append((float(span[0]), float(span[-1]), low, high))
+        rows = len(times)
+        if rows == 0:
+            return
+        count = -(-rows // PIECE_ROWS)
+        flat = np.full((count * PIECE_ROWS, values.shape[1]), np.nan)
+        flat[:rows] = values
+        pieces = flat.reshape(count, PIECE_ROWS, -1)
+        finite = np.isfinite(pieces)
+        low = np.where(finite, pieces, np.inf).min(axis=1)
+        high = np.where(finite, pieces, -np.inf).max(axis=1)
+        starts = times[::PIECE_ROWS]
+        ends = times[np.minimum(np.arange(1, count + 1) * PIECE_ROWS, rows) - 1]
+        self._pieces.setdefault(group, []).append((starts, ends, low, high))
+
+    def _joined(self, group: str):
+        """``(starts, ends, lows, highs)`` of all the pieces of ``group``, or None."""
+        parts = self._pieces.get(group)
+        if not parts:
+            return None
+        return tuple(np.concatenate([p[k] for p in parts]) for k in range(4))
 
     def extent(self, group: str) -> tuple[float, float] | None:
         """Lowest and highest value of ``group`` (None: nothing finite sent)."""
-        pieces = self._pieces.get(group)
-        if not pieces:
+        joined = self._joined(group)
+        if joined is None:
             return None
-        low = min(float(p[2].min()) for p in pieces)
-        high = max(float(p[3].max()) for p in pieces)
+        low, high = float(joined[2].min()), float(joined[3].max())
         return (low, high) if math.isfinite(low) and math.isfinite(high) else None
 
     def corner(self, group: str, y_range: tuple[float, float] | None, preferred: str) -> str:
@@ -86,16 +97,16 @@ class PlotExtents:
         ``y_range`` (its data's, when None) cut into the legend's box at each corner
         (:data:`LEGEND_WIDTH` wide, :data:`LEGEND_ROW` per series tall), each counting the pieces
         of a series that enter it; ties go to ``preferred``, then in :data:`CORNERS` order."""
-        pieces = self._pieces.get(group)
-        extent = self.extent(group)
-        if not pieces or extent is None:
+        joined, extent = self._joined(group), self.extent(group)
+        if joined is None or extent is None:
             return preferred
+        starts, ends, lows, highs = joined
         low, high = y_range or extent
         if not high > low:
             return preferred
-        t0, t1 = pieces[0][0], pieces[-1][1]
+        t0, t1 = float(starts[0]), float(ends[-1])
         width = LEGEND_WIDTH * (t1 - t0)
-        height = min(0.9, 0.05 + LEGEND_ROW * len(pieces[0][2])) * (high - low)
+        height = min(0.9, 0.05 + LEGEND_ROW * lows.shape[1]) * (high - low)
         boxes = {
             "RightBottom": (t1 - width, t1, low, low + height),
             "RightTop": (t1 - width, t1, high - height, high),
@@ -106,10 +117,7 @@ class PlotExtents:
 
         def crossings(corner: str) -> int:
             x0, x1, y0, y1 = boxes[corner]
-            return sum(
-                int(((p[2] <= y1) & (p[3] >= y0)).sum())
-                for p in pieces
-                if p[1] >= x0 and p[0] <= x1
-            )
+            inside = (ends >= x0) & (starts <= x1)
+            return int(((lows[inside] <= y1) & (highs[inside] >= y0)).sum())
 
         return min(order, key=lambda c: (crossings(c), order.index(c)))
