@@ -3,13 +3,16 @@ one process.
 
     python benchmarks/bench_recording.py [--baseline REF] [--seconds 10 40] [--rounds 7]
 
-Per rig (the trials of benchmarks/bench_loop.py) and trial length, interleaved rounds of: the
-compiled loop with its record alone, then the same trial saving an ``.rrd`` with the sink of
-``REF`` (``git archive REF fesmj/view``, imported under another name: the same engine, only the
-view differs) and with this tree's sink. A recording's time counts everything a user waits for:
-the sink's set-up (stream, blueprint, static scene), the streaming and the closing flush. Printed:
-median times, each sink's overhead over the loop alone, its set-up alone, and the ``.rrd`` bytes
-per simulated second. Without git or ``REF`` only this tree's sink is timed.
+Per rig (the trials of benchmarks/bench_loop.py) and trial length, interleaved rounds of, for
+each sink (the order alternating between rounds): the compiled loop with its record alone, then
+at once the same trial saving an ``.rrd`` with that sink, the sink of ``REF`` (``git archive REF
+fesmj/view``, imported under another name: the same engine, only the view differs) or this
+tree's. Each recording is divided by the loop just before it, and the ratios' median printed (on
+a shared machine the load moves between rounds more than the recording costs). A recording's
+time counts everything a user waits for: the sink's set-up (stream, static scene), the streaming
+and the closing (layout, flush, rename). Printed: each sink's overhead over the loop alone, its
+set-up alone, and the ``.rrd`` bytes per simulated second. Without git or ``REF`` only this
+tree's sink is timed.
 """
 
 from __future__ import annotations
@@ -95,22 +98,28 @@ def main() -> None:
             cases[rig, seconds] = (sim, round(seconds / sim.timestep))
     times: dict = {}
     sizes: dict = {}
-    for _ in range(args.rounds):
+    for round_ in range(args.rounds):
+        order = list(sinks.items())[:: 1 if round_ % 2 == 0 else -1]  # neither always goes first
         for (rig, seconds), (sim, n) in cases.items():
-            times.setdefault((rig, seconds, "loop"), []).append(timed(sim, n))
-            for name, sink in sinks.items():
+            for name, sink in order:
                 rrd = tmp / f"{name.replace(' ', '_')}.rrd"
-                times.setdefault((rig, seconds, name), []).append(timed(sim, n, sink, rrd))
+                loop = timed(sim, n)[0]  # the loop alone just before: each ratio is a pair
+                total, setup = timed(sim, n, sink, rrd)
+                times.setdefault((rig, seconds, name), []).append((total / loop, setup, loop))
                 sizes[rig, seconds, name] = rrd.stat().st_size / seconds
-    print(f"median of {args.rounds} interleaved rounds; set-up included in every recording")
-    for (rig, seconds), _ in cases.items():
-        loop = statistics.median(t for t, _ in times[rig, seconds, "loop"])
+    print(
+        f"median of {args.rounds} interleaved rounds, each recording against the loop alone run "
+        "just before it; set-up included in every recording"
+    )
+    for rig, seconds in cases:
+        loop = statistics.median(r[2] for name in sinks for r in times[rig, seconds, name])
         line = [f"{rig:20s} {seconds:4g} s: loop {1e3 * loop:7.1f} ms"]
         for name in sinks:
-            total = statistics.median(t for t, _ in times[rig, seconds, name])
-            setup = statistics.median(s for _, s in times[rig, seconds, name])
+            rows = times[rig, seconds, name]
+            ratio = statistics.median(r[0] for r in rows)
+            setup = statistics.median(r[1] for r in rows)
             line.append(
-                f"{name}: {100 * (total / loop - 1):+6.1f} % (set-up {1e3 * setup:.1f} ms, "
+                f"{name}: {100 * (ratio - 1):+6.1f} % (set-up {1e3 * setup:.1f} ms, "
                 f"{sizes[rig, seconds, name] / 1e3:.0f} kB per simulated s)"
             )
         print(" | ".join(line))

@@ -394,7 +394,8 @@ class RerunSink:
         failure = None
         try:
             self._send(final=True)
-            self.rec.flush(timeout_sec=FLUSH_TIMEOUT)
+            if self.mode != "save":  # a file is flushed by release's disconnect, a viewer may hang
+                self.rec.flush(timeout_sec=FLUSH_TIMEOUT)
         except Exception as exc:  # a viewer gone: the file sink beside it still has everything
             failure = exc
         finally:
