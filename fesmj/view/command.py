@@ -26,6 +26,7 @@ from rerun.chunk import RrdReader
 
 from fesmj.engine.output_files import create_new, publish, remove, unique_name
 from fesmj.engine.record import TrialRecord
+from fesmj.view.plot_extents import PlotExtents, error_range
 from fesmj.view.plot_groups import series_style, signal_groups
 from fesmj.view.rerun_scene import blueprint
 from fesmj.view.scene_columns import Arrow as _Arrow
@@ -91,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
     )
     if args.rerun == "save":
         return 0
-    layout = _layout(record, _extents(record))
+    layout = _layout(record)
     if args.rerun == "spawn":
         problem = display_problem()
         if problem is None:
@@ -141,37 +142,38 @@ def _groups(
     return names, groups, units, scale
 
 
-def _layout(record: TrialRecord, extents: dict[str, tuple[float, float]]) -> rrb.Blueprint:
-    names, groups, units, _ = _groups(record)
-    title = f"{record.meta.get('scenario', '')} {record.meta.get('trial', '')} (full rate)"
-    return blueprint(None, title.strip(), groups, units, extents, names=names)
-
-
-def _extents(record: TrialRecord) -> dict[str, tuple[float, float]]:
-    """Per error plot, the lowest and highest value shown (display units), for its y range."""
-    names, groups, _, scale = _groups(record)
-    out = {}
+def _layout(record: TrialRecord) -> rrb.Blueprint:
+    """The blueprint of ``record``'s full-rate file: every error plot's y range and every legend's
+    corner from the whole record (:class:`fesmj.view.plot_extents.PlotExtents`)."""
+    names, groups, units, scale = _groups(record)
+    drawn = PlotExtents()
     for g, cols in groups.items():
-        if "error" in g:
-            values = np.concatenate([record[names[i]] * scale[i] for i in cols])
-            finite = values[np.isfinite(values)]
-            if finite.size:
-                out[g] = (float(finite.min()), float(finite.max()))
-    return out
+        drawn.add(g, record.time, np.column_stack([record[names[i]] * scale[i] for i in cols]))
+    extents = {g: e for g in groups if "error" in g and (e := drawn.extent(g)) is not None}
+    corners = {
+        g: drawn.corner(
+            g,
+            error_range(*extents[g]) if g in extents else None,
+            "RightBottom" if g == "tracking" else "RightTop",
+        )
+        for g in groups
+    }
+    title = f"{record.meta.get('scenario', '')} {record.meta.get('trial', '')} (full rate)"
+    return blueprint(None, title.strip(), groups, units, extents, corners, names)
 
 
 def write_full_rate(record: TrialRecord, path: Path) -> None:
     """Every signal of ``record`` at every recorded step, one multi-series entity
     ``signals/<group>`` per plot group (the run's groups, units and colours), on the timeline
-    ``time``, every error plot with a y range that includes zero and ends at round numbers
-    (:func:`fesmj.view.rerun_scene.error_range`); written to a temporary file beside ``path``,
-    renamed to ``path`` once flushed."""
+    ``time``, every error plot with a y range that includes zero and carries readable labels
+    (:func:`fesmj.view.plot_extents.error_range`), every legend where the curves are not;
+    written to a temporary file beside ``path``, renamed to ``path`` once flushed."""
     names, groups, units, scale = _groups(record)
     writing = unique_name(path)
     create_new(writing).close()
     rec = _recording(record)
-    try:  # the error plots' ranges in the blueprint the file starts with (the one viewers apply)
-        rec.save(writing, default_blueprint=_layout(record, _extents(record)))
+    try:  # the layout from the whole record, in the blueprint the file starts with
+        rec.save(writing, default_blueprint=_layout(record))
         for g, cols in groups.items():
             rec.log(f"signals/{g}", series_style([names[i] for i in cols], False), static=True)
         for block in record.batches():
