@@ -388,7 +388,8 @@ def test_error_plots_get_a_range_with_several_ticks():
     assert error_range(0.0, 0.0) == (-1.0, 1.0)
     assert error_range(float("nan"), float("nan")) == (-1.0, 1.0)
     rng = np.random.default_rng(3)
-    for low, high in zip(-(10.0 ** rng.uniform(-3, 3, 300)), 10.0 ** rng.uniform(-3, 3, 300)):
+    lows, highs = -(10.0 ** rng.uniform(-3, 3, 300)), 10.0 ** rng.uniform(-3, 3, 300)
+    for low, high in zip(lows, highs, strict=True):
         for case in ((low, high), (0.0, high), (low, 0.0)):
             lo, hi = error_range(*case)
             assert lo <= min(case[0], 0.0) and hi >= max(case[1], 0.0)
