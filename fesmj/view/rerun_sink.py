@@ -1,25 +1,31 @@
 """Rerun streaming: the 3D scene and every recorded signal, sent as columns.
 
 A :class:`RerunSink` attached to a :class:`~fesmj.engine.simulation.Simulation` logs the static
-geometry and the blueprint once (:mod:`fesmj.view.rerun_scene`), buffers the recorded blocks and
-every ``send_every`` rows sends the signals and the 3D scene in large chunks:
+geometry once (:mod:`fesmj.view.rerun_scene`, one log call per geom), buffers the recorded blocks
+and every ``send_every`` rows sends the signals and the 3D scene in large chunks:
 
 * the signals of one plot group as one multi-series entity ``signals/<group>`` (one
   ``send_columns`` call per group), as their min/max envelope at ``signal_rate`` buckets per
   simulated second (:mod:`fesmj.view.envelope`: by default 50 Hz, two rows per 20 ms bucket, every
   extreme kept) or, with ``signal_rate=0``, every physics step;
-* the 3D scene at ``pose_rate`` (60 Hz by default, a viewer's frame rate): one call per moving body
-  and per tendon for all the frames of the batch. Poses are computed by the sink from the recorded
-  joint positions (the model's whole ``qpos``) with MuJoCo's ``mj_kinematics`` and ``mj_tendon`` on
-  its own ``MjData``, so the step loop does no extra work for the viewer.
+* the 3D scene at ``pose_rate`` (60 Hz by default, a viewer's frame rate): one call for all the
+  moving bodies' poses and one for all the tendons, for all the frames of the batch
+  (:mod:`fesmj.view.scene_columns`). Poses are computed by the sink from the recorded joint
+  positions (the model's whole ``qpos``) with MuJoCo's ``mj_kinematics`` and ``mj_tendon`` on its
+  own ``MjData``, so the step loop does no extra work for the viewer.
 
-Cost, measured with Rerun 0.41 on the project's 2-core machine: ``send_columns`` costs about 25 us
-per call plus, per row of an entity, about 25 ns in the calling thread and 35 ns in Rerun's encoder
-threads, plus about 12 ns per float (the ``.rrd`` file is LZ4-compressed). At full rate every plot
-group costs a row per physics step (the tricycle's 132 signals in 16 groups about 2.5 us per step,
-as much as its physics); the envelope sends a tenth of the rows. The full-rate truth is the trial's
-``record.parquet``; ``fesmj view RECORD_FOLDER`` (:mod:`fesmj.view.command`) makes a full-rate
-``.rrd`` of it.
+The layout (blueprint) goes to a live viewer at the start; a saved file gets it when it closes,
+built from what was sent (:class:`fesmj.view.plot_extents.PlotExtents`: the error plots' y ranges,
+the legends' corners), the one blueprint in the file, which the viewer applies.
+
+Cost, measured with Rerun 0.41 on the project's 2-core machine: about 0.1-0.25 ms per chunk
+written (one per entity and send, the file's manifest included) and 0.2-0.3 ms per ``log`` call,
+whatever their size; per row of an entity about 25 ns in the calling thread and 35 ns in Rerun's
+encoder threads, plus about 12 ns per float (the ``.rrd`` file is LZ4-compressed). At full rate
+every plot group costs a row per physics step (the tricycle's 132 signals in 16 groups about
+2.5 us per step, as much as its physics); the envelope sends a tenth of the rows. The full-rate
+truth is the trial's ``record.parquet``; ``fesmj view RECORD_FOLDER`` (:mod:`fesmj.view.command`)
+makes a full-rate ``.rrd`` of it.
 """
 
 from __future__ import annotations
