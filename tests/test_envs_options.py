@@ -201,7 +201,12 @@ def test_an_episode_streams_with_the_view_of_fesmj_run(tmp_path):
     record = env.unwrapped.record()
     streamed = view_of(tmp_path / "episode.rrd")
     assert "/signals/tracking" in ran[0] and "/signals/error" in ran[0]
-    assert streamed == ran
+    assert streamed[0] == ran[0]  # the same entities
+
+    def titled(views, plot):  # the control plot's title may name its one series (the agent's)
+        return [v if v[2] != plot else (v[0], v[2]) for v in views]
+
+    assert titled(streamed[1], "signals/control") == titled(ran[1], "signals/control")
     baseline = run_trial(replace(env.unwrapped.baseline_spec, metrics=())).record
     for signal in ("q_d", "error"):  # the agent plots what RISE plotted
         assert np.array_equal(

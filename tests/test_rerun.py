@@ -40,6 +40,25 @@ def read_rrd(path):
     return out
 
 
+def body_poses(data: dict, body: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Times, translations ``(n, 3)`` and quaternions ``(n, 4)``, xyzw) of body ``body``'s frames,
+    in time order: the rows of the one poses entity ``world/body_poses`` whose child frame is the
+    body's (``tf#/world/<body>``)."""
+    entity = data["/world/body_poses"]
+    frame = [c for c in entity if c.endswith("Transform3D:child_frame")][0]
+    translation = [c for c in entity if c.endswith("Transform3D:translation")][0]
+    quaternion = [c for c in entity if c.endswith("Transform3D:quaternion")][0]
+    mine = [i for i, f in enumerate(entity[frame]) if f == [f"tf#/world/{body}"]]
+    times = np.array([entity["time"][i] for i in mine], dtype=float)
+    order = np.argsort(times, kind="stable")
+    take = [mine[i] for i in order]
+    return (
+        times[order],
+        np.array([entity[translation][i][0] for i in take], dtype=float).reshape(-1, 3),
+        np.array([entity[quaternion][i][0] for i in take], dtype=float).reshape(-1, 4),
+    )
+
+
 def _signal_rows(data: dict, group: str) -> tuple[np.ndarray, np.ndarray]:
     """Times and ``(rows, series)`` values of the plot group entity ``signals/<group>``, in time
     order."""
@@ -71,11 +90,11 @@ def test_rrd_holds_scene_and_signals_equal_to_the_record(leg_participant, tmp_pa
         "/world/shank/shank_skin",
         "/world/weight_plates/plate_1",
         "/world/lever/ankle_pad",
-        "/world/tendons/quadriceps_tendon",
+        "/world/tendons",
+        "/world/body_poses",
     ):
         assert entity in data, entity
-    shank = data["/world/shank"]
-    assert len(shank["time"]) == 150  # 3 s at 50 Hz
+    assert len(body_poses(data, "shank")[0]) == 150  # 3 s at 50 Hz
     # every signal of the record, in its plot group, as its min/max envelope over 20 ms buckets
     # (angles shown in degrees): per bucket two rows at its first and last sample time, holding
     # the bucket's extremes in the order they came
@@ -324,29 +343,25 @@ def test_rrd_holds_every_sample_and_every_frame(rig, signal_rate, leg_participan
     moving = [m.body(b).name for b in sink._moving]
     tendons = [t for t in range(m.ntendon) if m.tendon_num[t] > 1]
     assert moving and tendons
-    poses = {name: _frames(data[f"/world/{name}"], "Transform3D:translation") for name in moving}
-    turns = {name: _frames(data[f"/world/{name}"], "Transform3D:quaternion")[1] for name in moving}
-    strips = {
-        t: _frames(data[f"/world/tendons/{m.tendon(t).name}"], "LineStrips3D:strips")
-        for t in tendons
-    }
+    poses = {name: body_poses(data, name) for name in moving}
+    times, strips = _frames(data["/world/tendons"], "LineStrips3D:strips")
+    np.testing.assert_allclose(times, record.time[frames], atol=1e-9)
+    assert all(len(row) == len(tendons) for row in strips)  # one strip per tendon and frame
     for name in moving:
         np.testing.assert_allclose(poses[name][0], record.time[frames], atol=1e-9, err_msg=name)
-    for t in tendons:
-        assert len(strips[t][1]) == len(frames)
     for k in (0, len(frames) // 2, len(frames) - 1):
         d.qpos[:] = qpos[frames[k]]
         mujoco.mj_fwdPosition(m, d)
         for name in moving:
             b = m.body(name).id
-            np.testing.assert_allclose(poses[name][1][k][0], d.xpos[b], atol=1e-6, err_msg=name)
+            np.testing.assert_allclose(poses[name][1][k], d.xpos[b], atol=1e-6, err_msg=name)
             np.testing.assert_allclose(
-                turns[name][k][0], d.xquat[b][[1, 2, 3, 0]], atol=1e-6, err_msg=name
+                poses[name][2][k], d.xquat[b][[1, 2, 3, 0]], atol=1e-6, err_msg=name
             )
-        for t in tendons:
+        for j, t in enumerate(tendons):
             adr, num = d.ten_wrapadr[t], d.ten_wrapnum[t]
             np.testing.assert_allclose(
-                strips[t][1][k][0], d.wrap_xpos.reshape(-1, 3)[adr : adr + num], atol=1e-6
+                strips[k][j], d.wrap_xpos.reshape(-1, 3)[adr : adr + num], atol=1e-6
             )
 
 
@@ -361,16 +376,26 @@ def test_bad_sink_arguments_are_typed_errors(tmp_path):
 
 
 def test_error_plots_get_a_range_with_several_ticks():
-    """The error plot's y range of a full-rate recording (``fesmj view``): zero included, ends
-    rounded outwards to round numbers of the larger end's decade."""
-    from fesmj.view.rerun_scene import error_range
+    """An error plot's y range: zero and the data included, 2 to 8 labels of Rerun's plots
+    (multiples of a power of ten) inside, not one "0" (an error of +-8 deg, auto-ranged,
+    got only "0": 1-deg labels too dense for its panel, 10-deg ones outside)."""
+    from fesmj.view.plot_extents import error_range
 
-    assert error_range(-8.0, 3.0) == (-10.0, 4.0)
-    assert error_range(0.0, 0.3) == (0.0, 0.4)
-    assert error_range(0.0, 115.0) == (0.0, 150.0)
-    assert error_range(-8.5, 8.2) == (-10.0, 10.0)
+    assert error_range(-8.0, 3.0) == (-12.0, 4.0)  # labels -10, 0
+    assert error_range(-8.5, 8.2) == (-12.0, 12.0)  # -10, 0, 10
+    assert error_range(0.0, 0.3) == (0.0, 0.32)  # 0, 0.1, 0.2, 0.3
+    assert error_range(0.0, 115.0) == (0.0, 140.0)  # 0, 100
     assert error_range(0.0, 0.0) == (-1.0, 1.0)
     assert error_range(float("nan"), float("nan")) == (-1.0, 1.0)
+    rng = np.random.default_rng(3)
+    lows, highs = -(10.0 ** rng.uniform(-3, 3, 300)), 10.0 ** rng.uniform(-3, 3, 300)
+    for low, high in zip(lows, highs, strict=True):
+        for case in ((low, high), (0.0, high), (low, 0.0)):
+            lo, hi = error_range(*case)
+            assert lo <= min(case[0], 0.0) and hi >= max(case[1], 0.0)
+            step = 10.0 ** math.ceil(math.log10((hi - lo) / 8.0))  # the labels' step
+            labels = [k for k in range(-9, 10) if lo <= k * step <= hi]
+            assert 2 <= len(labels) <= 8, (case, lo, hi, labels)
 
 
 def test_stimulation_gates_have_a_plot_apart_from_the_commands():
@@ -392,3 +417,104 @@ def test_stimulation_gates_have_a_plot_apart_from_the_commands():
     assert len(groups["estimates"]) <= len(PALETTE) and colors
     shown = [c for c in colors if "color" in str(c.component_descriptor()).lower()][0]
     assert len(set(shown.as_arrow_array().to_pylist())) == len(groups["estimates"])
+
+
+def _blueprint_views(path) -> dict[str, dict[str, list]]:
+    """View title -> its blueprint components (``PlotLegend:*``, ``ScalarAxis:*``) in the
+    ``.rrd`` at ``path``, read as a viewer gets them."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        reader = RrdReader(str(path))
+        chunks = [c for store in reader.blueprints() for c in reader.stream(store=store)]
+    entities: dict[str, dict[str, list]] = {}
+    for chunk in chunks:
+        batch = chunk.to_record_batch()
+        entity = entities.setdefault(str(chunk.entity_path), {})
+        for name in batch.schema.names:
+            entity[name.split(":", 1)[-1] if "ViewBlueprint" in name else name] = batch.column(
+                name
+            ).to_pylist()[-1]
+    views = {}
+    for path_, entity in entities.items():
+        if "display_name" in entity:
+            props = {
+                k: v
+                for sub, comps in entities.items()
+                if sub.startswith(path_ + "/")
+                for k, v in comps.items()
+                if k.startswith(("PlotLegend:", "ScalarAxis:"))
+            }
+            views[entity["display_name"][0]] = props
+    return views
+
+
+def test_a_saved_file_gets_its_layout_from_what_was_drawn(leg_participant, tmp_path):
+    """The blueprint of a saved ``.rrd`` (written when it closes, from the values sent): the error
+    plot's y range is :func:`error_range` of the error drawn, its legend hidden (one series, named
+    in the title), the tracking plot's legend in a corner; the layout is the one a viewer opens."""
+    from fesmj.view.plot_extents import error_range
+
+    path = tmp_path / "trial.rrd"
+    reference = SumOfSinusoids(math.radians(10), math.radians(50), (4.0, 6.0))
+    sim = Simulation(
+        LEG,
+        leg_participant,
+        leg_stimulator(),
+        RISE(reference, ks=16.0, alpha1=2.0, alpha2=2.0, beta=10.0),
+    )
+    sink = RerunSink("save", path)
+    sim.add_sink(sink)
+    sim.run(1.5)
+    sim.close_sinks()
+    views = _blueprint_views(path)
+    _, error = _signal_rows(read_rrd(path), "error")
+    expected = error_range(float(error.min()), float(error.max()))
+    assert views["error (deg)"]["ScalarAxis:range"] == [list(expected)]
+    assert views["error (deg)"]["PlotLegend:visible"] == [False]
+    assert views["tracking (deg)"]["PlotLegend:corner"][0] in (1, 2, 3, 4)
+    assert "ScalarAxis:range" not in views["tracking (deg)"]
+
+
+def test_a_legend_goes_to_the_corner_its_curves_leave_free():
+    """:meth:`PlotExtents.corner`: a cadence rising to a plateau leaves the bottom right free (the
+    tracking default); a response that decays to the bottom takes its legend to the top right;
+    nothing drawn keeps the preferred corner."""
+    from fesmj.view.plot_extents import PlotExtents
+
+    times = np.linspace(0.0, 30.0, 3000)
+    rising = np.column_stack([30 * (1 - np.exp(-times / 3)), 30 * (1 - np.exp(-times / 4))])
+    decaying = np.column_stack([30 * np.exp(-times / 3), 20 * np.exp(-times / 2)])
+    extents = PlotExtents()
+    extents.add("rise", times, rising)
+    extents.add("decay", times, decaying)
+    assert extents.corner("rise", None, "RightBottom") == "RightBottom"
+    assert extents.corner("rise", None, "RightTop") == "RightBottom"
+    assert extents.corner("decay", None, "RightBottom") == "RightTop"
+    assert extents.corner("empty", None, "LeftTop") == "LeftTop"
+    assert extents.extent("rise") == (float(rising.min()), float(rising.max()))
+
+
+def test_a_plot_of_one_series_names_it_in_its_title(tmp_path):
+    """No legend on a one-series plot: the title says what it is when the plot's name does not
+    (the asynchronous trials' torque in the tracking plot), and stays as it is when it does."""
+    import rerun as rr
+
+    from fesmj.view.rerun_scene import blueprint
+
+    names = [
+        "time",
+        "sensor/load_cell",
+        "controller/rise/error",
+        "stim/ch1/command",
+        "stim/ch2/command",
+    ]
+    groups = {"tracking": [1], "error": [2], "stimulation": [3, 4]}
+    units = {"tracking": "N m", "error": "deg", "stimulation": "mA"}
+    path = tmp_path / "layout.rrd"
+    rec = rr.RecordingStream("layout")
+    rec.save(path, default_blueprint=blueprint(None, "t", groups, units, names=names))
+    rec.disconnect()
+    views = _blueprint_views(path)
+    assert set(views) == {"tracking: load_cell (N m)", "error (deg)", "stimulation (mA)"}
+    assert views["tracking: load_cell (N m)"]["PlotLegend:visible"] == [False]
+    assert views["stimulation (mA)"]["PlotLegend:corner"] == [2]  # RightTop, no data to judge
