@@ -13,7 +13,6 @@ import textwrap
 from pathlib import Path
 
 from fesmj.cli_checks import Once, check_rerun_path, flag_warnings, stdout_closed, sweep_settings
-from fesmj.engine.record import CSV_MAX_ROWS
 from fesmj.errors import FesmjError, ParameterError, UnknownNameError
 from fesmj.experiment.executors import BACKENDS
 from fesmj.experiment.options import RERUN_MODES, RunOptions
@@ -139,7 +138,7 @@ def _options(args: argparse.Namespace) -> RunOptions:
         executor=args.executor,
         workers=args.workers,
         address=args.address,
-        csv=True if args.csv else None,
+        csv=args.csv,
         figures=not args.no_figures,
         bind=args.bind,
         loop=getattr(args, "loop", None),
@@ -163,7 +162,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     result = scenario.run(options)
     print(
         f"run: {result.folder}/ (also {options.out / scenario.name / 'latest'}); records: "
-        "<trial>/record.parquet (.json; .csv when short or --csv); metrics.json, tables.txt"
+        "<trial>/record.parquet (.json; .csv with --csv); metrics.json, tables.txt"
     )
     _print_recordings(result.rrd_paths)
     if options.rerun == "web" and web_pages():  # (a viewer that could not start: saved instead)
@@ -265,8 +264,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--csv",
         action="store_true",
-        help="also write record.csv for long trials "
-        f"(default: only trials of <= {CSV_MAX_ROWS} rows)",
+        help="also write each trial's record.csv (the record.parquet values as text, 9 "
+        "significant digits; default: Parquet only)",
     )
     p.add_argument("--no-figures", action="store_true", help="do not draw the PNG figures")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")

@@ -43,6 +43,7 @@ def test_run_saves_record_metrics_and_rrd(tmp_path, capsys):
             str(tmp_path / "out"),
             "--seed",
             "3",
+            "--csv",
         ]
     )
     assert code == 0
@@ -54,8 +55,10 @@ def test_run_saves_record_metrics_and_rrd(tmp_path, capsys):
     assert (
         len(record.time) == 2500 and record.meta["seed"] == 3 and "rms_error_deg" in record.metrics
     )
-    csv = np.loadtxt(folder / "record.csv", delimiter=",", skiprows=1)
-    np.testing.assert_allclose(csv[:, 0], record.time)
+    csv = np.loadtxt(folder / "record.csv", delimiter=",", skiprows=1)  # asked for: --csv
+    assert csv.shape == (record.n_rows(), len(record.columns))
+    for j, name in enumerate(record.columns):  # the Parquet values to 9 significant digits
+        np.testing.assert_allclose(csv[:, j], record[name], rtol=1e-8, atol=1e-300)
     text = (tmp_path / "out" / "leg-tracking" / "latest" / "metrics.json").read_text()
     metrics = json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} in metrics.json"))
     assert metrics["trials"]["rise-subject3-rl"]["rms_error_deg"] == record.metrics["rms_error_deg"]
@@ -69,6 +72,16 @@ def test_run_saves_record_metrics_and_rrd(tmp_path, capsys):
         .read_text()
         .startswith("\nleg-tracking: RISE")
     )
+
+
+def test_a_run_writes_record_csv_only_when_asked(tmp_path):
+    """record.parquet holds every value exactly; the CSV copy (slower to write than the trial
+    runs) is written with --csv only."""
+    out = tmp_path / "out"
+    run = ["run", "leg-tracking", "--duration", "0.2", "--rerun", "none", "--no-figures"]
+    assert main([*run, "--executor", "serial", "--no-progress", "--out", str(out)]) == 0
+    trial = out / "leg-tracking" / "latest" / "rise-subject3-rl"
+    assert sorted(p.name for p in trial.iterdir()) == ["record.json", "record.parquet"]
 
 
 def test_bad_rerun_arguments_are_refused(tmp_path, capsys):

@@ -212,7 +212,8 @@ def test_links_planted_in_the_output_folder_are_never_written_through(tmp_path, 
     ):
         (outside / name).write_text(name)
         link.symlink_to(outside / name)
-    assert main([*RUN, "--duration", "1", "--rerun", "save", "--out", str(out), "--name", "r"]) == 0
+    run = [*RUN, "--duration", "1", "--rerun", "save", "--csv", "--out", str(out), "--name", "r"]
+    assert main(run) == 0
     for name in ("victim1", "victim2", "victim3", "victim4"):
         assert (outside / name).read_text() == name
     for path in (trial / "record.parquet", trial / "record.csv", trial.parent / "leg-tracking.rrd"):

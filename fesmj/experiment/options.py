@@ -37,7 +37,10 @@ class RunOptions:
     workers: int | None = None
     address: str | None = None
     values: tuple[tuple[str, Any], ...] = ()  # (address, value) applied to every trial (sweeps)
-    csv: bool | None = None  # record.csv: True always, False never, None for short trials only
+    #: record.csv beside record.parquet: True always, False never (the default: the Parquet file
+    #: holds the same values exactly, and the text cost more time than the simulation), None for
+    #: trials of up to CSV_MAX_ROWS rows (:meth:`fesmj.engine.record.TrialRecord.save`)
+    csv: bool | None = False
     figures: bool = True  # PNG figures of the trials and of the tables beside the paper's
     bind: str = "127.0.0.1"  # address the Rerun web viewer's servers listen on
     loop: str | None = (

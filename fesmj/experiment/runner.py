@@ -49,7 +49,7 @@ class Runner:
     n_trials: int
     progress: bool
     run_id: str = ""
-    csv: bool | None = None
+    csv: bool | None = False  # record.csv too (RunOptions.csv)
     figures: bool = True
     bind: str = "127.0.0.1"
 
