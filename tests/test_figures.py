@@ -184,3 +184,59 @@ def test_a_signal_while_a_figure_is_drawn_takes_effect_once_it_is_written(tmp_pa
     with pytest.raises(KeyboardInterrupt):
         figures.trial_figure(_record(2.0), plots, path)
     assert path.read_bytes().startswith(b"\x89PNG") and path.stat().st_size > 10_000
+
+
+def shown_ticks(ax) -> list:
+    """The tick labels ``ax`` draws (those inside its view; matplotlib keeps one beyond it)."""
+    (x0, x1), (y0, y1) = sorted(ax.get_xlim()), sorted(ax.get_ylim())
+    return [t for t in ax.get_xticklabels() if x0 <= t.get_position()[0] <= x1] + [
+        t for t in ax.get_yticklabels() if y0 <= t.get_position()[1] <= y1
+    ]
+
+
+@pytest.mark.parametrize("duration", [5.0, 70.0])  # one column; an overview and its zoom
+def test_a_trial_figure_keeps_every_label_inside_it_and_off_the_panels(
+    duration, tmp_path, monkeypatch
+):
+    """The measured layout (figures.panel_layout, in place of tight_layout): tick labels, axis
+    labels, legends, mark labels and the title inside the figure; no text over another panel;
+    the figure drawn at the PNG's resolution."""
+    drawn = {}
+
+    def keep(plt, fig, path):
+        fig.canvas.draw()
+        drawn["fig"] = fig
+        return path
+
+    monkeypatch.setattr(figures, "save_png", keep)
+    record = _record(duration, tags={"marks": [[2.0, "FES on"]]}, rate=100.0)
+    plots = [
+        {"title": "knee angle", "columns": ["controller/rise/q_d", "sensor/knee_angle"]},
+        {"title": "pool force (a long axis label)", "columns": ["muscle/quadriceps/d1/force"]},
+    ]
+    figures.trial_figure(record, plots, tmp_path / "figure.png", "a trial: its title")
+    fig = drawn["fig"]
+    assert fig.dpi == figures.DPI
+    renderer = fig.canvas.get_renderer()
+    whole = fig.bbox
+    panels = [(ax, ax.bbox) for ax in fig.axes]
+    texts = [fig._suptitle] + [
+        t
+        for ax in fig.axes
+        for t in (
+            shown_ticks(ax)
+            + [ax.xaxis.label, ax.yaxis.label]
+            + ax.texts
+            + ([ax.get_legend()] if ax.get_legend() else [])
+        )
+        if t.get_visible() and (not hasattr(t, "get_text") or t.get_text())
+    ]
+    assert len(texts) > 20
+    for text in texts:
+        box = text.get_window_extent(renderer)
+        assert whole.x0 <= box.x0 and box.x1 <= whole.x1, text
+        assert whole.y0 <= box.y0 and box.y1 <= whole.y1, text
+        others = [p for ax, p in panels if ax is not getattr(text, "axes", None)]
+        assert not any(box.overlaps(p) for p in others), text
+    for i, (_, a) in enumerate(panels):
+        assert not any(a.overlaps(b) for _, b in panels[i + 1 :])

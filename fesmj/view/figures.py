@@ -18,6 +18,7 @@ table beside the published one.
 from __future__ import annotations
 
 import math
+import zlib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -32,6 +33,9 @@ MAX_POINTS = 4_000  #: samples drawn as a line at most; more are drawn as min-ma
 BUCKETS = 1_500  #: buckets of a min-max band
 LONG_TRIAL = 60.0  #: s: a longer trial gets a zoom beside its overview
 ZOOM = 10.0  #: s: the zoom's length
+DPI = 110  #: pixels per inch of the PNG figures
+PAD = 1.08  #: font sizes of space around and between a trial figure's panels (tight_layout's)
+TITLE_BAND = 0.35  #: inches above the panels for the figure's title
 SCALES = {
     "deg": 180.0 / math.pi,
     "deg/s": 180.0 / math.pi,
@@ -50,7 +54,9 @@ def pyplot():
 
 
 def save_png(plt, fig, path: Path) -> Path:
-    """Save ``fig`` to ``path`` as PNG, atomically, and close it (also when saving fails).
+    """Save ``fig`` to ``path`` as PNG, atomically, and close it (also when saving fails). The
+    PNG is deflated by runs (zlib's ``Z_RLE``: a figure's pixels are long runs of one colour), a
+    third faster than the default for a file 10-25 % larger, the same pixels.
 
     Signals are held while it is drawn: a signal landing inside Agg's C++ drawing comes out as
     "ValueError: Invalid bounding box" and the interruption is lost (the run went on with a failed
@@ -58,7 +64,7 @@ def save_png(plt, fig, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     try:
         with signals_held(), atomic(path) as f:
-            fig.savefig(f, format="png", dpi=110)
+            fig.savefig(f, format="png", dpi=DPI, pil_kwargs={"compress_type": zlib.Z_RLE})
     finally:
         plt.close(fig)
     return path
@@ -68,8 +74,77 @@ def finish(plt, fig, path: Path, title: str) -> Path:
     """Title the figure (above its panels), lay it out and :func:`save_png` it."""
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - 0.35 / fig.get_figheight()) if title else None)
+    fig.tight_layout(
+        rect=(0.0, 0.0, 1.0, 1.0 - TITLE_BAND / fig.get_figheight()) if title else None
+    )
     return save_png(plt, fig, path)
+
+
+def _extent(artist, renderer):
+    """``artist``'s extent in pixels, None for one that draws nothing (an axis without labels)."""
+    box = artist.get_tightbbox(renderer)
+    return box if box is not None and box.width > 0 else None
+
+
+def panel_layout(fig, axes, title: str) -> None:
+    """Place a grid of panels sharing x by column and y by row (:func:`trial_figure`'s) as
+    ``tight_layout`` would, :data:`PAD` font sizes around and between them, but measuring only
+    what decides the margins: the y axes of the first column (tick labels and label, left; their
+    overhang above and below a panel, the gaps between rows), the x axes of the last row (bottom;
+    between columns), the legends of the last column (right), and the labels above the first row
+    (top, with :data:`TITLE_BAND` for ``title``). ``tight_layout`` measures every axis of every
+    panel, twice with a title: a trial figure took 1.2-1.3x as long
+    (``benchmarks/bench_figures.py``)."""
+    renderer = fig.canvas.get_renderer()
+    width, height = fig.get_size_inches() * fig.dpi
+    pad = PAD * fig_font_size() / 72.0 * fig.dpi
+    left = right = bottom = top = 0.0
+    overhang_above = overhang_below = 0.0
+    for ax in axes[:, 0]:
+        box = _extent(ax.yaxis, renderer)
+        if box is not None:
+            left = max(left, ax.bbox.x0 - box.x0)
+            overhang_above = max(overhang_above, box.y1 - ax.bbox.y1)
+            overhang_below = max(overhang_below, ax.bbox.y0 - box.y0)
+    gap_columns = 0.0
+    for col, ax in enumerate(axes[-1]):
+        box = _extent(ax.xaxis, renderer)
+        if box is not None:
+            bottom = max(bottom, ax.bbox.y0 - box.y0)
+            gap_columns += max(0.0, box.x1 - ax.bbox.x1) if col < axes.shape[1] - 1 else 0.0
+            gap_columns += max(0.0, ax.bbox.x0 - box.x0) if col > 0 else 0.0
+            if col == axes.shape[1] - 1:
+                right = max(right, box.x1 - ax.bbox.x1)
+    for ax in axes[:, -1]:
+        legend = ax.get_legend()
+        if legend is not None:
+            right = max(right, legend.get_window_extent(renderer).x1 - ax.bbox.x1)
+    for ax in axes[0]:
+        for text in ax.texts:
+            top = max(top, text.get_window_extent(renderer).y1 - ax.bbox.y1)
+    top = max(top, overhang_above) + (TITLE_BAND * fig.dpi if title else 0.0)
+    left, right, bottom, top = (max(0.0, m) + pad for m in (left, right, bottom, top))
+    rows, cols = axes.shape
+    gap_rows = overhang_above + overhang_below + pad
+    cell_h = (height - top - bottom - gap_rows * (rows - 1)) / rows
+    cell_w = (width - left - right - (gap_columns + pad) * (cols - 1)) / cols
+    fig.subplots_adjust(
+        left=left / width,
+        right=1.0 - right / width,
+        bottom=bottom / height,
+        top=1.0 - top / height,
+        hspace=gap_rows / cell_h,
+        wspace=(gap_columns + pad) / cell_w,
+    )
+    if title:
+        fig.suptitle(title, fontsize=10)
+
+
+def fig_font_size() -> float:
+    """matplotlib's default font size (points): what :data:`PAD` counts in."""
+    import matplotlib
+
+    return float(matplotlib.rcParams["font.size"])
 
 
 def paper_label(statistic: str, has_sd: bool) -> str:
@@ -231,6 +306,7 @@ def trial_figure(record, plots: Sequence[Mapping[str, Any]], path: Path, title: 
         sharey="row",
         squeeze=False,
         gridspec_kw={"width_ratios": [3, 1]} if zoom else None,
+        dpi=DPI,  # drawn at the PNG's resolution: the text measured for the layout is reused
     )
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     windows = [(0.0, duration)] + ([zoom] if zoom else [])
@@ -273,7 +349,8 @@ def trial_figure(record, plots: Sequence[Mapping[str, Any]], path: Path, title: 
     axes[-1, 0].set_xlabel("time (s)")
     if zoom:
         axes[-1, 1].set_xlabel(f"time (s), {zoom[1] - zoom[0]:.0f} s shown")
-    return finish(plt, fig, path, title)
+    panel_layout(fig, axes, title)
+    return save_png(plt, fig, path)
 
 
 def comparison_figure(comparisons: Sequence[Any], path: Path, title: str = "") -> Path:
