@@ -518,3 +518,52 @@ def test_a_plot_of_one_series_names_it_in_its_title(tmp_path):
     assert set(views) == {"tracking: load_cell (N m)", "error (deg)", "stimulation (mA)"}
     assert views["tracking: load_cell (N m)"]["PlotLegend:visible"] == [False]
     assert views["stimulation (mA)"]["PlotLegend:corner"] == [2]  # RightTop, no data to judge
+    leveled = tmp_path / "leveled.rrd"  # a level beside the one series: a legend names both
+    rec = rr.RecordingStream("layout")
+    layout = blueprint(None, "t", groups, units, names=names, levels={"tracking": 1})
+    rec.save(leveled, default_blueprint=layout)
+    rec.disconnect()
+    assert "PlotLegend:visible" not in _blueprint_views(leveled)["tracking (N m)"]
+
+
+def test_a_level_is_a_named_line_in_the_plot_of_its_signal(leg_participant, tmp_path):
+    """A level given to the sink (a desired angle of the knee, deg in the view) is one grey line
+    from the trial's start to its end under the plot of its column, named in that plot's legend;
+    a level of a column no plot shows is left out; ``fesmj view``'s full-rate file draws the
+    levels the trial measured too."""
+    from fesmj.view.command import write_full_rate
+
+    path = tmp_path / "trial.rrd"
+    reference = SumOfSinusoids(math.radians(10), math.radians(50), (4.0, 6.0))
+    sim = Simulation(
+        LEG,
+        leg_participant,
+        leg_stimulator(),
+        RISE(reference, ks=16.0, alpha1=2.0, alpha2=2.0, beta=10.0),
+    )
+    levels = [
+        ("sensor/knee_angle", math.radians(30.0), "30 deg"),
+        ("no/such_column", 1.0, "never drawn"),
+    ]
+    sink = RerunSink("save", path, levels=levels)
+    sim.add_sink(sink)
+    sim.run(0.5)
+    sim.close_sinks()
+    data = read_rrd(path)
+    assert [e for e in data if "/level_" in e] == ["/signals/tracking/level_0"]
+    level = data["/signals/tracking/level_0"]
+    values = [v for c, vs in level.items() if c.endswith("Scalars:scalars") for v in vs]
+    assert np.allclose(values, [[30.0], [30.0]])
+    record = sim.record()
+    assert level["time"] == [0.0, pytest.approx(float(record.time[-1]))]  # the last row's time
+    names = [v for c, vs in level.items() if c.endswith("SeriesLines:names") for v in vs]
+    assert names == [["30 deg"]]
+    record.meta["spec"] = {
+        "tags": {"levels": {"half the peak": ["sensor/knee_angle", "peak", 0.5]}}
+    }
+    record.metrics["peak"] = math.radians(40.0)
+    full = tmp_path / "full.rrd"
+    write_full_rate(record, full)
+    drawn = read_rrd(full)["/signals/tracking/level_0"]
+    values = [v for c, vs in drawn.items() if c.endswith("Scalars:scalars") for v in vs]
+    assert np.allclose(values, [[20.0], [20.0]])

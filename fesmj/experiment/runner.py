@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import logging
 import sys
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -57,9 +58,12 @@ class Runner:
         base = self.rrd or self.folder / f"{self.scenario}.rrd"
         return base if self.n_trials == 1 else base.with_name(f"{base.stem}-{trial}{base.suffix}")
 
-    def sinks(self, trial: str, title: str) -> list[Any]:
+    def sinks(self, trial: str, title: str, tags: Mapping[str, Any] | None = None) -> list[Any]:
+        """The trial's Rerun sink (none for ``--rerun none``), with the levels its ``tags`` know
+        before it runs (:func:`fesmj.view.plot_groups.levels_of`)."""
         if self.rerun == "none":
             return []
+        from fesmj.view.plot_groups import levels_of
         from fesmj.view.rerun_sink import RerunSink
 
         path = self.rrd_path(trial)
@@ -72,6 +76,7 @@ class Runner:
                 recording_id=f"{self.scenario}-{trial}",
                 fallback=path,
                 bind=self.bind,
+                levels=levels_of(tags or {}),
             )
         ]
 
@@ -79,7 +84,7 @@ class Runner:
         title = spec.tags.get("title", spec.rig.replace("_", " "))
         folder = real_folder(self.folder / spec.name)  # never through a link planted there
         remove_leftovers(folder, TEMPORARY, ".record.*.parquet")  # of a run that died (we hold it)
-        sinks = self.sinks(spec.name, title)
+        sinks = self.sinks(spec.name, title, spec.tags)
         bar = (
             ProgressBar(f"{self.scenario}/{spec.name}", spec.duration)
             if self.progress and spec.duration > 2.0

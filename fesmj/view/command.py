@@ -27,7 +27,14 @@ from rerun.chunk import RrdReader
 from fesmj.engine.output_files import create_new, publish, remove, unique_name
 from fesmj.engine.record import TrialRecord
 from fesmj.view.plot_extents import PlotExtents, error_range
-from fesmj.view.plot_groups import series_style, signal_groups
+from fesmj.view.plot_groups import (
+    level_counts,
+    level_entities,
+    levels_of,
+    log_levels,
+    series_style,
+    signal_groups,
+)
 from fesmj.view.rerun_scene import blueprint
 from fesmj.view.scene_columns import Arrow as _Arrow
 from fesmj.view.viewer import (
@@ -159,7 +166,16 @@ def _layout(record: TrialRecord) -> rrb.Blueprint:
         for g in groups
     }
     title = f"{record.meta.get('scenario', '')} {record.meta.get('trial', '')} (full rate)"
-    return blueprint(None, title.strip(), groups, units, extents, corners, names)
+    counts = level_counts(_levels(record))
+    return blueprint(None, title.strip(), groups, units, extents, corners, names, counts)
+
+
+def _levels(record: TrialRecord) -> list[tuple[str, float, str]]:
+    """Where ``record``'s levels are drawn (:func:`fesmj.view.plot_groups.level_entities`), those
+    it measured included."""
+    names, groups, _units, scale = _groups(record)
+    tags = (record.meta.get("spec") or {}).get("tags") or {}
+    return level_entities(levels_of(tags, record.metrics), names, groups, scale)
 
 
 def write_full_rate(record: TrialRecord, path: Path) -> None:
@@ -185,6 +201,8 @@ def write_full_rate(record: TrialRecord, path: Path) -> None:
                     _SCALARS, _Arrow(pa.array(values.reshape(-1))), offsets=offsets
                 )
                 rec.send_columns(f"signals/{g}", indexes=times, columns=[column])
+        if len(record.time):
+            log_levels(rec, _levels(record), float(record.time[0]), float(record.time[-1]))
         rec.flush(timeout_sec=FLUSH_TIMEOUT)
         rec.disconnect()
         publish(writing, path)

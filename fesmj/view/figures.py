@@ -28,7 +28,7 @@ import numpy as np
 
 from fesmj.engine.record import atomic, signals_held
 from fesmj.view.labels import column_labels, metric_label, metric_unit
-from fesmj.view.plot_groups import display_unit, signal_group
+from fesmj.view.plot_groups import display_unit, levels_of, signal_group
 
 MAX_POINTS = 4_000  #: samples drawn as a line at most; more are drawn as min-max bands (_draw)
 BUCKETS = 1_500  #: buckets of a min-max band
@@ -226,22 +226,9 @@ def trial_marks(record) -> list[tuple[float, str]]:
 
 
 def trial_levels(record) -> list[tuple[str, float, str]]:
-    """The levels a trial's signals are judged against, as ``(column, value in the column's
-    unit, label)``, from its ``tags["levels"]``: ``{label: [column, value]}`` for a level known
-    before the trial (a desired torque), or ``{label: [column, metric, factor]}`` for one it
-    measured (``factor`` times the metric: 80 % of the first contraction's torque). A level
-    whose metric is missing or not finite is left out."""
-    levels = []
-    for label, entry in (_tags(record).get("levels") or {}).items():
-        column, *rest = entry
-        if len(rest) == 2:
-            measured = record.metrics.get(rest[0])
-            value = None if measured is None else float(rest[1]) * float(measured)
-        else:
-            value = float(rest[0])
-        if value is not None and math.isfinite(value):
-            levels.append((str(column), value, str(label)))
-    return levels
+    """The levels a trial's signals are judged against (:func:`fesmj.view.plot_groups.levels_of`
+    of its ``tags["levels"]`` and metrics), as ``(column, value in the column's unit, label)``."""
+    return levels_of(_tags(record), record.metrics)
 
 
 def zoom_window(record, duration: float) -> tuple[float, float] | None:

@@ -4,7 +4,8 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import rerun as rr
@@ -159,3 +160,68 @@ def series_style(columns: Sequence[str], envelope: bool) -> rr.SeriesLines:
         colors=colors,
         aggregation_policy="Off" if envelope else None,
     )
+
+
+LEVEL_COLOR = (90, 90, 90)  #: the grey of a level's line in the Rerun view
+
+
+def levels_of(
+    tags: Mapping[str, Any], metrics: Mapping[str, float] | None = None
+) -> list[tuple[str, float, str]]:
+    """The levels a trial's signals are judged against, as ``(column, value in the column's unit,
+    label)``, from its ``tags["levels"]``: ``{label: [column, value]}`` for a level known before
+    the trial (a desired torque), or ``{label: [column, metric, factor]}`` for one it measured
+    (``factor`` times the metric: 80 % of the first contraction's torque), given its ``metrics``.
+    A measured level without its metric (none given, missing, not finite) is left out."""
+    levels = []
+    for label, entry in (tags.get("levels") or {}).items():
+        column, *rest = entry
+        if len(rest) == 2:
+            measured = (metrics or {}).get(rest[0])
+            value = None if measured is None else float(rest[1]) * float(measured)
+        else:
+            value = float(rest[0])
+        if value is not None and math.isfinite(value):
+            levels.append((str(column), value, str(label)))
+    return levels
+
+
+def level_entities(
+    levels: Sequence[tuple[str, float, str]],
+    names: Sequence[str],
+    groups: Mapping[str, Sequence[int]],
+    scale: np.ndarray,
+) -> list[tuple[str, float, str]]:
+    """Where the Rerun view draws ``levels`` (:func:`levels_of`): ``(entity, value in display
+    units, label)``, the entity ``signals/<group>/level_<k>`` under the plot of the level's column
+    (a level of a column no plot shows is left out)."""
+    group_of = {names[i]: g for g, cols in groups.items() for i in cols}
+    out = []
+    for k, (column, value, label) in enumerate(levels):
+        if column in group_of:
+            scaled = value * float(scale[list(names).index(column)])
+            out.append((f"signals/{group_of[column]}/level_{k}", scaled, label))
+    return out
+
+
+def log_levels(rec: rr.RecordingStream, entities, t0: float, t1: float) -> None:
+    """Each level of ``entities`` (:func:`level_entities`) as a grey line from ``t0`` to ``t1``
+    (s) on the timeline ``time``, named in its plot's legend."""
+    for entity, value, label in entities:
+        rec.log(
+            entity, rr.SeriesLines(names=[label], colors=[LEVEL_COLOR], widths=[1.0]), static=True
+        )
+        rec.send_columns(
+            entity,
+            indexes=[rr.TimeColumn("time", duration=[t0, t1])],
+            columns=rr.Scalars.columns(scalars=[value, value]),
+        )
+
+
+def level_counts(entities) -> dict[str, int]:
+    """How many levels each plot group draws (group -> count), for its legend."""
+    counts: dict[str, int] = {}
+    for entity, _value, _label in entities:
+        group = entity.split("/")[1]
+        counts[group] = counts.get(group, 0) + 1
+    return counts

@@ -22,6 +22,7 @@ def blueprint(
     extents: dict[str, tuple[float, float]] | None = None,
     corners: dict[str, str] | None = None,
     names: list[str] | None = None,
+    levels: dict[str, int] | None = None,
 ) -> rrb.Blueprint:
     """The 3D rig on the left, framed on the model (none for ``m`` None: a record's signals
     alone); on the right the tracking plot (q_d and the measured angles, deg) large, the error
@@ -30,14 +31,17 @@ def blueprint(
     (:func:`~fesmj.view.plot_extents.error_range`); ``corners`` (group -> a ``Corner2D`` name)
     places legends, by default the tracking plot's at the bottom right and the others' at the top
     right. A plot of one series has no legend: its title names it (the series' legend label from
-    ``names``, the columns, when it is not just the plot's name: ``tracking: load_cell (N m)``)."""
+    ``names``, the columns, when it is not just the plot's name: ``tracking: load_cell (N m)``);
+    ``levels`` (group -> how many level lines it draws beside its series,
+    :func:`~fesmj.view.plot_groups.level_counts`) count as series of their plot."""
     order = [g for g in GROUPS if g in groups] + [g for g in groups if g not in GROUPS]
-    extents, corners = extents or {}, corners or {}
+    extents, corners, levels = extents or {}, corners or {}, levels or {}
 
     def plot(g: str) -> rrb.TimeSeriesView:
         unit = group_units.get(g)
         name = TITLES.get(g, g.replace("_", " "))
-        if len(groups[g]) == 1 and names is not None:
+        alone = len(groups[g]) + levels.get(g, 0) == 1
+        if alone and names is not None:
             label = legend_label(names[groups[g][0]])
             if label.rsplit("/", 1)[-1] != g:
                 name = f"{name}: {label}"
@@ -49,7 +53,7 @@ def blueprint(
         corner = corners.get(g, "RightBottom" if g == "tracking" else "RightTop")
         legend = (
             rrb.PlotLegend(visible=False)
-            if len(groups[g]) == 1
+            if alone
             else rrb.PlotLegend(corner=rrb.components.Corner2D[corner])
         )
         return rrb.TimeSeriesView(

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import logging
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from time import monotonic
 
@@ -46,7 +47,13 @@ from fesmj.errors import ParameterError
 from fesmj.view.envelope import SIGNAL_RATE, bucket_rows, envelope
 from fesmj.view.kinematics import frames
 from fesmj.view.plot_extents import PlotExtents, error_range
-from fesmj.view.plot_groups import series_style, signal_groups
+from fesmj.view.plot_groups import (
+    level_counts,
+    level_entities,
+    log_levels,
+    series_style,
+    signal_groups,
+)
 from fesmj.view.rerun_scene import blueprint, body_moves, log_geom, transform
 from fesmj.view.scene_columns import (
     BODY_POSES,
@@ -89,7 +96,9 @@ class RerunSink:
     (0: every physics step, full rate); ``title`` names the 3D view. ``send_every``: rows
     buffered per send, by default as many as hold :data:`SEND_FLOATS` values (every send costs
     Rerun a fixed encoding effort per entity, so fewer, larger sends cost less); a live viewer
-    also gets a send every :data:`LIVE_INTERVAL`.
+    also gets a send every :data:`LIVE_INTERVAL`. ``levels``: ``(column, value in the column's
+    unit, label)`` lines drawn in the plot of their column from the trial's start to its end (a
+    desired torque; :func:`fesmj.view.plot_groups.levels_of`).
     """
 
     def __init__(
@@ -105,6 +114,7 @@ class RerunSink:
         send_every: int | None = None,
         fallback: str | Path | None = None,
         bind: str = "127.0.0.1",
+        levels: Sequence[tuple[str, float, str]] = (),
     ):
         if mode not in MODES:
             raise ParameterError("rerun mode", mode, " | ".join(MODES))
@@ -119,6 +129,7 @@ class RerunSink:
             recording_id,
         )
         self.url: str | None = None
+        self.levels = list(levels)
         self._writing: Path | None = None  # the .rrd being written, renamed to path on release
         if send_every is not None and (
             isinstance(send_every, bool) or not isinstance(send_every, int) or send_every < 1
@@ -155,6 +166,8 @@ class RerunSink:
             self.names, sim.stack.plot_groups(), units
         )
         self.extents = PlotExtents()
+        self._levels = level_entities(self.levels, self.names, self.groups, self.scale)
+        self._last_time = 0.0
         # a saved file gets its layout when it closes, from what was drawn (the error plots' y
         # ranges, the legends' corners; Rerun applies a blueprint sent last); a viewer at once
         self._layout_at_close = self.mode == "save"
@@ -191,7 +204,14 @@ class RerunSink:
             for g in self.groups
         }
         return blueprint(
-            self.model, self.title, self.groups, self.group_units, extents, corners, self.names
+            self.model,
+            self.title,
+            self.groups,
+            self.group_units,
+            extents,
+            corners,
+            self.names,
+            level_counts(self._levels),
         )
 
     def _open(self, layout: rrb.Blueprint | None) -> None:
@@ -336,6 +356,7 @@ class RerunSink:
             self._pending, self._pending_rows = [block], len(block)
             return
         block, rest = block[:whole], block[whole:]
+        self._last_time = float(block[-1, 0])
         self._pending, self._pending_rows = ([rest], len(rest)) if len(rest) else ([], 0)
         self._send_signals(block)
         # the 3D scene at pose_rate (the global row index decides which rows are frames)
@@ -400,6 +421,7 @@ class RerunSink:
         failure = None
         try:
             self._send(final=True)
+            log_levels(self.rec, self._levels, 0.0, self._last_time)
             if self.mode != "save":  # a file is flushed by release's disconnect, a viewer may hang
                 self.rec.flush(timeout_sec=FLUSH_TIMEOUT)
         except Exception as exc:  # a viewer gone: the file sink beside it still has everything
