@@ -35,6 +35,7 @@ error's message in ``info["diverged"]``. ``reset(seed=s)`` rebuilds the trial wi
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -123,6 +124,7 @@ class FesEnv(gym.Env):
         high = self.limits if self.units else np.ones(len(self.outputs))
         low = np.where([o in self.sim.motor_names for o in self.outputs], -high, 0.0)
         self.scale = np.ones(len(self.outputs)) if self.units else self.limits
+        self._scale: tuple[float, ...] = tuple(self.scale.tolist())  # the per-step math: floats
         self.action_space = gym.spaces.Box(low, high, dtype=np.float64)
         self._renderer: Renderer | None = None
 
@@ -144,6 +146,7 @@ class FesEnv(gym.Env):
         self.agent = agent
         self.outputs: tuple[str, ...] = agent.outputs
         self.limits: np.ndarray = np.array([self._limit(o) for o in self.outputs])
+        self._limits: tuple[float, ...] = tuple(self.limits.tolist())
         self.every = round(self.period / sim.timestep)
         self.end = round(self.spec_of_trial.duration / sim.timestep)
         first = registry.build({k: v for k, v in self.replaced[0].items() if k != "name"})
@@ -174,13 +177,19 @@ class FesEnv(gym.Env):
     def commands(self, action: Any) -> np.ndarray:
         """The commands (stimulator or motor units) an action asks for; a wrong shape or a
         non-finite value is a :class:`~fesmj.errors.ParameterError`."""
+        return np.array(self._commands(action))
+
+    def _commands(self, action: Any) -> list[float]:
+        """:meth:`commands` as a list of floats: ``action[i] * scale[i]`` (float math on a few
+        values: a third of numpy's cost on arrays this small, the same IEEE products)."""
         a = np.asarray(action, dtype=np.float64)
+        values = a.tolist()
         # math.isfinite over a short list: a quarter of np.isfinite's cost per call
-        if a.shape != (len(self.outputs),) or not all(map(math.isfinite, a.tolist())):
+        if a.shape != (len(self._scale),) or not all(map(math.isfinite, values)):
             raise ParameterError(
                 "action", action, f"{len(self.outputs)} finite values for {list(self.outputs)}"
             )
-        return a * self.scale
+        return [v * s for v, s in zip(values, self._scale, strict=True)]
 
     def actions(self, commands: Any) -> np.ndarray:
         """The action that asks for exactly ``commands`` (the inverse of :meth:`commands`):
@@ -234,50 +243,57 @@ class FesEnv(gym.Env):
         return self._observation(), {"time_s": self.sim.time}
 
     def step(self, action):
-        commands = self.commands(action)
-        self.agent.command(commands.tolist())
-        fraction = commands / self.limits
-        n = min(self.every, self.end - self.sim.state.k)
-        info: dict[str, Any] = {}
-        terminated = False
+        commands = self._commands(action)
+        self.agent.command(commands)
+        sim = self.sim
+        state = sim.state
         try:
-            self.sim.step(n)
-            self._readings = peek_readings(self.sim)
+            sim.step(min(self.every, self.end - state.k))
+            self._readings = peek_readings(sim)
         except FesmjError as exc:
-            terminated, info["diverged"] = True, str(exc)
+            obs = self._observation()
+            return obs, 0.0, True, False, {"diverged": str(exc), "time_s": sim.time}
         obs = self._observation()
+        fraction = [c / limit for c, limit in zip(commands, self._limits, strict=True)]
         reward = self.reward(obs, fraction)
-        info["time_s"] = self.sim.time
-        truncated = not terminated and self.sim.state.k >= self.end
-        return obs, (0.0 if terminated else reward), terminated, truncated, info
+        return obs, reward, False, state.k >= self.end, {"time_s": state.k * sim.timestep}
 
-    def reward(self, observation: np.ndarray, fraction: np.ndarray) -> float:
+    def reward(self, observation: np.ndarray, fraction: Sequence[float] | np.ndarray) -> float:
         """The task's reward (module docstring) for ``observation`` after commands that were
-        ``fraction`` of the limits."""
+        ``fraction`` of the limits; the mean of the squared fractions is ``math.fsum``'s
+        correctly rounded sum over their count (plain float math: a tenth of ``np.mean``'s cost
+        on a few values)."""
         error = float(observation[1 + len(self._readings)]) - self._readings[self.angle]
-        return -((error / ERROR_SCALE) ** 2) - self.stimulation_cost * float(np.mean(fraction**2))
+        values = fraction.tolist() if isinstance(fraction, np.ndarray) else fraction
+        cost = math.fsum([f * f for f in values]) / len(values)
+        return -((error / ERROR_SCALE) ** 2) - self.stimulation_cost * cost
 
-    def _references(self) -> dict[int, np.ndarray]:
+    def _references(self) -> dict[int, list[float]]:
         """The reference part of the observation at every step an agent acts at, evaluated once
         per episode: ``[q_d, q_d']`` now (on the control grid, what a controller reads) and at each
         look-ahead."""
         ks = [*range(0, self.end, self.every), self.end]
         return {k: self._reference_row(k) for k in ks}
 
-    def _reference_row(self, k: int) -> np.ndarray:
+    def _reference_row(self, k: int) -> list[float]:
         t = k * self.sim.timestep
         q, qd, _ = self.reference.evaluate(np.array([t, *(t + h for h in self.lookahead)]))
         q[0], qd[0], _ = self.reference(t)
-        return np.column_stack([q, qd]).ravel()
+        return np.column_stack([q, qd]).ravel().tolist()
 
     def _observation(self) -> np.ndarray:
+        """A new array each call (an agent may keep the last ones), built from one list of floats:
+        half of ``np.concatenate``'s cost on these few values."""
         k = self.sim.state.k
         row = self._rows.get(k)
         if row is None:  # a step that stopped early (a failure)
             row = self._reference_row(k)
-        if self.hidden is None:
-            return np.concatenate([[k * self.sim.timestep], self._readings, row])
-        return np.concatenate([[k * self.sim.timestep], self._readings, row, self.hidden.values()])
+        values = [k * self.sim.timestep]
+        values += self._readings
+        values += row
+        if self.hidden is not None:
+            values += self.hidden.values()
+        return np.array(values)
 
     def record(self) -> TrialRecord:
         """The episode's record so far (the columns of ``fesmj run``'s record.parquet)."""
