@@ -2,7 +2,7 @@
 process, interleaved rounds, medians.
 
     python benchmarks/bench_envs.py [--seconds 2] [--rounds 3] [--sizes 1 2 8 64]
-        [--myosuite PATH_TO_VENV | --no-myosuite]
+        [--myosuite PATH_TO_VENV | --no-myosuite] [--cpu]
 
 Task ``fesmj/LegTracking-v0`` (leg extension machine, participant subject1-rl, 1 ms physics),
 actions from a fixed pseudo-random sequence. Rows:
@@ -21,7 +21,9 @@ actions from a fixed pseudo-random sequence. Rows:
                               step is ``frame_skip`` physics steps of its model
 Columns: env steps/s, physics steps/s, and us per physics step relative to the bare loop ("x bare":
 the median of each round's ratio to that round's bare loop;
-the issue's target: an agent step at most 1.2x the bare physics it contains).
+the issue's target: an agent step at most 1.2x the bare physics it contains). ``--cpu`` times in
+this thread's CPU time (``time.thread_time``) instead of wall time: on a shared machine the other
+processes' load then slows no timing, only the caches they share.
 """
 
 from __future__ import annotations
@@ -43,6 +45,8 @@ from fesmj.engine import numba_calls
 TASK = "fesmj/LegTracking-v0"
 WHO = "subject1-rl"
 _LOOP: list = []
+#: The clock of every timing (``--cpu``: ``time.thread_time``).
+clock = time.perf_counter
 
 
 def bare_numba(model: mujoco.MjModel, n: int) -> float:
@@ -59,25 +63,25 @@ def bare_numba(model: mujoco.MjModel, n: int) -> float:
         _LOOP.append(loop)
     d = mujoco.MjData(model)
     _LOOP[0](model._address, d._address, 1)
-    t0 = time.perf_counter()
+    t0 = clock()
     _LOOP[0](model._address, d._address, n)
-    return time.perf_counter() - t0
+    return clock() - t0
 
 
 def one_call(env: fe.FesEnv, n: int) -> float:
     env.reset()
     env.agent.command([40.0])
-    t0 = time.perf_counter()
+    t0 = clock()
     env.sim.step(n)
-    return time.perf_counter() - t0
+    return clock() - t0
 
 
 def env_steps(env, steps: int, actions: np.ndarray) -> float:
     env.reset()
-    t0 = time.perf_counter()
+    t0 = clock()
     for k in range(steps):
         env.step(actions[k % len(actions)])
-    return time.perf_counter() - t0
+    return clock() - t0
 
 
 def myosuite(venv: Path, seconds: float) -> tuple[float, float] | str:
@@ -113,7 +117,10 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[1, 2, 8, 64])
     ap.add_argument("--myosuite", type=Path, default=Path.home() / ".cache/fesmj/myosuite-venv")
     ap.add_argument("--no-myosuite", action="store_true")
+    ap.add_argument("--cpu", action="store_true", help="time in thread CPU time, not wall time")
     args = ap.parse_args()
+    global clock
+    clock = time.thread_time if args.cpu else time.perf_counter
     n = round(args.seconds / 0.001)
     actions = np.random.default_rng(0).uniform(0.2, 0.8, (997, 1))
     periods = (0.001, 0.01, 0.025)
@@ -149,12 +156,15 @@ def main() -> None:
             steps = round(args.seconds / 0.01)
             batch = np.repeat(actions[:, None, :], size, axis=1)
             vec.reset()
-            t0 = time.perf_counter()
+            t0 = clock()
             for k in range(steps):
                 vec.step(batch[k % len(batch)])
-            add(f"vector {size}, period 10 ms", steps * size, n * size, time.perf_counter() - t0)
+            add(f"vector {size}, period 10 ms", steps * size, n * size, clock() - t0)
     bare = [r[1] for r in rows["bare mj_step (numba)"]]
-    print(f"\n{TASK} on {WHO}, {args.seconds:g} s per timing, median of {args.rounds} rounds")
+    how = "thread CPU time" if args.cpu else "wall time"
+    print(
+        f"\n{TASK} on {WHO}, {args.seconds:g} s per timing ({how}), median of {args.rounds} rounds"
+    )
     print(f"{'':34s} {'env steps/s':>12s} {'physics steps/s':>16s} {'x bare':>8s}")
     for name, values in rows.items():
         e = statistics.median(v[0] for v in values)
