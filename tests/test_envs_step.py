@@ -51,15 +51,19 @@ def test_the_observation_is_a_new_array_of_time_readings_and_references():
 def test_the_vector_info_is_gymnasiums_add_info():
     vec = fe.FesVectorEnv("fesmj/LegTracking-v0", ["subject1-rl", "subject1-ll"], duration=0.1)
     vec.reset(seed=0)
-    each = [{"time_s": 0.01}, {"time_s": 0.02}]
-    slow: dict = {}
-    for i, info in enumerate(each):
-        slow = vec._add_info(slow, info, i)
-    fast = vec.merge_infos(each)
-    assert list(fast) == list(slow)
-    for key in slow:
-        assert fast[key].dtype == slow[key].dtype and np.array_equal(fast[key], slow[key])
-    odd = [{"time_s": 0.01, "diverged": "x"}, {"time_s": 0.02}]  # the general path
-    merged = vec.merge_infos(odd)
-    assert merged["_diverged"].tolist() == [True, False] and merged["diverged"][0] == "x"
+    cases = [
+        [{"time_s": 0.01}, {"time_s": 0.02}],  # the usual infos: built at once
+        [{"time_s": 0.01, "diverged": "x"}, {"time_s": 0.02}],  # the general path
+        [{"other": 1.0}, {"time_s": 0.02}],
+        [{"time_s": 1}, {"time_s": 0.02}],
+    ]
+    for each in cases:
+        slow: dict = {}
+        for i, info in enumerate(each):
+            slow = vec._add_info(slow, info, i)
+        fast = vec.merge_infos(each)
+        assert list(fast) == list(slow)
+        for key in slow:
+            assert fast[key].dtype == slow[key].dtype
+            assert fast[key].tolist() == slow[key].tolist()
     vec.close()
