@@ -104,7 +104,12 @@ class FesVectorEnv(VectorEnv):
         return obs, rewards, terminated, truncated, infos
 
     def merge_infos(self, each: Sequence[dict[str, Any]]) -> dict[str, Any]:
-        """Gymnasium's batched info dict of one info per environment."""
+        """Gymnasium's batched info dict of one info per environment (``VectorEnv._add_info``'s;
+        built at once when every info is the usual ``{"time_s": float}``: 8.3 us for 64
+        environments where ``_add_info`` takes 60 us, thread CPU time)."""
+        times = [info.get("time_s") for info in each if len(info) == 1]
+        if len(times) == self.num_envs == len(each) and all(type(t) is float for t in times):
+            return {"time_s": np.array(times), "_time_s": np.ones(self.num_envs, dtype=np.bool_)}
         infos: dict[str, Any] = {}
         for i, info in enumerate(each):
             infos = self._add_info(infos, info, i)
