@@ -84,8 +84,9 @@ def env_steps(env, steps: int, actions: np.ndarray) -> float:
     return clock() - t0
 
 
-def myosuite(venv: Path, seconds: float) -> tuple[float, float] | str:
-    """(env steps/s, physics steps/s) of MyoSuite's elbow environment, or why not measured."""
+def myosuite(venv: Path, seconds: float, clock: str) -> tuple[float, float] | str:
+    """(env steps/s, physics steps/s) of MyoSuite's elbow environment, timed with ``time.<clock>``
+    (the clock of the other rows), or why not measured."""
     python = venv / "bin" / "python"
     if not python.exists():
         made = subprocess.run([sys.executable, "-m", "venv", str(venv)], capture_output=True)
@@ -97,11 +98,11 @@ def myosuite(venv: Path, seconds: float) -> tuple[float, float] | str:
     code = f"""
 import json, time, gymnasium as gym, myosuite
 env = gym.make("myoElbowPose1D6MRandom-v0"); env.reset(seed=0)
-skip = env.unwrapped.frame_skip; n = 0; t0 = time.perf_counter()
-while time.perf_counter() - t0 < {seconds}:
+skip = env.unwrapped.frame_skip; n = 0; t0 = time.{clock}()
+while time.{clock}() - t0 < {seconds}:
     _, _, te, tr, _ = env.step(env.action_space.sample()); n += 1
     if te or tr: env.reset()
-dt = time.perf_counter() - t0
+dt = time.{clock}() - t0
 print(json.dumps([n / dt, n * skip / dt]))
 """
     out = subprocess.run([str(python), "-c", code], capture_output=True, text=True)
@@ -171,11 +172,12 @@ def main() -> None:
         ph = statistics.median(v[1] for v in values)
         # each round's ratio to that round's bare loop (a busy machine slows both alike)
         ratio = statistics.median(b / v[1] for b, v in zip(bare, values, strict=True))
-        print(f"{name:34s} {e:12.0f} {ph:16.0f} {ratio:8.2f}")
+        steps = f"{e:12.0f}" if e else f"{'-':>12s}"  # the loops have no agent steps
+        print(f"{name:34s} {steps} {ph:16.0f} {ratio:8.2f}")
     if args.no_myosuite:
         print("MyoSuite: skipped (--no-myosuite)")
         return
-    result = myosuite(args.myosuite, args.seconds)
+    result = myosuite(args.myosuite, args.seconds, clock.__name__)
     if isinstance(result, str):
         print(f"MyoSuite myoElbowPose1D6MRandom-v0: not measured: {result}")
     else:
