@@ -334,11 +334,50 @@ print(f"{stepping:.3f} {t1 - t0:.3f} {t2 - t1:.3f} {t3 - t2:.3f} {time.perf_coun
 """
 
 
+FLOOR = """
+import sys, time
+import mujoco
+import numba
+
+@numba.njit(cache=True)
+def one_more(x):
+    return x + 1.0
+
+one_more(1.0)
+print(f"{time.time() - float(sys.argv[1]):.3f}")
+"""
+
+
+def library_floor(rounds: int, env: dict) -> None:
+    """What any fresh process that steps compiled code pays before fesmj's own work: the
+    interpreter, ``import mujoco``, ``import numba`` and the first call of a trivial cached numba
+    function (numba's CPU target start-up and a cache load), the median of ``rounds`` processes
+    after one that fills the cache."""
+    with tempfile.TemporaryDirectory() as folder:
+        script = Path(folder) / "floor.py"  # a file: numba caches only functions that have one
+        script.write_text(FLOOR)
+        times = []
+        for i in range(rounds + 1):
+            out = subprocess.run(
+                [sys.executable, str(script), repr(time.time())],
+                env=env,
+                capture_output=True,
+                text=True,
+                check=True,
+            )
+            if i:
+                times.append(float(out.stdout.split()[-1]))
+        print(
+            f"floor of any fresh process (interpreter, import mujoco and numba, a trivial cached "
+            f"numba function's first call): {statistics.median(times):.2f} s after launch"
+        )
+
+
 def compile_cost(rounds: int) -> None:
     """A fresh process's first trial of the leg's RISE structure: from its launch to its first
     steps done (the interpreter, fesmj's and MuJoCo's imports, the build, numba's import and the
     block's compile or load), with empty caches (a cold compile) and then with the cache it left
-    (median of ``rounds`` processes)."""
+    (median of ``rounds`` processes); then the libraries' own floor (:func:`library_floor`)."""
     with tempfile.TemporaryDirectory() as cache:
         env = {
             **os.environ,
@@ -365,6 +404,7 @@ def compile_cost(rounds: int) -> None:
                 f"launch (imports {imports:.2f} s, build {build:.2f} s, first steps {first:.2f} s: "
                 f"numba's start-up and the compile or load), then 1 s of trial in {run:.3f} s"
             )
+        library_floor(rounds, env)
 
 
 CHUNK = 250  #: the scenarios' recorded block (Simulation's default chunk)
