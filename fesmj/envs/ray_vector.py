@@ -28,7 +28,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from fesmj.envs.vector import FesVectorEnv
+from fesmj.envs.vector import FesVectorEnv, reset_seeds
 from fesmj.errors import ParameterError
 from fesmj.experiment.executors import RayExecutor, fesmj_environment
 
@@ -105,13 +105,7 @@ class RayVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, n)
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
-        seeds: list[int | None]
-        if seed is None:
-            seeds = [None] * self.num_envs
-        elif isinstance(seed, int):
-            seeds = [seed + i for i in range(self.num_envs)]
-        else:
-            seeds = list(seed)
+        seeds = reset_seeds(seed, self.num_envs)
         parts = self.executor.ray.get(
             [
                 a.reset.remote([seeds[i] for i in s])

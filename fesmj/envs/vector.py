@@ -25,6 +25,16 @@ from fesmj.envs.gym_env import FesEnv
 from fesmj.errors import ParameterError
 
 
+def reset_seeds(seed: int | Sequence[int] | None, n: int) -> list[int | None]:
+    """Each of ``n`` environments' reset seed, as Gymnasium's vector environments give them: None
+    for all (each its own), ``seed + i`` for an int, or one per environment."""
+    if seed is None:
+        return [None] * n
+    if isinstance(seed, int):
+        return [seed + i for i in range(n)]
+    return list(seed)
+
+
 class FesVectorEnv(VectorEnv):
     """``task_id`` on each of ``participants`` (None entries: the scenario's first) with
     ``seeds`` (one per environment; default 0, 1, ...); ``options``: :class:`FesEnv`'s."""
@@ -59,13 +69,7 @@ class FesVectorEnv(VectorEnv):
         self._ended = np.zeros(self.num_envs, dtype=bool)
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
-        seeds: list[int | None]
-        if seed is None:
-            seeds = [None] * self.num_envs
-        elif isinstance(seed, int):
-            seeds = [seed + i for i in range(self.num_envs)]
-        else:
-            seeds = list(seed)
+        seeds = reset_seeds(seed, self.num_envs)
         observations, each = self.reset_each(seeds)
         return observations, self.merge_infos(each)
 
