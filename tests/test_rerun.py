@@ -69,15 +69,16 @@ def _signal_rows(data: dict, group: str) -> tuple[np.ndarray, np.ndarray]:
     return times[order], np.array(entity[column], dtype=float)[order]
 
 
+def leg_rise(participant) -> Simulation:
+    """The leg extension machine tracking paper 002's two-period trajectory with RISE."""
+    reference = SumOfSinusoids(math.radians(10), math.radians(50), (4.0, 6.0))
+    controller = RISE(reference, ks=16.0, alpha1=2.0, alpha2=2.0, beta=10.0)
+    return Simulation(LEG, participant, leg_stimulator(), controller)
+
+
 def test_rrd_holds_scene_and_signals_equal_to_the_record(leg_participant, tmp_path):
     path = tmp_path / "trial.rrd"
-    reference = SumOfSinusoids(math.radians(10), math.radians(50), (4.0, 6.0))
-    sim = Simulation(
-        LEG,
-        leg_participant,
-        leg_stimulator(),
-        RISE(reference, ks=16.0, alpha1=2.0, alpha2=2.0, beta=10.0),
-    )
+    sim = leg_rise(leg_participant)
     sink = RerunSink("save", path, pose_rate=50.0)
     sim.add_sink(sink)
     record = sim.run(3.0)
@@ -455,13 +456,7 @@ def test_a_saved_file_gets_its_layout_from_what_was_drawn(leg_participant, tmp_p
     from fesmj.view.plot_extents import error_range
 
     path = tmp_path / "trial.rrd"
-    reference = SumOfSinusoids(math.radians(10), math.radians(50), (4.0, 6.0))
-    sim = Simulation(
-        LEG,
-        leg_participant,
-        leg_stimulator(),
-        RISE(reference, ks=16.0, alpha1=2.0, alpha2=2.0, beta=10.0),
-    )
+    sim = leg_rise(leg_participant)
     sink = RerunSink("save", path)
     sim.add_sink(sink)
     sim.run(1.5)
@@ -534,13 +529,7 @@ def test_a_level_is_a_named_line_in_the_plot_of_its_signal(leg_participant, tmp_
     from fesmj.view.command import write_full_rate
 
     path = tmp_path / "trial.rrd"
-    reference = SumOfSinusoids(math.radians(10), math.radians(50), (4.0, 6.0))
-    sim = Simulation(
-        LEG,
-        leg_participant,
-        leg_stimulator(),
-        RISE(reference, ks=16.0, alpha1=2.0, alpha2=2.0, beta=10.0),
-    )
+    sim = leg_rise(leg_participant)
     levels = [
         ("sensor/knee_angle", math.radians(30.0), "30 deg"),
         ("no/such_column", 1.0, "never drawn"),
