@@ -20,7 +20,11 @@ from fesmj.scenarios.leg import fatigue_30s as leg_fatigue_30s
 from fesmj.scenarios.leg import fatigue_bandwidth as leg_fatigue_bandwidth
 from fesmj.scenarios.leg import fatigue_common as common
 from fesmj.scenarios.leg import identification as leg_identification
-from fesmj.scenarios.leg.isometric import estimated_fatigue, estimated_fatigue_end
+from fesmj.scenarios.leg.isometric import (
+    estimated_fatigue,
+    estimated_fatigue_end,
+    first_order_lag,
+)
 
 
 def test_the_six_legs_share_all_but_table1_and_strength_with_subject1_rl():
@@ -83,6 +87,18 @@ def test_offline_fatigue_estimate_is_the_fc_controllers_own():
     assert m["fatigue_start"] == 0.8
     assert rec["muscle/quadriceps/fatigue"][0] == pytest.approx(0.8, abs=1e-3)
     assert m["fatigue_estimate_start"] == 0.8 and m["fatigue_end"] < 0.8  # stimulated: it fatigued
+
+
+def test_the_estimators_first_order_lag_is_scipys_lfilter_to_the_bit():
+    """x_hat's recursion (numba-compiled) gives the bits ``scipy.signal.lfilter`` gave before it."""
+    from scipy.signal import lfilter
+
+    rng = np.random.default_rng(5)
+    for n, a, x0 in ((1, 0.5, 0.3), (9, 0.0033, 0.0), (30_000, 0.0033, 0.71), (5000, 0.095, 1.0)):
+        u = np.clip(rng.normal(0.5, 0.6, n), 0.0, 1.0)
+        x = first_order_lag(u, a, x0)
+        assert x[0] == x0 and len(x) == n + 1
+        assert np.array_equal(x[1:], lfilter([a], [1.0, -(1.0 - a)], u, zi=[(1.0 - a) * x0])[0])
 
 
 def test_parallel_runs_equal_serial_runs_and_carry_fatigue_over(tmp_path):

@@ -65,6 +65,31 @@ def test_recruitment_fit_finds_the_breakpoints_between_the_amplitudes():
     assert v_min == pytest.approx(24.3, abs=0.1) and v_max == pytest.approx(71.7, abs=0.1)
 
 
+def test_recruitment_grid_start_is_the_loop_over_the_grid_to_the_bit():
+    """The grid evaluated as arrays chooses the pair a loop over the pairs chooses (first one on a
+    tie), with the loop's c to the bit: on noisy data, and on an exact tie (two pairs with the same
+    sat[v] at every amplitude, the second one later in the loop's order)."""
+    v = np.array(ident.RECRUITMENT_AMPLITUDES)
+
+    def loop(r, v):
+        best = None
+        grid = np.arange(v[0], v[-1], 1.0)
+        for a in grid:
+            for b in grid[grid > a + 2.0]:
+                c, cost = isometric.recruitment_fit_on_grid(r, v, a, b)
+                if best is None or cost < best[0]:
+                    best = (cost, float(a), float(b), c)
+        return best[1:]
+
+    rng = np.random.default_rng(3)
+    for true in ((24.3, 71.7), (31.0, 52.5), (v[1] + 0.5, v[-2] - 0.5)):
+        r = 37.0 * isometric.recruitment(v, *true) + rng.normal(0.0, 0.3, len(v))
+        assert isometric.recruitment_grid_start(r, v) == loop(r, v)
+    coarse = np.array([10.0, 20.0, 40.0])  # a = 10, b = 13 ... 20: the same sat, [0, 1, 1]
+    r = np.array([0.0, 30.0, 30.0])
+    assert isometric.recruitment_grid_start(r, coarse) == loop(r, coarse) == (10.0, 13.0, 30.0)
+
+
 @pytest.fixture(scope="module")
 def identified():
     """The leg's identification task, its days run unsaved (``run_trial`` as the runner)."""

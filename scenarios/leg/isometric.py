@@ -56,13 +56,6 @@ def least_squares(*args, **kwargs):
     return fit(*args, **kwargs)
 
 
-def lfilter(*args, **kwargs):
-    """``scipy.signal.lfilter``, imported on first use (see :func:`least_squares`)."""
-    from scipy.signal import lfilter as filt
-
-    return filt(*args, **kwargs)
-
-
 PARAMETERS = (
     "w",
     "T_f",
@@ -165,22 +158,9 @@ def train_responses(day: Day, onsets: Sequence[float], window: float) -> np.ndar
 
 def fit_recruitment(r: np.ndarray, v: np.ndarray) -> tuple[float, float, float]:
     """Breakpoints of ``c sat[v]`` through the train responses ``r``: a grid over (v_min, v_max)
-    with c by linear least squares, refined by ``least_squares``. Returns (v_min, v_max, rms of the
-    fit relative to c)."""
-
-    def c_of(a, b):
-        s = recruitment(v, a, b)
-        return float(s @ r / max(s @ s, 1e-12)), s
-
-    best = None
-    grid = np.arange(v[0], v[-1], 1.0)
-    for a in grid:
-        for b in grid[grid > a + 2.0]:
-            c, s = c_of(a, b)
-            cost = float(np.sum((r - c * s) ** 2))
-            if best is None or cost < best[0]:
-                best = (cost, a, b, c)
-    _, a0, b0, c0 = best
+    with c by linear least squares (:func:`recruitment_grid_start`), refined by ``least_squares``.
+    Returns (v_min, v_max, rms of the fit relative to c)."""
+    a0, b0, c0 = recruitment_grid_start(r, v)
     fit = least_squares(
         lambda p: p[2] * recruitment(v, p[0], p[1]) - r,
         [a0, b0, c0],
@@ -189,6 +169,39 @@ def fit_recruitment(r: np.ndarray, v: np.ndarray) -> tuple[float, float, float]:
     )
     a, b, c = fit.x
     return float(a), float(b), float(np.sqrt(np.mean(fit.fun**2)) / c)
+
+
+def recruitment_fit_on_grid(
+    r: np.ndarray, v: np.ndarray, a: float, b: float
+) -> tuple[float, float]:
+    """``(c, cost)`` of ``c sat[v; a, b]`` through ``r``: ``c = s.r / s.s`` (linear least squares,
+    ``s.s`` at least 1e-12) and ``cost = sum (r - c s)^2``."""
+    s = recruitment(v, a, b)
+    c = float(s @ r / max(s @ s, 1e-12))
+    return c, float(np.sum((r - c * s) ** 2))
+
+
+def recruitment_grid_start(r: np.ndarray, v: np.ndarray) -> tuple[float, float, float]:
+    """``(v_min, v_max, c)`` of the smallest :func:`recruitment_fit_on_grid` cost over the 1-mA grid
+    from the first amplitude to the last, v_max more than 2 mA above v_min (the first pair in
+    row-major order on a tie). All pairs are evaluated at once as arrays; the few whose cost is
+    within 1e-9 (relative) of the smallest are evaluated again one at a time, as a loop over the
+    pairs would, so the chosen pair and its c are the loop's to the bit (a matrix product's sums
+    may round differently from a dot product's)."""
+    grid = np.arange(v[0], v[-1], 1.0)
+    ia, ib = np.nonzero(grid[None, :] > grid[:, None] + 2.0)  # row-major: the loop's order
+    a, b = grid[ia], grid[ib]
+    s = np.clip((v[None, :] - a[:, None]) / (b - a)[:, None], 0.0, 1.0)
+    c = (s @ r) / np.maximum(np.einsum("ij,ij->i", s, s), 1e-12)
+    cost = np.sum((r[None, :] - c[:, None] * s) ** 2, axis=1)
+    least = float(cost.min())
+    best = None
+    for k in np.nonzero(cost <= least + 1e-9 * least + 1e-15 * float(r @ r))[0]:
+        c_k, cost_k = recruitment_fit_on_grid(r, v, a[k], b[k])
+        if best is None or cost_k < best[0]:
+            best = (cost_k, a[k], b[k], c_k)
+    _, a0, b0, c0 = best
+    return float(a0), float(b0), c0
 
 
 def fit_step(day: Day, est: Estimates, phi: np.ndarray | None) -> tuple[float, float, float, float]:
@@ -403,10 +416,40 @@ def _estimator(
     last)."""
     sat = np.clip((v - est["v_min_hat"]) / (est["v_max_hat"] - est["v_min_hat"]), 0.0, 1.0)
     a = 1.0 - math.exp(-0.5 * est["w_hat"] * dt)
-    x = np.empty(len(v) + 1)
-    x[0] = x_hat0
-    x[1:] = lfilter([a], [1.0, -(1.0 - a)], sat, zi=[(1.0 - a) * x_hat0])[
-        0
-    ]  # x[k+1] = x[k] + (sat[k] - x[k]) a
+    x = first_order_lag(sat, a, x_hat0)
     phi = riener_trajectory(x, dt, est["T_f_hat"], est["T_r_hat"], est["phi_min_hat"], phi_hat0)
     return phi, float(x[-1]), float(phi[-1])
+
+
+def first_order_lag(u: np.ndarray, a: float, x0: float) -> np.ndarray:
+    """``x[0] = x0``, ``x[k+1] = a u[k] + (1 - a) x[k]`` (the exact step of ``2 x' = -w (x - u)``
+    with ``a = 1 - exp(-w dt / 2)``): ``len(u) + 1`` values. The same operations as
+    ``scipy.signal.lfilter([a], [1, a - 1], u, zi=[(1 - a) x0])`` (equal to the bit), in a loop
+    compiled by numba (cached on disk) instead of importing scipy.signal (1-1.7 s for a process)."""
+    x = np.empty(len(u) + 1)
+    _lag_loop()(np.ascontiguousarray(u, dtype=float), float(a), float(x0), x)
+    return x
+
+
+def _first_order_lag_loop(u, a, x0, x):
+    """The loop of :func:`first_order_lag`, into ``x``."""
+    c = 1.0 - a
+    x[0] = x0
+    for k in range(len(u)):
+        x[k + 1] = c * x[k] + a * u[k]
+
+
+_LAG_LOOP: list = []
+
+
+def _lag_loop():
+    """:func:`_first_order_lag_loop` compiled by ``numba.njit(cache=True)`` on first use (numba is
+    imported then; without numba, the Python function)."""
+    if not _LAG_LOOP:
+        try:
+            import numba
+        except ImportError:
+            _LAG_LOOP.append(_first_order_lag_loop)
+        else:
+            _LAG_LOOP.append(numba.njit(cache=True)(_first_order_lag_loop))
+    return _LAG_LOOP[0]
