@@ -1,7 +1,8 @@
 """CPU time of leg-identification's fit (``scenarios/leg/isometric.py::identify``) in this checkout
 and in a git revision's ``isometric.py``, side by side in one process on the same sessions
 (interleaved rounds, medians of ``time.process_time``: the CPU of every thread, BLAS's included),
-and whether both give the same estimates to the bit.
+and how far apart their estimates are (this checkout's fit runs BLAS on one thread, which moves
+them by up to 4e-7 relative; to the bit otherwise).
 
     python benchmarks/bench_identification.py --baseline main --rounds 3 [--leg subject1-rl ...]
 
@@ -25,6 +26,7 @@ from fesmj.scenarios.leg import common, identification
 from fesmj.scenarios.leg import isometric as candidate
 
 ROOT = Path(__file__).resolve().parent.parent
+PARAMETERS = ("v_min", "v_max", "A", "w", "delay", "T_f", "phi_min", "T_r", "phi0", "phi_r0")
 
 
 def revision_module(rev: str) -> types.ModuleType:
@@ -70,6 +72,17 @@ def identify_all(module, data) -> list:
     return out
 
 
+def largest_difference(baseline: list, candidate: list) -> float:
+    """The largest ``|b - c| / |b|`` over the paper's and the corrected estimates of every leg."""
+    worst = 0.0
+    for (pb, eb, _), (pc, ec, _) in zip(baseline, candidate, strict=True):
+        for b, c in ((pb, pc), (eb, ec)):
+            for name in PARAMETERS:
+                x, y = getattr(b, name), getattr(c, name)
+                worst = max(worst, abs(x - y) / max(abs(x), 1e-300))
+    return worst
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--baseline", default="main", help="git revision (default: main)")
@@ -84,6 +97,7 @@ def main() -> None:
         for (pb, eb, nb), (pc, ec, nc) in zip(*results, strict=True)
     )
     print(f"same estimates, fit RMS and passes to the bit: {same}")
+    print(f"largest relative difference of an estimate: {largest_difference(*results):.1e}")
     times: dict[str, list[float]] = {"baseline": [], "candidate": []}
     for _ in range(args.rounds):
         for name, module in (("baseline", baseline), ("candidate", candidate)):

@@ -324,7 +324,23 @@ def identify(
     days: Mapping[str, Day], protocol: Protocol, max_passes: int = 20, converged: float = 1e-5
 ) -> tuple[Estimates, Estimates, int]:
     """The paper's fits, then the corrected ones iterated to convergence (module docstring) on the
-    days ``"recruitment"``, ``"step"``, ``"fatigue"``: (paper, corrected, passes)."""
+    days ``"recruitment"``, ``"step"``, ``"fatigue"``: (paper, corrected, passes).
+
+    BLAS runs on one thread meanwhile (``threadpoolctl.threadpool_limits``): the fits' products
+    (Jacobians of up to 10^5 rows by 2-3 columns) gain nothing from more, while OpenBLAS's
+    extra threads doubled the fit's CPU time on 2 cores; and the estimates no longer depend on how
+    many threads BLAS would use (a product split over threads rounds differently: 1 and 2 threads
+    give estimates up to 4e-7 apart, relative)."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _identify(days, protocol, max_passes, converged)
+
+
+def _identify(
+    days: Mapping[str, Day], protocol: Protocol, max_passes: int, converged: float
+) -> tuple[Estimates, Estimates, int]:
+    """:func:`identify`'s fits."""
     P = protocol
     v = np.array(P.amplitudes)
     rec, step, fat = days["recruitment"], days["step"], days["fatigue"]
