@@ -374,6 +374,21 @@ def test_bad_sink_arguments_are_typed_errors(tmp_path):
             RerunSink("save", tmp_path / "x.rrd", send_every=bad)
     with pytest.raises(ParameterError, match="rerun mode"):
         RerunSink("film", tmp_path / "x.rrd")
+    for bad in (("sensor/load_cell", 20.0), ("sensor/load_cell", math.nan, "x"), ("c", "1", "x")):
+        with pytest.raises(ParameterError, match="rerun levels"):
+            RerunSink("save", tmp_path / "x.rrd", levels=[bad])
+
+
+def test_a_trials_levels_are_read_from_its_tags_and_a_bad_entry_is_a_typed_error():
+    from fesmj.errors import ParameterError
+    from fesmj.view.plot_groups import levels_of
+
+    tags = {"levels": {"target": ["sensor/load_cell", 20], "80 %": ["sensor/load_cell", "m", 0.8]}}
+    assert levels_of(tags) == [("sensor/load_cell", 20.0, "target")]  # no metrics: not measured
+    assert levels_of(tags, {"m": 10.0})[1] == ("sensor/load_cell", 8.0, "80 %")
+    for bad in (["sensor/load_cell"], ["sensor/load_cell", "20"], [1.0, 2.0], "20", [None, "m", 1]):
+        with pytest.raises(ParameterError, match=r'tags\["levels"\]\["target"\]'):
+            levels_of({"levels": {"target": bad}})
 
 
 def test_error_plots_get_a_range_with_several_ticks():

@@ -10,6 +10,8 @@ from typing import Any
 import numpy as np
 import rerun as rr
 
+from fesmj.errors import ParameterError
+
 #: Plot groups: each is one Rerun entity ``signals/<group>`` whose series are record columns.
 #: ``tracking`` (each joint tracker's q_d beside the angle it follows, or what a controller puts
 #: there, e.g. the tricycle's cadences) and ``error`` come first and larger in the view and the
@@ -172,9 +174,17 @@ def levels_of(
     label)``, from its ``tags["levels"]``: ``{label: [column, value]}`` for a level known before
     the trial (a desired torque), or ``{label: [column, metric, factor]}`` for one it measured
     (``factor`` times the metric: 80 % of the first contraction's torque), given its ``metrics``.
-    A measured level without its metric (none given, missing, not finite) is left out."""
+    A measured level without its metric (none given, missing, not finite) is left out; an entry
+    of another shape is a :class:`~fesmj.errors.ParameterError`."""
     levels = []
     for label, entry in (tags.get("levels") or {}).items():
+        if not _level_entry(entry):
+            raise ParameterError(
+                f'tags["levels"]["{label}"]',
+                entry,
+                "[column, value] or [column, metric, factor] (a column and a metric by name, "
+                "a value and a factor as numbers)",
+            )
         column, *rest = entry
         if len(rest) == 2:
             measured = (metrics or {}).get(rest[0])
@@ -184,6 +194,20 @@ def levels_of(
         if value is not None and math.isfinite(value):
             levels.append((str(column), value, str(label)))
     return levels
+
+
+def _level_entry(entry: Any) -> bool:
+    number = (int, float)
+    if not isinstance(entry, (list, tuple)) or not entry or not isinstance(entry[0], str):
+        return False
+    if len(entry) == 2:
+        return isinstance(entry[1], number) and not isinstance(entry[1], bool)
+    return (
+        len(entry) == 3
+        and isinstance(entry[1], str)
+        and isinstance(entry[2], number)
+        and not isinstance(entry[2], bool)
+    )
 
 
 def level_entities(

@@ -31,6 +31,7 @@ makes a full-rate ``.rrd`` of it.
 from __future__ import annotations
 
 import logging
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -130,6 +131,19 @@ class RerunSink:
         )
         self.url: str | None = None
         self.levels = list(levels)
+        for level in self.levels:
+            if not (
+                isinstance(level, (list, tuple))
+                and len(level) == 3
+                and isinstance(level[0], str)
+                and isinstance(level[1], (int, float))
+                and not isinstance(level[1], bool)
+                and math.isfinite(level[1])
+                and isinstance(level[2], str)
+            ):
+                raise ParameterError(
+                    "rerun levels", level, "(column, finite value in its unit, label) triples"
+                )
         self._writing: Path | None = None  # the .rrd being written, renamed to path on release
         if send_every is not None and (
             isinstance(send_every, bool) or not isinstance(send_every, int) or send_every < 1
