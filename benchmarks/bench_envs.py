@@ -38,33 +38,22 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from bench_loop import numba_step_loop
 
 import fesmj.envs as fe
-from fesmj.engine import numba_calls
 
 TASK = "fesmj/LegTracking-v0"
 WHO = "subject1-rl"
-_LOOP: list = []
 #: The clock of every timing (``--cpu``: ``time.thread_time``).
 clock = time.perf_counter
 
 
 def bare_numba(model: mujoco.MjModel, n: int) -> float:
-    if not _LOOP:
-        import numba
-
-        step = numba_calls.mujoco_calls()[2]
-
-        @numba.njit
-        def loop(m, d, n):
-            for _ in range(n):
-                step(m, d)
-
-        _LOOP.append(loop)
+    loop = numba_step_loop()
     d = mujoco.MjData(model)
-    _LOOP[0](model._address, d._address, 1)
+    loop(model._address, d._address, 1)
     t0 = clock()
-    _LOOP[0](model._address, d._address, n)
+    loop(model._address, d._address, n)
     return clock() - t0
 
 

@@ -91,7 +91,9 @@ def bare_python(sim, n: int) -> float:
 _NUMBA_LOOP = []
 
 
-def bare_numba(sim, n: int) -> float:
+def numba_step_loop():
+    """``loop(m, d, n)``: ``n`` calls of MuJoCo's C ``mj_step`` on the models at addresses ``m``,
+    ``d`` from numba, the physics limit the benchmarks compare against (compiled once)."""
     if not _NUMBA_LOOP:
         import numba
 
@@ -103,10 +105,15 @@ def bare_numba(sim, n: int) -> float:
                 step(m, d)
 
         _NUMBA_LOOP.append(loop)
+    return _NUMBA_LOOP[0]
+
+
+def bare_numba(sim, n: int) -> float:
+    loop = numba_step_loop()
     m, d = sim.model, mujoco.MjData(sim.model)
-    _NUMBA_LOOP[0](m._address, d._address, 1)
+    loop(m._address, d._address, 1)
     t0 = clock()
-    _NUMBA_LOOP[0](m._address, d._address, n)
+    loop(m._address, d._address, n)
     return clock() - t0
 
 
