@@ -130,7 +130,7 @@ def test_divergence_ends_the_episode_with_the_reason(monkeypatch):
     env = gymnasium.make("fesmj/LegTracking-v0", duration=0.05)
     env.reset()
 
-    def diverge(n):
+    def diverge(n, progress=None, sense=False):
         raise SimulationDivergedError("non-finite knee velocity", 0.01, {})
 
     monkeypatch.setattr(env.unwrapped.sim, "step", diverge)

@@ -109,6 +109,7 @@ def take(sim: Simulation) -> Snapshot:
         "signals": [list(c.signals) for c in sim.stack.controllers],
         "pattern_signals": list(sim.pattern.signals),
         "pending": list(sim.state.pending),
+        "sensed": sim.state.sensed,
         "fired": list(sim.fired),
         "warnings": list(sim._warnings),
     }
@@ -130,6 +131,11 @@ def restore(sim: Simulation, snap: Snapshot) -> None:
             "snapshot", type(snap).__name__, "a Snapshot taken from this simulation"
         )
     sim.rig.restore(snap.rig)
+    if sim._compiled is not None:
+        sim._compiled.forget()  # every part's lists change
+    sim.state.sensed = bool(snap.loop.get("sensed", False))
+    if sim.state.sensed:  # the sensor half of step k had run: its positions and velocities again
+        mujoco.mj_step1(sim.model, sim.data)
     for name, part in sim.parts().items():
         restore_part(part, snap.parts[name])
     sim.rng.bit_generator.state = snap.rng_state

@@ -101,10 +101,14 @@ def part_ids(sim) -> tuple[int, ...]:
     return tuple(ids)
 
 
-def advance(sim, n: int, progress=None) -> None:
+def advance(sim, n: int, progress=None, sense: bool = False) -> None:
     """Advance ``sim`` by ``n`` physics steps with its loop (an ``auto`` call of fewer than
-    :data:`SHORT_RUN` steps with the Python loop); ``progress(fraction)`` after each chunk."""
-    compiled = sim._compiled if n >= SHORT_RUN or sim.loop != "auto" else None
+    :data:`SHORT_RUN` steps with the Python loop, unless the compiled loop keeps its arrays:
+    :meth:`CompiledLoop.keep`); ``progress(fraction)`` after each chunk; with
+    ``sense``, then take the next step's sensor sample (:class:`~fesmj.engine.plan.LoopState`)."""
+    compiled = sim._compiled
+    if n < SHORT_RUN and sim.loop == "auto" and not (compiled and compiled.keep_arrays):
+        compiled = None  # a short call: the Python loop costs less than the compiled set-up
     if compiled is not None and compiled.parts != part_ids(sim):  # a part was swapped since:
         compiled = sim._compiled = choose(sim, sim.loop)  # lay out (or fall back) anew
     if compiled is not None:
@@ -123,18 +127,22 @@ def advance(sim, n: int, progress=None) -> None:
             compiled = sim._compiled = None
     if compiled is not None:
         k0 = sim.state.k
-        compiled.run(n, None if progress is None else lambda k: progress((k - k0) / n))
+        compiled.run(n, None if progress is None else lambda k: progress((k - k0) / n), sense)
         return
     from fesmj.engine.python_loop import run_steps
 
+    if sim._compiled is not None:
+        sim._compiled.forget()  # the Python loop changes the lists
     done = 0
-    while done < n:
+    while done < n or (sense and done == n == 0):
         chunk = sim.plan.chunk
         step = min(chunk - (sim.state.k % chunk), n - done)
-        run_steps(sim, step)
+        run_steps(sim, step, sense and done + step == n)
         done += step
-        if progress is not None:
+        if progress is not None and n:
             progress(done / n)
+        if n == 0:
+            break
 
 
 # ---------------------------------------------------------------- the loop
@@ -161,6 +169,8 @@ class CompiledLoop:
         # non-finite command; [3] which one), the empty noise and condition arrays, the
         # stimulator's scratch list of due channels and the MuJoCo arrays (of ``_views_of``)
         self._exit = np.zeros(4, dtype=np.int64)
+        # ``keep_arrays``: the arrays of the last call are kept for the next (:meth:`keep`)
+        self.keep_arrays, self._kept = False, None
         self._no_noise, self._no_conditions = np.zeros(1), np.zeros(2, dtype=np.int64)
         self._views: tuple = ()
         self._views_of: Any = None
@@ -168,6 +178,34 @@ class CompiledLoop:
     @property
     def sim(self):
         return self._sim()
+
+    # ------------------------------------------------------------ arrays kept between calls
+    def keep(self) -> None:
+        """Keep the parts' arrays from one call to the next instead of gathering them from the
+        ``p``/``s`` lists each time (about 4.5 us of a leg call, ``benchmarks/bench_envs.py``):
+        for an owner that changes no part between calls except through :meth:`refresh` and says
+        when someone else may have (:meth:`forget`), as :class:`fesmj.envs.FesEnv` does. The lists
+        stay up to date after every call (the state is written back as always); what the kept
+        arrays would miss is an edit of a list between calls, which :meth:`forget` covers. The
+        simulation forgets them itself at a reset, a restore, a Python-loop step and events fired
+        outside a block."""
+        self.keep_arrays = True
+
+    def forget(self) -> None:
+        """The parts' lists may have changed: the next call gathers them again."""
+        self._kept = None
+
+    def refresh(self, values: list) -> None:
+        """``values`` (a part's ``s`` list, changed since the last call) copied into the kept
+        state array."""
+        if self._kept is not None:
+            a, b = self.layout.state_span(values)
+            self._kept[1][a:b] = values
+
+    def _arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._kept is not None:
+            return self._kept
+        return self.layout.load_params(), self.layout.load_state()
 
     def compile(self) -> None:
         if self.block is None:
@@ -225,19 +263,29 @@ class CompiledLoop:
             self._views, self._views_of = self.layout.views(sim.data), sim.data
         return self._views
 
-    def run(self, n: int, progress=None) -> None:
+    def run(self, n: int, progress=None, sense: bool = False) -> None:
         """Advance the simulation ``n`` physics steps (flushing at chunk boundaries, firing
-        events)."""
+        events); with ``sense``, then take the next step's sensor sample (a step that is no sample:
+        nothing). The block stops there as at an event (after the sensors, the measurement models
+        and the in-block conditions), Python fires the events due, and the next call resumes the
+        step (``resume``): the Python loop's order, so records stay bit-identical."""
+        sim = self.sim
+        state = sim.state
+        if n == 0 and (state.sensed or not sense):
+            return
         self.compile()
-        sim, lay, EXIT = self.sim, self.layout, self._exit
+        lay, EXIT = self.layout, self._exit
         sim.recorder.convert_rows()  # rows the Python loop left in this chunk come first
         self._fill_start = self._fill  # the chunk buffer carries on (a short call takes none)
-        P, S = lay.load_params(), lay.load_state()
+        P, S = self._arrays()
+        self._kept = None  # until this call has written its state back
         m, d = sim.model._address, sim.data._address
         views = self._mujoco_views(sim)
-        chunk, k, end, resume = sim.plan.chunk, sim.state.k, sim.state.k + n, 0
+        chunk, k, end, resume = sim.plan.chunk, state.k, state.k + n, int(state.sensed)
+        sense = sense and end % sim.plan.sample_every == 0
+        state.sensed, fired, stored = False, False, False
         try:
-            while k < end:
+            while k < end or sense:
                 stop = min(end, (k // chunk + 1) * chunk)
                 ev = self._next_event(k, stop, resume)
                 if ev >= 0:
@@ -245,6 +293,8 @@ class CompiledLoop:
                 stop = k + min(stop - k, self._references(k, stop, end))
                 rows = self._rows(k)
                 stop = min(stop, k + len(rows) - self._fill)
+                if sense and stop == end and ev < 0:  # the last call: it senses step `end` too
+                    ev, stop = end, end + 1
                 drawn = sim.rng.bit_generator.state if lay.n_noise and lay.conditions else None
                 noise = self._noise(k, stop, bool(resume))
                 start, started = k, resume
@@ -277,6 +327,9 @@ class CompiledLoop:
                 if status:
                     lay.store_state(S, k)
                     self._hand_rows()
+                    if status == 1 and sense and k == end:  # stored: the events may change
+                        stored, fired = True, self._sensed(k, progress, handed=start < k)
+                        break
                     if status == 1:
                         sim.fire_events(k * sim.timestep)
                         P, S, resume = lay.load_params(), lay.load_state(), 1
@@ -294,8 +347,26 @@ class CompiledLoop:
             if progress is not None and end % chunk:
                 progress(end)
         finally:
-            lay.store_state(S, k)
+            if not stored:  # the lists (after a sensing call's events: as they left them)
+                lay.store_state(S, k)
             self._hand_rows()
+        if self.keep_arrays and not fired:  # events fired after the last store change the lists
+            self._kept = (P, S)
+
+    def _sensed(self, k: int, progress, handed: bool) -> bool:
+        """The end of a sensing call at step ``k``, in the Python loop's order: the chunk ending
+        here handed over (when this block call wrote its last rows: ``handed``), then the events
+        due at ``k`` fired, the step marked sensed."""
+        sim = self.sim
+        if handed and k % sim.plan.chunk == 0:
+            flush(sim)
+            if progress is not None:
+                progress(k)
+        fired = bool(sim.state.pending)
+        if fired:
+            sim.fire_events(k * sim.timestep)
+        sim.state.sensed = True
+        return fired
 
     def _conditions(self) -> np.ndarray:
         """``EV``: per in-block condition (``Layout.conditions``) the first and last sample step at

@@ -135,6 +135,10 @@ class Layout:
     def load_state(self) -> np.ndarray:
         return _gather(self.s_parts, "state")
 
+    def state_span(self, values: list) -> tuple[int, int]:
+        """Where the list ``values`` (a part's ``s``) lies in ``S``."""
+        return self._ids[id(values)]
+
     def store_state(self, S: np.ndarray, k: int) -> None:
         values = S.tolist()
         for getter, a, b in self.s_parts:

@@ -69,11 +69,15 @@ class ControllerSlot:
 @dataclass
 class LoopState:
     """What the step loops carry from step to step and between calls: the step index ``k``, the
-    sensor ``readings`` of the last sample, and the indices of the events still ``pending``."""
+    sensor ``readings`` of the last sample, the indices of the events still ``pending``, and
+    whether step ``k``'s sensor sample is ``sensed`` already (``Simulation.step(n, sense=True)``:
+    ``mj_step1``, the readings through the measurement models and the events due have run for
+    step ``k``; the next step carries on with its controllers, as the loops do after an event)."""
 
     k: int = 0
     readings: list[float] = field(default_factory=list)
     pending: list[int] = field(default_factory=list)
+    sensed: bool = False
 
 
 @dataclass(frozen=True)

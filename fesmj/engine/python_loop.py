@@ -19,8 +19,10 @@ if TYPE_CHECKING:
     from fesmj.engine.simulation import Simulation
 
 
-def run_steps(sim: Simulation, n: int) -> None:
-    """Advance ``sim`` by ``n`` physics steps.
+def run_steps(sim: Simulation, n: int, sense: bool = False) -> None:
+    """Advance ``sim`` by ``n`` physics steps; with ``sense``, then take the next step's sensor
+    sample (:attr:`~fesmj.engine.plan.LoopState.sensed`; a step that is no sample: nothing). A
+    call that starts ``sensed`` skips the first step's sensor half, already run.
 
     One function of about 90 lines on purpose: it is the hot loop, and every attribute it needs is
     bound to a local before the loop (a local read costs a fraction of an attribute lookup, and a
@@ -67,19 +69,24 @@ def run_steps(sim: Simulation, n: int) -> None:
     readings, pending = state.readings, state.pending
     signals = single.signals if single is not None else [x for c in controllers for x in c.signals]
     psignals = pattern.signals
-    k, stop = state.k, state.k + n
+    k, stop, sensed = state.k, state.k + n, state.sensed
     try:
         while k < stop:
             t = k * dt
-            step1(m, d)
-            if sample_every == 1 or k % sample_every == 0:
-                readings = sensordata.tolist()
-                if measures:
-                    for i, fn, src in measures:
-                        readings[i] = fn(readings[src], rng)
-                if pending:
-                    state.k, state.readings = k, readings
-                    sim.fire_events(t)
+            sample = sample_every == 1 or k % sample_every == 0
+            if sensed:  # this step's sensor half ran at the end of the last call
+                sensed = state.sensed = False
+            else:
+                step1(m, d)
+                if sample:
+                    readings = sensordata.tolist()
+                    if measures:
+                        for i, fn, src in measures:
+                            readings[i] = fn(readings[src], rng)
+                    if pending:
+                        state.k, state.readings = k, readings
+                        sim.fire_events(t)
+            if sample:
                 if every_step is not None:
                     values[:] = every_step(t, readings)
                 else:
@@ -139,6 +146,16 @@ def run_steps(sim: Simulation, n: int) -> None:
             if k % chunk == 0:
                 state.k, state.readings = k, readings
                 flush(sim)
+        if sense and not sensed and (sample_every == 1 or k % sample_every == 0):
+            step1(m, d)  # the next step's sensor half, as at the top of the loop
+            readings = sensordata.tolist()
+            if measures:
+                for i, fn, src in measures:
+                    readings[i] = fn(readings[src], rng)
+            if pending:
+                state.k, state.readings = k, readings
+                sim.fire_events(k * dt)
+            state.sensed = True
     finally:  # also when a part raises: the time is that of the step it raised in
         state.k, state.readings = k, readings
 

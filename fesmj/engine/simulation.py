@@ -24,7 +24,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from fesmj.engine import checkpoint
+from fesmj.engine import checkpoint, describe
 from fesmj.engine.arguments import check_arguments
 from fesmj.engine.checkpoint import Snapshot
 from fesmj.engine.compiled import advance, check_loop, choose
@@ -252,36 +252,9 @@ class Simulation:
         return out
 
     def column_units(self) -> dict[str, str]:
-        """The SI unit of every record column whose unit is known (``meta["units"]``): the rig's
-        sensors and joints (:meth:`~fesmj.rig.rig.Rig.units`), controller and pattern signals (their
-        ``signal_units``), stimulation (the stimulator's units), muscle forces (N; recruitment,
-        activation, fatigue and the force factors are fractions, "1"), passive torques (N m)."""
-        units = {"time": "s", **self.rig.units()}
-        for n, c in self.stack.entries:
-            units.update(
-                {
-                    f"controller/{n}/{s}": u
-                    for s, u in (c.signal_units or {}).items()
-                    if s in c.signal_names
-                }
-            )
-        units.update(
-            {
-                f"stim/{c}/{k}": self.stimulator.units
-                for c in self.stimulator.channels
-                for k in ("command", "delivered")
-            }
-        )
-        units.update(
-            {
-                col: "N" if col.endswith("/force") else "1"
-                for mu in self.muscles
-                for col in mu.signal_names()
-            }
-        )
-        units.update({f"joint/{j}/passive_torque": "N m" for j in self.plan.passive_names})
-        units.update({f"pattern/{s}": u for s, u in self.pattern.signal_units.items()})
-        return {k: v for k, v in units.items() if k in self.column_names}
+        """The SI unit of every record column whose unit is known (``meta["units"]``):
+        :func:`fesmj.engine.describe.column_units`."""
+        return describe.column_units(self)
 
     def parts(self) -> dict[str, Any]:
         """Every stateful part of the trial by a stable name (what a snapshot saves)."""
@@ -346,6 +319,9 @@ class Simulation:
         """Back to t = 0: physics at the initial state, model edits undone, every part
         re-initialised."""
         self.rig.reset()
+        loop = getattr(self, "_compiled", None)  # None while the simulation is being built
+        if loop is not None:
+            loop.forget()  # every part's lists change
         for mu in self.muscles:
             mu.reset()
         self.stimulator.reset()
@@ -365,7 +341,7 @@ class Simulation:
             previous.discard()
         self.recorder: Recorder = Recorder(self.column_names, self.plan.chunk, self._record_to)
         self.fired: list[tuple[str, float]] = []
-        self.state.k = 0
+        self.state.k, self.state.sensed = 0, False
         self.state.readings = [0.0] * len(self.rig.sensor_names)
         self.state.pending = list(range(len(self.events)))
         for values in (self.plan.values, self.plan.commands, self.plan.motor_values):
@@ -404,9 +380,16 @@ class Simulation:
             self.warnings.append(message)
             log.warning("%s", message)
 
-    def step(self, n: int = 1, progress: Callable[[float], None] | None = None) -> None:
+    def step(
+        self, n: int = 1, progress: Callable[[float], None] | None = None, sense: bool = False
+    ) -> None:
         """Advance ``n`` physics steps (the compiled loop, :mod:`fesmj.engine.compiled`, or the
-        Python loop, :func:`fesmj.engine.python_loop.run_steps`). A part that raises something other
+        Python loop, :func:`fesmj.engine.python_loop.run_steps`). With ``sense``, then take the
+        next step's sensor sample, as the loops do at the top of a step (``mj_step1``, the readings
+        through the measurement models, the events due): ``state.readings`` is then what the
+        controllers read at step ``k`` (``state.sensed``), and the next call carries on from
+        there; an environment's agent observes this way without stepping twice (a step that is no
+        sensor sample: nothing). A part that raises something other
         than a fesmj error (a custom stage, a controller's law) is reported as a
         :class:`~fesmj.errors.ComponentError` naming the part and the simulated time; after a
         failure, stepping raises :class:`~fesmj.errors.SimulationFailedError` until a reset. ``n``
@@ -419,7 +402,7 @@ class Simulation:
                 "n", n, f"a whole number of steps in [0, {most}] ({MAX_DURATION:g} s)"
             )
         try:
-            advance(self, n, progress)
+            advance(self, n, progress, sense)
         except FesmjError as exc:  # Ctrl-C / SIGTERM are no failure: they stop between blocks
             self._failure = SimulationFailedError(str(exc), self.time)
             raise
@@ -434,39 +417,8 @@ class Simulation:
         return TrialRecord(self.recorder.columns(), list(self.fired), self.metadata())
 
     def metadata(self) -> dict[str, Any]:
-        """What a record says about its simulation: model, participant, seed, timestep, controllers
-        and their periods, pattern, stimulator settings and limit counts, native pools, each pool's
-        pulse rate with its strength and fatigue-rate scale at that rate
-        (:mod:`fesmj.parts.muscle.frequency`), MuJoCo version, warnings, column units and plot
-        groups."""
-        return {
-            "model": self.model_name,
-            "participant": self.participant.name,
-            "seed": self.seed,
-            "timestep": self.timestep,
-            "controllers": {
-                n: {"type": type(c).__name__, "control_period": e * self.timestep}
-                for (n, c), e in zip(self.stack.entries, self.stack.every, strict=True)
-            },
-            "pattern": type(self.pattern).__name__,
-            "stimulator": {**self.stimulator.settings(), "counts": self.stimulator.counts},
-            "native_pools": [
-                f"{mu.name}/{p.name}" for mu in self.muscles for p in mu.pools if p.native
-            ],
-            "pools": {
-                f"{mu.name}/{p.name}" if p.name else mu.name: {
-                    "pulse_rate_hz": p.pulse_rate,
-                    "strength_N": p.p[0],
-                    "fatigue_rate_scale": getattr(p.fatigue, "rate_scale", 1.0),
-                }
-                for mu in self.muscles
-                for p in mu.pools
-            },
-            "mujoco": mujoco.__version__,
-            "warnings": list(self.warnings),
-            "units": self.column_units(),
-            "plot_groups": self.stack.plot_groups(),
-        }
+        """What a record says about its simulation: :func:`fesmj.engine.describe.metadata`."""
+        return describe.metadata(self)
 
     def fire_events(self, t: float) -> None:
         """Fire the pending events due at time ``t`` (s) and drop those expired (called by the loops

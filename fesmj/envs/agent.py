@@ -14,7 +14,10 @@ computes positions, velocities and sensors from the state alone (the step that f
 the same values), and what the measurement models change is put back after they run (the state
 of those that keep one, the random generator if one may draw from it). So an agent deciding at
 step ``k`` reads exactly what a fesmj controller at step ``k`` reads (tested bit for bit in
-``tests/test_envs.py`` and ``tests/test_envs_peek.py``).
+``tests/test_envs.py`` and ``tests/test_envs_peek.py``). The environments use :func:`sense`
+instead where they can: the step loops take step ``k``'s sensor sample themselves and stop there,
+so the step that follows carries on without computing it again (what the peek costs: about 3 us
+of an agent step, 2 of them the second ``mj_step1``).
 """
 
 from __future__ import annotations
@@ -100,6 +103,17 @@ class AgentCommand(KernelController):
     def command(self, values: Sequence[float]) -> None:
         """Hold ``values`` (one per output, finite) from the next control step on."""
         self.s[:] = [float(v) for v in values]
+
+
+def sense(sim: Simulation, n: int = 0) -> list[float]:
+    """Advance ``sim`` by ``n`` physics steps and return the readings the controllers read at the
+    step it stops at: the loops take that step's sensor sample and carry on from it at the next
+    call (``Simulation.step(n, sense=True)``: no second ``mj_step1``, nothing to put back); at a
+    step that is no sensor sample, :func:`peek_readings`. A copy: the loops reuse the list."""
+    sim.step(n, sense=True)
+    if sim.state.sensed:
+        return sim.state.readings[:]
+    return peek_readings(sim)
 
 
 def _peek_plan(sim: Simulation) -> tuple[list, bool]:

@@ -24,7 +24,7 @@ import numpy as np
 from dm_control.rl import control
 from dm_env import specs
 
-from fesmj.envs.agent import peek_readings
+from fesmj.envs.agent import sense
 from fesmj.envs.gym_env import FesEnv
 from fesmj.errors import FesmjError
 
@@ -38,12 +38,11 @@ class FesPhysics(control.Physics):
 
     @property
     def sim(self):
-        return self.env.sim
+        return self.env._sim  # the environment's own reference: its kept arrays stay valid
 
     def step(self, n_sub_steps: int = 1) -> None:
         try:
-            self.sim.step(int(n_sub_steps))
-            self.env._readings = peek_readings(self.sim)
+            self.env._readings = sense(self.sim, int(n_sub_steps))
         except FesmjError as exc:
             raise control.PhysicsError(str(exc)) from exc
 
@@ -55,7 +54,7 @@ class FesPhysics(control.Physics):
 
     def reset(self) -> None:
         self.sim.reset()
-        self.env._readings = peek_readings(self.sim)
+        self.env._readings = sense(self.sim)
 
     def after_reset(self) -> None:
         pass
@@ -83,7 +82,7 @@ class FesTask(control.Task):
 
     def before_step(self, action: Any, physics: FesPhysics) -> None:
         commands = self.env.commands(action)
-        self.env.agent.command(commands.tolist())
+        self.env.hold(commands.tolist())
         self._fraction = commands / self.env.limits
 
     def action_spec(self, physics: FesPhysics) -> specs.BoundedArray:

@@ -43,7 +43,7 @@ import numpy as np
 
 from fesmj.engine.record import TrialRecord
 from fesmj.engine.simulation import Simulation
-from fesmj.envs.agent import AgentCommand, peek_readings
+from fesmj.envs.agent import AgentCommand, sense
 from fesmj.envs.hidden import HiddenFatigue
 from fesmj.envs.render import Renderer
 from fesmj.envs.tasks import AGENT, agent_spec, scenario_spec, task
@@ -114,7 +114,7 @@ class FesEnv(gym.Env):
         self.keep = () if motors else self.task.keep
         self.observe_fatigue = bool(observe_fatigue)
         self.view_signals = bool(view_signals)
-        self.sim: Simulation = self._build(seed)
+        self._sim: Simulation = self._build(seed)
         n_obs, n_hidden = len(self.observation_names), len(self.hidden.names) if self.hidden else 0
         low = np.full(n_obs, -np.inf)
         high = np.full(n_obs, np.inf)
@@ -122,7 +122,7 @@ class FesEnv(gym.Env):
         self.observation_space = gym.spaces.Box(low, high, dtype=np.float64)
         self.units = bool(units)
         high = self.limits if self.units else np.ones(len(self.outputs))
-        low = np.where([o in self.sim.motor_names for o in self.outputs], -high, 0.0)
+        low = np.where([o in self._sim.motor_names for o in self.outputs], -high, 0.0)
         self.scale = np.ones(len(self.outputs)) if self.units else self.limits
         self._scale: tuple[float, ...] = tuple(self.scale.tolist())  # the per-step math: floats
         self.action_space = gym.spaces.Box(low, high, dtype=np.float64)
@@ -136,10 +136,12 @@ class FesEnv(gym.Env):
             base, self.keep, self.control_period, self.view_signals
         )
         self.baseline_spec = base
-        previous: Simulation | None = getattr(self, "sim", None)
+        previous: Simulation | None = getattr(self, "_sim", None)
         if previous is not None:
             previous.close_sinks()
-        self.sim = sim = build_simulation(self.spec_of_trial)
+        self._sim = sim = build_simulation(self.spec_of_trial)
+        if sim._compiled is not None:  # this environment changes no part between its steps
+            sim._compiled.keep()  # but the agent's command (refreshed) and through `sim`
         self.seed = seed
         agent = dict(sim.stack.entries)[AGENT]
         assert isinstance(agent, AgentCommand)
@@ -158,20 +160,31 @@ class FesEnv(gym.Env):
         return sim
 
     @property
+    def sim(self) -> Simulation:
+        """The episode's simulation. Reach its parts through this attribute to read or change them
+        between steps: it tells the compiled loop, which keeps the parts' arrays between the
+        agent's steps, to gather them again at the next step (:meth:`CompiledLoop.keep
+        <fesmj.engine.compiled.CompiledLoop.keep>`), so an edit takes effect as in
+        :meth:`Simulation.step <fesmj.engine.simulation.Simulation.step>`."""
+        if self._sim._compiled is not None:
+            self._sim._compiled.forget()
+        return self._sim
+
+    @property
     def observation_names(self) -> list[str]:
         """The name of each entry of the observation, in order (module docstring)."""
         refs = [
             f"reference/{q}@+{h:g}s" for h in (0.0, *self.lookahead) for q in ("angle", "velocity")
         ]
         hidden = [] if self.hidden is None else self.hidden.names
-        return ["time_s", *(f"sensor/{n}" for n in self.sim.rig.sensor_names), *refs, *hidden]
+        return ["time_s", *(f"sensor/{n}" for n in self._sim.rig.sensor_names), *refs, *hidden]
 
     def _limit(self, output: str) -> float:
-        stim = self.sim.stimulator
+        stim = self._sim.stimulator
         if output in stim.channels:
             return float(stim.comfort_limits[stim.channels.index(output)])
-        if output in self.sim.motor_names:
-            return float(self.sim.model.actuator(output).ctrlrange[1])
+        if output in self._sim.motor_names:
+            return float(self._sim.model.actuator(output).ctrlrange[1])
         return float(min(stim.comfort_limits))
 
     def commands(self, action: Any) -> np.ndarray:
@@ -190,6 +203,13 @@ class FesEnv(gym.Env):
                 "action", action, f"{len(self.outputs)} finite values for {list(self.outputs)}"
             )
         return [v * s for v, s in zip(values, self._scale, strict=True)]
+
+    def hold(self, commands: Sequence[float]) -> None:
+        """The agent's stand-in holds ``commands`` (stimulator or motor units) from the next control
+        step on (also in the compiled loop's kept arrays)."""
+        self.agent.command(commands)
+        if self._sim._compiled is not None:
+            self._sim._compiled.refresh(self.agent.s)
 
     def actions(self, commands: Any) -> np.ndarray:
         """The action that asks for exactly ``commands`` (the inverse of :meth:`commands`):
@@ -213,10 +233,10 @@ class FesEnv(gym.Env):
         reference and error (``view_signals``, :class:`~fesmj.envs.agent.AgentCommand`): called
         before the episode's first step, this turns them on (the trial is rebuilt, with the same
         seed and the same first observation); later, the episode streams without those plots."""
-        if not self.view_signals and self.sim.state.k == 0:
+        if not self.view_signals and self._sim.state.k == 0:
             self.view_signals = True
             self._build(self.seed)
-            self._readings = peek_readings(self.sim)
+            self._readings = sense(self._sim)
         if isinstance(sink, str):
             from fesmj.view.rerun_sink import RerunSink
 
@@ -229,27 +249,26 @@ class FesEnv(gym.Env):
                 recording_id=f"{scenario}-{spec.name}",
                 fallback=path,
             )
-        self.sim.add_sink(sink)
+        self._sim.add_sink(sink)
         return sink
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        self.sim.close_sinks()
+        self._sim.close_sinks()
         if seed is not None and seed != self.seed:
             self._build(seed)
         else:
-            self.sim.reset()
-        self._readings = peek_readings(self.sim)
-        return self._observation(), {"time_s": self.sim.time}
+            self._sim.reset()
+        self._readings = sense(self._sim)
+        return self._observation(), {"time_s": self._sim.time}
 
     def step(self, action):
         commands = self._commands(action)
-        self.agent.command(commands)
-        sim = self.sim
+        self.hold(commands)
+        sim = self._sim
         state = sim.state
         try:
-            sim.step(min(self.every, self.end - state.k))
-            self._readings = peek_readings(sim)
+            self._readings = sense(sim, min(self.every, self.end - state.k))
         except FesmjError as exc:
             obs = self._observation()
             return obs, 0.0, True, False, {"diverged": str(exc), "time_s": sim.time}
@@ -276,7 +295,7 @@ class FesEnv(gym.Env):
         return {k: self._reference_row(k) for k in ks}
 
     def _reference_row(self, k: int) -> list[float]:
-        t = k * self.sim.timestep
+        t = k * self._sim.timestep
         q, qd, _ = self.reference.evaluate(np.array([t, *(t + h for h in self.lookahead)]))
         q[0], qd[0], _ = self.reference(t)
         return np.column_stack([q, qd]).ravel().tolist()
@@ -284,11 +303,11 @@ class FesEnv(gym.Env):
     def _observation(self) -> np.ndarray:
         """A new array each call (an agent may keep the last ones), built from one list of floats:
         half of ``np.concatenate``'s cost on these few values."""
-        k = self.sim.state.k
+        k = self._sim.state.k
         row = self._rows.get(k)
         if row is None:  # a step that stopped early (a failure)
             row = self._reference_row(k)
-        values = [k * self.sim.timestep]
+        values = [k * self._sim.timestep]
         values += self._readings
         values += row
         if self.hidden is not None:
@@ -297,7 +316,7 @@ class FesEnv(gym.Env):
 
     def record(self) -> TrialRecord:
         """The episode's record so far (the columns of ``fesmj run``'s record.parquet)."""
-        record = self.sim.record()
+        record = self._sim.record()
         record.meta.update(spec=self.spec_of_trial.to_dict(), trial=self.spec_of_trial.name)
         return record
 
@@ -305,11 +324,11 @@ class FesEnv(gym.Env):
         if self.render_mode != "rgb_array":
             return None
         if self._renderer is None:
-            self._renderer = Renderer(self.sim.model)
-        return self._renderer.render(self.sim.data)
+            self._renderer = Renderer(self._sim.model)
+        return self._renderer.render(self._sim.data)
 
     def close(self) -> None:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-        self.sim.close_sinks()
+        self._sim.close_sinks()
