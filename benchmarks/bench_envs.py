@@ -10,10 +10,13 @@ actions from a fixed pseudo-random sequence. Rows:
                               the physics limit
   fesmj loop, one call        ``Simulation.step(n)`` once (the FES pipeline, compiled, recorded)
   env, period P               ``FesEnv.step`` with the agent every P (1 ms: the paper's controller
-                              rate, one physics step per agent step, so the Python loop runs it;
-                              10 and 25 ms: one compiled block call per agent step)
-  vector N, period 10 ms      :class:`fesmj.envs.FesVectorEnv` over N simulations (N compiled
-                              calls per agent step, one process)
+                              rate, one physics step per agent step; 10 and 25 ms: 10 and 25):
+                              one compiled block call per agent step, the parts' arrays kept
+  vector N, P, batch          :class:`fesmj.envs.FesVectorEnv` over N simulations (N legs in
+                              turn), agent every P: one compiled call for all N per agent step
+                              (:class:`fesmj.engine.batch.Batch`)
+  vector N, P, per env        the same with ``batched=False``: each environment's own step (N
+                              compiled calls, or N Python-loop steps at 1 ms)
   MyoSuite                    ``myoElbowPose1D6MRandom-v0`` in its own virtual environment (MyoSuite
                               pins other versions of MuJoCo and Gymnasium): created with ``pip
                               install myosuite`` at ``--myosuite`` (default
@@ -120,13 +123,16 @@ def main() -> None:
     }
     legs = ["subject1-rl", "subject1-ll", "subject2-rl", "subject2-ll"]
     vectors = {
-        size: fe.FesVectorEnv(
+        (size, p, batched): fe.FesVectorEnv(
             TASK,
             [legs[i % len(legs)] for i in range(size)],
             duration=args.seconds,
-            control_period=0.01,
+            control_period=p,
+            batched=batched,
         )
         for size in args.sizes
+        for p in (0.001, 0.01)
+        for batched in (True, False)
     }
     model = singles[0.01].sim.model
     rows: dict[str, list[tuple[float, float]]] = {}  # name -> [(env steps/s, physics steps/s)]
@@ -142,14 +148,15 @@ def main() -> None:
         for p, env in singles.items():
             steps = round(args.seconds / p)
             add(f"env, period {p * 1e3:g} ms", steps, n, env_steps(env, steps, actions))
-        for size, vec in vectors.items():
-            steps = round(args.seconds / 0.01)
+        for (size, p, batched), vec in vectors.items():
+            steps = round(args.seconds / p)
             batch = np.repeat(actions[:, None, :], size, axis=1)
             vec.reset()
             t0 = clock()
             for k in range(steps):
                 vec.step(batch[k % len(batch)])
-            add(f"vector {size}, period 10 ms", steps * size, n * size, clock() - t0)
+            how = "batch" if batched else "per env"
+            add(f"vector {size}, {p * 1e3:g} ms, {how}", steps * size, n * size, clock() - t0)
     bare = [r[1] for r in rows["bare mj_step (numba)"]]
     how = "thread CPU time" if args.cpu else "wall time"
     print(

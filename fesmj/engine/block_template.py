@@ -55,6 +55,57 @@ sensordata, ctrl, act, alen, avel, qpos, qvel, qfrc_applied, qfrc_actuator, DUE)
     return r"""
 
 
+#: N simulations of the block's structure in one call (:class:`fesmj.engine.batch.Batch`):
+#: ``ARGS[i]`` holds simulation i's arrays (the block's arguments but the step indices). Simulation
+#: i runs when ``WANT[i]`` and ``HELD[i]``, ``N[i] >= 1`` and its target ``K[i] + N[i]`` is at most
+#: ``LIMIT[i]`` and a sensor sample: ``CMD[i]`` goes into its ``S`` at ``AT[i]``, its block runs to
+#: the target's sensors (``K[i]``, ``FILL[i]``, ``RESUME[i]`` updated) and ``READ[i]`` gets its
+#: readings (``S`` begins with them). ``STATUS[i]``: 0 not run, 1 run, 2 run and a chunk ended at
+#: its target, 3 stopped early (a non-finite output or command: its ``EXIT``). ``batch_args`` and
+#: ``batch_set`` make and change the typed list of ``ARGS`` in compiled (disk-cached) code: typed
+#: lists built from Python compile their methods in every process (about 0.5 s).
+BATCH = """\
+@numba.njit(cache=True)
+def batch(ARGS, WANT, HELD, LIMIT, N, K, RESUME, FILL, dt, CMD, AT, READ, chunk, every, STATUS):
+    for i in range(len(ARGS)):
+        STATUS[i] = 0
+        target = K[i] + N[i]
+        if not (WANT[i] and HELD[i]) or N[i] < 1 or target > LIMIT[i] or target % every != 0:
+            continue
+        entry = ARGS[i]
+        m, d, P, S, EXIT, REF, RB, NOISE, ROW, O, EV = entry[:11]
+        s0, s1, s2, s3, s4, s5, s6, s7, s8, s9 = entry[11:]
+        a = AT[i]
+        for j in range(CMD.shape[1]):
+            S[a + j] = CMD[i, j]
+        FILL[i] = block(
+            m, d, K[i], target + 1, target, RESUME[i], P, S, EXIT, REF, RB, NOISE, ROW, FILL[i],
+            dt, O, EV, s0, s1, s2, s3, s4, s5, s6, s7, s8, s9
+        )
+        K[i] = EXIT[0]
+        for j in range(READ.shape[1]):
+            READ[i, j] = S[j]
+        if EXIT[2] == 1 and EXIT[0] == target:
+            RESUME[i] = 1
+            STATUS[i] = 2 if target % chunk == 0 else 1
+        else:
+            STATUS[i] = 3
+
+
+@numba.njit(cache=True)
+def batch_args(entry, n):
+    args = numba.typed.List()
+    for _ in range(n):
+        args.append(entry)
+    return args
+
+
+@numba.njit(cache=True)
+def batch_set(args, i, entry):
+    args[i] = entry
+"""
+
+
 def fill(template: str, sections: dict[str, list[str]], values: dict[str, str]) -> list[str]:
     """The template's lines with each ``{section}`` line replaced by that section's lines and every
     other ``{name}`` by ``values[name]``; a block left empty by its sections (``if smp:`` of a

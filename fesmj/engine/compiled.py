@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import importlib.util
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -171,6 +172,10 @@ class CompiledLoop:
         self._exit = np.zeros(4, dtype=np.int64)
         # ``keep_arrays``: the arrays of the last call are kept for the next (:meth:`keep`)
         self.keep_arrays, self._kept = False, None
+        # ``dirty``: batch calls (fesmj.engine.batch) left the lists behind the kept arrays;
+        # ``release``: the batch's hand-back of this simulation (its step index and rows)
+        self.dirty = False
+        self.release: Callable[[], None] | None = None
         self._no_noise, self._no_conditions = np.zeros(1), np.zeros(2, dtype=np.int64)
         self._views: tuple = ()
         self._views_of: Any = None
@@ -193,7 +198,20 @@ class CompiledLoop:
 
     def forget(self) -> None:
         """The parts' lists may have changed: the next call gathers them again."""
+        self.sync()
         self._kept = None
+
+    def sync(self) -> None:
+        """After :class:`fesmj.engine.batch.Batch` calls (which leave the kept arrays the truth):
+        the simulation handed back by the batch, its state written back to the parts' lists and
+        its rows handed to the recorder."""
+        if self.release is not None:
+            self.release()
+        if self.dirty:
+            self.dirty = False
+            assert self._kept is not None
+            self.layout.store_state(self._kept[1], self.sim.state.k)
+            self._hand_rows()
 
     def refresh(self, values: list) -> None:
         """``values`` (a part's ``s`` list, changed since the last call) copied into the kept
@@ -274,6 +292,7 @@ class CompiledLoop:
         if n == 0 and (state.sensed or not sense):
             return
         self.compile()
+        self.sync()
         lay, EXIT = self.layout, self._exit
         sim.recorder.convert_rows()  # rows the Python loop left in this chunk come first
         self._fill_start = self._fill  # the chunk buffer carries on (a short call takes none)

@@ -37,7 +37,7 @@ from typing import Any, cast
 
 import numpy as np
 
-from fesmj.engine.block_template import BLOCK, fill
+from fesmj.engine.block_template import BATCH, BLOCK, fill
 from fesmj.engine.compiled_parts import kernel_digest, reference_of, source_digest
 from fesmj.parts.muscle.force import pool_force
 from fesmj.parts.muscle.stages import fitness_source
@@ -89,7 +89,7 @@ class Layout:
             f"from {f.__module__} import {f.__name__} as _f{i}\n{k} = jit(_f{i})"
             for i, (f, k) in enumerate(self.kernels.items())
         ]
-        self.source = "\n".join(head) + "\n\n\n@numba.njit(cache=True)\n" + body + "\n"
+        self.source = "\n".join(head) + "\n\n\n@numba.njit(cache=True)\n" + body + "\n\n\n" + BATCH
         self.digest = hashlib.sha256(self.source.encode()).hexdigest()[:20]
 
     @property

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 _JITTED: dict[Any, Any] = {}
-_BLOCKS: dict[str, Any] = {}  # source hash -> compiled block function (this process)
+_BLOCKS: dict[Any, Any] = {}  # source hash -> compiled block function (this process)
 
 
 def jit(fn):
@@ -28,6 +28,17 @@ def jit(fn):
         _register_helpers(fn, set())
         _JITTED[fn] = numba.njit(fn)
     return _JITTED[fn]
+
+
+def njit_cached(fn):
+    """``numba.njit(cache=True)`` of ``fn``, the plain functions it calls registered with
+    ``register_jitable`` as for :func:`jit` (a module-level function whose helpers do not change
+    within a fesmj version: numba's disk cache checks ``fn``'s own file only)."""
+    import numba
+
+    _install_fsum()
+    _register_helpers(fn, set())
+    return numba.njit(cache=True)(fn)
 
 
 def _register_helpers(fn, seen: set) -> None:
@@ -188,4 +199,12 @@ def load_block(source: str, digest: str):
         sys.modules[spec.name] = module  # numba's cache finds the module by name when it loads
         spec.loader.exec_module(module)
     _BLOCKS[digest] = module.block
+    _BLOCKS[digest, "batch"] = module
     return module.block
+
+
+def load_batch(source: str, digest: str):
+    """The module of the block (:func:`load_block`), for its ``batch``, ``batch_args`` and
+    ``batch_set`` functions."""
+    load_block(source, digest)
+    return _BLOCKS[digest, "batch"]

@@ -258,6 +258,7 @@ class Simulation:
 
     def parts(self) -> dict[str, Any]:
         """Every stateful part of the trial by a stable name (what a snapshot saves)."""
+        self._sync()
         out: dict[str, Any] = {"stimulator": self.stimulator, "pattern": self.pattern}
         out.update({f"controller/{n}": c for n, c in self.stack.entries})
         for mu in self.muscles:
@@ -277,6 +278,7 @@ class Simulation:
     def value(self, name: str) -> float:
         """Current value of ``"sensor/<sensor>"`` (as the controllers read it),
         ``"controller/<controller>/<signal>"`` or ``"pattern/<signal>"``."""
+        self._sync()
         kind, _, key = name.partition("/")
         if kind == "sensor" and key in self.rig.sensor_names:
             return self.state.readings[self.rig.sensor_index(key)]
@@ -355,6 +357,7 @@ class Simulation:
         self.sinks.append(sink)
 
     def close_sinks(self) -> None:
+        self._sync()
         self._flush()
         for sink in list(self.sinks):
             self._guard(sink, "close")
@@ -413,11 +416,13 @@ class Simulation:
 
     def record(self) -> TrialRecord:
         """The record so far (flushed), with :meth:`metadata`."""
+        self._sync()
         self._flush()
         return TrialRecord(self.recorder.columns(), list(self.fired), self.metadata())
 
     def metadata(self) -> dict[str, Any]:
         """What a record says about its simulation: :func:`fesmj.engine.describe.metadata`."""
+        self._sync()
         return describe.metadata(self)
 
     def fire_events(self, t: float) -> None:
@@ -439,10 +444,18 @@ class Simulation:
     _guard = checkpoint.guard
 
     # ---------------------------------------------------------------- save / restore
+    def _sync(self) -> None:
+        """The parts' lists and the record up to date after batch calls
+        (:meth:`CompiledLoop.sync <fesmj.engine.compiled.CompiledLoop.sync>`)."""
+        loop = getattr(self, "_compiled", None)  # None while the simulation is being built
+        if loop is not None and loop.dirty:
+            loop.sync()
+
     def snapshot(self) -> Snapshot:
         """Capture the full trial state: physics (incl. actuator delay history) and model edits,
         every part's state (kernel arrays or attribute copies), events, random generator and record
         length."""
+        self._sync()
         return checkpoint.take(self)
 
     def restore(self, snap: Snapshot) -> None:

@@ -264,8 +264,9 @@ class FesEnv(gym.Env):
 
     def step(self, action):
         commands = self._commands(action)
-        self.hold(commands)
         sim = self._sim
+        sim._sync()  # a vector environment's batch may hold the simulation
+        self.hold(commands)
         state = sim.state
         try:
             self._readings = sense(sim, min(self.every, self.end - state.k))
@@ -281,11 +282,13 @@ class FesEnv(gym.Env):
         """The task's reward (module docstring) for ``observation`` after commands that were
         ``fraction`` of the limits; the mean of the squared fractions is ``math.fsum``'s
         correctly rounded sum over their count (plain float math: a tenth of ``np.mean``'s cost
-        on a few values)."""
+        on a few values), the square of the scaled error ``x * x`` (correctly rounded, as numpy's
+        square in :class:`~fesmj.envs.FesVectorEnv`'s batched step)."""
         error = float(observation[1 + len(self._readings)]) - self._readings[self.angle]
         values = fraction.tolist() if isinstance(fraction, np.ndarray) else fraction
         cost = math.fsum([f * f for f in values]) / len(values)
-        return -((error / ERROR_SCALE) ** 2) - self.stimulation_cost * cost
+        x = error / ERROR_SCALE
+        return -(x * x) - self.stimulation_cost * cost
 
     def _references(self) -> dict[int, list[float]]:
         """The reference part of the observation at every step an agent acts at, evaluated once
