@@ -134,13 +134,13 @@ def test_levels_known_before_or_measured_by_the_trial_are_drawn_in_their_signals
         ("sensor/load_cell", 0.8 * 15.0, "80% of the first contraction"),
     ]
     drawn = {}
-    save_png = figures.save_png
+    write_png = figures.trial_canvas.write_png
 
-    def keep(plt, fig, path):
+    def keep(fig, path):
         drawn.update({line.get_label(): line.get_ydata()[0] for line in fig.axes[0].lines})
-        return save_png(plt, fig, path)
+        return write_png(fig, path)
 
-    monkeypatch.setattr(figures, "save_png", keep)
+    monkeypatch.setattr(figures.trial_canvas, "write_png", keep)
     plots = [{"title": "knee torque", "columns": ["sensor/load_cell"], "unit": "N m"}]
     figures.trial_figure(record, plots, tmp_path / "figure.png")
     assert drawn["desired torque"] == 20.0 and drawn["80% of the first contraction"] == 12.0
@@ -204,15 +204,15 @@ def test_a_signal_while_a_figure_is_drawn_takes_effect_once_it_is_written(tmp_pa
     import os
     import signal
 
-    from matplotlib.figure import Figure
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    draw = Figure.savefig
+    draw = FigureCanvasAgg.draw
 
-    def interrupted_savefig(self, *args, **kwargs):
+    def interrupted_draw(self, *args, **kwargs):
         os.kill(os.getpid(), signal.SIGINT)  # lands in the middle of drawing
         return draw(self, *args, **kwargs)
 
-    monkeypatch.setattr(Figure, "savefig", interrupted_savefig)
+    monkeypatch.setattr(FigureCanvasAgg, "draw", interrupted_draw)
     path = tmp_path / "figure.png"
     plots = [{"title": "knee angle", "columns": ["controller/rise/q_d", "sensor/knee_angle"]}]
     with pytest.raises(KeyboardInterrupt):
@@ -237,12 +237,12 @@ def test_a_trial_figure_keeps_every_label_inside_it_and_off_the_panels(
     the figure drawn at the PNG's resolution."""
     drawn = {}
 
-    def keep(plt, fig, path):
+    def keep(fig, path):
         fig.canvas.draw()
         drawn["fig"] = fig
         return path
 
-    monkeypatch.setattr(figures, "save_png", keep)
+    monkeypatch.setattr(figures.trial_canvas, "write_png", keep)
     record = _record(duration, tags={"marks": [[2.0, "FES on"]]}, rate=100.0)
     plots = [
         {"title": "knee angle", "columns": ["controller/rise/q_d", "sensor/knee_angle"]},
@@ -274,3 +274,46 @@ def test_a_trial_figure_keeps_every_label_inside_it_and_off_the_panels(
         assert not any(box.overlaps(p) for p in others), text
     for i, (_, a) in enumerate(panels):
         assert not any(a.overlaps(b) for _, b in panels[i + 1 :])
+
+
+def pixels(path) -> np.ndarray:
+    from PIL import Image
+
+    return np.asarray(Image.open(path).convert("RGBA"))
+
+
+@pytest.mark.parametrize("duration", [5.0, 70.0])  # one column; an overview and its zoom
+def test_a_figure_drawn_on_a_reused_grid_has_the_pixels_of_one_drawn_on_a_new_grid(
+    duration, tmp_path
+):
+    """A process keeps its trial figures' grid (fesmj.view.trial_canvas): what one trial drew
+    (another scale, marks, levels, a title, a legend per panel, data in a panel that the next
+    trial leaves empty) leaves nothing behind in the next
+    trial's figure, the limits and tick spacing are measured afresh, and the PNG is opaque RGB."""
+    from fesmj.view import trial_canvas
+
+    plots = [
+        {"title": "knee angle", "columns": ["controller/rise/q_d", "sensor/knee_angle"]},
+        {"title": "pool force", "columns": ["muscle/quadriceps/d1/force"], "unit": "N"},
+        {"title": "motor", "columns": ["motor/hip/command"]},  # not in the trial drawn next
+    ]
+    before = _record(
+        duration,
+        tags={"marks": [[1.0, "FES on"]], "levels": {"x": ["muscle/quadriceps/d1/force", 4e3]}},
+        events=[("disturbance", 3.0)],
+        rate=200.0,
+    )
+    before.columns["muscle/quadriceps/d1/force"] *= 30.0
+    before.columns["motor/hip/command"] = 5.0 + before.time
+    record = _record(duration, rate=100.0)
+    trial_canvas._GRIDS.clear()
+    fresh = figures.trial_figure(record, plots, tmp_path / "fresh.png")
+    trial_canvas._GRIDS.clear()
+    figures.trial_figure(before, plots, tmp_path / "before.png", "another trial: its title")
+    reused = figures.trial_figure(record, plots, tmp_path / "reused.png")
+    assert len(trial_canvas._GRIDS) == 1  # the same grid drew both
+    assert not np.array_equal(pixels(tmp_path / "before.png"), pixels(fresh))
+    assert np.array_equal(pixels(reused), pixels(fresh))
+    from PIL import Image
+
+    assert Image.open(fresh).mode == "RGB"

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from fesmj.engine.record import atomic, signals_held
+from fesmj.view import trial_canvas
 from fesmj.view.labels import column_labels, metric_label, metric_unit
 from fesmj.view.plot_groups import display_unit, levels_of, signal_group
 
@@ -34,7 +35,7 @@ MAX_POINTS = 4_000  #: samples drawn as a line at most; more are drawn as min-ma
 BUCKETS = 1_500  #: buckets of a min-max band
 LONG_TRIAL = 60.0  #: s: a longer trial gets a zoom beside its overview
 ZOOM = 10.0  #: s: the zoom's length
-DPI = 110  #: pixels per inch of the PNG figures
+DPI = trial_canvas.DPI  #: pixels per inch of the PNG figures
 PAD = 1.08  #: font sizes of space around and between a trial figure's panels (tight_layout's)
 TITLE_BAND = 0.35  #: inches above the panels for the figure's title
 SCALES = {
@@ -302,21 +303,13 @@ def trial_figure(record, plots: Sequence[Mapping[str, Any]], path: Path, title: 
     (:func:`trial_marks`) as dashed lines, the levels (:func:`trial_levels`) as dotted ones in the
     panels of their signals, and for a long trial a zoom (:func:`zoom_window`) beside each panel's
     overview."""
-    plt = pyplot()
+    import matplotlib
+
     t_all = np.asarray(record.time)
     duration = float(t_all[-1]) if len(t_all) else 0.0
     zoom, marks, levels = zoom_window(record, duration), trial_marks(record), trial_levels(record)
-    fig, axes = plt.subplots(
-        len(plots),
-        2 if zoom else 1,
-        figsize=(12.5 if zoom else 11, 2.3 * len(plots) + 0.6),
-        sharex="col",
-        sharey="row",
-        squeeze=False,
-        gridspec_kw={"width_ratios": [3, 1]} if zoom else None,
-        dpi=DPI,  # drawn at the PNG's resolution: the text measured for the layout is reused
-    )
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    fig, axes = trial_canvas.grid(len(plots), zoom is not None)
+    colors = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     windows = [(0.0, duration)] + ([zoom] if zoom else [])
     for row, plot in enumerate(plots):
         unit = _panel_unit(record, plot)
@@ -361,7 +354,7 @@ def trial_figure(record, plots: Sequence[Mapping[str, Any]], path: Path, title: 
     if zoom:
         axes[-1, 1].set_xlabel(f"time (s), {zoom[1] - zoom[0]:.0f} s shown")
     panel_layout(fig, axes, title)
-    return save_png(plt, fig, path)
+    return trial_canvas.write_png(fig, path)
 
 
 def comparison_figure(comparisons: Sequence[Any], path: Path, title: str = "") -> Path:
