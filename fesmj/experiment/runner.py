@@ -14,7 +14,7 @@ from typing import Any
 from fesmj.engine.output_files import TEMPORARY, real_folder, remove_leftovers
 from fesmj.errors import OutputWriteError
 from fesmj.experiment.trial import Chain, TrialResult, TrialSpec, run_chain, run_trial
-from fesmj.interrupts import deferred
+from fesmj.interrupts import deferred, interrupt_of
 from fesmj.view.viewer import display_problem
 
 log = logging.getLogger("fesmj")
@@ -103,14 +103,30 @@ class Runner:
                 bar.done()
         result.rrd_paths = [s.saved for s in sinks if s.saved]
         if self.figures:
-            from fesmj.view.figures import default_plots, trial_figure
-
-            plots = spec.tags.get("plots") or default_plots(result.record)
-            if plots:
-                trial_figure(
-                    result.record, plots, folder / "figure.png", f"{self.scenario}: {spec.name}"
-                )
+            self.draw_figure(spec, result.record, folder)
         return result
+
+    def draw_figure(self, spec: TrialSpec, record, folder: Path) -> None:
+        """The trial's figure ``folder/figure.png`` (``spec.tags["plots"]``, else
+        :func:`fesmj.view.figures.default_plots`), drawn where the trial ran (a worker process
+        draws its own trials' figures, as many at once as there are workers). A figure that cannot
+        be drawn is a warning, not a failed trial: the record is saved already and its metrics
+        stand; an interruption still stops the trial."""
+        from fesmj.view.figures import default_plots, trial_figure
+
+        try:
+            plots = spec.tags.get("plots") or default_plots(record)
+            if plots:
+                trial_figure(record, plots, folder / "figure.png", f"{self.scenario}: {spec.name}")
+        except Exception as exc:
+            if interrupt_of(exc) is not None:
+                raise
+            log.warning(
+                "%s: its figure was not drawn (%s: %s); its record and metrics are saved",
+                folder,
+                type(exc).__name__,
+                exc,
+            )
 
     def save(self, record, folder: Path) -> None:
         """Save ``record`` to ``folder`` (a signal meanwhile takes effect once it is saved). A
