@@ -317,3 +317,28 @@ def test_a_figure_drawn_on_a_reused_grid_has_the_pixels_of_one_drawn_on_a_new_gr
     from PIL import Image
 
     assert Image.open(fresh).mode == "RGB"
+
+
+def test_a_band_its_line_covers_is_not_drawn_one_beyond_it_is(tmp_path, monkeypatch):
+    """A smooth signal sampled finer than the figure (the knee angle at 1 kHz) is its line alone
+    once laid out; a pulse train's band (a force switching every sample) stays: it shows the
+    extremes the line of means does not reach."""
+    drawn = {}
+
+    def keep(fig, path):
+        drawn["collections"] = [len(ax.collections) for ax in fig.axes]
+        return path
+
+    monkeypatch.setattr(figures.trial_canvas, "write_png", keep)
+    plots = [
+        {"title": "knee angle", "columns": ["sensor/knee_angle"]},
+        {"title": "pool force", "columns": ["muscle/quadriceps/d1/force"], "unit": "N"},
+    ]
+    record = _record(20.0)
+    record.columns["muscle/quadriceps/d1/force"] = 100.0 + 50.0 * (-1.0) ** np.arange(20_001)
+    figures.trial_figure(record, plots, tmp_path / "figure.png")
+    assert drawn["collections"] == [0, 1]
+    mean = np.array([0.0, 1.0, 2.0, 3.0, 4.0])
+    assert figures.band_beyond_line(mean - 0.9, mean, mean + 0.9) == 0.0  # within its neighbours'
+    high = mean + np.array([0.0, 1.5, 0.0, 0.0, 9.0])  # bucket 1 reaches 2.5, its line to 2
+    assert figures.band_beyond_line(mean, mean, high) == 0.5  # (the last bucket is not counted)

@@ -10,7 +10,7 @@ table beside the published one.
   are dashed lines (:func:`trial_marks`), the levels a signal is judged against dotted ones
   (:func:`trial_levels`: a desired torque, a fatigue criterion); a trial longer than a minute gets
   a 10-s zoom beside its overview (:func:`zoom_window`); a signal denser than the figure is drawn
-  as its min-max band (:func:`envelope`).
+  as its min-max band (:func:`envelope`) where the band shows beyond its line.
 * :func:`comparison_figure`: the scenario report's :class:`~fesmj.experiment.report.Comparison`
   charts, simulated values as bars beside the paper's (mean with its SD as an error bar, or
   median, as the comparison says), lower bounds hatched.
@@ -33,6 +33,7 @@ from fesmj.view.plot_groups import display_unit, levels_of, signal_group
 
 MAX_POINTS = 4_000  #: samples drawn as a line at most; more are drawn as min-max bands (_draw)
 BUCKETS = 1_500  #: buckets of a min-max band
+LINE_WIDTH = 1.0  #: points: a trial figure's signal lines
 LONG_TRIAL = 60.0  #: s: a longer trial gets a zoom beside its overview
 ZOOM = 10.0  #: s: the zoom's length
 DPI = trial_canvas.DPI  #: pixels per inch of the PNG figures
@@ -261,17 +262,44 @@ def envelope(
     return t_mid, np.minimum.reduceat(y, starts), mean, np.maximum.reduceat(y, starts)
 
 
-def _draw(ax, t: np.ndarray, y: np.ndarray, label: str, color: str) -> None:
-    """``y`` over ``t``: a line, or for more samples than :data:`MAX_POINTS` the band between each
-    bucket's minimum and maximum (:func:`envelope`) with the bucket means as a line, so that a
-    signal oscillating faster than the figure resolves (a pulse-level pool's force) shows its
-    envelope and its mean rather than a solid block."""
+def _draw(ax, t: np.ndarray, y: np.ndarray, label: str, color: str) -> tuple[Any, float] | None:
+    """``y`` over ``t``: a line, or for more samples than :data:`MAX_POINTS` the bucket means
+    (:func:`envelope`) as a line over the band between each bucket's minimum and maximum, so that
+    a signal oscillating faster than the figure resolves (a pulse-level pool's force) shows its
+    envelope and its mean rather than a solid block. Returns the band and how far it reaches
+    beyond its line (:func:`band_beyond_line`), None for a line alone."""
     if len(t) <= MAX_POINTS:
-        ax.plot(t, y, lw=1.0, label=label, color=color)
-        return
+        ax.plot(t, y, lw=LINE_WIDTH, label=label, color=color)
+        return None
     t_mid, low, mean, high = envelope(t, y)
-    ax.fill_between(t_mid, low, high, color=color, alpha=0.25, lw=0)
-    ax.plot(t_mid, mean, lw=1.0, label=label, color=color)
+    band = ax.fill_between(t_mid, low, high, color=color, alpha=0.25, lw=0)
+    ax.plot(t_mid, mean, lw=LINE_WIDTH, label=label, color=color)
+    return band, band_beyond_line(low, mean, high)
+
+
+def band_beyond_line(low: np.ndarray, mean: np.ndarray, high: np.ndarray) -> float:
+    """How far (in the signal's unit) a min-max band reaches beyond the line through its means at
+    most: the line crosses bucket ``i``'s column between its neighbours' means, so it covers
+    ``[min, max](mean[i-1], mean[i], mean[i+1])`` there (the first and last bucket, where the
+    line ends, one pixel column each, are not counted). A signal smooth at the figure's resolution
+    has its extremes in a bucket on that line."""
+    before, inner, after = mean[:-2], mean[1:-1], mean[2:]
+    top = np.maximum(np.maximum(before, inner), after)
+    bottom = np.minimum(np.minimum(before, inner), after)
+    beyond = np.maximum(high[1:-1] - top, bottom - low[1:-1])
+    return max(float(np.max(beyond)), 0.0) if len(beyond) else 0.0
+
+
+def hide_covered_bands(bands: Sequence[tuple[Any, float]]) -> None:
+    """Remove the bands (:func:`_draw`) that their line covers once the panels are laid out:
+    those reaching less than half the line's width beyond it (the axes' limits were set with them
+    and stay)."""
+    for band, beyond in bands:
+        ax = band.axes
+        y0, y1 = ax.get_ylim()
+        pixels = beyond * ax.bbox.height / abs(y1 - y0) if y1 != y0 else 0.0
+        if pixels < 0.5 * LINE_WIDTH * ax.figure.dpi / 72.0:
+            band.remove()
 
 
 def _spaced(marks: list[tuple[float, str]], gap: float) -> list[tuple[float, str]]:
@@ -311,6 +339,7 @@ def trial_figure(record, plots: Sequence[Mapping[str, Any]], path: Path, title: 
     fig, axes = trial_canvas.grid(len(plots), zoom is not None)
     colors = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
     windows = [(0.0, duration)] + ([zoom] if zoom else [])
+    bands: list[tuple[Any, float]] = []
     for row, plot in enumerate(plots):
         unit = _panel_unit(record, plot)
         scale = SCALES.get(unit, 1.0)
@@ -321,7 +350,8 @@ def trial_figure(record, plots: Sequence[Mapping[str, Any]], path: Path, title: 
             inside = (t_all >= t0) & (t_all <= t1)
             for i, (column, label) in enumerate(zip(columns, labels, strict=True)):
                 y = np.asarray(record[column])[inside] * scale
-                _draw(ax, t_all[inside], y, label, colors[i % len(colors)])
+                band = _draw(ax, t_all[inside], y, label, colors[i % len(colors)])
+                bands += [band] if band else []
             for at, _ in marks:
                 if t0 <= at <= t1:
                     ax.axvline(at, color="0.35", lw=0.8, ls="--")
@@ -354,6 +384,7 @@ def trial_figure(record, plots: Sequence[Mapping[str, Any]], path: Path, title: 
     if zoom:
         axes[-1, 1].set_xlabel(f"time (s), {zoom[1] - zoom[0]:.0f} s shown")
     panel_layout(fig, axes, title)
+    hide_covered_bands(bands)
     return trial_canvas.write_png(fig, path)
 
 
