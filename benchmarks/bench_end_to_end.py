@@ -8,9 +8,10 @@ baseline, ...) so that both see the same load; each run writes into a fresh temp
 (removed afterwards) with the same flags, and is measured by its wall time and the CPU time (user +
 system) of the whole process tree (``resource.getrusage(RUSAGE_CHILDREN)``: the worker processes
 are children that have ended). Printed per scenario and flag set: the median wall and CPU time of
-each checkout and the baseline's over the candidate's (how many times faster).
+each checkout and the baseline's over the candidate's (how many times faster); each run's line gives
+the load average (1, 5, 15 min) as it ended.
 
-    python benchmarks/bench_end_to_end.py --baseline ../base --rounds 1 \\
+    python benchmarks/bench_end_to_end.py --baseline ../base --rounds 1 --warmup \\
         --scenario leg-identification --scenario leg-fatigue-30s \\
         --flags "--executor serial" --flags "--workers 2"
 """
@@ -18,6 +19,7 @@ each checkout and the baseline's over the candidate's (how many times faster).
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import shlex
 import shutil
@@ -65,14 +67,20 @@ def main() -> None:
         'and "--workers 2")',
     )
     ap.add_argument("--rounds", type=int, default=1)
-    ap.add_argument("--warmup", action="store_true", help="one unmeasured run per checkout first")
+    ap.add_argument(
+        "--warmup",
+        action="store_true",
+        help="one unmeasured run per checkout and scenario first (the compiled loop's cache is "
+        "named by a hash of fesmj's code: a checkout's first run of a scenario compiles it)",
+    )
     args = ap.parse_args()
     scenarios = args.scenario or ["leg-identification", "leg-fatigue-30s"]
     flag_sets = [shlex.split(f) for f in (args.flags or ["--executor serial", "--workers 2"])]
     checkouts = {"baseline": args.baseline.resolve(), "candidate": args.candidate.resolve()}
     if args.warmup:
         for path in checkouts.values():
-            run_once(path, scenarios[0], flag_sets[0])
+            for scenario in scenarios:
+                run_once(path, scenario, flag_sets[0])
     times: dict[tuple[str, str, str], list[tuple[float, float]]] = {}
     for r in range(args.rounds):
         for scenario in scenarios:
@@ -82,7 +90,8 @@ def main() -> None:
                     times.setdefault((scenario, shlex.join(flags), name), []).append((wall, cpu))
                     print(
                         f"round {r + 1}: {scenario} {shlex.join(flags)} {name}: "
-                        f"{wall:.1f} s wall, {cpu:.1f} s CPU",
+                        f"{wall:.1f} s wall, {cpu:.1f} s CPU, load average "
+                        + " ".join(f"{x:.1f}" for x in os.getloadavg()),
                         flush=True,
                     )
     print(f"\nmedians of {args.rounds} round(s); x = baseline / candidate")
