@@ -69,6 +69,39 @@ def _signal_rows(data: dict, group: str) -> tuple[np.ndarray, np.ndarray]:
     return times[order], np.array(entity[column], dtype=float)[order]
 
 
+def _assert_geoms_drawn_where_mujoco_has_them(m, data) -> None:
+    """Every visible geom is one instance of its body's shape batch: its colour, and for a welded
+    body's geom (drawn in world coordinates) MuJoCo's ``geom_xpos`` as its centre."""
+    import mujoco
+
+    from fesmj.view.rerun_scene import body_moves
+    from fesmj.view.scene_geometry import geom_batches, geom_color
+
+    moving = frozenset(b for b in range(1, m.nbody) if body_moves(m, b))
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    drawn = 0
+    for entity, geoms in geom_batches(m, moving).items():
+        shown = [g for g in geoms if geom_color(m, g) is not None]
+        if not shown:
+            assert f"/{entity}" not in data, entity
+            continue
+        table = data[f"/{entity}"]
+        colors = next(v for c, v in table.items() if c.endswith(":colors"))[0]
+        rgba = [int.from_bytes(bytes(geom_color(m, g)), "big") for g in shown]
+        assert colors == rgba, entity
+        centers = [v for c, v in table.items() if c.endswith(":centers")]
+        if entity.startswith("world/fixed_geometry/") and centers:  # (a plane's is below it)
+            solid = [
+                i for i, g in enumerate(shown) if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE
+            ]
+            np.testing.assert_allclose(
+                np.array(centers[0][0])[solid], d.geom_xpos[shown][solid], atol=1e-6
+            )
+        drawn += len(shown)
+    assert drawn == sum(geom_color(m, g) is not None for g in range(m.ngeom))
+
+
 def leg_rise(participant) -> Simulation:
     """The leg extension machine tracking paper 002's two-period trajectory with RISE."""
     reference = SumOfSinusoids(math.radians(10), math.radians(50), (4.0, 6.0))
@@ -87,14 +120,15 @@ def test_rrd_holds_scene_and_signals_equal_to_the_record(leg_participant, tmp_pa
 
     # the 3D scene: static geometry of the machine and the leg, streamed poses, the muscle's tendon
     for entity in (
-        "/world/machine_frame/seat_pan",
-        "/world/shank/shank_skin",
-        "/world/weight_plates/plate_1",
-        "/world/lever/ankle_pad",
+        "/world/fixed_geometry/boxes",  # the machine's frame and seat, welded: world coordinates
+        "/world/shank/capsules",  # a moving body's geoms, one entity per shape type
+        "/world/weight_plates/cylinders",
+        "/world/lever/capsules",
         "/world/tendons",
         "/world/body_poses",
     ):
         assert entity in data, entity
+    _assert_geoms_drawn_where_mujoco_has_them(sim.model, data)
     assert len(body_poses(data, "shank")[0]) == 150  # 3 s at 50 Hz
     # every signal of the record, in its plot group, as its min/max envelope over 20 ms buckets
     # (angles shown in degrees): per bucket two rows at its first and last sample time, holding
@@ -571,3 +605,26 @@ def test_a_level_is_a_named_line_in_the_plot_of_its_signal(leg_participant, tmp_
     drawn = read_rrd(full)["/signals/tracking/level_0"]
     values = [v for c, vs in drawn.items() if c.endswith("Scalars:scalars") for v in vs]
     assert np.allclose(values, [[20.0], [20.0]])
+
+
+def test_a_geom_that_changes_colour_is_redrawn_from_then_on(leg_participant, tmp_path):
+    """The geoms are drawn at time 0 of the timeline, not as static data (which would shadow any
+    later change): a colour set during the trial re-draws the geom's batch at that time, and the
+    next trial of the same model reuses the same ready chunks."""
+    from fesmj.view.rerun_scene import body_moves
+    from fesmj.view.scene_geometry import scene_chunks
+
+    path = tmp_path / "trial.rrd"
+    sim = leg_rise(leg_participant)
+    sim.add_sink(RerunSink("save", path))
+    sim.run(0.2)
+    sim.set_geom_rgba("plate_1", [1.0, 0.0, 0.0, 1.0])
+    sim.run(0.2)
+    sim.close_sinks()
+    plates = read_rrd(path)["/world/weight_plates/cylinders"]
+    assert plates["time"] == pytest.approx([0.0, 0.2])
+    colors = plates["Cylinders3D:colors"]
+    assert colors[1][0] == 0xFF0000FF and colors[0][0] != colors[1][0]
+    m = sim.model
+    moving = frozenset(b for b in range(1, m.nbody) if body_moves(m, b))
+    assert scene_chunks(m, moving, []) is scene_chunks(m, moving, [])

@@ -82,36 +82,6 @@ def blueprint(
     )
 
 
-def log_geom(
-    rec: rr.RecordingStream,
-    m: mujoco.MjModel,
-    g: int,
-    static: bool = False,
-    time: float | None = None,
-) -> None:
-    """Log geom ``g`` of ``m`` under its body (a hidden or transparent geom is cleared), at ``time``
-    if given."""
-    body = m.body(int(m.geom_bodyid[g])).name if m.geom_bodyid[g] else "world_body"
-    path = f"world/{body}/{m.geom(g).name or f'geom_{g}'}"
-    if time is not None:
-        rec.set_time("time", duration=time)
-    rgba = m.geom_rgba[g].copy()
-    mat = m.geom_matid[g]
-    if mat >= 0 and np.allclose(rgba, [0.5, 0.5, 0.5, 1.0]):
-        rgba = m.mat_rgba[mat].copy()
-    if m.geom_group[g] > 2 or rgba[3] <= 0.0:
-        rec.log(path, rr.Clear(recursive=False), static=static)
-        return
-    place = transform(m.geom_pos[g], m.geom_quat[g])
-    shape = geom_shape(m, g, (np.clip(rgba, 0, 1) * 255).astype(np.uint8))
-    if static:  # one log call, one chunk (Rerun's cost is per chunk)
-        rec.log(path, place, *([shape] if shape is not None else []), static=True)
-        return
-    rec.log(path, place, static=True)
-    if shape is not None:
-        rec.log(path, shape)
-
-
 def eye(m: mujoco.MjModel) -> rrb.EyeControls3D:
     """A camera on the model's centre from the front-left and a little above, at a distance that
     fits its extent (MuJoCo's ``stat.center`` and ``stat.extent``), z up."""
@@ -139,43 +109,3 @@ def transform(pos, quat_wxyz) -> rr.Transform3D:
     return rr.Transform3D(
         translation=np.asarray(pos, dtype=float), quaternion=rr.Quaternion(xyzw=[x, y, z, w])
     )
-
-
-def geom_shape(m: mujoco.MjModel, g: int, color: np.ndarray):
-    """Geom ``g`` as a Rerun shape of colour ``color`` in its own frame, or None for a type not
-    drawn."""
-    t, size = m.geom_type[g], m.geom_size[g]
-    T = mujoco.mjtGeom
-    if t == T.mjGEOM_BOX:
-        return rr.Boxes3D(half_sizes=[size], colors=[color], fill_mode="solid")
-    if t == T.mjGEOM_PLANE:
-        hx = size[0] if size[0] > 0 else 5.0
-        hy = size[1] if size[1] > 0 else 5.0
-        return rr.Boxes3D(
-            half_sizes=[[hx, hy, 0.001]],
-            centers=[[0, 0, -0.001]],
-            colors=[color],
-            fill_mode="solid",
-        )
-    if t == T.mjGEOM_SPHERE:
-        return rr.Ellipsoids3D(half_sizes=[[size[0]] * 3], colors=[color], fill_mode="solid")
-    if t == T.mjGEOM_ELLIPSOID:
-        return rr.Ellipsoids3D(half_sizes=[size], colors=[color], fill_mode="solid")
-    if t == T.mjGEOM_CAPSULE:
-        return rr.Capsules3D(
-            lengths=[2 * size[1]], radii=[size[0]], translations=[[0, 0, -size[1]]], colors=[color]
-        )
-    if t == T.mjGEOM_CYLINDER:
-        return rr.Cylinders3D(
-            lengths=[2 * size[1]], radii=[size[0]], colors=[color], fill_mode="solid"
-        )
-    if t == T.mjGEOM_MESH:
-        mid = m.geom_dataid[g]
-        va, vn = m.mesh_vertadr[mid], m.mesh_vertnum[mid]
-        fa, fn = m.mesh_faceadr[mid], m.mesh_facenum[mid]
-        return rr.Mesh3D(
-            vertex_positions=m.mesh_vert[va : va + vn],
-            triangle_indices=m.mesh_face[fa : fa + fn],
-            albedo_factor=color,
-        )
-    return None

@@ -30,6 +30,7 @@ makes a full-rate ``.rrd`` of it.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import sys
@@ -42,6 +43,7 @@ import numpy as np
 import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
+from rerun.chunk import Chunk
 
 from fesmj.engine.output_files import create_new, publish, remove, unique_name
 from fesmj.errors import ParameterError
@@ -55,17 +57,19 @@ from fesmj.view.plot_groups import (
     series_style,
     signal_groups,
 )
-from fesmj.view.rerun_scene import blueprint, body_moves, log_geom, transform
+from fesmj.view.rerun_scene import blueprint, body_moves
 from fesmj.view.scene_columns import (
     BODY_POSES,
     SCALARS,
     TENDONS,
     Arrow,
     activation_rgba,
+    archetype_chunk,
     body_frames,
     pose_columns,
     tendon_columns,
 )
+from fesmj.view.scene_geometry import batch_archetypes, geom_batches, geom_entity, scene_chunks
 from fesmj.view.viewer import (
     FLUSH_TIMEOUT,
     display_problem,
@@ -84,6 +88,15 @@ SEND_FLOATS = 2_000_000
 send."""
 MIN_SEND = 5000
 """Rows per send at least, by default."""
+
+
+@functools.lru_cache(maxsize=32)
+def style_chunks(groups: tuple[tuple[str, tuple[str, ...]], ...], envelope: bool) -> list[Chunk]:
+    """The static series styles (:func:`fesmj.view.plot_groups.series_style`) of the plot groups
+    ``groups`` (group, its columns) as ready chunks, built once per set of groups."""
+    return [
+        archetype_chunk(f"signals/{g}", series_style(columns, envelope)) for g, columns in groups
+    ]
 
 
 class RerunSink:
@@ -187,12 +200,6 @@ class RerunSink:
         self._layout_at_close = self.mode == "save"
         self._open(None if self._layout_at_close else self.layout())
         self._log_scene(sim)
-        for g, cols in self.groups.items():
-            self.rec.log(
-                f"signals/{g}",
-                series_style([self.names[i] for i in cols], self.bucket > 2),
-                static=True,
-            )
         self._signal_groups = [
             (
                 g,
@@ -292,23 +299,13 @@ class RerunSink:
         return self.path if self.mode in ("save", "spawn") else None
 
     def _log_scene(self, sim) -> None:
-        m, rec = self.model, self.rec
-        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        self._moving = []
-        for b in range(1, m.nbody):
-            moving = body_moves(m, b)
-            if moving:
-                self._moving.append(b)
-        mujoco.mj_kinematics(m, self.scratch)
-        for b in range(1, m.nbody):
-            if b not in self._moving:
-                rec.log(
-                    f"world/{m.body(b).name}",
-                    transform(self.scratch.xpos[b], self.scratch.xquat[b]),
-                    static=True,
-                )
-        for g in range(m.ngeom):
-            log_geom(rec, m, g, static=True)
+        """The static scene (:func:`fesmj.view.scene_geometry.scene_chunks`, built once per model)
+        and the plots' series styles, sent as ready chunks in one call."""
+        m = self.model
+        self._moving = [b for b in range(1, m.nbody) if body_moves(m, b)]
+        moving = frozenset(self._moving)
+        mujoco.mj_kinematics(m, self.scratch)  # the welded geoms' world poses, for geom_changed
+        self._batches = geom_batches(m, moving)
         self._tendons = [t for t in range(m.ntendon) if m.tendon_num[t] > 1]
         # one colour per tendon follows the activation of the muscle pulling on it (the mean of its
         # pools' activations for a muscle of several pools)
@@ -335,17 +332,24 @@ class RerunSink:
         # send whatever the rig (Rerun's cost is per entity chunk)
         self._body_frames = body_frames([m.body(b).name for b in self._moving])
         self._tendon_rest = activation_rgba(np.zeros(len(self._tendons)))
-        if self._tendons:
-            rec.log(
-                TENDONS,
-                rr.LineStrips3D.from_fields(
-                    radii=[max(float(m.tendon_width[t]), 0.004) for t in self._tendons]
-                ),
-                static=True,
-            )
+        radii = [max(float(m.tendon_width[t]), 0.004) for t in self._tendons]
+        styles = style_chunks(
+            tuple((g, tuple(self.names[i] for i in cols)) for g, cols in self.groups.items()),
+            self.bucket > 2,
+        )
+        self.rec.send_chunks([*scene_chunks(m, moving, radii), *styles])
 
     def geom_changed(self, time: float, g: int) -> None:
-        log_geom(self.rec, self.model, g, time=time)
+        """Re-draw the batch of geom ``g`` (:func:`fesmj.view.scene_geometry.geom_batches`) as the
+        model has it now, from ``time`` on."""
+        moving = frozenset(self._moving)
+        entity = geom_entity(self.model, g, moving)
+        if entity is None:
+            return
+        self.rec.set_time("time", duration=time)
+        self.rec.log(
+            entity, *batch_archetypes(self.model, self.scratch, self._batches[entity], moving)
+        )
 
     # ------------------------------------------------------------ streaming
     def write(self, block: np.ndarray) -> None:

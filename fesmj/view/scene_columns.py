@@ -10,9 +10,12 @@ frame, ``tf#/world`` (Rerun's "Transforms & Transform Frames" concepts page).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 import pyarrow as pa
 import rerun as rr
+from rerun.chunk import Chunk
 
 BODY_POSES = "world/body_poses"
 """The entity holding every moving body's pose: one row per frame and body."""
@@ -41,6 +44,19 @@ class Arrow:
 
     def as_arrow_array(self) -> pa.Array:
         return self.array
+
+
+def archetype_chunk(entity: str, *archetypes, indexes: Sequence = ()) -> Chunk:
+    """One chunk of one row on ``entity`` holding every component of ``archetypes`` (what
+    ``rec.log(entity, *archetypes)`` sends, built once to be re-sent with ``send_chunks``): static
+    without ``indexes``, else at their one time (``[rr.TimeColumn("time", duration=[0.0])]``:
+    time 0)."""
+    columns = [
+        batch.partition([len(batch.as_arrow_array())])
+        for archetype in archetypes
+        for batch in archetype.as_component_batches()
+    ]
+    return Chunk.from_columns(entity, indexes, columns)
 
 
 def fixed(values: np.ndarray, size: int, type_: pa.DataType) -> pa.Array:
