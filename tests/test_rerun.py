@@ -153,6 +153,12 @@ def test_rrd_holds_scene_and_signals_equal_to_the_record(leg_participant, tmp_pa
             np.testing.assert_array_equal(
                 pairs[:, 0], np.where(low_first, shown.min(axis=1), shown.max(axis=1))
             )
+    # each plot's style rides on the first row of its values (no chunk of its own)
+    tracking = data["/signals/tracking"]
+    assert tracking["SeriesLines:names"][0] == ["knee_angle", "rise/q_d"]
+    assert tracking["time"][0] == 0.0 and set(map(str, tracking["SeriesLines:names"][1:])) == {
+        "None"
+    }
     assert [names[i] for i in sink.groups["tracking"]] == [
         "sensor/knee_angle",
         "controller/rise/q_d",
@@ -595,7 +601,7 @@ def test_a_level_is_a_named_line_in_the_plot_of_its_signal(leg_participant, tmp_
     record = sim.record()
     assert level["time"] == [0.0, pytest.approx(float(record.time[-1]))]  # the last row's time
     names = [v for c, vs in level.items() if c.endswith("SeriesLines:names") for v in vs]
-    assert names == [["30 deg"]]
+    assert names == [["30 deg"], None]  # the style on the first row, in the values' chunk
     record.meta["spec"] = {
         "tags": {"levels": {"half the peak": ["sensor/knee_angle", "peak", 0.5]}}
     }

@@ -11,6 +11,7 @@ import numpy as np
 import rerun as rr
 
 from fesmj.errors import ParameterError
+from fesmj.view.scene_columns import first_row
 
 #: Plot groups: each is one Rerun entity ``signals/<group>`` whose series are record columns.
 #: ``tracking`` (each joint tracker's q_d beside the angle it follows, or what a controller puts
@@ -232,13 +233,11 @@ def log_levels(rec: rr.RecordingStream, entities, t0: float, t1: float) -> None:
     """Each level of ``entities`` (:func:`level_entities`) as a grey line from ``t0`` to ``t1``
     (s) on the timeline ``time``, named in its plot's legend."""
     for entity, value, label in entities:
-        rec.log(
-            entity, rr.SeriesLines(names=[label], colors=[LEVEL_COLOR], widths=[1.0]), static=True
-        )
-        rec.send_columns(
+        style = rr.SeriesLines(names=[label], colors=[LEVEL_COLOR], widths=[1.0])
+        rec.send_columns(  # the line's style on its first row: one chunk per level
             entity,
             indexes=[rr.TimeColumn("time", duration=[t0, t1])],
-            columns=rr.Scalars.columns(scalars=[value, value]),
+            columns=[*rr.Scalars.columns(scalars=[value, value]), *first_row(style, 2)],
         )
 
 

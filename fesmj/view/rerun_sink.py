@@ -30,7 +30,6 @@ makes a full-rate ``.rrd`` of it.
 
 from __future__ import annotations
 
-import functools
 import logging
 import math
 import sys
@@ -43,7 +42,6 @@ import numpy as np
 import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
-from rerun.chunk import Chunk
 
 from fesmj.engine.output_files import create_new, publish, remove, unique_name
 from fesmj.errors import ParameterError
@@ -64,8 +62,8 @@ from fesmj.view.scene_columns import (
     TENDONS,
     Arrow,
     activation_rgba,
-    archetype_chunk,
     body_frames,
+    first_row,
     pose_columns,
     tendon_columns,
 )
@@ -88,15 +86,6 @@ SEND_FLOATS = 2_000_000
 send."""
 MIN_SEND = 5000
 """Rows per send at least, by default."""
-
-
-@functools.lru_cache(maxsize=32)
-def style_chunks(groups: tuple[tuple[str, tuple[str, ...]], ...], envelope: bool) -> list[Chunk]:
-    """The static series styles (:func:`fesmj.view.plot_groups.series_style`) of the plot groups
-    ``groups`` (group, its columns) as ready chunks, built once per set of groups."""
-    return [
-        archetype_chunk(f"signals/{g}", series_style(columns, envelope)) for g, columns in groups
-    ]
 
 
 class RerunSink:
@@ -299,8 +288,8 @@ class RerunSink:
         return self.path if self.mode in ("save", "spawn") else None
 
     def _log_scene(self, sim) -> None:
-        """The static scene (:func:`fesmj.view.scene_geometry.scene_chunks`, built once per model)
-        and the plots' series styles, sent as ready chunks in one call."""
+        """The static scene (:func:`fesmj.view.scene_geometry.scene_chunks`, built once per model),
+        sent as ready chunks in one call."""
         m = self.model
         self._moving = [b for b in range(1, m.nbody) if body_moves(m, b)]
         moving = frozenset(self._moving)
@@ -333,11 +322,12 @@ class RerunSink:
         self._body_frames = body_frames([m.body(b).name for b in self._moving])
         self._tendon_rest = activation_rgba(np.zeros(len(self._tendons)))
         radii = [max(float(m.tendon_width[t]), 0.004) for t in self._tendons]
-        styles = style_chunks(
-            tuple((g, tuple(self.names[i] for i in cols)) for g, cols in self.groups.items()),
-            self.bucket > 2,
-        )
-        self.rec.send_chunks([*scene_chunks(m, moving, radii), *styles])
+        self.rec.send_chunks(scene_chunks(m, moving, radii))
+        # each plot's series style goes with its first values (:meth:`_send_signals`)
+        self._styles = {
+            g: series_style([self.names[i] for i in cols], self.bucket > 2)
+            for g, cols in self.groups.items()
+        }
 
     def geom_changed(self, time: float, g: int) -> None:
         """Re-draw the batch of geom ``g`` (:func:`fesmj.view.scene_geometry.geom_batches`) as the
@@ -402,10 +392,11 @@ class RerunSink:
             column = rr.ComponentColumn(
                 SCALARS, Arrow(pa.array(shown.reshape(-1))), offsets=offsets
             )
+            style = self._styles.pop(group, None)  # on the first row of the first send
             self.rec.send_columns(
                 f"signals/{group}",
                 indexes=[rr.TimeColumn("time", duration=times)],
-                columns=[column],
+                columns=[column, *(first_row(style, len(times)) if style is not None else [])],
             )
 
     def _send_poses(self, rows: np.ndarray) -> None:

@@ -59,6 +59,33 @@ def archetype_chunk(entity: str, *archetypes, indexes: Sequence = ()) -> Chunk:
     return Chunk.from_columns(entity, indexes, columns)
 
 
+class FirstRow:
+    """A component column holding one component batch on the first of ``rows`` rows and nothing
+    (null, not an empty batch) on the others: an entity's style sent in the chunk of its first
+    values instead of a chunk of its own (what :class:`rerun.ComponentColumn` takes)."""
+
+    def __init__(self, batch, rows: int):
+        values = batch.as_arrow_array()
+        self.descriptor = batch.component_descriptor()
+        offsets = np.full(rows + 1, len(values), dtype=np.int32)
+        offsets[0] = 0
+        self.array = pa.ListArray.from_arrays(
+            pa.array(offsets), values, mask=pa.array(np.arange(rows) > 0)
+        )
+
+    def component_descriptor(self):
+        return self.descriptor
+
+    def as_arrow_array(self) -> pa.Array:
+        return self.array
+
+
+def first_row(archetype, rows: int) -> list[FirstRow]:
+    """Every component of ``archetype`` (a ``SeriesLines``) as a :class:`FirstRow` column of
+    ``rows`` rows."""
+    return [FirstRow(batch, rows) for batch in archetype.as_component_batches()]
+
+
 def fixed(values: np.ndarray, size: int, type_: pa.DataType) -> pa.Array:
     """``(n, size)`` floats as an Arrow fixed-size-list array of float32 (points, quaternions)."""
     flat = np.ascontiguousarray(values, dtype=np.float32).reshape(-1)
