@@ -45,19 +45,24 @@ def envelope(times: np.ndarray, values: np.ndarray, rows: int) -> tuple[np.ndarr
 
 @numba.njit(cache=True)
 def _envelope(values, rows, out):
+    # row by row within a bucket, all columns of a row together (the block's memory order)
     n, width = values.shape
+    low, high = np.empty(width), np.empty(width)
+    at_low, at_high = np.zeros(width, np.int64), np.zeros(width, np.int64)
     for b in range(n // rows):
         start = b * rows
         for j in range(width):
-            low = high = values[start, j]
-            at_low = at_high = 0
-            for k in range(1, rows):
+            low[j] = high[j] = values[start, j]
+            at_low[j] = at_high[j] = 0
+        for k in range(1, rows):
+            for j in range(width):
                 v = values[start + k, j]
-                if v < low or (v != v and low == low):  # a NaN wins, as in numpy's argmin
-                    low, at_low = v, k
-                if v > high or (v != v and high == high):
-                    high, at_high = v, k
-            if at_low <= at_high:
-                out[2 * b, j], out[2 * b + 1, j] = low, high
+                if v < low[j] or (v != v and low[j] == low[j]):  # a NaN wins, as in argmin
+                    low[j], at_low[j] = v, k
+                if v > high[j] or (v != v and high[j] == high[j]):
+                    high[j], at_high[j] = v, k
+        for j in range(width):
+            if at_low[j] <= at_high[j]:
+                out[2 * b, j], out[2 * b + 1, j] = low[j], high[j]
             else:
-                out[2 * b, j], out[2 * b + 1, j] = high, low
+                out[2 * b, j], out[2 * b + 1, j] = high[j], low[j]

@@ -13,6 +13,8 @@ one the curves cross least.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -63,6 +65,12 @@ class PlotExtents:
 
     def add(self, group: str, times: np.ndarray, values: np.ndarray) -> None:
         """Rows ``values`` (``(rows, series)``, display units) at ``times`` of plot ``group``."""
+        self.add_groups(times, values, {group: slice(None)})
+
+    def add_groups(self, times: np.ndarray, values: np.ndarray, groups: Mapping[str, Any]) -> None:
+        """Rows ``values`` (``(rows, columns)``, display units) at ``times`` of several plots at
+        once: ``groups`` maps each plot to its columns (an index array or a slice). One pass of
+        reductions over all the columns, then each plot's share."""
         rows = len(times)
         if rows == 0:
             return
@@ -75,7 +83,8 @@ class PlotExtents:
         high = np.where(finite, pieces, -np.inf).max(axis=1)
         starts = times[::PIECE_ROWS]
         ends = times[np.minimum(np.arange(1, count + 1) * PIECE_ROWS, rows) - 1]
-        self._pieces.setdefault(group, []).append((starts, ends, low, high))
+        for group, cols in groups.items():
+            self._pieces.setdefault(group, []).append((starts, ends, low[:, cols], high[:, cols]))
 
     def _joined(self, group: str):
         """``(starts, ends, lows, highs)`` of all the pieces of ``group``, or None."""

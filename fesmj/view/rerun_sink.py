@@ -189,14 +189,7 @@ class RerunSink:
         self._layout_at_close = self.mode == "save"
         self._open(None if self._layout_at_close else self.layout())
         self._log_scene(sim)
-        self._signal_groups = [
-            (
-                g,
-                np.array(cols),
-                None if (self.scale[cols] == 1.0).all() else self.scale[cols],
-            )
-            for g, cols in self.groups.items()
-        ]
+        self._group_columns = {g: np.array(cols) for g, cols in self.groups.items()}
 
     def layout(self) -> rrb.Blueprint:
         """The blueprint (:func:`fesmj.view.rerun_scene.blueprint`) with what was sent so far:
@@ -376,26 +369,29 @@ class RerunSink:
 
     def _send_signals(self, block: np.ndarray) -> None:
         """One multi-series ``send_columns`` call per plot group: the rows' envelope over buckets of
-        :attr:`bucket` rows (a last partial bucket as its own smaller bucket), in display units."""
+        :attr:`bucket` rows (a last partial bucket as its own smaller bucket), in display units.
+        The envelope, the display scale and the plots' extents are computed once for all the
+        columns (a positive scale keeps each bucket's extremes and their order), then each group
+        takes its columns."""
         whole = len(block) // self.bucket * self.bucket
-        for group, cols, scale in self._signal_groups:
-            values = block[:, cols]  # a contiguous (rows, signals) copy
-            if scale is not None:
-                values *= scale
-            times, shown = envelope(block[:whole, 0], values[:whole], self.bucket)
-            if whole < len(block):
-                tail = envelope(block[whole:, 0], values[whole:], len(block) - whole)
-                times, shown = np.concatenate([times, tail[0]]), np.concatenate([shown, tail[1]])
+        times, shown = envelope(block[:whole, 0], block[:whole], self.bucket)
+        if whole < len(block):
+            tail = envelope(block[whole:, 0], block[whole:], len(block) - whole)
+            times, shown = np.concatenate([times, tail[0]]), np.concatenate([shown, tail[1]])
+        shown = shown * self.scale  # a new array: at full rate ``shown`` is the block itself
+        self.extents.add_groups(times, shown, self._group_columns)
+        index = [rr.TimeColumn("time", duration=times)]
+        for group, cols in self._group_columns.items():
+            values = shown[:, cols]  # a contiguous (rows, signals) copy
             width = len(cols)
-            self.extents.add(group, times, shown.reshape(-1, width))
-            offsets = np.arange(0, (len(shown) + 1) * width, width, dtype=np.int32)
+            offsets = np.arange(0, (len(values) + 1) * width, width, dtype=np.int32)
             column = rr.ComponentColumn(
-                SCALARS, Arrow(pa.array(shown.reshape(-1))), offsets=offsets
+                SCALARS, Arrow(pa.array(values.reshape(-1))), offsets=offsets
             )
             style = self._styles.pop(group, None)  # on the first row of the first send
             self.rec.send_columns(
                 f"signals/{group}",
-                indexes=[rr.TimeColumn("time", duration=times)],
+                indexes=index,
                 columns=[column, *(first_row(style, len(times)) if style is not None else [])],
             )
 

@@ -11,6 +11,7 @@ frame, ``tf#/world`` (Rerun's "Transforms & Transform Frames" concepts page).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import cast
 
 import numpy as np
 import pyarrow as pa
@@ -80,10 +81,14 @@ class FirstRow:
         return self.array
 
 
-def first_row(archetype, rows: int) -> list[FirstRow]:
+def first_row(archetype, rows: int) -> list[rr.ComponentColumn]:
     """Every component of ``archetype`` (a ``SeriesLines``) as a :class:`FirstRow` column of
-    ``rows`` rows."""
-    return [FirstRow(batch, rows) for batch in archetype.as_component_batches()]
+    ``rows`` rows (typed as the ``ComponentColumn`` whose two methods it has, for
+    ``send_columns``)."""
+    return cast(
+        list[rr.ComponentColumn],
+        [FirstRow(batch, rows) for batch in archetype.as_component_batches()],
+    )
 
 
 def fixed(values: np.ndarray, size: int, type_: pa.DataType) -> pa.Array:
