@@ -634,3 +634,23 @@ def test_a_geom_that_changes_colour_is_redrawn_from_then_on(leg_participant, tmp
     m = sim.model
     moving = frozenset(b for b in range(1, m.nbody) if body_moves(m, b))
     assert scene_chunks(m, moving, []) is scene_chunks(m, moving, [])
+
+
+def test_tendon_strips_follow_wrap_counts_that_change_between_frames():
+    """Each frame's strip of each tendon is MuJoCo's wrap points ``adr .. adr + num`` of that
+    frame, also when a tendon wraps around more or fewer sites from one frame to the next."""
+    from fesmj.view.scene_columns import tendon_columns
+
+    rng = np.random.default_rng(3)
+    n, nwrap = 5, 9
+    wrap = rng.normal(size=(n, nwrap, 3))
+    adr = np.array([[0, 3, 6]] * n)
+    num = rng.integers(2, 4, size=(n, 3))
+    columns = tendon_columns(
+        np.arange(n) * 0.1, wrap, adr, num, [0, 2], np.zeros((n, 2, 4), dtype=np.uint32)
+    )["columns"]
+    strips = columns[0].as_arrow_array().to_pylist()  # per frame, its strips
+    for r in range(n):
+        for j, t in enumerate([0, 2]):
+            expected = wrap[r, adr[r, t] : adr[r, t] + num[r, t]].astype(np.float32)
+            np.testing.assert_array_equal(np.array(strips[r][j], dtype=np.float32), expected)

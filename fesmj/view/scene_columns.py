@@ -146,21 +146,14 @@ def tendon_columns(
     n, count = len(times), len(tendons)
     points = wrap.reshape(n, -1, 3)
     first, lengths = adr[:, tendons], num[:, tendons]
-    if (lengths == lengths[0]).all() and (first == first[0]).all():
-        take = np.concatenate(
-            [np.arange(a, a + k) for a, k in zip(first[0], lengths[0], strict=True)]
-        )
-        path = points[:, take].reshape(-1, 3)
-    else:
-        path = np.concatenate(
-            [
-                points[r, a : a + k]
-                for r in range(n)
-                for a, k in zip(first[r], lengths[r], strict=True)
-            ]
-        )
-    ends = np.zeros(n * count + 1, dtype=np.int32)
+    ends = np.zeros(n * count + 1, dtype=np.int64)
     np.cumsum(lengths.reshape(-1), out=ends[1:])
+    # the wrap points of strip i are rows start_i .. start_i + length_i of the (n * nwrap) points:
+    # one gather, whether the tendons' wrap counts change between frames or not
+    starts = (np.arange(n)[:, None] * points.shape[1] + first).reshape(-1)
+    take = np.arange(ends[-1]) + np.repeat(starts - ends[:-1], lengths.reshape(-1))
+    path = points.reshape(-1, 3)[take]
+    ends = ends.astype(np.int32)
     strips = pa.ListArray.from_arrays(pa.array(ends), fixed(path, 3, _VEC3), type=_STRIPS)
     rgba = rgba.reshape(-1, 4)
     packed = (rgba[:, 0] << 24) | (rgba[:, 1] << 16) | (rgba[:, 2] << 8) | rgba[:, 3]
