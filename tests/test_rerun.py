@@ -617,8 +617,7 @@ def test_a_geom_that_changes_colour_is_redrawn_from_then_on(leg_participant, tmp
     """The geoms are drawn at time 0 of the timeline, not as static data (which would shadow any
     later change): a colour set during the trial re-draws the geom's batch at that time, and the
     next trial of the same model reuses the same ready chunks."""
-    from fesmj.view.rerun_scene import body_moves
-    from fesmj.view.scene_geometry import scene_chunks
+    from fesmj.view.scene_geometry import scene_of
 
     path = tmp_path / "trial.rrd"
     sim = leg_rise(leg_participant)
@@ -631,9 +630,8 @@ def test_a_geom_that_changes_colour_is_redrawn_from_then_on(leg_participant, tmp
     assert plates["time"] == pytest.approx([0.0, 0.2])
     colors = plates["Cylinders3D:colors"]
     assert colors[1][0] == 0xFF0000FF and colors[0][0] != colors[1][0]
-    m = sim.model
-    moving = frozenset(b for b in range(1, m.nbody) if body_moves(m, b))
-    assert scene_chunks(m, moving, []) is scene_chunks(m, moving, [])
+    assert scene_of(sim.model) is scene_of(sim.model)
+    assert scene_of(sim.model).chunks[0].entity_path == "/world"
 
 
 def test_tendon_strips_follow_wrap_counts_that_change_between_frames():

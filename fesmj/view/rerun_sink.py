@@ -30,6 +30,7 @@ makes a full-rate ``.rrd`` of it.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import sys
@@ -55,7 +56,7 @@ from fesmj.view.plot_groups import (
     series_style,
     signal_groups,
 )
-from fesmj.view.rerun_scene import blueprint, body_moves
+from fesmj.view.rerun_scene import blueprint
 from fesmj.view.scene_columns import (
     BODY_POSES,
     SCALARS,
@@ -67,7 +68,7 @@ from fesmj.view.scene_columns import (
     pose_columns,
     tendon_columns,
 )
-from fesmj.view.scene_geometry import batch_archetypes, geom_batches, geom_entity, scene_chunks
+from fesmj.view.scene_geometry import batch_archetypes, geom_entity, scene_of
 from fesmj.view.viewer import (
     FLUSH_TIMEOUT,
     display_problem,
@@ -86,6 +87,13 @@ SEND_FLOATS = 2_000_000
 send."""
 MIN_SEND = 5000
 """Rows per send at least, by default."""
+
+
+@functools.lru_cache(maxsize=256)
+def kept_style(columns: tuple[str, ...], envelope: bool) -> rr.SeriesLines:
+    """:func:`fesmj.view.plot_groups.series_style`, kept for the next trials with the same
+    columns (building it costs about 0.1 ms per plot)."""
+    return series_style(columns, envelope)
 
 
 class RerunSink:
@@ -281,57 +289,49 @@ class RerunSink:
         return self.path if self.mode in ("save", "spawn") else None
 
     def _log_scene(self, sim) -> None:
-        """The static scene (:func:`fesmj.view.scene_geometry.scene_chunks`, built once per model),
-        sent as ready chunks in one call."""
+        """The scene of the model (:func:`fesmj.view.scene_geometry.scene_of`, built once per
+        model), its ready chunks sent in one call."""
         m = self.model
-        self._moving = [b for b in range(1, m.nbody) if body_moves(m, b)]
-        moving = frozenset(self._moving)
+        self.scene = scene_of(m)
+        self._moving = sorted(self.scene.moving)
         mujoco.mj_kinematics(m, self.scratch)  # the welded geoms' world poses, for geom_changed
-        self._batches = geom_batches(m, moving)
-        self._tendons = [t for t in range(m.ntendon) if m.tendon_num[t] > 1]
+        self._tendons = self.scene.tendons
         # one colour per tendon follows the activation of the muscle pulling on it (the mean of its
         # pools' activations for a muscle of several pools)
         self._tendon_activation: dict[int, list[int]] = {}
         muscles = {mu.name for mu in sim.muscles}
-        for t in self._tendons:
-            for a in range(m.nu):
-                name = m.actuator(a).name
-                if (
-                    name in muscles
-                    and m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_TENDON
-                    and m.actuator_trnid[a, 0] == t
-                ):
-                    cols = [
-                        i
-                        for i, c in enumerate(self.names)
-                        if c == f"muscle/{name}/activation"
-                        or (c.startswith(f"muscle/{name}/") and c.endswith("/activation"))
-                    ]
-                    if cols:
-                        self._tendon_activation[t] = cols
+        for t, pullers in self.scene.pullers.items():
+            for name in (p for p in pullers if p in muscles):
+                cols = [
+                    i
+                    for i, c in enumerate(self.names)
+                    if c == f"muscle/{name}/activation"
+                    or (c.startswith(f"muscle/{name}/") and c.endswith("/activation"))
+                ]
+                if cols:
+                    self._tendon_activation[t] = cols
         # every moving body's pose on one entity (its rows name the body's frame, the frame its
         # geoms' entities are in) and every tendon as one strip of one entity: two chunks per
         # send whatever the rig (Rerun's cost is per entity chunk)
         self._body_frames = body_frames([m.body(b).name for b in self._moving])
         self._tendon_rest = activation_rgba(np.zeros(len(self._tendons)))
-        radii = [max(float(m.tendon_width[t]), 0.004) for t in self._tendons]
-        self.rec.send_chunks(scene_chunks(m, moving, radii))
+        self.rec.send_chunks(self.scene.chunks)
         # each plot's series style goes with its first values (:meth:`_send_signals`)
         self._styles = {
-            g: series_style([self.names[i] for i in cols], self.bucket > 2)
+            g: kept_style(tuple(self.names[i] for i in cols), self.bucket > 2)
             for g, cols in self.groups.items()
         }
 
     def geom_changed(self, time: float, g: int) -> None:
         """Re-draw the batch of geom ``g`` (:func:`fesmj.view.scene_geometry.geom_batches`) as the
         model has it now, from ``time`` on."""
-        moving = frozenset(self._moving)
+        moving = self.scene.moving
         entity = geom_entity(self.model, g, moving)
         if entity is None:
             return
         self.rec.set_time("time", duration=time)
         self.rec.log(
-            entity, *batch_archetypes(self.model, self.scratch, self._batches[entity], moving)
+            entity, *batch_archetypes(self.model, self.scratch, self.scene.batches[entity], moving)
         )
 
     # ------------------------------------------------------------ streaming

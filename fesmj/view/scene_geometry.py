@@ -16,7 +16,7 @@ their size; a rig's 20-40 geoms as one entity each cost more than the whole 10 s
   colour changes during the trial (:meth:`fesmj.view.rerun_sink.RerunSink.geom_changed`) is
   re-logged later on the same timeline, which Rerun's static data would shadow ("Static data"
   concepts page of the Rerun documentation);
-* :func:`scene_chunks` keeps the chunks of the last few models (keyed by the model's bytes,
+* :func:`scene_of` keeps the chunks of the last few models (keyed by the model's bytes,
   ``mj_saveModel``), so the next trial of the same rig sends them with one ``send_chunks`` call.
 """
 
@@ -24,12 +24,14 @@ from __future__ import annotations
 
 import hashlib
 from collections import OrderedDict
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 import rerun as rr
 from rerun.chunk import Chunk
 
+from fesmj.view.rerun_scene import body_moves
 from fesmj.view.scene_columns import TENDONS, archetype_chunk
 
 FIXED = "world/fixed_geometry"
@@ -49,8 +51,9 @@ PLANE_HALF_SIZE = 5.0
 """m, half the side of a plane drawn for an infinite MuJoCo plane (size 0)."""
 PLANE_THICKNESS = 0.001
 """m, half the thickness of the thin box drawn for a plane, below its surface."""
+TENDON_RADIUS = 0.004
+"""m, the thinnest a tendon is drawn (MuJoCo's ``tendon_width`` when larger)."""
 _CACHED_MODELS = 8
-_cache: OrderedDict[bytes, list[Chunk]] = OrderedDict()
 
 
 def geom_color(m: mujoco.MjModel, g: int) -> np.ndarray | None:
@@ -185,27 +188,54 @@ def model_key(m: mujoco.MjModel) -> bytes:
     return hashlib.blake2b(buffer.tobytes(), digest_size=16).digest()
 
 
-def scene_chunks(
-    m: mujoco.MjModel, moving: frozenset[int], tendon_radii: list[float]
-) -> list[Chunk]:
-    """The chunks of ``m``'s scene: z up, every visible geom (:func:`geom_batches`, at time 0)
-    and the tendons' static radii; built once per model (:func:`model_key`) and kept for the next
-    recordings of the last few models."""
+@dataclass(frozen=True)
+class Scene:
+    """What a recording of a model draws, all derived from the model alone: the moving bodies
+    (a joint on their path to the world), the geom batches (:func:`geom_batches`), the tendons
+    drawn (more than one wrap point) with the names of the actuators pulling on each, and the
+    ready chunks of the scene at its start (:func:`scene_of`)."""
+
+    moving: frozenset[int]
+    batches: dict[str, list[int]]
+    tendons: list[int]
+    pullers: dict[int, list[str]]
+    chunks: list[Chunk]
+
+
+_cache: OrderedDict[bytes, Scene] = OrderedDict()
+
+
+def scene_of(m: mujoco.MjModel) -> Scene:
+    """The :class:`Scene` of ``m``, its chunks: z up, every visible geom (:func:`geom_batches`, at
+    time 0) and the tendons' static radii; built once per model (:func:`model_key`) and kept for
+    the next recordings of the last few models."""
     key = model_key(m)
     if key in _cache:
         _cache.move_to_end(key)
         return _cache[key]
+    moving = frozenset(b for b in range(1, m.nbody) if body_moves(m, b))
+    tendons = [t for t in range(m.ntendon) if m.tendon_num[t] > 1]
+    pullers = {
+        t: [
+            m.actuator(a).name
+            for a in range(m.nu)
+            if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_TENDON and m.actuator_trnid[a, 0] == t
+        ]
+        for t in tendons
+    }
     data = mujoco.MjData(m)
     mujoco.mj_kinematics(m, data)
     chunks = [archetype_chunk("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP)]
     at_zero = [rr.TimeColumn("time", duration=[0.0])]
-    for entity, geoms in geom_batches(m, moving).items():
+    batches = geom_batches(m, moving)
+    for entity, geoms in batches.items():
         parts = batch_archetypes(m, data, geoms, moving)
         if not isinstance(parts[0], rr.Clear):  # nothing to clear in a new recording
             chunks.append(archetype_chunk(entity, *parts, indexes=at_zero))
-    if tendon_radii:
-        chunks.append(archetype_chunk(TENDONS, rr.LineStrips3D.from_fields(radii=tendon_radii)))
-    _cache[key] = chunks
+    if tendons:
+        radii = [max(float(m.tendon_width[t]), TENDON_RADIUS) for t in tendons]
+        chunks.append(archetype_chunk(TENDONS, rr.LineStrips3D.from_fields(radii=radii)))
+    _cache[key] = Scene(moving, batches, tendons, pullers, chunks)
     while len(_cache) > _CACHED_MODELS:
         _cache.popitem(last=False)
-    return chunks
+    return _cache[key]
