@@ -652,3 +652,25 @@ def test_tendon_strips_follow_wrap_counts_that_change_between_frames():
         for j, t in enumerate([0, 2]):
             expected = wrap[r, adr[r, t] : adr[r, t] + num[r, t]].astype(np.float32)
             np.testing.assert_array_equal(np.array(strips[r][j], dtype=np.float32), expected)
+
+
+def test_a_file_rerun_cannot_open_leaves_no_rrd_and_costs_no_trial(
+    leg_participant, tmp_path, monkeypatch, caplog
+):
+    """The file sink opens in a thread while the trial starts; when it fails, the sink says so
+    where it is next used (dropped with a warning, the trial and its record go on) and removes
+    the file it had created, so no empty or partial ``.rrd`` is left."""
+    import rerun as rr
+
+    def fail(self, path, **kw):
+        raise OSError("no space left on device")
+
+    monkeypatch.setattr(rr.RecordingStream, "save", fail)
+    sim = leg_rise(leg_participant)
+    sim.add_sink(RerunSink("save", tmp_path / "trial.rrd"))
+    record = sim.run(0.2)
+    sim.close_sinks()
+    assert len(record.time) == 200
+    assert sim.sinks == []
+    assert list(tmp_path.iterdir()) == []
+    assert "could not open" in caplog.text

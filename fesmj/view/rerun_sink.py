@@ -34,6 +34,7 @@ import functools
 import logging
 import math
 import sys
+import threading
 from collections.abc import Sequence
 from pathlib import Path
 from time import monotonic
@@ -195,8 +196,10 @@ class RerunSink:
         # a saved file gets its layout when it closes, from what was drawn (the error plots' y
         # ranges, the legends' corners; Rerun applies a blueprint sent last); a viewer at once
         self._layout_at_close = self.mode == "save"
-        self._open(None if self._layout_at_close else self.layout())
         self._log_scene(sim)
+        self._open(None if self._layout_at_close else self.layout())
+        if self._opening is None:  # a viewer: the scene now (a file gets it from its thread)
+            self.rec.send_chunks(self.scene.chunks)
         self._group_columns = {g: np.array(cols) for g, cols in self.groups.items()}
 
     def layout(self) -> rrb.Blueprint:
@@ -254,9 +257,31 @@ class RerunSink:
                 flush=True,
             )
             self.mode, self.path, self.viewer = "save", self.fallback, None
+        self._opening: threading.Thread | None = None
+        self._open_error: BaseException | None = None
         if self.mode == "save":
             assert self.path is not None  # __init__ requires it for "save"; or it is the fallback
-            self.rec.save(self._new_file(self.path), default_blueprint=layout)
+            file = self._new_file(self.path)
+            self._opening = threading.Thread(target=self._save, args=(file, layout), daemon=True)
+            self._opening.start()
+
+    def _save(self, file: Path, layout: rrb.Blueprint | None) -> None:
+        """Open the file sink and send the scene, in a thread of its own while the trial starts
+        (Rerun's ``save`` takes 2-4 ms and releases the GIL); nothing else uses the stream until
+        :meth:`_opened` has joined it."""
+        try:
+            self.rec.save(file, default_blueprint=layout)
+            self.rec.send_chunks(self.scene.chunks)
+        except BaseException as exc:  # raised by _opened, in the thread that uses the sink
+            self._open_error = exc
+
+    def _opened(self) -> None:
+        """Wait for the file sink opened by :meth:`_save`; raise what stopped it."""
+        if self._opening is not None:
+            self._opening.join()
+            self._opening = None
+        if self._open_error is not None:
+            raise RuntimeError(f"rerun could not open {self._writing}") from self._open_error
 
     def _new_file(self, path: Path) -> Path:
         """Where the ``.rrd`` for ``path`` is written while the trial runs: a file of this sink's
@@ -274,11 +299,15 @@ class RerunSink:
         through it); also for a sink dropped after a failure, so no temporary file stays. A saved
         file gets its layout first (:meth:`layout`)."""
         try:
+            self._opened()
             if self._layout_at_close:
                 self._layout_at_close = False
                 self.rec.send_blueprint(self.layout(), make_active=True, make_default=True)
         finally:
             self.rec.disconnect()
+            if self._open_error is not None and self._writing is not None:
+                remove(self._writing)  # a file Rerun never opened holds nothing: no .rrd of it
+                self._writing = None
         if self._writing is not None and self.path is not None:
             publish(self._writing, self.path)
             self._writing = None
@@ -290,7 +319,7 @@ class RerunSink:
 
     def _log_scene(self, sim) -> None:
         """The scene of the model (:func:`fesmj.view.scene_geometry.scene_of`, built once per
-        model), its ready chunks sent in one call."""
+        model): its ready chunks go in one ``send_chunks`` call when the stream is open."""
         m = self.model
         self.scene = scene_of(m)
         self._moving = sorted(self.scene.moving)
@@ -315,7 +344,6 @@ class RerunSink:
         # send whatever the rig (Rerun's cost is per entity chunk)
         self._body_frames = body_frames([m.body(b).name for b in self._moving])
         self._tendon_rest = activation_rgba(np.zeros(len(self._tendons)))
-        self.rec.send_chunks(self.scene.chunks)
         # each plot's series style goes with its first values (:meth:`_send_signals`)
         self._styles = {
             g: kept_style(tuple(self.names[i] for i in cols), self.bucket > 2)
@@ -329,6 +357,7 @@ class RerunSink:
         entity = geom_entity(self.model, g, moving)
         if entity is None:
             return
+        self._opened()
         self.rec.set_time("time", duration=time)
         self.rec.log(
             entity, *batch_archetypes(self.model, self.scratch, self.scene.batches[entity], moving)
@@ -348,6 +377,7 @@ class RerunSink:
         whole buckets buffered, or every row at full rate; a partial bucket waits for its rest, but
         for the ``final`` send) and, for the rows at ``pose_rate``, one per moving body and one per
         tendon."""
+        self._opened()
         self._last_send = monotonic()
         if not self._pending:
             return
