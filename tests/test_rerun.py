@@ -674,3 +674,53 @@ def test_a_file_rerun_cannot_open_leaves_no_rrd_and_costs_no_trial(
     assert sim.sinks == []
     assert list(tmp_path.iterdir()) == []
     assert "could not open" in caplog.text
+
+
+def _blueprint_parts(path) -> list[tuple[str, str, str]]:
+    """Every blueprint component of the ``.rrd`` at ``path`` as (entity, component, last value),
+    view and container ids left out, sorted: what a viewer applies, whatever the ids."""
+    import re
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        reader = RrdReader(str(path))
+        chunks = [c for store in reader.blueprints() for c in reader.stream(store=store)]
+    uuid = re.compile(r"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}")
+    out = []
+    for chunk in chunks:
+        batch = chunk.to_record_batch()
+        for name in batch.schema.names:
+            if not name.startswith(("rerun.controls", "log_", "blueprint")):
+                value = repr(batch.column(name).to_pylist()[-1])
+                if name == "ViewportBlueprint:root_container":  # the root's id, as bytes
+                    value = "*"
+                out.append((uuid.sub("*", str(chunk.entity_path)), name, uuid.sub("*", value)))
+    return sorted(out)
+
+
+def test_a_saved_layout_sent_as_ready_parts_equals_rerun_s_own(
+    leg_participant, tmp_path, monkeypatch
+):
+    """The second trial of a rig in a process sends its layout as the first one's ready chunks
+    with its own legends and error axis (:mod:`fesmj.view.ready_blueprint`): the file's blueprint
+    holds the same entities and values as one sent by Rerun's ``send_blueprint`` from the
+    :class:`rerun.blueprint.Blueprint` itself."""
+    import fesmj.view.rerun_sink as rerun_sink
+
+    def trial(path, duration):
+        sim = leg_rise(leg_participant)
+        sim.add_sink(RerunSink("save", path))
+        sim.run(duration)
+        sim.close_sinks()
+
+    trial(tmp_path / "first.rrd", 0.3)
+    trial(tmp_path / "ready.rrd", 1.5)  # other data: other error range and legends
+    monkeypatch.setattr(rerun_sink, "ready_blueprint", lambda key, layout: layout)
+    trial(tmp_path / "rerun.rrd", 1.5)
+    ready, own = _blueprint_parts(tmp_path / "ready.rrd"), _blueprint_parts(tmp_path / "rerun.rrd")
+    assert len(ready) > 40 and ready == own
+    assert _blueprint_views(tmp_path / "ready.rrd") == _blueprint_views(tmp_path / "rerun.rrd")
+    assert (
+        _blueprint_views(tmp_path / "ready.rrd")["error (deg)"]["ScalarAxis:range"]
+        != (_blueprint_views(tmp_path / "first.rrd")["error (deg)"]["ScalarAxis:range"])
+    )

@@ -57,6 +57,7 @@ from fesmj.view.plot_groups import (
     series_style,
     signal_groups,
 )
+from fesmj.view.ready_blueprint import ready_blueprint
 from fesmj.view.rerun_scene import blueprint
 from fesmj.view.scene_columns import (
     BODY_POSES,
@@ -302,7 +303,8 @@ class RerunSink:
             self._opened()
             if self._layout_at_close:
                 self._layout_at_close = False
-                self.rec.send_blueprint(self.layout(), make_active=True, make_default=True)
+                layout = ready_blueprint(self.scene.key, self.layout())
+                self.rec.send_blueprint(layout, make_active=True, make_default=True)
         finally:
             self.rec.disconnect()
             if self._open_error is not None and self._writing is not None:

@@ -190,11 +190,13 @@ def model_key(m: mujoco.MjModel) -> bytes:
 
 @dataclass(frozen=True)
 class Scene:
-    """What a recording of a model draws, all derived from the model alone: the moving bodies
+    """What a recording of a model draws, all derived from the model alone (``key``,
+    :func:`model_key`): the moving bodies
     (a joint on their path to the world), the geom batches (:func:`geom_batches`), the tendons
     drawn (more than one wrap point) with the names of the actuators pulling on each, and the
     ready chunks of the scene at its start (:func:`scene_of`)."""
 
+    key: bytes
     moving: frozenset[int]
     batches: dict[str, list[int]]
     tendons: list[int]
@@ -235,7 +237,7 @@ def scene_of(m: mujoco.MjModel) -> Scene:
     if tendons:
         radii = [max(float(m.tendon_width[t]), TENDON_RADIUS) for t in tendons]
         chunks.append(archetype_chunk(TENDONS, rr.LineStrips3D.from_fields(radii=radii)))
-    _cache[key] = Scene(moving, batches, tendons, pullers, chunks)
+    _cache[key] = Scene(key, moving, batches, tendons, pullers, chunks)
     while len(_cache) > _CACHED_MODELS:
         _cache.popitem(last=False)
     return _cache[key]
