@@ -1,13 +1,15 @@
 """Rerun streaming: the 3D scene and every recorded signal, sent as columns.
 
-A :class:`RerunSink` attached to a :class:`~fesmj.engine.simulation.Simulation` logs the static
-geometry once (:mod:`fesmj.view.rerun_scene`, one log call per geom), buffers the recorded blocks
-and every ``send_every`` rows sends the signals and the 3D scene in large chunks:
+A :class:`RerunSink` attached to a :class:`~fesmj.engine.simulation.Simulation` sends the model's
+scene as ready chunks, built once per model and process (:mod:`fesmj.view.scene_geometry`: the
+geoms batched per body and shape), buffers the recorded blocks and every ``send_every`` rows sends
+the signals and the 3D scene in large chunks:
 
 * the signals of one plot group as one multi-series entity ``signals/<group>`` (one
   ``send_columns`` call per group), as their min/max envelope at ``signal_rate`` buckets per
   simulated second (:mod:`fesmj.view.envelope`: by default 50 Hz, two rows per 20 ms bucket, every
-  extreme kept) or, with ``signal_rate=0``, every physics step;
+  extreme kept) or, with ``signal_rate=0``, every physics step; each plot's series style on the
+  first row of its first chunk;
 * the 3D scene at ``pose_rate`` (60 Hz by default, a viewer's frame rate): one call for all the
   moving bodies' poses and one for all the tendons, for all the frames of the batch
   (:mod:`fesmj.view.scene_columns`). Poses are computed by the sink from the recorded joint
@@ -16,13 +18,16 @@ and every ``send_every`` rows sends the signals and the 3D scene in large chunks
 
 The layout (blueprint) goes to a live viewer at the start; a saved file gets it when it closes,
 built from what was sent (:class:`fesmj.view.plot_extents.PlotExtents`: the error plots' y ranges,
-the legends' corners), the one blueprint in the file, which the viewer applies.
+the legends' corners), the one blueprint in the file, which the viewer applies; sent as the rig's
+first layout's ready parts (:mod:`fesmj.view.ready_blueprint`). A saved file's sink opens in a
+thread of its own while the trial starts.
 
 Cost, measured with Rerun 0.41 on the project's 2-core machine: about 0.1-0.25 ms per chunk
-written (one per entity and send, the file's manifest included) and 0.2-0.3 ms per ``log`` call,
-whatever their size; per row of an entity about 25 ns in the calling thread and 35 ns in Rerun's
-encoder threads, plus about 12 ns per float (the ``.rrd`` file is LZ4-compressed). At full rate
-every plot group costs a row per physics step (the tricycle's 132 signals in 16 groups about
+written (one per entity and send, the file's manifest included) and 0.03-0.3 ms per ``log``
+call, whatever their size (so the sink logs almost nothing: it sends ready chunks and columns);
+per row of an entity about 25 ns in the calling thread and 35 ns in Rerun's encoder threads,
+plus about 12 ns per float (the ``.rrd`` file is LZ4-compressed). At full rate every plot group
+costs a row per physics step (the tricycle's 132 signals in 16 groups about
 2.5 us per step, as much as its physics); the envelope sends a tenth of the rows. The full-rate
 truth is the trial's ``record.parquet``; ``fesmj view RECORD_FOLDER`` (:mod:`fesmj.view.command`)
 makes a full-rate ``.rrd`` of it.
