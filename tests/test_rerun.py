@@ -69,6 +69,39 @@ def _signal_rows(data: dict, group: str) -> tuple[np.ndarray, np.ndarray]:
     return times[order], np.array(entity[column], dtype=float)[order]
 
 
+def _assert_geoms_drawn_where_mujoco_has_them(m, data) -> None:
+    """Every visible geom is one instance of its body's shape batch: its colour, and for a welded
+    body's geom (drawn in world coordinates) MuJoCo's ``geom_xpos`` as its centre."""
+    import mujoco
+
+    from fesmj.view.rerun_scene import body_moves
+    from fesmj.view.scene_geometry import geom_batches, geom_color
+
+    moving = frozenset(b for b in range(1, m.nbody) if body_moves(m, b))
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    drawn = 0
+    for entity, geoms in geom_batches(m, moving).items():
+        shown = [g for g in geoms if geom_color(m, g) is not None]
+        if not shown:
+            assert f"/{entity}" not in data, entity
+            continue
+        table = data[f"/{entity}"]
+        colors = next(v for c, v in table.items() if c.endswith(":colors"))[0]
+        rgba = [int.from_bytes(bytes(geom_color(m, g)), "big") for g in shown]
+        assert colors == rgba, entity
+        centers = [v for c, v in table.items() if c.endswith(":centers")]
+        if entity.startswith("world/fixed_geometry/") and centers:  # (a plane's is below it)
+            solid = [
+                i for i, g in enumerate(shown) if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE
+            ]
+            np.testing.assert_allclose(
+                np.array(centers[0][0])[solid], d.geom_xpos[shown][solid], atol=1e-6
+            )
+        drawn += len(shown)
+    assert drawn == sum(geom_color(m, g) is not None for g in range(m.ngeom))
+
+
 def leg_rise(participant) -> Simulation:
     """The leg extension machine tracking paper 002's two-period trajectory with RISE."""
     reference = SumOfSinusoids(math.radians(10), math.radians(50), (4.0, 6.0))
@@ -87,14 +120,15 @@ def test_rrd_holds_scene_and_signals_equal_to_the_record(leg_participant, tmp_pa
 
     # the 3D scene: static geometry of the machine and the leg, streamed poses, the muscle's tendon
     for entity in (
-        "/world/machine_frame/seat_pan",
-        "/world/shank/shank_skin",
-        "/world/weight_plates/plate_1",
-        "/world/lever/ankle_pad",
+        "/world/fixed_geometry/boxes",  # the machine's frame and seat, welded: world coordinates
+        "/world/shank/capsules",  # a moving body's geoms, one entity per shape type
+        "/world/weight_plates/cylinders",
+        "/world/lever/capsules",
         "/world/tendons",
         "/world/body_poses",
     ):
         assert entity in data, entity
+    _assert_geoms_drawn_where_mujoco_has_them(sim.model, data)
     assert len(body_poses(data, "shank")[0]) == 150  # 3 s at 50 Hz
     # every signal of the record, in its plot group, as its min/max envelope over 20 ms buckets
     # (angles shown in degrees): per bucket two rows at its first and last sample time, holding
@@ -119,6 +153,12 @@ def test_rrd_holds_scene_and_signals_equal_to_the_record(leg_participant, tmp_pa
             np.testing.assert_array_equal(
                 pairs[:, 0], np.where(low_first, shown.min(axis=1), shown.max(axis=1))
             )
+    # each plot's style rides on the first row of its values (no chunk of its own)
+    tracking = data["/signals/tracking"]
+    assert tracking["SeriesLines:names"][0] == ["knee_angle", "rise/q_d"]
+    assert tracking["time"][0] == 0.0 and set(map(str, tracking["SeriesLines:names"][1:])) == {
+        "None"
+    }
     assert [names[i] for i in sink.groups["tracking"]] == [
         "sensor/knee_angle",
         "controller/rise/q_d",
@@ -561,7 +601,7 @@ def test_a_level_is_a_named_line_in_the_plot_of_its_signal(leg_participant, tmp_
     record = sim.record()
     assert level["time"] == [0.0, pytest.approx(float(record.time[-1]))]  # the last row's time
     names = [v for c, vs in level.items() if c.endswith("SeriesLines:names") for v in vs]
-    assert names == [["30 deg"]]
+    assert names == [["30 deg"], None]  # the style on the first row, in the values' chunk
     record.meta["spec"] = {
         "tags": {"levels": {"half the peak": ["sensor/knee_angle", "peak", 0.5]}}
     }
@@ -571,3 +611,116 @@ def test_a_level_is_a_named_line_in_the_plot_of_its_signal(leg_participant, tmp_
     drawn = read_rrd(full)["/signals/tracking/level_0"]
     values = [v for c, vs in drawn.items() if c.endswith("Scalars:scalars") for v in vs]
     assert np.allclose(values, [[20.0], [20.0]])
+
+
+def test_a_geom_that_changes_colour_is_redrawn_from_then_on(leg_participant, tmp_path):
+    """The geoms are drawn at time 0 of the timeline, not as static data (which would shadow any
+    later change): a colour set during the trial re-draws the geom's batch at that time, and the
+    next trial of the same model reuses the same ready chunks."""
+    from fesmj.view.scene_geometry import scene_of
+
+    path = tmp_path / "trial.rrd"
+    sim = leg_rise(leg_participant)
+    sim.add_sink(RerunSink("save", path))
+    sim.run(0.2)
+    sim.set_geom_rgba("plate_1", [1.0, 0.0, 0.0, 1.0])
+    sim.run(0.2)
+    sim.close_sinks()
+    plates = read_rrd(path)["/world/weight_plates/cylinders"]
+    assert plates["time"] == pytest.approx([0.0, 0.2])
+    colors = plates["Cylinders3D:colors"]
+    assert colors[1][0] == 0xFF0000FF and colors[0][0] != colors[1][0]
+    assert scene_of(sim.model) is scene_of(sim.model)
+    assert scene_of(sim.model).chunks[0].entity_path == "/world"
+
+
+def test_tendon_strips_follow_wrap_counts_that_change_between_frames():
+    """Each frame's strip of each tendon is MuJoCo's wrap points ``adr .. adr + num`` of that
+    frame, also when a tendon wraps around more or fewer sites from one frame to the next."""
+    from fesmj.view.scene_columns import tendon_columns
+
+    rng = np.random.default_rng(3)
+    n, nwrap = 5, 9
+    wrap = rng.normal(size=(n, nwrap, 3))
+    adr = np.array([[0, 3, 6]] * n)
+    num = rng.integers(2, 4, size=(n, 3))
+    columns = tendon_columns(
+        np.arange(n) * 0.1, wrap, adr, num, [0, 2], np.zeros((n, 2, 4), dtype=np.uint32)
+    )["columns"]
+    strips = columns[0].as_arrow_array().to_pylist()  # per frame, its strips
+    for r in range(n):
+        for j, t in enumerate([0, 2]):
+            expected = wrap[r, adr[r, t] : adr[r, t] + num[r, t]].astype(np.float32)
+            np.testing.assert_array_equal(np.array(strips[r][j], dtype=np.float32), expected)
+
+
+def test_a_file_rerun_cannot_open_leaves_no_rrd_and_costs_no_trial(
+    leg_participant, tmp_path, monkeypatch, caplog
+):
+    """The file sink opens in a thread while the trial starts; when it fails, the sink says so
+    where it is next used (dropped with a warning, the trial and its record go on) and removes
+    the file it had created, so no empty or partial ``.rrd`` is left."""
+    import rerun as rr
+
+    def fail(self, path, **kw):
+        raise OSError("no space left on device")
+
+    monkeypatch.setattr(rr.RecordingStream, "save", fail)
+    sim = leg_rise(leg_participant)
+    sim.add_sink(RerunSink("save", tmp_path / "trial.rrd"))
+    record = sim.run(0.2)
+    sim.close_sinks()
+    assert len(record.time) == 200
+    assert sim.sinks == []
+    assert list(tmp_path.iterdir()) == []
+    assert "could not open" in caplog.text
+
+
+def _blueprint_parts(path) -> list[tuple[str, str, str]]:
+    """Every blueprint component of the ``.rrd`` at ``path`` as (entity, component, last value),
+    view and container ids left out, sorted: what a viewer applies, whatever the ids."""
+    import re
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        reader = RrdReader(str(path))
+        chunks = [c for store in reader.blueprints() for c in reader.stream(store=store)]
+    uuid = re.compile(r"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}")
+    out = []
+    for chunk in chunks:
+        batch = chunk.to_record_batch()
+        for name in batch.schema.names:
+            if not name.startswith(("rerun.controls", "log_", "blueprint")):
+                value = repr(batch.column(name).to_pylist()[-1])
+                if name == "ViewportBlueprint:root_container":  # the root's id, as bytes
+                    value = "*"
+                out.append((uuid.sub("*", str(chunk.entity_path)), name, uuid.sub("*", value)))
+    return sorted(out)
+
+
+def test_a_saved_layout_sent_as_ready_parts_equals_rerun_s_own(
+    leg_participant, tmp_path, monkeypatch
+):
+    """The second trial of a rig in a process sends its layout as the first one's ready chunks
+    with its own legends and error axis (:mod:`fesmj.view.ready_blueprint`): the file's blueprint
+    holds the same entities and values as one sent by Rerun's ``send_blueprint`` from the
+    :class:`rerun.blueprint.Blueprint` itself."""
+    import fesmj.view.rerun_sink as rerun_sink
+
+    def trial(path, duration):
+        sim = leg_rise(leg_participant)
+        sim.add_sink(RerunSink("save", path))
+        sim.run(duration)
+        sim.close_sinks()
+
+    trial(tmp_path / "first.rrd", 0.3)
+    trial(tmp_path / "ready.rrd", 1.5)  # other data: other error range and legends
+    monkeypatch.setattr(rerun_sink, "ready_blueprint", lambda key, layout: layout)
+    trial(tmp_path / "rerun.rrd", 1.5)
+    ready, own = _blueprint_parts(tmp_path / "ready.rrd"), _blueprint_parts(tmp_path / "rerun.rrd")
+    assert len(ready) > 40 and ready == own
+    assert _blueprint_views(tmp_path / "ready.rrd") == _blueprint_views(tmp_path / "rerun.rrd")
+    assert (
+        _blueprint_views(tmp_path / "ready.rrd")["error (deg)"]["ScalarAxis:range"]
+        != (_blueprint_views(tmp_path / "first.rrd")["error (deg)"]["ScalarAxis:range"])
+    )

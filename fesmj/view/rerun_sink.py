@@ -1,13 +1,15 @@
 """Rerun streaming: the 3D scene and every recorded signal, sent as columns.
 
-A :class:`RerunSink` attached to a :class:`~fesmj.engine.simulation.Simulation` logs the static
-geometry once (:mod:`fesmj.view.rerun_scene`, one log call per geom), buffers the recorded blocks
-and every ``send_every`` rows sends the signals and the 3D scene in large chunks:
+A :class:`RerunSink` attached to a :class:`~fesmj.engine.simulation.Simulation` sends the model's
+scene as ready chunks, built once per model and process (:mod:`fesmj.view.scene_geometry`: the
+geoms batched per body and shape), buffers the recorded blocks and every ``send_every`` rows sends
+the signals and the 3D scene in large chunks:
 
 * the signals of one plot group as one multi-series entity ``signals/<group>`` (one
   ``send_columns`` call per group), as their min/max envelope at ``signal_rate`` buckets per
   simulated second (:mod:`fesmj.view.envelope`: by default 50 Hz, two rows per 20 ms bucket, every
-  extreme kept) or, with ``signal_rate=0``, every physics step;
+  extreme kept) or, with ``signal_rate=0``, every physics step; each plot's series style on the
+  first row of its first chunk;
 * the 3D scene at ``pose_rate`` (60 Hz by default, a viewer's frame rate): one call for all the
   moving bodies' poses and one for all the tendons, for all the frames of the batch
   (:mod:`fesmj.view.scene_columns`). Poses are computed by the sink from the recorded joint
@@ -16,13 +18,16 @@ and every ``send_every`` rows sends the signals and the 3D scene in large chunks
 
 The layout (blueprint) goes to a live viewer at the start; a saved file gets it when it closes,
 built from what was sent (:class:`fesmj.view.plot_extents.PlotExtents`: the error plots' y ranges,
-the legends' corners), the one blueprint in the file, which the viewer applies.
+the legends' corners), the one blueprint in the file, which the viewer applies; sent as the rig's
+first layout's ready parts (:mod:`fesmj.view.ready_blueprint`). A saved file's sink opens in a
+thread of its own while the trial starts.
 
 Cost, measured with Rerun 0.41 on the project's 2-core machine: about 0.1-0.25 ms per chunk
-written (one per entity and send, the file's manifest included) and 0.2-0.3 ms per ``log`` call,
-whatever their size; per row of an entity about 25 ns in the calling thread and 35 ns in Rerun's
-encoder threads, plus about 12 ns per float (the ``.rrd`` file is LZ4-compressed). At full rate
-every plot group costs a row per physics step (the tricycle's 132 signals in 16 groups about
+written (one per entity and send, the file's manifest included) and 0.03-0.3 ms per ``log``
+call, whatever their size (so the sink logs almost nothing: it sends ready chunks and columns);
+per row of an entity about 25 ns in the calling thread and 35 ns in Rerun's encoder threads,
+plus about 12 ns per float (the ``.rrd`` file is LZ4-compressed). At full rate every plot group
+costs a row per physics step (the tricycle's 132 signals in 16 groups about
 2.5 us per step, as much as its physics); the envelope sends a tenth of the rows. The full-rate
 truth is the trial's ``record.parquet``; ``fesmj view RECORD_FOLDER`` (:mod:`fesmj.view.command`)
 makes a full-rate ``.rrd`` of it.
@@ -30,9 +35,11 @@ makes a full-rate ``.rrd`` of it.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import sys
+import threading
 from collections.abc import Sequence
 from pathlib import Path
 from time import monotonic
@@ -55,7 +62,8 @@ from fesmj.view.plot_groups import (
     series_style,
     signal_groups,
 )
-from fesmj.view.rerun_scene import blueprint, body_moves, log_geom, transform
+from fesmj.view.ready_blueprint import ready_blueprint
+from fesmj.view.rerun_scene import blueprint
 from fesmj.view.scene_columns import (
     BODY_POSES,
     SCALARS,
@@ -63,9 +71,11 @@ from fesmj.view.scene_columns import (
     Arrow,
     activation_rgba,
     body_frames,
+    first_row,
     pose_columns,
     tendon_columns,
 )
+from fesmj.view.scene_geometry import batch_archetypes, geom_entity, scene_of
 from fesmj.view.viewer import (
     FLUSH_TIMEOUT,
     display_problem,
@@ -84,6 +94,13 @@ SEND_FLOATS = 2_000_000
 send."""
 MIN_SEND = 5000
 """Rows per send at least, by default."""
+
+
+@functools.lru_cache(maxsize=256)
+def kept_style(columns: tuple[str, ...], envelope: bool) -> rr.SeriesLines:
+    """:func:`fesmj.view.plot_groups.series_style`, kept for the next trials with the same
+    columns (building it costs about 0.1 ms per plot)."""
+    return series_style(columns, envelope)
 
 
 class RerunSink:
@@ -185,22 +202,11 @@ class RerunSink:
         # a saved file gets its layout when it closes, from what was drawn (the error plots' y
         # ranges, the legends' corners; Rerun applies a blueprint sent last); a viewer at once
         self._layout_at_close = self.mode == "save"
-        self._open(None if self._layout_at_close else self.layout())
         self._log_scene(sim)
-        for g, cols in self.groups.items():
-            self.rec.log(
-                f"signals/{g}",
-                series_style([self.names[i] for i in cols], self.bucket > 2),
-                static=True,
-            )
-        self._signal_groups = [
-            (
-                g,
-                np.array(cols),
-                None if (self.scale[cols] == 1.0).all() else self.scale[cols],
-            )
-            for g, cols in self.groups.items()
-        ]
+        self._open(None if self._layout_at_close else self.layout())
+        if self._opening is None:  # a viewer: the scene now (a file gets it from its thread)
+            self.rec.send_chunks(self.scene.chunks)
+        self._group_columns = {g: np.array(cols) for g, cols in self.groups.items()}
 
     def layout(self) -> rrb.Blueprint:
         """The blueprint (:func:`fesmj.view.rerun_scene.blueprint`) with what was sent so far:
@@ -257,9 +263,31 @@ class RerunSink:
                 flush=True,
             )
             self.mode, self.path, self.viewer = "save", self.fallback, None
+        self._opening: threading.Thread | None = None
+        self._open_error: BaseException | None = None
         if self.mode == "save":
             assert self.path is not None  # __init__ requires it for "save"; or it is the fallback
-            self.rec.save(self._new_file(self.path), default_blueprint=layout)
+            file = self._new_file(self.path)
+            self._opening = threading.Thread(target=self._save, args=(file, layout), daemon=True)
+            self._opening.start()
+
+    def _save(self, file: Path, layout: rrb.Blueprint | None) -> None:
+        """Open the file sink and send the scene, in a thread of its own while the trial starts
+        (Rerun's ``save`` takes 2-4 ms and releases the GIL); nothing else uses the stream until
+        :meth:`_opened` has joined it."""
+        try:
+            self.rec.save(file, default_blueprint=layout)
+            self.rec.send_chunks(self.scene.chunks)
+        except BaseException as exc:  # raised by _opened, in the thread that uses the sink
+            self._open_error = exc
+
+    def _opened(self) -> None:
+        """Wait for the file sink opened by :meth:`_save`; raise what stopped it."""
+        if self._opening is not None:
+            self._opening.join()
+            self._opening = None
+        if self._open_error is not None:
+            raise RuntimeError(f"rerun could not open {self._writing}") from self._open_error
 
     def _new_file(self, path: Path) -> Path:
         """Where the ``.rrd`` for ``path`` is written while the trial runs: a file of this sink's
@@ -277,11 +305,16 @@ class RerunSink:
         through it); also for a sink dropped after a failure, so no temporary file stays. A saved
         file gets its layout first (:meth:`layout`)."""
         try:
+            self._opened()
             if self._layout_at_close:
                 self._layout_at_close = False
-                self.rec.send_blueprint(self.layout(), make_active=True, make_default=True)
+                layout = ready_blueprint(self.scene.key, self.layout())
+                self.rec.send_blueprint(layout, make_active=True, make_default=True)
         finally:
             self.rec.disconnect()
+            if self._open_error is not None and self._writing is not None:
+                remove(self._writing)  # a file Rerun never opened holds nothing: no .rrd of it
+                self._writing = None
         if self._writing is not None and self.path is not None:
             publish(self._writing, self.path)
             self._writing = None
@@ -292,60 +325,50 @@ class RerunSink:
         return self.path if self.mode in ("save", "spawn") else None
 
     def _log_scene(self, sim) -> None:
-        m, rec = self.model, self.rec
-        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        self._moving = []
-        for b in range(1, m.nbody):
-            moving = body_moves(m, b)
-            if moving:
-                self._moving.append(b)
-        mujoco.mj_kinematics(m, self.scratch)
-        for b in range(1, m.nbody):
-            if b not in self._moving:
-                rec.log(
-                    f"world/{m.body(b).name}",
-                    transform(self.scratch.xpos[b], self.scratch.xquat[b]),
-                    static=True,
-                )
-        for g in range(m.ngeom):
-            log_geom(rec, m, g, static=True)
-        self._tendons = [t for t in range(m.ntendon) if m.tendon_num[t] > 1]
+        """The scene of the model (:func:`fesmj.view.scene_geometry.scene_of`, built once per
+        model): its ready chunks go in one ``send_chunks`` call when the stream is open."""
+        m = self.model
+        self.scene = scene_of(m)
+        self._moving = sorted(self.scene.moving)
+        mujoco.mj_kinematics(m, self.scratch)  # the welded geoms' world poses, for geom_changed
+        self._tendons = self.scene.tendons
         # one colour per tendon follows the activation of the muscle pulling on it (the mean of its
         # pools' activations for a muscle of several pools)
         self._tendon_activation: dict[int, list[int]] = {}
         muscles = {mu.name for mu in sim.muscles}
-        for t in self._tendons:
-            for a in range(m.nu):
-                name = m.actuator(a).name
-                if (
-                    name in muscles
-                    and m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_TENDON
-                    and m.actuator_trnid[a, 0] == t
-                ):
-                    cols = [
-                        i
-                        for i, c in enumerate(self.names)
-                        if c == f"muscle/{name}/activation"
-                        or (c.startswith(f"muscle/{name}/") and c.endswith("/activation"))
-                    ]
-                    if cols:
-                        self._tendon_activation[t] = cols
+        for t, pullers in self.scene.pullers.items():
+            for name in (p for p in pullers if p in muscles):
+                cols = [
+                    i
+                    for i, c in enumerate(self.names)
+                    if c == f"muscle/{name}/activation"
+                    or (c.startswith(f"muscle/{name}/") and c.endswith("/activation"))
+                ]
+                if cols:
+                    self._tendon_activation[t] = cols
         # every moving body's pose on one entity (its rows name the body's frame, the frame its
         # geoms' entities are in) and every tendon as one strip of one entity: two chunks per
         # send whatever the rig (Rerun's cost is per entity chunk)
         self._body_frames = body_frames([m.body(b).name for b in self._moving])
         self._tendon_rest = activation_rgba(np.zeros(len(self._tendons)))
-        if self._tendons:
-            rec.log(
-                TENDONS,
-                rr.LineStrips3D.from_fields(
-                    radii=[max(float(m.tendon_width[t]), 0.004) for t in self._tendons]
-                ),
-                static=True,
-            )
+        # each plot's series style goes with its first values (:meth:`_send_signals`)
+        self._styles = {
+            g: kept_style(tuple(self.names[i] for i in cols), self.bucket > 2)
+            for g, cols in self.groups.items()
+        }
 
     def geom_changed(self, time: float, g: int) -> None:
-        log_geom(self.rec, self.model, g, time=time)
+        """Re-draw the batch of geom ``g`` (:func:`fesmj.view.scene_geometry.geom_batches`) as the
+        model has it now, from ``time`` on."""
+        moving = self.scene.moving
+        entity = geom_entity(self.model, g, moving)
+        if entity is None:
+            return
+        self._opened()
+        self.rec.set_time("time", duration=time)
+        self.rec.log(
+            entity, *batch_archetypes(self.model, self.scratch, self.scene.batches[entity], moving)
+        )
 
     # ------------------------------------------------------------ streaming
     def write(self, block: np.ndarray) -> None:
@@ -361,6 +384,7 @@ class RerunSink:
         whole buckets buffered, or every row at full rate; a partial bucket waits for its rest, but
         for the ``final`` send) and, for the rows at ``pose_rate``, one per moving body and one per
         tendon."""
+        self._opened()
         self._last_send = monotonic()
         if not self._pending:
             return
@@ -382,26 +406,30 @@ class RerunSink:
 
     def _send_signals(self, block: np.ndarray) -> None:
         """One multi-series ``send_columns`` call per plot group: the rows' envelope over buckets of
-        :attr:`bucket` rows (a last partial bucket as its own smaller bucket), in display units."""
+        :attr:`bucket` rows (a last partial bucket as its own smaller bucket), in display units.
+        The envelope, the display scale and the plots' extents are computed once for all the
+        columns (a positive scale keeps each bucket's extremes and their order), then each group
+        takes its columns."""
         whole = len(block) // self.bucket * self.bucket
-        for group, cols, scale in self._signal_groups:
-            values = block[:, cols]  # a contiguous (rows, signals) copy
-            if scale is not None:
-                values *= scale
-            times, shown = envelope(block[:whole, 0], values[:whole], self.bucket)
-            if whole < len(block):
-                tail = envelope(block[whole:, 0], values[whole:], len(block) - whole)
-                times, shown = np.concatenate([times, tail[0]]), np.concatenate([shown, tail[1]])
+        times, shown = envelope(block[:whole, 0], block[:whole], self.bucket)
+        if whole < len(block):
+            tail = envelope(block[whole:, 0], block[whole:], len(block) - whole)
+            times, shown = np.concatenate([times, tail[0]]), np.concatenate([shown, tail[1]])
+        shown = shown * self.scale  # a new array: at full rate ``shown`` is the block itself
+        self.extents.add_groups(times, shown, self._group_columns)
+        index = [rr.TimeColumn("time", duration=times)]
+        for group, cols in self._group_columns.items():
+            values = shown[:, cols]  # a contiguous (rows, signals) copy
             width = len(cols)
-            self.extents.add(group, times, shown.reshape(-1, width))
-            offsets = np.arange(0, (len(shown) + 1) * width, width, dtype=np.int32)
+            offsets = np.arange(0, (len(values) + 1) * width, width, dtype=np.int32)
             column = rr.ComponentColumn(
-                SCALARS, Arrow(pa.array(shown.reshape(-1))), offsets=offsets
+                SCALARS, Arrow(pa.array(values.reshape(-1))), offsets=offsets
             )
+            style = self._styles.pop(group, None)  # on the first row of the first send
             self.rec.send_columns(
                 f"signals/{group}",
-                indexes=[rr.TimeColumn("time", duration=times)],
-                columns=[column],
+                indexes=index,
+                columns=[column, *(first_row(style, len(times)) if style is not None else [])],
             )
 
     def _send_poses(self, rows: np.ndarray) -> None:

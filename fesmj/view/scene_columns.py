@@ -10,9 +10,13 @@ frame, ``tf#/world`` (Rerun's "Transforms & Transform Frames" concepts page).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import cast
+
 import numpy as np
 import pyarrow as pa
 import rerun as rr
+from rerun.chunk import Chunk
 
 BODY_POSES = "world/body_poses"
 """The entity holding every moving body's pose: one row per frame and body."""
@@ -41,6 +45,50 @@ class Arrow:
 
     def as_arrow_array(self) -> pa.Array:
         return self.array
+
+
+def archetype_chunk(entity: str, *archetypes, indexes: Sequence = ()) -> Chunk:
+    """One chunk of one row on ``entity`` holding every component of ``archetypes`` (what
+    ``rec.log(entity, *archetypes)`` sends, built once to be re-sent with ``send_chunks``): static
+    without ``indexes``, else at their one time (``[rr.TimeColumn("time", duration=[0.0])]``:
+    time 0)."""
+    columns = [
+        batch.partition([len(batch.as_arrow_array())])
+        for archetype in archetypes
+        for batch in archetype.as_component_batches()
+    ]
+    return Chunk.from_columns(entity, indexes, columns)
+
+
+class FirstRow:
+    """A component column holding one component batch on the first of ``rows`` rows and nothing
+    (null, not an empty batch) on the others: an entity's style sent in the chunk of its first
+    values instead of a chunk of its own (what :class:`rerun.ComponentColumn` takes)."""
+
+    def __init__(self, batch, rows: int):
+        values = batch.as_arrow_array()
+        self.descriptor = batch.component_descriptor()
+        offsets = np.full(rows + 1, len(values), dtype=np.int32)
+        offsets[0] = 0
+        self.array = pa.ListArray.from_arrays(
+            pa.array(offsets), values, mask=pa.array(np.arange(rows) > 0)
+        )
+
+    def component_descriptor(self):
+        return self.descriptor
+
+    def as_arrow_array(self) -> pa.Array:
+        return self.array
+
+
+def first_row(archetype, rows: int) -> list[rr.ComponentColumn]:
+    """Every component of ``archetype`` (a ``SeriesLines``) as a :class:`FirstRow` column of
+    ``rows`` rows (typed as the ``ComponentColumn`` whose two methods it has, for
+    ``send_columns``)."""
+    return cast(
+        list[rr.ComponentColumn],
+        [FirstRow(batch, rows) for batch in archetype.as_component_batches()],
+    )
 
 
 def fixed(values: np.ndarray, size: int, type_: pa.DataType) -> pa.Array:
@@ -98,21 +146,14 @@ def tendon_columns(
     n, count = len(times), len(tendons)
     points = wrap.reshape(n, -1, 3)
     first, lengths = adr[:, tendons], num[:, tendons]
-    if (lengths == lengths[0]).all() and (first == first[0]).all():
-        take = np.concatenate(
-            [np.arange(a, a + k) for a, k in zip(first[0], lengths[0], strict=True)]
-        )
-        path = points[:, take].reshape(-1, 3)
-    else:
-        path = np.concatenate(
-            [
-                points[r, a : a + k]
-                for r in range(n)
-                for a, k in zip(first[r], lengths[r], strict=True)
-            ]
-        )
-    ends = np.zeros(n * count + 1, dtype=np.int32)
+    ends = np.zeros(n * count + 1, dtype=np.int64)
     np.cumsum(lengths.reshape(-1), out=ends[1:])
+    # the wrap points of strip i are rows start_i .. start_i + length_i of the (n * nwrap) points:
+    # one gather, whether the tendons' wrap counts change between frames or not
+    starts = (np.arange(n)[:, None] * points.shape[1] + first).reshape(-1)
+    take = np.arange(ends[-1]) + np.repeat(starts - ends[:-1], lengths.reshape(-1))
+    path = points.reshape(-1, 3)[take]
+    ends = ends.astype(np.int32)
     strips = pa.ListArray.from_arrays(pa.array(ends), fixed(path, 3, _VEC3), type=_STRIPS)
     rgba = rgba.reshape(-1, 4)
     packed = (rgba[:, 0] << 24) | (rgba[:, 1] << 16) | (rgba[:, 2] << 8) | rgba[:, 3]
