@@ -131,7 +131,7 @@ def main() -> None:
             batched=batched,
         )
         for size in args.sizes
-        for p in (0.001, 0.01)
+        for p in periods
         for batched in (True, False)
     }
     model = singles[0.01].sim.model

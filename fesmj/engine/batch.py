@@ -150,27 +150,48 @@ class Batch:
         )
         failed: dict[int, FesmjError] = {}
         for i in np.flatnonzero(self.STATUS >= 2).tolist():
-            exc = self._hand_back(i, self.STATUS[i] == 2)
+            exc = self._chunk_end(i) if self.STATUS[i] == 2 else self._hand_back(i)
             if exc is not None:
                 failed[i] = exc
                 self.STATUS[i] = 3
         return failed
 
-    def _hand_back(self, i: int, good: bool) -> FesmjError | None:
-        """Simulation ``i`` handed back after a call that ended its chunk (the rows handed over,
-        the divergence checks) or failed (the error stored as ``Simulation.step`` stores one)."""
+    def _chunk_end(self, i: int) -> FesmjError | None:
+        """Simulation ``i`` reached its chunk's end: its rows handed to the recorder and checked
+        (:func:`~fesmj.engine.checkpoint.flush`: non-finite values, MuJoCo warnings), a new row
+        buffer and its references ahead for the next chunk; it stays held (its state stays in the
+        kept arrays). A divergence hands it back, stored as ``Simulation.step`` stores one."""
+        sim, loop = self.sims[i], self.loops[i]
+        k = int(self.K[i])
+        loop._fill, sim.state.k = int(self.FILL[i]), k  # the checks see the time of the rows
+        loop._hand_rows()
+        try:
+            flush(sim)
+        except FesmjError as exc:
+            self.release(i)
+            loop.sync()
+            sim._failure = SimulationFailedError(str(exc), sim.time)
+            return exc
+        buffer = loop._rows(k)
+        self.FILL[i] = loop._fill
+        end = k + self.chunk
+        self.LIMIT[i] = min(end, k + loop._references(k, end, end), k + len(buffer))
+        self._entry(i)
+        return None
+
+    def _hand_back(self, i: int) -> FesmjError:
+        """Simulation ``i`` stopped early (a non-finite controller output or command): handed
+        back, the error stored as ``Simulation.step`` stores one."""
         sim, loop = self.sims[i], self.loops[i]
         self.release(i)
         loop.sync()
         try:
-            if not good:
-                exit_ = loop._exit
-                loop._raise(int(exit_[2]), int(exit_[3]), sim.state.k, loop._kept[1])  # type: ignore[index]
-            flush(sim)
+            exit_ = loop._exit
+            loop._raise(int(exit_[2]), int(exit_[3]), sim.state.k, loop._kept[1])  # type: ignore[index]
         except FesmjError as exc:
             sim._failure = SimulationFailedError(str(exc), sim.time)
             return exc
-        return None
+        raise AssertionError("an early stop without an error")  # _raise always raises
 
     def _entry(self, i: int) -> None:
         """Simulation ``i``'s arrays in the call's typed list (renewed when they changed: a row

@@ -353,6 +353,7 @@ class Simulation:
     def add_sink(self, sink: Any) -> None:
         """Attach a sink (e.g. :class:`fesmj.view.rerun_sink.RerunSink`): it gets every recorded
         block."""
+        self._sync()  # a batch (fesmj.engine.batch) steps no simulation with a sink
         sink.start(self)
         self.sinks.append(sink)
 
