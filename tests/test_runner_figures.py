@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import sys
 
 import pytest
 
@@ -56,6 +57,9 @@ def drawn_by_pid(record, plots, path, title=""):
 def test_a_trials_figure_is_drawn_where_it_ran_and_one_that_fails_keeps_the_trial(
     executor, tmp_path, monkeypatch, caplog
 ):
+    ray = sys.modules.get("ray")
+    if ray is not None and ray.is_initialized():  # an earlier test's local Ray instance: the
+        ray.shutdown()  # process executor would start its workers by forkserver, not by fork
     monkeypatch.setattr("fesmj.view.figures.trial_figure", drawn_by_pid)  # forked workers too
     scenario = Scenario(
         name="figs",
