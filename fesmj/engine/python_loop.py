@@ -70,8 +70,9 @@ def run_steps(sim: Simulation, n: int, sense: bool = False) -> None:
     signals = single.signals if single is not None else [x for c in controllers for x in c.signals]
     psignals = pattern.signals
     k, stop, sensed = state.k, state.k + n, state.sensed
+    sense = sense and (sample_every == 1 or stop % sample_every == 0)
     try:
-        while k < stop:
+        while k < stop or (sense and k == stop):
             t = k * dt
             sample = sample_every == 1 or k % sample_every == 0
             if sensed:  # this step's sensor half ran at the end of the last call
@@ -86,6 +87,9 @@ def run_steps(sim: Simulation, n: int, sense: bool = False) -> None:
                     if pending:
                         state.k, state.readings = k, readings
                         sim.fire_events(t)
+            if k == stop:  # a sensing call's last step: its sensor half only
+                state.sensed = True
+                break
             if sample:
                 if every_step is not None:
                     values[:] = every_step(t, readings)
@@ -146,16 +150,6 @@ def run_steps(sim: Simulation, n: int, sense: bool = False) -> None:
             if k % chunk == 0:
                 state.k, state.readings = k, readings
                 flush(sim)
-        if sense and not sensed and (sample_every == 1 or k % sample_every == 0):
-            step1(m, d)  # the next step's sensor half, as at the top of the loop
-            readings = sensordata.tolist()
-            if measures:
-                for i, fn, src in measures:
-                    readings[i] = fn(readings[src], rng)
-            if pending:
-                state.k, state.readings = k, readings
-                sim.fire_events(k * dt)
-            state.sensed = True
     finally:  # also when a part raises: the time is that of the step it raised in
         state.k, state.readings = k, readings
 
