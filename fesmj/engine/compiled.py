@@ -18,11 +18,14 @@ of the step an event may fire in, Python fires the events (:meth:`Simulation.fir
 block resumes mid-step. A ``Settled`` condition on a recorded signal runs its kernel in the block
 where the Python loop evaluates it (any other condition: blocks of one step while pending). The
 parts' ``p``/``s`` lists stay the source of truth between calls (snapshots, the Python loop): each
-call copies them into two float64 arrays and writes the state back; a part swapped between calls
-gets a new layout. References come from each trajectory's numpy ``evaluate`` on the controller's
-grid (what :meth:`Trajectory.__call__` serves; the scalar kernels differ by an ulp), and Gaussian
-measurement noise is drawn before each block from the trial's generator in the Python loop's order
-(``rng.standard_normal(n)`` equals ``n`` scalar draws).
+call copies them into two float64 arrays and writes the state back (an owner that changes no part
+between its calls keeps the arrays instead: :meth:`CompiledLoop.keep`; a vector environment's
+batch holds them across calls: :mod:`fesmj.engine.batch`); a part swapped between calls gets a new
+layout. A call with ``sense`` ends at the next step's sensor sample, and the next call resumes
+that step, as at an event. References come from each trajectory's numpy ``evaluate`` on the
+controller's grid (what :meth:`Trajectory.__call__` serves; the scalar kernels differ by an ulp),
+and Gaussian measurement noise is drawn before each block from the trial's generator in the Python
+loop's order (``rng.standard_normal(n)`` equals ``n`` scalar draws).
 """
 
 from __future__ import annotations
@@ -187,7 +190,8 @@ class CompiledLoop:
     # ------------------------------------------------------------ arrays kept between calls
     def keep(self) -> None:
         """Keep the parts' arrays from one call to the next instead of gathering them from the
-        ``p``/``s`` lists each time (about 4.5 us of a leg call, ``benchmarks/bench_envs.py``):
+        ``p``/``s`` lists each time (about 4.5 us of a leg call's 10-15 us of set-up, thread CPU
+        time):
         for an owner that changes no part between calls except through :meth:`refresh` and says
         when someone else may have (:meth:`forget`), as :class:`fesmj.envs.FesEnv` does. The lists
         stay up to date after every call (the state is written back as always); what the kept

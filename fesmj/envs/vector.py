@@ -131,6 +131,8 @@ class FesVectorEnv(VectorEnv):
             infos.append(info)
         self._ended[:] = False
         self._batch_for()
+        if self.batch is not None:
+            self._fresh[:] = False  # each environment observed its reset itself
         return np.stack(observations), infos
 
     def step(self, actions):
@@ -156,7 +158,6 @@ class FesVectorEnv(VectorEnv):
                 obs[i], infos[i] = env.reset()
             else:
                 if self.batch is not None and self._fresh[i]:  # the readings it observed last
-                    self.batch.release(i)
                     env._readings = self.batch.READ[i].tolist()
                 obs[i], rewards[i], terminated[i], truncated[i], infos[i] = env.step(actions[i])
             if self.batch is not None:
