@@ -119,3 +119,16 @@ def test_a_divergence_at_a_chunk_end_is_reported_alike(monkeypatch):
             assert out_a[2].tolist() == [False, True, False]
             return
     raise AssertionError("no divergence reported")
+
+
+def test_switching_a_held_simulations_loop_keeps_its_state():
+    """``set_loop`` on a simulation the batch holds hands it back first: the Python loop carries
+    on from the batch's last step, as the environment's own steps would."""
+    from fesmj.engine.compiled import set_loop
+
+    a, b = pair("fesmj/LegTracking-v0", n=2, control_period=0.01)
+
+    def python_loop(vec):
+        set_loop(vec.envs[0]._sim, "python")  # not through env.sim: the loop switch itself
+
+    run_alike(a, b, 20, edit=python_loop)

@@ -84,8 +84,10 @@ def choose(sim, loop: str) -> CompiledLoop | None:
 
 
 def set_loop(sim, loop: str | None) -> None:
-    """Switch ``sim`` to another step loop (between steps; the state stays in the parts' lists)."""
+    """Switch ``sim`` to another step loop (between steps; the state stays in the parts' lists,
+    brought up to date first if a vector environment's batch held it)."""
     sim.loop = check_loop(loop)
+    sim._sync()
     sim._compiled = choose(sim, sim.loop)
 
 
