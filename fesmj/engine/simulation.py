@@ -400,6 +400,7 @@ class Simulation:
         is at most :data:`MAX_DURATION` of simulated time."""
         if self._failure is not None:  # the state a failed step left (half a step, NaN): refuse
             raise self._failure
+        self._sync()  # a batch's simulation back first (whichever loop runs, a part swapped)
         most = round(MAX_DURATION / self.timestep)
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 0 <= n <= most:
             raise ParameterError(
