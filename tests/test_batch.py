@@ -132,3 +132,13 @@ def test_switching_a_held_simulations_loop_keeps_its_state():
         set_loop(vec.envs[0]._sim, "python")  # not through env.sim: the loop switch itself
 
     run_alike(a, b, 20, edit=python_loop)
+
+
+def test_batched_is_an_option_of_the_in_process_and_ray_vectors_only():
+    from fesmj.envs import make_vector
+    from fesmj.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="batched"):
+        make_vector("fesmj/LegTracking-v0", [None, None], backend="process", batched=False)
+    vec = make_vector("fesmj/LegTracking-v0", [None, None], batched=False, duration=0.05)
+    assert vec.batch is None and vec.why_not_batched == "batched=False"

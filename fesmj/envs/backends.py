@@ -46,6 +46,12 @@ def make_vector(
         raise ParameterError("backend", backend, f"one of {BACKENDS} ('process' with processes)")
     if backend != "ray" and (actors is not None or address is not None):
         raise ParameterError("backend", backend, "'ray' for actors or address")
+    if backend == "process" and "batched" in options:
+        raise ParameterError(
+            "batched",
+            options["batched"],
+            "only with backend 'local' or 'ray' (one simulation per process: nothing to batch)",
+        )
     if backend == "ray":
         return RayVectorEnv(task_id, participants, seeds, actors, address, **options)
     if backend == "local":
