@@ -139,16 +139,16 @@ def advance(sim, n: int, progress=None, sense: bool = False) -> None:
 
     if sim._compiled is not None:
         sim._compiled.forget()  # the Python loop changes the lists
+    if n == 0 and sense:
+        run_steps(sim, 0, sense)  # the sensor sample alone
     done = 0
-    while done < n or (sense and done == n == 0):
+    while done < n:
         chunk = sim.plan.chunk
         step = min(chunk - (sim.state.k % chunk), n - done)
         run_steps(sim, step, sense and done + step == n)
         done += step
-        if progress is not None and n:
+        if progress is not None:
             progress(done / n)
-        if n == 0:
-            break
 
 
 # ---------------------------------------------------------------- the loop
