@@ -4,6 +4,7 @@ runner.py)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import os
@@ -14,35 +15,12 @@ import pytest
 from fesmj.experiment.report import Report
 from fesmj.experiment.scenario import RunOptions, Scenario
 from fesmj.experiment.trial import TrialSpec
+from tests.test_faults_records import spec as short_rise
 
 
 def spec(name: str) -> TrialSpec:
-    """A 0.3-s RISE trial on the leg."""
-    return TrialSpec(
-        name=name,
-        rig="leg_extension",
-        participant="subject1-rl",
-        duration=0.3,
-        stimulator={
-            "modulation": "amplitude",
-            "frequency": 30.0,
-            "channels": ["quadriceps"],
-            "device_range": [0.0, 100.0],
-            "resolution": 0.1,
-        },
-        controllers=[
-            {
-                "name": "rise",
-                "type": "rise",
-                "ks": 16.0,
-                "alpha1": 2.0,
-                "alpha2": 2.0,
-                "beta": 10.0,
-                "reference": {"type": "sinusoid", "low": 0.2, "high": 0.8, "period": 2.0},
-            }
-        ],
-        seed=4,
-    )
+    """A 0.3-s RISE trial on the leg (test_faults_records' trial) named ``name``."""
+    return dataclasses.replace(short_rise(0.3), name=name)
 
 
 def drawn_by_pid(record, plots, path, title=""):
