@@ -28,7 +28,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from fesmj.envs.vector import FesVectorEnv, reset_seeds
+from fesmj.envs.vector import FesVectorEnv, environment_seeds, reset_seeds
 from fesmj.errors import ParameterError
 from fesmj.experiment.executors import RayExecutor, fesmj_environment
 
@@ -78,11 +78,7 @@ class RayVectorEnv(VectorEnv):
         **options: Any,
     ):
         n = len(participants)
-        if n == 0:
-            raise ParameterError("participants", participants, "one or more participants")
-        seeds = list(range(n)) if seeds is None else [int(s) for s in seeds]
-        if len(seeds) != n:
-            raise ParameterError("seeds", seeds, f"one seed per participant ({n})")
+        seeds = [int(s) for s in environment_seeds(participants, seeds)]
         if actors is not None and (isinstance(actors, bool) or not 1 <= actors <= n):
             raise ParameterError("actors", actors, f"a whole number in [1, {n}] (the environments)")
         self.executor = RayExecutor(workers=actors, address=address)

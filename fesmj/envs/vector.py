@@ -46,6 +46,17 @@ def reset_seeds(seed: int | Sequence[int] | None, n: int) -> list[int | None]:
     return list(seed)
 
 
+def environment_seeds(participants: Sequence[Any], seeds: Sequence[int] | None) -> list:
+    """Each environment's seed (None: 0, 1, ...), or a :class:`~fesmj.errors.ParameterError` for
+    no participants or a number of seeds other than theirs."""
+    if not participants:
+        raise ParameterError("participants", participants, "one or more participants")
+    seeds = list(range(len(participants))) if seeds is None else list(seeds)
+    if len(seeds) != len(participants):
+        raise ParameterError("seeds", seeds, f"one seed per participant ({len(participants)})")
+    return seeds
+
+
 class FesVectorEnv(VectorEnv):
     """``task_id`` on each of ``participants`` (None entries: the scenario's first) with
     ``seeds`` (one per environment; default 0, 1, ...); ``batched=False`` steps every environment
@@ -62,11 +73,7 @@ class FesVectorEnv(VectorEnv):
         **options: Any,
     ):
         self.batched = bool(batched)
-        if not participants:
-            raise ParameterError("participants", participants, "one or more participants")
-        seeds = list(range(len(participants))) if seeds is None else list(seeds)
-        if len(seeds) != len(participants):
-            raise ParameterError("seeds", seeds, f"one seed per participant ({len(participants)})")
+        seeds = environment_seeds(participants, seeds)
         self.envs = [
             FesEnv(task_id, participant=p, seed=s, **options)
             for p, s in zip(participants, seeds, strict=True)
