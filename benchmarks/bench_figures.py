@@ -14,32 +14,21 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import subprocess
 import tempfile
 import time
 import types
 from pathlib import Path
 
 import numpy as np
+from revisions import module_at
 
 from fesmj.engine.record import TrialRecord
 from fesmj.view import figures
 
-ROOT = Path(__file__).resolve().parent.parent
-
 
 def revision_module(revision: str) -> types.ModuleType:
-    """``fesmj/view/figures.py`` as it is at ``revision``, as a module of its own."""
-    source = subprocess.run(
-        ["git", "-C", str(ROOT), "show", f"{revision}:fesmj/view/figures.py"],
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout
-    module = types.ModuleType(f"figures_{revision}")
-    module.__file__ = f"{revision}:fesmj/view/figures.py"
-    exec(compile(source, module.__file__, "exec"), module.__dict__)
-    return module
+    """``fesmj/view/figures.py`` at git revision ``revision`` as a module of its own."""
+    return module_at(revision, "fesmj/view/figures.py", f"figures_{revision}")
 
 
 def pixels(path: Path) -> np.ndarray:

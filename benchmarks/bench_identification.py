@@ -14,34 +14,22 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import subprocess
-import sys
 import time
 import types
 from dataclasses import asdict
-from pathlib import Path
+
+from revisions import module_at
 
 from fesmj.experiment.trial import run_trial
 from fesmj.scenarios.leg import common, identification
 from fesmj.scenarios.leg import isometric as candidate
 
-ROOT = Path(__file__).resolve().parent.parent
 PARAMETERS = ("v_min", "v_max", "A", "w", "delay", "T_f", "phi_min", "T_r", "phi0", "phi_r0")
 
 
 def revision_module(rev: str) -> types.ModuleType:
     """``scenarios/leg/isometric.py`` at git revision ``rev`` as a module of its own."""
-    source = subprocess.run(
-        ["git", "-C", str(ROOT), "show", f"{rev}:scenarios/leg/isometric.py"],
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout
-    module = types.ModuleType("isometric_baseline")
-    module.__file__ = f"isometric@{rev}.py"
-    sys.modules[module.__name__] = module  # dataclasses look their module up
-    exec(compile(source, module.__file__, "exec"), module.__dict__)
-    return module
+    return module_at(rev, "scenarios/leg/isometric.py", "isometric_baseline")
 
 
 def sessions(legs: list[str]) -> list[tuple[dict, object]]:
