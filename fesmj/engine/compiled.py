@@ -307,6 +307,8 @@ class CompiledLoop:
         m, d = sim.model._address, sim.data._address
         views = self._mujoco_views(sim)
         chunk, k, end, resume = sim.plan.chunk, state.k, state.k + n, int(state.sensed)
+        if not self.block.signatures:  # this process's first call loads (or compiles) the code
+            self._load(P, S, views, k)
         sense = sense and end % sim.plan.sample_every == 0
         state.sensed, fired, stored = False, False, False
         try:
@@ -377,6 +379,37 @@ class CompiledLoop:
             self._hand_rows()
         if self.keep_arrays and not fired:  # events fired after the last store change the lists
             self._kept = (P, S)
+
+    def _load(self, P, S, views, k: int) -> None:
+        """Have numba load (or compile) the block's machine code with a call of no steps (``stop``
+        = ``k``: it returns at once, the arguments of the real calls' types) while signals wait
+        (:func:`fesmj.interrupts.deferred`): a SIGINT whose exception lands inside numba's lazy
+        loading left the interpreter to abort at exit ("PyThreadState_Get ... finalizing", seen
+        once in ``tests/test_signals.py``), as one inside its imports did (:func:`load_block`)."""
+        from fesmj import interrupts
+
+        sim = self.sim
+        with interrupts.deferred():
+            self.block(
+                sim.model._address,
+                sim.data._address,
+                k,
+                k,
+                -1,
+                0,
+                P,
+                S,
+                self._exit,
+                self._refs,
+                self._ref_base,
+                self._no_noise,
+                self._rows(k),
+                self._fill,
+                sim.timestep,
+                views[0],
+                self._conditions(),
+                *views[1:],
+            )
 
     def _sensed(self, k: int, progress, handed: bool) -> bool:
         """The end of a sensing call at step ``k``, in the Python loop's order: the chunk ending
